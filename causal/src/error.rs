@@ -1,0 +1,65 @@
+//! The crate's one error type.
+
+use crate::var::Var;
+
+/// Every fallible operation of `adacred-causal` returns this error.
+///
+/// Variants carry the offending field, index, value or variable so that a message alone
+/// says what to fix.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum CausalError {
+    /// A mask block has the wrong shape.
+    #[error("mask field `{field}`: expected {expected}, found {found}")]
+    MaskShape {
+        /// JSON field name (`g_to_g`, `a_to_g`, ...).
+        field: &'static str,
+        /// What the shape should be, in words (e.g. "3 rows").
+        expected: String,
+        /// What was found.
+        found: String,
+    },
+    /// A mask entry is not 0 or 1.
+    #[error("mask field `{field}` entry {index:?} = {value}: entries must be 0 or 1")]
+    MaskEntry {
+        /// JSON field name.
+        field: &'static str,
+        /// (row, column); vectors use column 0.
+        index: (usize, usize),
+        /// The offending value.
+        value: i64,
+    },
+    /// A parameter is outside its allowed range.
+    #[error("parameter `{name}` = {value}: allowed {allowed}")]
+    InvalidParam {
+        /// Parameter name as the user writes it.
+        name: &'static str,
+        /// The offending value, formatted.
+        value: String,
+        /// The allowed range, in words.
+        allowed: String,
+    },
+    /// A variable does not exist in the graph or data it was asked about.
+    #[error("unknown variable {var}: {why}")]
+    UnknownVariable {
+        /// The variable.
+        var: Var,
+        /// Why it is unknown (e.g. "latent index 7 >= d = 5").
+        why: String,
+    },
+    /// Sets in a CI / d-separation query overlap or are empty.
+    #[error("invalid query: {0}")]
+    InvalidQuery(String),
+    /// The data cannot support the requested computation.
+    #[error("data: {0}")]
+    Data(String),
+    /// A numerical procedure failed (singular matrix, no convergence, ...).
+    #[error("numerical: {0}")]
+    Numerical(String),
+    /// Parsing a variable or a file failed.
+    #[error("parse: {0}")]
+    Parse(String),
+}
+
+/// Convenience alias.
+pub type Result<T> = std::result::Result<T, CausalError>;

@@ -1,0 +1,26 @@
+//! # adacred-causal
+//!
+//! The vocabulary of adacred (variables, masks, the lagged data view) and the causal machinery
+//! built on it: DBN graphs and d-separation, the population oracle of linear-Gaussian models,
+//! statistical conditional-independence tests, structure recovery by full lagged conditioning
+//! (corrected Theorem 2 of the AdaCred paper), and sparse linear mask learners.
+//!
+//! Conventions (DESIGN §3): paper lag indexing (slice t-1 produces slice t), masks with
+//! row = child and column = parent, JSON field names `g_to_g`, `a_to_g`, `r_to_g`, `g_to_r`,
+//! `a_to_r`, `g_to_o`, `policy`.
+#![forbid(unsafe_code)]
+#![warn(missing_docs)]
+
+pub mod ci;
+pub mod data;
+pub mod error;
+pub mod masks;
+pub mod theory;
+pub mod var;
+
+pub use ci::{CiResult, CiTest};
+pub use data::{LaggedData, gram};
+pub use error::{CausalError, Result};
+pub use masks::{Masks, MasksData};
+pub use theory::{SufficientSet, compact_set, distractors, g_min, g_min_mask, sufficient_set};
+pub use var::{Node, Var, parse_var_list};
