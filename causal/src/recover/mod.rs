@@ -1,0 +1,16 @@
+//! Structure recovery from lagged data (corrected Theorem 2) and its metrics.
+//!
+//! - [`full_ci`]: FullCI by full lagged conditioning, any [`crate::CiTest`];
+//! - [`pc1`]: optional PC1 parent preselection (PCMCI);
+//! - [`EdgeMatrix`]: per-edge values in one (targets × candidates) layout shared by all methods;
+//! - [`compare_masks`], [`compare_sets`]: metrics against the truth.
+
+pub mod edges;
+pub mod fullci;
+pub mod metrics;
+pub mod preselect;
+
+pub use edges::{Block, BlockValues, EdgeMatrix};
+pub use fullci::{full_ci, Conditioning, FullCiParams, Recovery};
+pub use metrics::{compare_masks, compare_sets, BlockScore, Confusion, RecoveryMetrics, SetComparison};
+pub use preselect::{pc1, Pc1Params};
