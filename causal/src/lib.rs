@@ -15,12 +15,18 @@ pub mod ci;
 pub mod data;
 pub mod error;
 pub mod masks;
+pub mod multitest;
+pub mod population;
 pub mod theory;
 pub mod var;
 
-pub use ci::{CiResult, CiTest};
+pub use ci::{CiResult, CiTest, FisherZ, G2, PopulationOracle, Rcit, RcitParams, StudentT};
 pub use data::{LaggedData, gram};
 pub use error::{CausalError, Result};
 pub use masks::{Masks, MasksData};
+pub use multitest::{Correction, MultitestResult, adjust_p_values, multitest};
+pub use population::{
+    FaithfulnessMargin, LinearGaussianSem, LinearGaussianSemData, PopulationCovariance,
+};
 pub use theory::{SufficientSet, compact_set, distractors, g_min, g_min_mask, sufficient_set};
 pub use var::{Node, Var, parse_var_list};

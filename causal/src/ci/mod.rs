@@ -10,6 +10,21 @@
 
 use serde::{Deserialize, Serialize};
 
+pub mod checks;
+pub mod fisher_z;
+pub mod g2;
+pub(crate) mod partial_corr;
+pub mod pop_oracle;
+pub mod rcit;
+pub mod student_t;
+
+pub use fisher_z::FisherZ;
+pub use g2::G2;
+pub use partial_corr::PIVOT_TOL;
+pub use pop_oracle::PopulationOracle;
+pub use rcit::{Rcit, RcitParams};
+pub use student_t::StudentT;
+
 use crate::error::Result;
 use crate::var::Var;
 

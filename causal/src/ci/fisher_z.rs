@@ -1,0 +1,171 @@
+//! Fisher-z partial-correlation test from one covariance sufficient statistic.
+//!
+//! z = √(n − |Z| − 3) · atanh(ρ̂(X, Y | Z)), two-sided p = erfc(|z| / √2) under N(0, 1)
+//! (Fisher 1921; the form of pcalg `gaussCItest`, causal-learn `fisherz`, Tigramite `ParCorr`
+//! analytic). The covariance is computed once by [`LaggedData::covariance`]; each query is one
+//! small Cholesky of a correlation sub-matrix, and [`CiTest::full_conditional`] is one
+//! factorization per target (see `partial_corr`).
+
+use nalgebra::DMatrix;
+use statrs::function::erf::erfc;
+
+use crate::ci::partial_corr::CovEngine;
+use crate::ci::{CiResult, CiTest};
+use crate::data::LaggedData;
+use crate::error::{CausalError, Result};
+use crate::var::Var;
+
+/// |ρ| is clamped to this before atanh, so |ρ| → 1 gives a finite statistic (≈ 18.7·√(n−|Z|−3))
+/// and p = 0 instead of ∞ / NaN.
+pub const RHO_MAX: f64 = 1.0 - f64::EPSILON;
+
+/// Fisher-z CI test for (approximately) Gaussian data.
+///
+/// ```
+/// use adacred_causal::{CiTest, FisherZ, LaggedData, Var};
+/// // y = x + noise-free offset pattern; x and w unrelated.
+/// let n = 50;
+/// let x: Vec<f64> = (0..n).map(|i| ((i * 7) % 11) as f64).collect();
+/// let w: Vec<f64> = (0..n).map(|i| ((i * 5) % 13) as f64).collect();
+/// let y: Vec<f64> = x.iter().zip(&w).map(|(a, b)| a + 0.1 * b).collect();
+/// let data = LaggedData::new(
+///     vec![Var::g(0, -1), Var::g(1, -1), Var::g(0, 0)],
+///     [x, w, y].concat(), vec![0; n], 2, 0, None,
+/// ).unwrap();
+/// let fz = FisherZ::new(&data).unwrap();
+/// let r = fz.test(Var::g(0, -1), Var::g(0, 0), &[Var::g(1, -1)]).unwrap();
+/// assert!(r.p_value < 1e-10 && r.effect > 0.99);
+/// assert_eq!(r.dof, (n - 1 - 3) as f64);
+/// ```
+#[derive(Debug, Clone, PartialEq)]
+pub struct FisherZ {
+    engine: CovEngine,
+    n: usize,
+}
+
+/// Marks columns whose values are all equal (exactly constant).
+pub(crate) fn constant_columns(data: &LaggedData) -> Vec<bool> {
+    (0..data.p())
+        .map(|j| {
+            let c = data.col(j);
+            c.iter().all(|&v| v == c[0])
+        })
+        .collect()
+}
+
+/// Validates the sample size of a partial-correlation test: `n − |Z| − reserve ≥ 1`.
+pub(crate) fn check_n(
+    name: &str,
+    n: usize,
+    x: Var,
+    y: Var,
+    k: usize,
+    reserve: usize,
+) -> Result<f64> {
+    if n < k + reserve + 1 {
+        return Err(CausalError::Data(format!(
+            "{name} test of {x} _||_ {y} given |Z| = {k} variables needs n >= |Z| + {} = {}, have n = {n}",
+            reserve + 1,
+            k + reserve + 1
+        )));
+    }
+    Ok((n - k - reserve) as f64)
+}
+
+impl FisherZ {
+    /// Builds the test from lagged data: one covariance over all columns (O(n p²) gemm).
+    ///
+    /// # Errors
+    /// [`CausalError::Data`] if n < 2.
+    pub fn new(data: &LaggedData) -> Result<Self> {
+        let cov = data.covariance()?;
+        let engine = CovEngine::new(data.columns().to_vec(), cov, Some(constant_columns(data)))?;
+        Ok(FisherZ {
+            engine,
+            n: data.n(),
+        })
+    }
+
+    /// Builds the test from a covariance matrix (rows/columns tagged by `vars`) estimated from
+    /// `n` samples; zero-variance entries mark constant columns.
+    ///
+    /// # Errors
+    /// [`CausalError::InvalidParam`] if the matrix is not p × p, not finite, not symmetric, has
+    /// a negative variance, `vars` repeat, or n < 2.
+    pub fn from_covariance(vars: Vec<Var>, cov: DMatrix<f64>, n: usize) -> Result<Self> {
+        if n < 2 {
+            return Err(CausalError::InvalidParam {
+                name: "n",
+                value: n.to_string(),
+                allowed: ">= 2".into(),
+            });
+        }
+        Ok(FisherZ {
+            engine: CovEngine::new(vars, cov, None)?,
+            n,
+        })
+    }
+
+    /// Sample size.
+    pub fn n(&self) -> usize {
+        self.n
+    }
+    /// The variables, in covariance order.
+    pub fn variables(&self) -> &[Var] {
+        self.engine.vars()
+    }
+    /// The covariance sufficient statistic.
+    pub fn covariance(&self) -> &DMatrix<f64> {
+        self.engine.cov()
+    }
+    /// The sample partial correlation ρ̂(X, Y | Z).
+    ///
+    /// # Errors
+    /// As [`CiTest::test`].
+    pub fn partial_correlation(&self, x: Var, y: Var, z: &[Var]) -> Result<f64> {
+        self.engine.partial_corr(x, y, z)
+    }
+
+    fn result(&self, r: f64, x: Var, y: Var, k: usize) -> Result<CiResult> {
+        let dof = check_n("fisher-z", self.n, x, y, k, 3)?;
+        let zs = dof.sqrt() * r.clamp(-RHO_MAX, RHO_MAX).atanh();
+        let p = erfc(zs.abs() / std::f64::consts::SQRT_2).clamp(0.0, 1.0);
+        Ok(CiResult {
+            statistic: zs,
+            p_value: p,
+            effect: r,
+            dof,
+            n: self.n,
+        })
+    }
+}
+
+impl CiTest for FisherZ {
+    fn name(&self) -> &'static str {
+        "fisher-z"
+    }
+
+    /// `statistic` = signed z, `effect` = ρ̂, `dof` = n − |Z| − 3 (the effective sample size).
+    fn test(&self, x: Var, y: Var, z: &[Var]) -> Result<CiResult> {
+        crate::ci::checks::check_query(x, y, z)?;
+        self.engine.check_known(&[x, y])?;
+        self.engine.check_known(z)?;
+        check_n("fisher-z", self.n, x, y, z.len(), 3)?;
+        let r = self.engine.partial_corr(x, y, z)?;
+        self.result(r, x, y, z.len())
+    }
+
+    /// One Cholesky of the correlation matrix of (candidates, y) for the whole target.
+    fn full_conditional(&self, y: Var, candidates: &[Var]) -> Result<Vec<CiResult>> {
+        crate::ci::checks::check_full_conditional_query(y, candidates)?;
+        self.engine.check_known(&[y])?;
+        self.engine.check_known(candidates)?;
+        let k = candidates.len() - 1;
+        check_n("fisher-z", self.n, candidates[0], y, k, 3)?;
+        let rs = self.engine.full_conditional(y, candidates)?;
+        rs.iter()
+            .zip(candidates)
+            .map(|(&r, &x)| self.result(r, x, y, k))
+            .collect()
+    }
+}

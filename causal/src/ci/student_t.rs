@@ -1,0 +1,118 @@
+//! Exact Student-t partial-correlation test for small samples.
+//!
+//! Under Gaussian data and H0, t = ρ̂ √((n − |Z| − 2) / (1 − ρ̂²)) is exactly Student-t with
+//! n − |Z| − 2 degrees of freedom (Anderson 2003, *An Introduction to Multivariate Statistical
+//! Analysis*, Thm 4.3.2 with the partial correlation of §4.3.1); two-sided p via statrs'
+//! regularized incomplete beta (`sf`). Same covariance engine as [`crate::FisherZ`].
+
+use nalgebra::DMatrix;
+use statrs::distribution::{ContinuousCDF, StudentsT};
+
+use crate::ci::fisher_z::{RHO_MAX, check_n, constant_columns};
+use crate::ci::partial_corr::CovEngine;
+use crate::ci::{CiResult, CiTest};
+use crate::data::LaggedData;
+use crate::error::{CausalError, Result};
+use crate::var::Var;
+
+/// Student-t partial-correlation CI test (exact for Gaussian data at any n ≥ |Z| + 3).
+///
+/// ```
+/// use adacred_causal::{CiTest, LaggedData, StudentT, Var};
+/// let x = vec![0.1, -0.4, 1.2, 0.3, -0.8, 0.5];
+/// let y = vec![0.3, -0.1, 0.9, 0.2, -1.1, 0.4];
+/// let data = LaggedData::new(vec![Var::g(0, -1), Var::g(0, 0)], [x, y].concat(),
+///     vec![0; 6], 1, 0, None).unwrap();
+/// let r = StudentT::new(&data).unwrap().test(Var::g(0, -1), Var::g(0, 0), &[]).unwrap();
+/// assert_eq!(r.dof, 4.0);
+/// assert!(r.p_value < 0.01 && r.effect > 0.9);
+/// ```
+#[derive(Debug, Clone, PartialEq)]
+pub struct StudentT {
+    engine: CovEngine,
+    n: usize,
+}
+
+impl StudentT {
+    /// Builds the test from lagged data (one covariance).
+    ///
+    /// # Errors
+    /// [`CausalError::Data`] if n < 2.
+    pub fn new(data: &LaggedData) -> Result<Self> {
+        let cov = data.covariance()?;
+        let engine = CovEngine::new(data.columns().to_vec(), cov, Some(constant_columns(data)))?;
+        Ok(StudentT {
+            engine,
+            n: data.n(),
+        })
+    }
+
+    /// Builds the test from a covariance estimated from `n` samples.
+    ///
+    /// # Errors
+    /// As [`crate::FisherZ::from_covariance`].
+    pub fn from_covariance(vars: Vec<Var>, cov: DMatrix<f64>, n: usize) -> Result<Self> {
+        if n < 2 {
+            return Err(CausalError::InvalidParam {
+                name: "n",
+                value: n.to_string(),
+                allowed: ">= 2".into(),
+            });
+        }
+        Ok(StudentT {
+            engine: CovEngine::new(vars, cov, None)?,
+            n,
+        })
+    }
+
+    /// Sample size.
+    pub fn n(&self) -> usize {
+        self.n
+    }
+
+    fn result(&self, r: f64, x: Var, y: Var, k: usize) -> Result<CiResult> {
+        let dof = check_n("student-t", self.n, x, y, k, 2)?;
+        let rc = r.clamp(-RHO_MAX, RHO_MAX);
+        let t = rc * (dof / ((1.0 - rc) * (1.0 + rc))).sqrt();
+        let dist = StudentsT::new(0.0, 1.0, dof)
+            .map_err(|e| CausalError::Numerical(format!("student-t with {dof} dof: {e}")))?;
+        let p = (2.0 * dist.sf(t.abs())).clamp(0.0, 1.0);
+        Ok(CiResult {
+            statistic: t,
+            p_value: p,
+            effect: r,
+            dof,
+            n: self.n,
+        })
+    }
+}
+
+impl CiTest for StudentT {
+    fn name(&self) -> &'static str {
+        "student-t"
+    }
+
+    /// `statistic` = t, `effect` = ρ̂, `dof` = n − |Z| − 2.
+    fn test(&self, x: Var, y: Var, z: &[Var]) -> Result<CiResult> {
+        crate::ci::checks::check_query(x, y, z)?;
+        self.engine.check_known(&[x, y])?;
+        self.engine.check_known(z)?;
+        check_n("student-t", self.n, x, y, z.len(), 2)?;
+        let r = self.engine.partial_corr(x, y, z)?;
+        self.result(r, x, y, z.len())
+    }
+
+    /// One factorization for the whole target.
+    fn full_conditional(&self, y: Var, candidates: &[Var]) -> Result<Vec<CiResult>> {
+        crate::ci::checks::check_full_conditional_query(y, candidates)?;
+        self.engine.check_known(&[y])?;
+        self.engine.check_known(candidates)?;
+        let k = candidates.len() - 1;
+        check_n("student-t", self.n, candidates[0], y, k, 2)?;
+        let rs = self.engine.full_conditional(y, candidates)?;
+        rs.iter()
+            .zip(candidates)
+            .map(|(&r, &x)| self.result(r, x, y, k))
+            .collect()
+    }
+}

@@ -1,0 +1,16 @@
+//! The population oracle of linear-Gaussian mechanisms (DESIGN §5, oracle 2).
+//!
+//! [`LinearGaussianSem`] holds the structural weights (row = child, column = parent), the noise
+//! variances and the exogenous action covariance; it solves the discrete Lyapunov equation for
+//! the exact stationary covariance of s_t = (g_t, r_t). [`PopulationCovariance`] is the joint
+//! covariance of (L_{t-1}, slice t) tagged like [`crate::LaggedData`] columns, from which exact
+//! partial correlations, partial regression coefficients (= structural weights) and the
+//! faithfulness margin are read. [`crate::PopulationOracle`] wraps it as a [`crate::CiTest`].
+
+mod joint;
+mod lyapunov;
+mod sem;
+
+pub use joint::{FaithfulnessMargin, PopulationCovariance};
+pub use lyapunov::{LYAPUNOV_RESIDUAL_TOL, solve_discrete_lyapunov, spectral_radius};
+pub use sem::{AugmentedSystem, LinearGaussianSem, LinearGaussianSemData};
