@@ -17,6 +17,7 @@ pub mod error;
 pub mod masks;
 pub mod multitest;
 pub mod population;
+pub mod recover;
 pub mod theory;
 pub mod var;
 

@@ -29,7 +29,13 @@ pub enum Block {
 
 impl Block {
     /// All blocks, in `masks.json` order.
-    pub const ALL: [Block; 5] = [Block::GToG, Block::AToG, Block::RToG, Block::GToR, Block::AToR];
+    pub const ALL: [Block; 5] = [
+        Block::GToG,
+        Block::AToG,
+        Block::RToG,
+        Block::GToR,
+        Block::AToR,
+    ];
 
     /// The JSON field name.
     pub fn name(self) -> &'static str {
@@ -85,7 +91,11 @@ pub struct BlockValues {
 impl EdgeMatrix {
     /// A (d+1) × (d+m+1) matrix filled with `fill`.
     pub fn filled(d: usize, m: usize, fill: f64) -> Self {
-        EdgeMatrix { d, m, values: DMatrix::from_element(d + 1, d + m + 1, fill) }
+        EdgeMatrix {
+            d,
+            m,
+            values: DMatrix::from_element(d + 1, d + m + 1, fill),
+        }
     }
 
     /// The 0/1 matrix of the true edges of `masks`.
@@ -123,7 +133,10 @@ impl EdgeMatrix {
     }
     /// Target variables (rows), time 0.
     pub fn targets(&self) -> Vec<Var> {
-        (0..self.d).map(|i| Var::g(i, 0)).chain(std::iter::once(Var::r(0))).collect()
+        (0..self.d)
+            .map(|i| Var::g(i, 0))
+            .chain(std::iter::once(Var::r(0)))
+            .collect()
     }
     /// Candidate variables (columns), time -1.
     pub fn candidates(&self) -> Vec<Var> {
@@ -135,7 +148,10 @@ impl EdgeMatrix {
     }
     /// Row of a target variable (`g_i@0` or `r@0`).
     pub fn row_of(&self, v: Var) -> Result<usize> {
-        let bad = |why: &str| CausalError::UnknownVariable { var: v, why: why.into() };
+        let bad = |why: &str| CausalError::UnknownVariable {
+            var: v,
+            why: why.into(),
+        };
         if v.time != 0 {
             return Err(bad("targets are at time 0"));
         }
@@ -147,7 +163,10 @@ impl EdgeMatrix {
     }
     /// Column of a candidate variable (`g_j@-1`, `a_k@-1`, `r@-1`).
     pub fn col_of(&self, v: Var) -> Result<usize> {
-        let bad = |why: &str| CausalError::UnknownVariable { var: v, why: why.into() };
+        let bad = |why: &str| CausalError::UnknownVariable {
+            var: v,
+            why: why.into(),
+        };
         if v.time != -1 {
             return Err(bad("candidates are at time -1"));
         }
@@ -182,16 +201,21 @@ impl EdgeMatrix {
         let mut out = Masks::empty(d, m).expect("d >= 1 by construction");
         for i in 0..d {
             for j in 0..d {
-                out.set_g_to_g(i, j, selected(self.values[(i, j)])).expect("in range");
+                out.set_g_to_g(i, j, selected(self.values[(i, j)]))
+                    .expect("in range");
             }
             for k in 0..m {
-                out.set_a_to_g(i, k, selected(self.values[(i, d + k)])).expect("in range");
+                out.set_a_to_g(i, k, selected(self.values[(i, d + k)]))
+                    .expect("in range");
             }
-            out.set_r_to_g(i, selected(self.values[(i, d + m)])).expect("in range");
-            out.set_g_to_r(i, selected(self.values[(d, i)])).expect("in range");
+            out.set_r_to_g(i, selected(self.values[(i, d + m)]))
+                .expect("in range");
+            out.set_g_to_r(i, selected(self.values[(d, i)]))
+                .expect("in range");
         }
         for k in 0..m {
-            out.set_a_to_r(k, selected(self.values[(d, d + k)])).expect("in range");
+            out.set_a_to_r(k, selected(self.values[(d, d + k)]))
+                .expect("in range");
         }
         out
     }
@@ -201,8 +225,12 @@ impl EdgeMatrix {
         let (d, m) = (self.d, self.m);
         let v = &self.values;
         BlockValues {
-            g_to_g: (0..d).map(|i| (0..d).map(|j| v[(i, j)]).collect()).collect(),
-            a_to_g: (0..d).map(|i| (0..m).map(|k| v[(i, d + k)]).collect()).collect(),
+            g_to_g: (0..d)
+                .map(|i| (0..d).map(|j| v[(i, j)]).collect())
+                .collect(),
+            a_to_g: (0..d)
+                .map(|i| (0..m).map(|k| v[(i, d + k)]).collect())
+                .collect(),
             r_to_g: (0..d).map(|i| v[(i, d + m)]).collect(),
             g_to_r: (0..d).map(|j| v[(d, j)]).collect(),
             a_to_r: (0..m).map(|k| v[(d, d + k)]).collect(),

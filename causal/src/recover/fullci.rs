@@ -10,11 +10,11 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::edges::EdgeMatrix;
-use super::preselect::{pc1, Pc1Params};
+use super::preselect::{Pc1Params, pc1};
 use crate::ci::{CiResult, CiTest};
 use crate::error::{CausalError, Result};
 use crate::masks::Masks;
-use crate::multitest::Correction;
+use crate::multitest::{Correction, adjust_p_values};
 use crate::var::Var;
 
 /// Which conditioning sets the tests use.
@@ -54,7 +54,12 @@ pub struct FullCiParams {
 
 impl Default for FullCiParams {
     fn default() -> Self {
-        FullCiParams { alpha: 0.05, correction: Correction::Holm, conditioning: Conditioning::Full, preselect: None }
+        FullCiParams {
+            alpha: 0.05,
+            correction: Correction::Holm,
+            conditioning: Conditioning::Full,
+            preselect: None,
+        }
     }
 }
 
@@ -105,7 +110,10 @@ pub struct Recovery {
 
 /// Candidates L_{t-1} for a given conditioning mode.
 fn candidates(d: usize, m: usize, cond: Conditioning) -> Vec<Var> {
-    let mut c: Vec<Var> = (0..d).map(|j| Var::g(j, -1)).chain((0..m).map(|k| Var::a(k, -1))).collect();
+    let mut c: Vec<Var> = (0..d)
+        .map(|j| Var::g(j, -1))
+        .chain((0..m).map(|k| Var::a(k, -1)))
+        .collect();
     if cond == Conditioning::Full {
         c.push(Var::r(-1));
     }
@@ -125,10 +133,17 @@ fn candidates(d: usize, m: usize, cond: Conditioning) -> Vec<Var> {
 pub fn full_ci(test: &dyn CiTest, d: usize, m: usize, params: &FullCiParams) -> Result<Recovery> {
     params.check()?;
     if d == 0 {
-        return Err(CausalError::InvalidParam { name: "d", value: "0".into(), allowed: ">= 1".into() });
+        return Err(CausalError::InvalidParam {
+            name: "d",
+            value: "0".into(),
+            allowed: ">= 1".into(),
+        });
     }
     let cands = candidates(d, m, params.conditioning);
-    let targets: Vec<Var> = (0..d).map(|i| Var::g(i, 0)).chain(std::iter::once(Var::r(0))).collect();
+    let targets: Vec<Var> = (0..d)
+        .map(|i| Var::g(i, 0))
+        .chain(std::iter::once(Var::r(0)))
+        .collect();
     let per_target: Vec<Result<Vec<(Var, CiResult)>>> = targets
         .par_iter()
         .map(|&y| {
@@ -172,7 +187,7 @@ pub fn full_ci(test: &dyn CiTest, d: usize, m: usize, params: &FullCiParams) -> 
         }
     }
     let raw: Vec<f64> = family.iter().map(|f| f.2).collect();
-    let adj = params.correction.adjust(&raw);
+    let adj = adjust_p_values(&raw, params.correction)?;
     let mut adjusted = EdgeMatrix::filled(d, m, 1.0);
     for ((y, x, _), a) in family.iter().zip(&adj) {
         adjusted.set(*y, *x, *a)?;

@@ -38,16 +38,28 @@ impl Confusion {
     }
     /// tp / (tp + fp), 1 if nothing predicted.
     pub fn precision(&self) -> f64 {
-        if self.tp + self.fp == 0 { 1.0 } else { self.tp as f64 / (self.tp + self.fp) as f64 }
+        if self.tp + self.fp == 0 {
+            1.0
+        } else {
+            self.tp as f64 / (self.tp + self.fp) as f64
+        }
     }
     /// tp / (tp + fn), 1 if nothing to find.
     pub fn recall(&self) -> f64 {
-        if self.tp + self.fn_ == 0 { 1.0 } else { self.tp as f64 / (self.tp + self.fn_) as f64 }
+        if self.tp + self.fn_ == 0 {
+            1.0
+        } else {
+            self.tp as f64 / (self.tp + self.fn_) as f64
+        }
     }
     /// Harmonic mean of precision and recall (0 when both are 0).
     pub fn f1(&self) -> f64 {
         let (p, r) = (self.precision(), self.recall());
-        if p + r == 0.0 { 0.0 } else { 2.0 * p * r / (p + r) }
+        if p + r == 0.0 {
+            0.0
+        } else {
+            2.0 * p * r / (p + r)
+        }
     }
     /// Number of disagreements (fp + fn).
     pub fn errors(&self) -> usize {
@@ -70,7 +82,12 @@ pub struct BlockScore {
 
 impl From<Confusion> for BlockScore {
     fn from(c: Confusion) -> Self {
-        BlockScore { confusion: c, precision: c.precision(), recall: c.recall(), f1: c.f1() }
+        BlockScore {
+            confusion: c,
+            precision: c.precision(),
+            recall: c.recall(),
+            f1: c.f1(),
+        }
     }
 }
 
@@ -117,13 +134,18 @@ pub fn compare_masks(truth: &Masks, est: &Masks) -> Result<RecoveryMetrics> {
         });
     }
     let (t, e) = (EdgeMatrix::from_masks(truth), EdgeMatrix::from_masks(est));
-    let mut per: BTreeMap<Block, Confusion> = Block::ALL.iter().map(|&b| (b, Confusion::default())).collect();
+    let mut per: BTreeMap<Block, Confusion> = Block::ALL
+        .iter()
+        .map(|&b| (b, Confusion::default()))
+        .collect();
     let targets = t.targets();
     let cands = t.candidates();
     for (r, tv) in targets.iter().enumerate() {
         for (c, cv) in cands.iter().enumerate() {
             if let Some(b) = Block::of(tv.node, cv.node) {
-                per.get_mut(&b).expect("all blocks present").add(t.values()[(r, c)] > 0.5, e.values()[(r, c)] > 0.5);
+                per.get_mut(&b)
+                    .expect("all blocks present")
+                    .add(t.values()[(r, c)] > 0.5, e.values()[(r, c)] > 0.5);
             }
         }
     }
@@ -136,7 +158,10 @@ pub fn compare_masks(truth: &Masks, est: &Masks) -> Result<RecoveryMetrics> {
     }
     let (gt, ge) = (g_min(truth), g_min(est));
     Ok(RecoveryMetrics {
-        per_block: per.iter().map(|(b, c)| (b.name().to_string(), BlockScore::from(*c))).collect(),
+        per_block: per
+            .iter()
+            .map(|(b, c)| (b.name().to_string(), BlockScore::from(*c)))
+            .collect(),
         overall: overall.into(),
         shd: overall.errors(),
         exact: overall.errors() == 0,
@@ -164,7 +189,11 @@ pub fn compare_sets(truth: &[usize], est: &[usize]) -> SetComparison {
     for i in 0..universe {
         c.add(truth.contains(&i), est.contains(&i));
     }
-    SetComparison { exact: c.errors() == 0, precision: c.precision(), recall: c.recall() }
+    SetComparison {
+        exact: c.errors() == 0,
+        precision: c.precision(),
+        recall: c.recall(),
+    }
 }
 
 #[cfg(test)]

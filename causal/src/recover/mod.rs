@@ -11,6 +11,8 @@ pub mod metrics;
 pub mod preselect;
 
 pub use edges::{Block, BlockValues, EdgeMatrix};
-pub use fullci::{full_ci, Conditioning, FullCiParams, Recovery};
-pub use metrics::{compare_masks, compare_sets, BlockScore, Confusion, RecoveryMetrics, SetComparison};
-pub use preselect::{pc1, Pc1Params};
+pub use fullci::{Conditioning, FullCiParams, Recovery, full_ci};
+pub use metrics::{
+    BlockScore, Confusion, RecoveryMetrics, SetComparison, compare_masks, compare_sets,
+};
+pub use preselect::{Pc1Params, pc1};

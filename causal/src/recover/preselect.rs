@@ -28,7 +28,10 @@ pub struct Pc1Params {
 
 impl Default for Pc1Params {
     fn default() -> Self {
-        Pc1Params { alpha_pc: 0.2, max_conds_dim: None }
+        Pc1Params {
+            alpha_pc: 0.2,
+            max_conds_dim: None,
+        }
     }
 }
 
@@ -68,7 +71,12 @@ pub fn pc1(test: &dyn CiTest, y: Var, candidates: &[Var], params: &Pc1Params) ->
         let mut remove = vec![false; parents.len()];
         let snapshot: Vec<Var> = parents.iter().map(|(v, _)| *v).collect();
         for (idx, x) in snapshot.iter().enumerate() {
-            let z: Vec<Var> = snapshot.iter().copied().filter(|v| v != x).take(p).collect();
+            let z: Vec<Var> = snapshot
+                .iter()
+                .copied()
+                .filter(|v| v != x)
+                .take(p)
+                .collect();
             let res = test.test(*x, y, &z)?;
             let stat = res.statistic.abs();
             if stat < parents[idx].1 {
