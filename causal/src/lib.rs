@@ -13,14 +13,23 @@
 
 pub mod ci;
 pub mod data;
+pub mod dsep;
 pub mod error;
+pub mod graph;
 pub mod masks;
+pub mod theorem1;
 pub mod theory;
 pub mod var;
 
-pub use ci::{CiResult, CiTest};
+pub use ci::{CiResult, CiTest, DsepOracle};
 pub use data::{LaggedData, gram};
+pub use dsep::{DsepGraph, DsepResult, Method, check_active_path};
 pub use error::{CausalError, Result};
+pub use graph::{Dag, Dbn, Unrolled, summary_graph};
 pub use masks::{Masks, MasksData};
+pub use theorem1::{
+    ActionConditioning, Form, NecessityCheck, SufficiencyViolation, Theorem1Config, Theorem1Report,
+    default_horizon, paper_form_theorem1, reward_path_depth, theorem1, theorem1_do, theorem1_with,
+};
 pub use theory::{SufficientSet, compact_set, distractors, g_min, g_min_mask, sufficient_set};
 pub use var::{Node, Var, parse_var_list};

@@ -8,6 +8,10 @@
 //! [0, 1] and is never NaN; the result is symmetric in X and Y and invariant to the order of Z;
 //! unknown variables, X = Y, or X/Y inside Z are a typed error naming the variable.
 
+pub mod dsep_oracle;
+
+pub use dsep_oracle::DsepOracle;
+
 use serde::{Deserialize, Serialize};
 
 use crate::error::Result;

@@ -1,0 +1,483 @@
+//! Theorem 1 of the paper (§3.1, proof in Appendix B) checked on the unrolled DBN, in its
+//! corrected form (DESIGN §4) and in the paper's form, with a witness path for every violation.
+//!
+//! **Corrected statement.** S_t = g^min_t ∪ {r_t if some r→g edge enters g^min}. If actions are
+//! exogenous, or the behavior policy reads only g^min, then
+//! - *sufficiency*: every j ∉ g^min has g_{j,t} ⟂ r_{t+k} | S_t (∪ actions a_{t..t+k-1}) for
+//!   every k ≥ 1;
+//! - *necessity*: every i ∈ g^min has some k ≥ 1 with g_{i,t} not ⟂ r_{t+k} | S_t \ {g_{i,t}}.
+//!
+//! **Paper form.** The same with S_t replaced by g^min_t (no r_t). It fails under reward
+//! feedback into g^min (erratum E1): for g0 → r, r → g0, g0 → g1 the path
+//! g_{1,t} ← g_{0,t-1} → r_t → g_{0,t+1} → r_{t+2} is open given g_{0,t}.
+//!
+//! **What the check conditions on.** Sufficiency is tested twice for every (j, k): given
+//! S_t alone, and given S_t ∪ {a_{l,s} : all l, t ≤ s ≤ t+k-1}. These are the two extremes of
+//! "∪ any actions": with exogenous actions, actions are roots, and conditioning on a root only
+//! blocks paths (a root is never a collider nor an ancestor of one), so the first test implies
+//! the second and every intermediate subset. When the policy reads only g^min, every path from
+//! g_{j,t} to the future must cross slice t through S_t, a non-minimal latent (whose
+//! descendants are non-minimal latents, never in An(Z)) or a_t (whose parents are in S_t), so
+//! every subset of actions is covered as well. A behavior policy reading a non-minimal latent
+//! (erratum E2) opens a directed path g_{j,t} → a_t → … → r without action conditioning, and a
+//! collider a_{t+s} ← g_{l,t+s} with it; both variants are reported. Under do(a)
+//! ([`Theorem1Config::intervened`]) the policy edges are removed and the statement holds.
+//!
+//! **Where.** The check runs at one time t (default ⌊H/2⌋, so the past t-1, t-2, … is part of
+//! the graph) for lags k = 1..=H-t. Necessity needs H - t ≥ L, the longest shortest directed
+//! path (in edges) from a g^min latent to r in the summary graph; a shorter horizon is an
+//! error, not a reported violation. [`default_horizon`] gives a horizon long enough for both
+//! directions on every structure with d latents.
+
+use std::fmt;
+
+use serde::{Deserialize, Serialize};
+
+use crate::dsep::DsepResult;
+use crate::error::{CausalError, Result};
+use crate::graph::Unrolled;
+use crate::masks::Masks;
+use crate::theory::{SufficientSet, g_min, g_min_mask, sufficient_set};
+use crate::var::Var;
+
+/// Which conditioning set the check uses at slice t.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
+pub enum Form {
+    /// S_t = g^min_t ∪ {r_t if reward feedback into g^min} (DESIGN §4).
+    #[default]
+    Corrected,
+    /// g^min_t alone, as printed in the paper.
+    Paper,
+}
+
+/// Which actions are added to the conditioning set of a sufficiency test.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum ActionConditioning {
+    /// No actions.
+    None,
+    /// Every action dimension at times t..=t+k-1.
+    All,
+}
+
+/// Parameters of a Theorem 1 check.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Theorem1Config {
+    /// Horizon H: the graph has slices 0..=H.
+    pub horizon: usize,
+    /// The time t of the check; `None` = ⌊H/2⌋. Must satisfy 1 ≤ t ≤ H - 1.
+    pub t: Option<usize>,
+    /// Conditioning set: corrected S_t or the paper's g^min_t.
+    pub form: Form,
+    /// Check on the mutilated graph do(a) (policy edges removed).
+    pub intervened: bool,
+}
+
+impl Theorem1Config {
+    /// Corrected form, observational graph, t = ⌊H/2⌋.
+    pub fn new(horizon: usize) -> Self {
+        Theorem1Config {
+            horizon,
+            t: None,
+            form: Form::Corrected,
+            intervened: false,
+        }
+    }
+    /// The paper's form (condition on g^min_t only).
+    pub fn paper_form(mut self) -> Self {
+        self.form = Form::Paper;
+        self
+    }
+    /// On the mutilated graph do(a).
+    pub fn intervened(mut self) -> Self {
+        self.intervened = true;
+        self
+    }
+    /// At time `t` instead of ⌊H/2⌋.
+    pub fn at(mut self, t: usize) -> Self {
+        self.t = Some(t);
+        self
+    }
+}
+
+/// A non-minimal latent d-connected to a future reward given the conditioning set.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct SufficiencyViolation {
+    /// The latent index j ∉ g^min.
+    pub latent: usize,
+    /// The lag k (the reward is r_{t+k}).
+    pub k: usize,
+    /// Whether actions a_{t..t+k-1} were conditioned on.
+    pub actions: ActionConditioning,
+    /// g_{j,t}.
+    pub x: Var,
+    /// r_{t+k}.
+    pub y: Var,
+    /// The full conditioning set.
+    pub given: Vec<Var>,
+    /// An active path from `x` to `y` given `given`, node by node.
+    pub witness: Vec<Var>,
+    /// The witness with edge directions (`g1@3 ← g0@2 → r@3`).
+    pub witness_text: String,
+}
+
+/// The necessity test of one latent i ∈ g^min.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct NecessityCheck {
+    /// The latent index i ∈ g^min.
+    pub latent: usize,
+    /// The conditioning set S_t \ {g_{i,t}} (or g^min_t \ {g_{i,t}} in the paper form).
+    pub given: Vec<Var>,
+    /// The smallest k with g_{i,t} not ⟂ r_{t+k}, or `None` (a violation) if there is none in
+    /// 1..=H-t.
+    pub k: Option<usize>,
+    /// The active path to r_{t+k} for that k.
+    pub witness: Option<Vec<Var>>,
+    /// The witness with edge directions.
+    pub witness_text: Option<String>,
+}
+
+/// The outcome of a Theorem 1 check on the unrolled graph.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Theorem1Report {
+    /// Conditioning form checked.
+    pub form: Form,
+    /// Whether the graph was the mutilated do(a) graph.
+    pub intervened: bool,
+    /// Horizon H.
+    pub horizon: usize,
+    /// Time t of the check.
+    pub t: usize,
+    /// g^min.
+    pub g_min: Vec<usize>,
+    /// S_t of corrected Theorem 1 (also reported for the paper form).
+    pub sufficient_set: SufficientSet,
+    /// The conditioning set used at slice t (S_t, or g^min_t in the paper form).
+    pub conditioning: Vec<Var>,
+    /// Latents read by the behavior policy in the checked graph (empty if exogenous or do(a)).
+    pub policy_reads: Vec<usize>,
+    /// Whether the theorem's assumption holds: exogenous actions (or do(a)), or a policy that
+    /// reads only g^min.
+    pub assumption_holds: bool,
+    /// Number of d-separation queries of the sufficiency part.
+    pub sufficiency_tests: usize,
+    /// Every sufficiency violation, with its witness.
+    pub sufficiency_violations: Vec<SufficiencyViolation>,
+    /// One entry per i ∈ g^min.
+    pub necessity: Vec<NecessityCheck>,
+}
+
+impl Theorem1Report {
+    /// Sufficiency holds (no violation).
+    pub fn sufficiency_holds(&self) -> bool {
+        self.sufficiency_violations.is_empty()
+    }
+    /// Necessity holds (every g^min latent reaches some future reward).
+    pub fn necessity_holds(&self) -> bool {
+        self.necessity.iter().all(|c| c.k.is_some())
+    }
+    /// Both parts hold.
+    pub fn holds(&self) -> bool {
+        self.sufficiency_holds() && self.necessity_holds()
+    }
+    /// The necessity checks that failed.
+    pub fn necessity_violations(&self) -> impl Iterator<Item = &NecessityCheck> {
+        self.necessity.iter().filter(|c| c.k.is_none())
+    }
+}
+
+fn fmt_set(v: &[Var]) -> String {
+    let s: Vec<String> = v.iter().map(Var::to_string).collect();
+    format!("{{{}}}", s.join(", "))
+}
+
+fn fmt_idx(v: &[usize]) -> String {
+    let s: Vec<String> = v.iter().map(|i| format!("g{i}")).collect();
+    format!("{{{}}}", s.join(", "))
+}
+
+impl fmt::Display for Theorem1Report {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let form = match self.form {
+            Form::Corrected => "corrected form, conditioning on S_t",
+            Form::Paper => "paper form, conditioning on g^min_t only",
+        };
+        let graph = if self.intervened {
+            "do(a) graph"
+        } else {
+            "observational graph"
+        };
+        writeln!(
+            f,
+            "Theorem 1 ({form}; {graph}; slices 0..={}, t = {}): {}",
+            self.horizon,
+            self.t,
+            if self.holds() { "HOLDS" } else { "FAILS" }
+        )?;
+        writeln!(
+            f,
+            "  conditioning set at t: {}",
+            fmt_set(&self.conditioning)
+        )?;
+        if self.policy_reads.is_empty() {
+            writeln!(f, "  actions: exogenous roots")?;
+        } else {
+            writeln!(
+                f,
+                "  behavior policy reads {}{}",
+                fmt_idx(&self.policy_reads),
+                if self.assumption_holds {
+                    " (within g^min: assumption holds)"
+                } else {
+                    " (outside g^min: assumption of Theorem 1 violated, erratum E2)"
+                }
+            )?;
+        }
+        writeln!(
+            f,
+            "  sufficiency ({} queries: non-minimal g_j,t vs r_t+k, k = 1..={}, without and with actions a_t..a_t+k-1): {}",
+            self.sufficiency_tests,
+            self.horizon - self.t,
+            if self.sufficiency_holds() {
+                "holds".to_string()
+            } else {
+                format!("{} violations", self.sufficiency_violations.len())
+            }
+        )?;
+        for v in &self.sufficiency_violations {
+            let a = match v.actions {
+                ActionConditioning::None => "",
+                ActionConditioning::All => " (with actions)",
+            };
+            writeln!(
+                f,
+                "    {} not ⟂ {} | {}{a}: {}",
+                v.x,
+                v.y,
+                fmt_set(&v.given),
+                v.witness_text
+            )?;
+        }
+        writeln!(
+            f,
+            "  necessity (g_i,t vs some r_t+k given the set without g_i,t): {}",
+            if self.necessity_holds() {
+                "holds"
+            } else {
+                "FAILS"
+            }
+        )?;
+        for c in &self.necessity {
+            match (&c.k, &c.witness_text) {
+                (Some(k), Some(w)) => writeln!(f, "    g{} reaches r at k = {k}: {w}", c.latent)?,
+                _ => writeln!(
+                    f,
+                    "    g{}@{} is d-separated from every r_t+k, k = 1..={}, given {}",
+                    c.latent,
+                    self.t,
+                    self.horizon - self.t,
+                    fmt_set(&c.given)
+                )?,
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The longest shortest directed path (in edges) from a g^min latent to r in the summary graph
+/// (0 when g^min is empty). Necessity at time t needs H - t ≥ this.
+pub fn reward_path_depth(masks: &Masks) -> usize {
+    let d = masks.d();
+    let mut dist = vec![usize::MAX; d];
+    let mut queue: Vec<usize> = (0..d).filter(|&i| masks.g_to_r(i)).collect();
+    for &i in &queue {
+        dist[i] = 1;
+    }
+    let mut head = 0;
+    while head < queue.len() {
+        let l = queue[head];
+        head += 1;
+        for j in 0..d {
+            if masks.g_to_g(l, j) && dist[j] == usize::MAX {
+                dist[j] = dist[l] + 1;
+                queue.push(j);
+            }
+        }
+    }
+    dist.into_iter()
+        .filter(|&x| x != usize::MAX)
+        .max()
+        .unwrap_or(0)
+}
+
+/// A horizon long enough for every check on structures with `masks.d()` latents: H = 4(d+1),
+/// so t = 2(d+1) has 2(d+1) past and future slices (open paths found by the check have length
+/// at most about 2d + 1 in each direction).
+pub fn default_horizon(masks: &Masks) -> usize {
+    4 * (masks.d() + 1)
+}
+
+/// Corrected Theorem 1 on the observational graph at t = ⌊H/2⌋.
+///
+/// # Errors
+/// As [`theorem1_with`].
+///
+/// ```
+/// use adacred_causal::{Masks, theorem1, paper_form_theorem1};
+/// // E1: g0 -> r, r -> g0, g0 -> g1
+/// let mut m = Masks::empty(2, 0).unwrap();
+/// m.set_g_to_r(0, true).unwrap();
+/// m.set_r_to_g(0, true).unwrap();
+/// m.set_g_to_g(1, 0, true).unwrap();
+/// assert!(theorem1(&m, 8).unwrap().holds());
+/// let paper = paper_form_theorem1(&m, 8).unwrap();
+/// assert!(!paper.holds());
+/// assert_eq!(paper.sufficiency_violations[0].witness_text, "g1@4 ← g0@3 → r@4 → g0@5 → r@6");
+/// ```
+pub fn theorem1(masks: &Masks, horizon: usize) -> Result<Theorem1Report> {
+    theorem1_with(masks, &Theorem1Config::new(horizon))
+}
+
+/// The paper's form of Theorem 1 (conditioning on g^min_t alone) on the observational graph.
+///
+/// # Errors
+/// As [`theorem1_with`].
+pub fn paper_form_theorem1(masks: &Masks, horizon: usize) -> Result<Theorem1Report> {
+    theorem1_with(masks, &Theorem1Config::new(horizon).paper_form())
+}
+
+/// Corrected Theorem 1 on the mutilated graph do(a) (erratum E2 says it holds there).
+///
+/// # Errors
+/// As [`theorem1_with`].
+pub fn theorem1_do(masks: &Masks, horizon: usize) -> Result<Theorem1Report> {
+    theorem1_with(masks, &Theorem1Config::new(horizon).intervened())
+}
+
+/// Checks Theorem 1 as configured (module docs say exactly what is tested).
+///
+/// # Errors
+/// [`CausalError::InvalidParam`] (`t`) unless 1 ≤ t ≤ H - 1; (`horizon`) if H - t is smaller
+/// than [`reward_path_depth`] (necessity could not be decided) or the graph is too large.
+pub fn theorem1_with(masks: &Masks, cfg: &Theorem1Config) -> Result<Theorem1Report> {
+    let h = cfg.horizon;
+    let t = cfg.t.unwrap_or(h / 2);
+    if h < 2 || t < 1 || t >= h {
+        return Err(CausalError::InvalidParam {
+            name: "t",
+            value: format!("{t} (horizon {h})"),
+            allowed: "1 ≤ t ≤ horizon - 1 (so the check has a past slice and a future reward)"
+                .into(),
+        });
+    }
+    let depth = reward_path_depth(masks);
+    if h - t < depth {
+        return Err(CausalError::InvalidParam {
+            name: "horizon",
+            value: h.to_string(),
+            allowed: format!(
+                "horizon - t ≥ {depth} (a g^min latent needs {depth} steps to reach r; \
+                 with t = ⌊H/2⌋ use horizon ≥ {})",
+                2 * depth
+            ),
+        });
+    }
+    let u = if cfg.intervened {
+        Unrolled::intervened(masks, h)?
+    } else {
+        Unrolled::new(masks, h)?
+    };
+    let ti = t as i64;
+    let gm = g_min(masks);
+    let gm_mask = g_min_mask(masks);
+    let ss = sufficient_set(masks);
+    let mut cond: Vec<Var> = gm.iter().map(|&i| Var::g(i, ti)).collect();
+    if cfg.form == Form::Corrected && ss.reward {
+        cond.push(Var::r(ti));
+    }
+    let policy_reads: Vec<usize> = if cfg.intervened || !masks.has_policy() {
+        Vec::new()
+    } else {
+        (0..masks.d())
+            .filter(|&j| (0..masks.m()).any(|k| masks.policy(k, j)))
+            .collect()
+    };
+    let assumption_holds = policy_reads.iter().all(|&j| gm_mask[j]);
+
+    let kmax = h - t;
+    let mut tests = 0;
+    let mut violations = Vec::new();
+    for j in (0..masks.d()).filter(|&j| !gm_mask[j]) {
+        let x = Var::g(j, ti);
+        for k in 1..=kmax {
+            let y = Var::r(ti + k as i64);
+            // with m = 0 both variants are the same query
+            let variants: &[ActionConditioning] = if masks.m() == 0 {
+                &[ActionConditioning::None]
+            } else {
+                &[ActionConditioning::None, ActionConditioning::All]
+            };
+            for &actions in variants {
+                let mut given = cond.clone();
+                if actions == ActionConditioning::All {
+                    for s in ti..ti + k as i64 {
+                        given.extend((0..masks.m()).map(|l| Var::a(l, s)));
+                    }
+                }
+                tests += 1;
+                let r = u.d_separated(&[x], &[y], &given)?;
+                if let DsepResult {
+                    separated: false,
+                    witness: Some(w),
+                } = r
+                {
+                    violations.push(SufficiencyViolation {
+                        latent: j,
+                        k,
+                        actions,
+                        x,
+                        y,
+                        witness_text: u.format_path(&w),
+                        witness: w,
+                        given,
+                    });
+                }
+            }
+        }
+    }
+    let mut necessity = Vec::new();
+    for &i in &gm {
+        let x = Var::g(i, ti);
+        let given: Vec<Var> = cond.iter().copied().filter(|&v| v != x).collect();
+        let mut check = NecessityCheck {
+            latent: i,
+            given,
+            k: None,
+            witness: None,
+            witness_text: None,
+        };
+        for k in 1..=kmax {
+            let r = u.d_separated(&[x], &[Var::r(ti + k as i64)], &check.given)?;
+            if let Some(w) = r.witness {
+                check.k = Some(k);
+                check.witness_text = Some(u.format_path(&w));
+                check.witness = Some(w);
+                break;
+            }
+        }
+        necessity.push(check);
+    }
+    Ok(Theorem1Report {
+        form: cfg.form,
+        intervened: cfg.intervened,
+        horizon: h,
+        t,
+        g_min: gm,
+        sufficient_set: ss,
+        conditioning: cond,
+        policy_reads,
+        assumption_holds,
+        sufficiency_tests: tests,
+        sufficiency_violations: violations,
+        necessity,
+    })
+}
