@@ -9,7 +9,7 @@
 //! other two implementations. Cost is exponential in general: for small graphs and tests only;
 //! the search gives up with an error after a step budget.
 
-use crate::dsep::{DsepGraph, DsepResult, IN_Y, IN_Z, prepare};
+use crate::dsep::{DsepGraph, DsepResult, IN_X, IN_Y, IN_Z, prepare};
 use crate::error::{CausalError, Result};
 use crate::graph::Dag;
 
@@ -69,9 +69,15 @@ pub fn d_separated_with_budget<G: DsepGraph + ?Sized>(
         let found = s.extend()?;
         s.on_path[x0] = false;
         if found {
+            // start at the last X node on the path, so the interior avoids X
+            let start = s
+                .path
+                .iter()
+                .rposition(|&i| q.marks[i] & IN_X != 0)
+                .unwrap_or(0);
             return Ok(DsepResult {
                 separated: false,
-                witness: Some(s.path.iter().map(|&i| g.node(i)).collect()),
+                witness: Some(s.path[start..].iter().map(|&i| g.node(i)).collect()),
             });
         }
     }
