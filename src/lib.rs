@@ -13,6 +13,7 @@ pub use adacred_causal as causal;
 pub use adacred_model as model;
 pub use adacred_synthetic as synthetic;
 
+pub mod errata;
 pub mod sweep;
 
 use std::io::Write;

@@ -3,6 +3,9 @@
 
 use clap::{Parser, Subcommand};
 
+#[path = "cli/errata.rs"]
+mod errata_cmd;
+
 /// Executable, checked causal theory of the AdaCred paper.
 #[derive(Parser)]
 #[command(name = "adacred", version, about)]
@@ -15,6 +18,8 @@ struct Cli {
 enum Command {
     /// Generate the embedded default latent MDP and verify the theory on it.
     Verify,
+    /// The errata E1–E6 with minimal counterexamples found and checked at run time.
+    Errata(errata_cmd::ErrataArgs),
 }
 
 fn main() -> anyhow::Result<()> {
@@ -23,6 +28,7 @@ fn main() -> anyhow::Result<()> {
         Command::Verify => {
             println!("adacred verify");
         }
+        Command::Errata(a) => errata_cmd::run(&a)?,
     }
     Ok(())
 }
