@@ -512,23 +512,33 @@ pub fn e3_model(masks: &Masks) -> Result<(DMatrix<f64>, DMatrix<f64>, DMatrix<f6
     Ok((a, b, q, DMatrix::identity(m, m)))
 }
 
-/// Latents with a directed path from some action (a → g edges, then g → g edges).
-fn action_reachable(masks: &Masks) -> Vec<bool> {
+/// Autonomous latents: their weakly connected component of the g→g graph has no a→g edge, so
+/// their dynamics are untouched by actions and do not feed any action-driven latent.
+pub fn autonomous(masks: &Masks) -> Vec<bool> {
     let d = masks.d();
-    let mut reach: Vec<bool> = (0..d)
-        .map(|i| (0..masks.m()).any(|k| masks.a_to_g(i, k)))
-        .collect();
-    let mut changed = true;
-    while changed {
-        changed = false;
-        for i in 0..d {
-            if !reach[i] && (0..d).any(|j| reach[j] && masks.g_to_g(i, j)) {
-                reach[i] = true;
-                changed = true;
+    let mut comp: Vec<usize> = (0..d).collect();
+    fn find(c: &mut [usize], i: usize) -> usize {
+        if c[i] != i {
+            let r = find(c, c[i]);
+            c[i] = r;
+        }
+        c[i]
+    }
+    for i in 0..d {
+        for j in 0..d {
+            if masks.g_to_g(i, j) {
+                let (a, b) = (find(&mut comp, i), find(&mut comp, j));
+                comp[a] = b;
             }
         }
     }
-    reach
+    let driven: Vec<usize> = (0..d)
+        .filter(|&i| (0..masks.m()).any(|k| masks.a_to_g(i, k)))
+        .map(|i| find(&mut comp, i))
+        .collect();
+    (0..d)
+        .map(|i| !driven.contains(&find(&mut comp, i)))
+        .collect()
 }
 
 const E3_PAPER: &str = "§3.1 Theorem 1 (\"only these latent state components are necessary to maximize the expected future rewards\") and App. B.1 \"Minimality and Sufficiency\" (g^min \"guarantees that the agent can make optimal decisions\").";
@@ -556,12 +566,12 @@ pub fn e3() -> Result<Erratum> {
         if support.is_empty() {
             return Ok(None);
         }
-        let reach = action_reachable(&ms);
+        let auto = autonomous(&ms);
         let gm = g_min(&ms);
         let unread: Vec<usize> = gm.iter().copied().filter(|i| !support.contains(i)).collect();
         Ok(unread
             .iter()
-            .find(|&&i| !reach[i])
+            .find(|&&i| auto[i])
             .map(|&i| (k.clone(), i)))
     })?;
     let mut masks = masks;
@@ -608,8 +618,8 @@ pub fn e3() -> Result<Erratum> {
         corrected: E3_CORRECTED,
         property: E3_PROPERTY,
         explanation: format!(
-            "g{unread} ∈ g^min predicts r (the path above is active given the rest of S_t), but no \
-             action reaches it and its cost is additive, so the LQR gain a = −K g has a zero \
+            "g{unread} ∈ g^min predicts r (the path above is active given the rest of S_t), but it is \
+             autonomous (its g→g component has no action input) and its cost is additive, so the LQR gain a = −K g has a zero \
              column for it (model: self-loops 0.5, other g→g 0.4, a→g 1, Q = diag(c_gr), R = I, \
              γ = {E3_DISCOUNT})"
         ),
