@@ -404,11 +404,20 @@ pub fn sem_on(masks: &Masks, mags: &[f64], signs: &[bool]) -> LinearGaussianSem 
 pub const WEIGHT_POOL: usize = MAX_D * MAX_D + 2 * MAX_D * MAX_M + 2 * MAX_D + MAX_M;
 
 /// Generic stable linear-Gaussian SEMs on masks from `space` (exogenous actions: the policy
-/// block of `space` is dropped).
+/// block of `space` is dropped), magnitudes in [`W_MIN`, `W_MAX`].
 pub fn sems(space: MaskSpace) -> impl Strategy<Value = SemCase> {
+    sems_with(space, W_MIN, W_MAX)
+}
+
+/// As [`sems`] with magnitudes drawn from [lo, hi] (weak edges: small faithfulness margins).
+///
+/// # Panics
+/// If not 0 < lo ≤ hi.
+pub fn sems_with(space: MaskSpace, lo: f64, hi: f64) -> impl Strategy<Value = SemCase> {
+    assert!(lo > 0.0 && lo <= hi, "weight range must satisfy 0 < lo <= hi");
     (
         masks(space),
-        proptest::collection::vec(W_MIN..=W_MAX, WEIGHT_POOL),
+        proptest::collection::vec(lo..=hi, WEIGHT_POOL),
         proptest::collection::vec(any::<bool>(), WEIGHT_POOL),
     )
         .prop_map(|(s, mags, signs)| {

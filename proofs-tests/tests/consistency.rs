@@ -14,7 +14,9 @@
 
 use adacred_causal::FisherZ;
 use adacred_causal::recover::{FullCiParams, compare_masks, full_ci};
-use adacred_proofs_tests::strategies::{MaskSpace, SemCase, config, sems};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use adacred_proofs_tests::strategies::{MaskSpace, SemCase, config, sems_with};
 use proptest::prelude::*;
 use proptest::test_runner::TestRunner;
 
@@ -22,18 +24,24 @@ const ALPHA: f64 = 1e-3;
 const SIZES: [usize; 3] = [2_000, 20_000, 200_000];
 const SEEDS: [u64; 3] = [11, 22, 33];
 
+/// Weak weights (magnitudes in [0.08, 0.35]) so margins fall near 0.05–0.2 and n = 2k misses
+/// edges: the monotonicity is exercised, not vacuous.
+const WEAK: (f64, f64) = (0.08, 0.35);
+
+static ERRORS_AT_2K: AtomicUsize = AtomicUsize::new(0);
+
 fn fail(e: impl std::fmt::Display) -> TestCaseError {
     TestCaseError::fail(e.to_string())
 }
 
 #[test]
 fn fisher_z_fullci_errors_shrink_with_n_and_vanish_at_200k() {
-    let mut cfg = config(6);
+    let mut cfg = config(8);
     cfg.cases = cfg.cases.min(64);
     let mut runner = TestRunner::new(cfg);
     let space = MaskSpace::default().d(2..=5).m(0..=2);
     runner
-        .run(&sems(space), |c: SemCase| {
+        .run(&sems_with(space, WEAK.0, WEAK.1), |c: SemCase| {
             let pop = c.sem.population().map_err(fail)?;
             let Some(margin) = pop.faithfulness_margin().map_err(fail)? else {
                 return Ok(());
@@ -62,6 +70,9 @@ fn fisher_z_fullci_errors_shrink_with_n_and_vanish_at_200k() {
                         prop_assert!(metrics.exact, "n = {n}, seed {seed}: shd {}\n{}", metrics.shd, rec.masks);
                     }
                 }
+                if n == SIZES[0] {
+                    ERRORS_AT_2K.fetch_add(total, Ordering::Relaxed);
+                }
                 mean.push(total as f64 / SEEDS.len() as f64);
             }
             println!("margin {:.3} (needs n ≈ {needed}): mean SHD {mean:?}", margin.margin);
@@ -69,4 +80,8 @@ fn fisher_z_fullci_errors_shrink_with_n_and_vanish_at_200k() {
             Ok(())
         })
         .unwrap_or_else(|e| panic!("{e}"));
+    assert!(
+        ERRORS_AT_2K.load(Ordering::Relaxed) > 0,
+        "no case had errors at n = 2k: the monotonicity was not exercised"
+    );
 }
