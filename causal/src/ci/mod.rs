@@ -17,6 +17,7 @@ use serde::{Deserialize, Serialize};
 pub mod checks;
 pub mod fisher_z;
 pub mod g2;
+pub mod kind;
 pub(crate) mod partial_corr;
 pub mod pop_oracle;
 pub mod rcit;
@@ -24,6 +25,7 @@ pub mod student_t;
 
 pub use fisher_z::FisherZ;
 pub use g2::G2;
+pub use kind::TestKind;
 pub use partial_corr::PIVOT_TOL;
 pub use pop_oracle::PopulationOracle;
 pub use rcit::{Rcit, RcitParams};

@@ -9,6 +9,7 @@ pub mod edges;
 pub mod fullci;
 pub mod metrics;
 pub mod preselect;
+pub mod render;
 
 pub use edges::{Block, BlockValues, EdgeMatrix};
 pub use fullci::{Conditioning, FullCiParams, Recovery, full_ci};

@@ -1,0 +1,176 @@
+//! `adacred recover` and `adacred ci-test`: structure recovery and single CI tests on a dataset.
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result};
+use clap::Args;
+use serde_json::json;
+
+use adacred_causal::recover::{compare_masks, full_ci, render_comparison, Conditioning, FullCiParams, Pc1Params};
+use adacred_causal::{parse_var_list, Correction, TestKind};
+
+use super::data::LoadedData;
+
+/// Recover the lagged causal structure of a dataset by FullCI (corrected Theorem 2).
+#[derive(Debug, Args)]
+#[command(after_help = "Example:\n  adacred generate --seed 1 --out data/ex1\n  adacred recover --data data/ex1 --test fisher-z --alpha 0.05 --correction holm")]
+pub struct RecoverArgs {
+    /// Dataset directory (from `adacred generate`) or a trajectories CSV / NPY file.
+    #[arg(long)]
+    pub data: PathBuf,
+    /// CI test: fisher-z, student-t, g2, rcit, oracle-dsep, oracle-pop.
+    #[arg(long, default_value = "fisher-z")]
+    pub test: String,
+    /// Decision level after correction.
+    #[arg(long, default_value_t = 0.05)]
+    pub alpha: f64,
+    /// Multiple-testing correction: none, bonferroni, holm, bh, by.
+    #[arg(long, default_value = "holm")]
+    pub correction: String,
+    /// Conditioning sets: full (corrected Theorem 2) or paper-form (erratum E4).
+    #[arg(long, default_value = "full")]
+    pub conditioning: String,
+    /// Run the PC1 parent preselection (PCMCI) first, with this alpha_pc.
+    #[arg(long)]
+    pub preselect: Option<f64>,
+    /// Seed of randomized tests (rcit).
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Print the estimate as JSON (masks.json schema + p-values + metrics).
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Parses the FullCI settings of the CLI flags (validated once here).
+pub fn fullci_params(alpha: f64, correction: &str, conditioning: &str, preselect: Option<f64>) -> Result<FullCiParams> {
+    let correction: Correction = correction.parse().map_err(anyhow::Error::from)?;
+    let conditioning = match conditioning {
+        "full" => Conditioning::Full,
+        "paper-form" => Conditioning::PaperForm,
+        other => anyhow::bail!("--conditioning `{other}`: allowed full, paper-form"),
+    };
+    let params = FullCiParams {
+        alpha,
+        correction,
+        conditioning,
+        preselect: preselect.map(|alpha_pc| Pc1Params { alpha_pc, max_conds_dim: None }),
+    };
+    params.check()?;
+    Ok(params)
+}
+
+/// Runs `adacred recover`.
+pub fn run_recover(args: &RecoverArgs) -> Result<()> {
+    let kind: TestKind = args.test.parse()?;
+    let params = fullci_params(args.alpha, &args.correction, &args.conditioning, args.preselect)?;
+    let data = LoadedData::load(&args.data)?;
+    let lagged = data.lagged()?;
+    let sem = data.sem()?;
+    let test = kind.build(&lagged, data.masks(), sem.as_ref(), args.seed)?;
+    let rec = full_ci(test.as_ref(), lagged.d(), lagged.m(), &params)?;
+    let metrics = data.masks().map(|t| compare_masks(t, &rec.masks)).transpose()?;
+    if args.json {
+        let out = json!({
+            "masks": rec.masks,
+            "p_values": rec.p_values.blocks(),
+            "adjusted_p_values": rec.adjusted.blocks(),
+            "effects": rec.effects.blocks(),
+            "test": rec.test,
+            "alpha": params.alpha,
+            "correction": params.correction,
+            "conditioning": params.conditioning,
+            "n": lagged.n(),
+            "n_tests": rec.n_tests,
+            "metrics": metrics,
+        });
+        println!("{}", serde_json::to_string_pretty(&out)?);
+        return Ok(());
+    }
+    println!(
+        "FullCI on {} ({} transitions, d = {}, m = {}): test {}, alpha {}, correction {}, {} tests",
+        args.data.display(),
+        lagged.n(),
+        lagged.d(),
+        lagged.m(),
+        rec.test,
+        params.alpha,
+        params.correction,
+        rec.n_tests
+    );
+    print!("{}", render_comparison(data.masks(), &rec.masks));
+    if let Some(m) = metrics {
+        println!(
+            "SHD {}  F1 {:.3}  precision {:.3}  recall {:.3}  exact {}  g^min {:?} vs true {:?} ({})",
+            m.shd,
+            m.overall.f1,
+            m.overall.precision,
+            m.overall.recall,
+            if m.exact { "✓" } else { "✗" },
+            m.g_min_estimated,
+            m.g_min_true,
+            if m.g_min_exact { "✓" } else { "✗" }
+        );
+    } else {
+        println!("(no masks.json next to the data: no truth to compare with)");
+    }
+    Ok(())
+}
+
+/// Run one conditional-independence test on a dataset's lagged view.
+#[derive(Debug, Args)]
+#[command(after_help = "Variables are lagged-view columns: time -1 is the lagged slice, 0 the current one.\n\
+Example:\n  adacred ci-test --data data/ex1 --x g1@-1 --y g0@0 --given g0@-1,a0@-1 --test fisher-z")]
+pub struct CiTestArgs {
+    /// Dataset directory or trajectories CSV / NPY file.
+    #[arg(long)]
+    pub data: PathBuf,
+    /// X (one variable, e.g. g1@-1).
+    #[arg(long)]
+    pub x: String,
+    /// Y (one variable, e.g. g0@0).
+    #[arg(long)]
+    pub y: String,
+    /// Conditioning set, comma-separated (may be empty).
+    #[arg(long, default_value = "")]
+    pub given: String,
+    /// CI test: fisher-z, student-t, g2, rcit, oracle-dsep, oracle-pop.
+    #[arg(long, default_value = "fisher-z")]
+    pub test: String,
+    /// Seed of randomized tests (rcit).
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Print the result as JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Runs `adacred ci-test`.
+pub fn run_ci_test(args: &CiTestArgs) -> Result<()> {
+    let kind: TestKind = args.test.parse()?;
+    let x = parse_var_list(&args.x)?;
+    let y = parse_var_list(&args.y)?;
+    let (&[x], &[y]) = (x.as_slice(), y.as_slice()) else {
+        anyhow::bail!("--x and --y take exactly one variable each");
+    };
+    let z = parse_var_list(&args.given)?;
+    let data = LoadedData::load(&args.data)?;
+    let lagged = data.lagged()?;
+    let sem = data.sem()?;
+    let test = kind.build(&lagged, data.masks(), sem.as_ref(), args.seed)?;
+    let r = test.test(x, y, &z).with_context(|| format!("{} test of {x} vs {y}", kind))?;
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&json!({"test": kind, "x": x.to_string(), "y": y.to_string(), "given": z.iter().map(|v| v.to_string()).collect::<Vec<_>>(), "result": r}))?);
+    } else {
+        let zs: Vec<String> = z.iter().map(|v| v.to_string()).collect();
+        println!(
+            "{kind}: {x} ⟂ {y} | {{{}}}: statistic {:.4}, p-value {:.4e}, effect {:.4}, dof {}, n {}",
+            zs.join(", "),
+            r.statistic,
+            r.p_value,
+            r.effect,
+            r.dof,
+            r.n
+        );
+    }
+    Ok(())
+}
