@@ -3,6 +3,11 @@
 
 use clap::{Parser, Subcommand};
 
+#[path = "cli/dsep.rs"]
+mod dsep_cmd;
+#[path = "cli/truth.rs"]
+mod truth_cmd;
+
 /// Executable, checked causal theory of the AdaCred paper.
 #[derive(Parser)]
 #[command(name = "adacred", version, about)]
@@ -15,6 +20,10 @@ struct Cli {
 enum Command {
     /// Generate the embedded default latent MDP and verify the theory on it.
     Verify,
+    /// d-separation queries on the DBN unrolled from a masks file (witness path when connected).
+    Dsep(dsep_cmd::DsepArgs),
+    /// g^min, compact set, S_t and the Theorem 1 check (corrected and paper form) for a masks file.
+    Truth(truth_cmd::TruthArgs),
 }
 
 fn main() -> anyhow::Result<()> {
@@ -23,6 +32,8 @@ fn main() -> anyhow::Result<()> {
         Command::Verify => {
             println!("adacred verify");
         }
+        Command::Dsep(a) => dsep_cmd::run(&a)?,
+        Command::Truth(a) => truth_cmd::run(&a)?,
     }
     Ok(())
 }

@@ -30,9 +30,9 @@ pub fn g_min(masks: &Masks) -> Vec<usize> {
         in_set[i] = true;
     }
     while let Some(l) = stack.pop() {
-        for j in 0..d {
-            if masks.g_to_g(l, j) && !in_set[j] {
-                in_set[j] = true;
+        for (j, seen) in in_set.iter_mut().enumerate() {
+            if masks.g_to_g(l, j) && !*seen {
+                *seen = true;
                 stack.push(j);
             }
         }

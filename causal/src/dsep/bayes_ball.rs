@@ -112,8 +112,8 @@ impl BayesBall {
         let queue = &mut self.queue;
 
         // Phase 1: An(Z), using the queue as a DFS stack.
-        for t in 0..touched.len() {
-            let v = touched[t] as usize;
+        for &v in touched.iter() {
+            let v = v as usize;
             if marks[v] & IN_Z != 0 {
                 marks[v] |= ANC;
                 queue.push(v as u32);

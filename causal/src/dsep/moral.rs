@@ -66,8 +66,8 @@ pub fn d_separated<G: DsepGraph + ?Sized>(
         }
     }
     // Parents that are in Z were dropped, but two parents of a Z child are still married.
-    for v in 0..dag.n() {
-        if anc[v] && q.marks[v] & IN_Z != 0 {
+    for v in q.z.iter().copied() {
+        if anc[v] {
             let pa: Vec<usize> = dag.parents(v).filter(|&p| keep(p)).collect();
             for (a, &p) in pa.iter().enumerate() {
                 for &p2 in &pa[a + 1..] {

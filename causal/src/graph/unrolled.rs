@@ -13,9 +13,9 @@
 //! generated data r_0 is the constant 0, so those edges carry no dependence: the graph is then
 //! a valid independence map of the data with extra edges at slice 1 (every d-separation it
 //! reports holds in the data; near slice 0 it may report a connection through a fork
-//! g_{i,1} ← r_0 → g_{l,1} that the data lack). Queries placed a few slices after 0, as
-//! [`crate::theorem1`] and the d-separation oracle do, are not affected in practice; condition
-//! on r_0 to remove its forks.
+//! g_{i,1} ← r_0 → g_{l,1} that the data lack). Only paths that reach r_0 are affected; the
+//! Theorem 1 check ([`crate::theorem1()`]) and the d-separation oracle place their queries
+//! far from slice 0. Condition on r_0 to remove its forks.
 //!
 //! Node numbering: `(t - first) · (d + m + 1) + local`, with local = i for g_i, d + k for a_k
 //! and d + m for r.

@@ -56,8 +56,8 @@ pub fn random_masks(
     if let Some(any) = policy {
         let gm = g_min_mask(&ms);
         for k in 0..m {
-            for j in 0..d {
-                let allowed = any || gm[j];
+            for (j, &in_gm) in gm.iter().enumerate() {
+                let allowed = any || in_gm;
                 ms.set_policy(k, j, allowed && rng.random_bool(p)).unwrap();
             }
         }
