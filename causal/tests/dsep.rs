@@ -52,7 +52,7 @@ fn cross_check<G: DsepGraph>(g: &G, x: &[G::Node], y: &[G::Node], z: &[G::Node])
 fn three_implementations_agree_on_random_dags() {
     let mut r = rng(20260101);
     let (mut sep, mut con) = (0, 0);
-    for _ in 0..300 {
+    for _ in 0..1000 {
         let n = r.random_range(2..=11);
         let p = r.random_range(0.15..0.6);
         let g = random_dag(&mut r, n, p);
@@ -75,14 +75,14 @@ fn three_implementations_agree_on_random_dags() {
         }
     }
     // both outcomes must be exercised for the agreement to mean something
-    assert!(sep > 200 && con > 200, "separated {sep}, connected {con}");
+    assert!(sep > 700 && con > 700, "separated {sep}, connected {con}");
 }
 
 #[test]
 fn three_implementations_agree_on_small_unrolled_dbns() {
     let mut r = rng(7);
     let (mut sep, mut con) = (0, 0);
-    for case in 0..60 {
+    for case in 0..150 {
         let d = r.random_range(1..=3);
         let m = r.random_range(0..=1);
         let policy = match case % 3 {
@@ -113,7 +113,7 @@ fn three_implementations_agree_on_small_unrolled_dbns() {
             }
         }
     }
-    assert!(sep > 60 && con > 60, "separated {sep}, connected {con}");
+    assert!(sep > 150 && con > 150, "separated {sep}, connected {con}");
 }
 
 #[test]

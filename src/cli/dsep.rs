@@ -100,10 +100,18 @@ fn batch(g: &Unrolled, file: &Path) -> Result<()> {
         .with_context(|| format!("opening queries file {}", file.display()))?;
     let out = std::io::stdout();
     let mut out = BufWriter::new(out.lock());
-    for (n, line) in BufReader::new(f).lines().enumerate() {
+    answer_lines(g, BufReader::new(f), &mut out)
+        .with_context(|| format!("queries file {}", file.display()))?;
+    out.flush()?;
+    Ok(())
+}
+
+/// Answers one JSON query per input line, one JSON answer per output line.
+fn answer_lines(g: &Unrolled, input: impl BufRead, out: &mut impl Write) -> Result<()> {
+    for (n, line) in input.lines().enumerate() {
         let lineno = n + 1;
-        let line = line.with_context(|| format!("{}: line {lineno}", file.display()))?;
         let res = (|| -> Result<String> {
+            let line = line?;
             if line.trim().is_empty() {
                 bail!("empty line (expected one JSON query per line)");
             }
@@ -121,9 +129,63 @@ fn batch(g: &Unrolled, file: &Path) -> Result<()> {
                 path,
             })?)
         })()
-        .with_context(|| format!("{}: line {lineno}", file.display()))?;
+        .with_context(|| format!("line {lineno}"))?;
         writeln!(out, "{res}")?;
     }
-    out.flush()?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn e1() -> Unrolled {
+        let m = Masks::from_json(
+            r#"{"g_to_g":[[0,0],[1,0]],"a_to_g":[[],[]],"r_to_g":[1,0],"g_to_r":[1,0],"a_to_r":[],"g_to_o":[1,1]}"#,
+        )
+        .unwrap();
+        Unrolled::new(&m, 8).unwrap()
+    }
+
+    #[test]
+    fn batch_answers_in_order_with_paths() {
+        let input = concat!(
+            r#"{"x":["g1@4"],"y":["r@6"],"given":["g0@4"]}"#,
+            "\n",
+            r#"{"x":["g1@4"],"y":["r@6"],"given":["g0@4","r@4"]}"#,
+            "\n"
+        );
+        let mut out = Vec::new();
+        answer_lines(&e1(), input.as_bytes(), &mut out).unwrap();
+        let text = String::from_utf8(out).unwrap();
+        let lines: Vec<&str> = text.lines().collect();
+        assert_eq!(
+            lines,
+            vec![
+                r#"{"separated":false,"path":["g1@4","g0@3","r@4","g0@5","r@6"]}"#,
+                r#"{"separated":true,"path":null}"#,
+            ]
+        );
+    }
+
+    #[test]
+    fn batch_errors_name_the_line() {
+        for (input, needle) in [
+            (
+                "{\"x\":[\"g1@4\"],\"y\":[\"r@6\"]}\n{\"x\":[\"g9@4\"],\"y\":[\"r@6\"]}\n",
+                "g9@4",
+            ),
+            ("{\"x\":[\"g1@4\"],\"y\":[\"r@6\"]}\n\n", "empty line"),
+            (
+                "{\"x\":[\"g1@4\"],\"y\":[\"r@6\"]}\n{\"x\":[\"g1@4\"],\"y\":[\"g1@4\"]}",
+                "g1@4",
+            ),
+        ] {
+            let mut out = Vec::new();
+            let e = answer_lines(&e1(), input.as_bytes(), &mut out).unwrap_err();
+            let msg = format!("{e:#}");
+            assert!(msg.contains("line 2") && msg.contains(needle), "{msg}");
+            assert_eq!(String::from_utf8(out).unwrap().lines().count(), 1);
+        }
+    }
 }
