@@ -1,0 +1,191 @@
+//! `adacred dsep`: d-separation queries on the DBN unrolled from a masks file (thin wrapper
+//! over `adacred_causal::Unrolled::d_separated`).
+
+use std::io::{BufRead, BufReader, BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+use adacred_causal::{Masks, Unrolled, Var, parse_var_list};
+use anyhow::{Context, Result, bail};
+use clap::Args;
+use serde::{Deserialize, Serialize};
+
+/// Arguments of `adacred dsep`.
+#[derive(Args, Debug)]
+pub struct DsepArgs {
+    /// Masks file (masks.json schema).
+    #[arg(long)]
+    pub masks: PathBuf,
+    /// Horizon H: the graph has slices 0..=H; variables carry absolute times (g3@4, a0@3, r@6).
+    #[arg(long)]
+    pub horizon: usize,
+    /// X: comma-separated variables, e.g. `g1@4`.
+    #[arg(long, default_value = "", required_unless_present = "queries")]
+    pub x: String,
+    /// Y: comma-separated variables, e.g. `r@6`.
+    #[arg(long, default_value = "", required_unless_present = "queries")]
+    pub y: String,
+    /// Z: comma-separated conditioning variables (may be empty).
+    #[arg(long, default_value = "")]
+    pub given: String,
+    /// Batch mode: a JSONL file with one {"x":[..],"y":[..],"given":[..]} per line; prints one
+    /// {"separated":bool,"path":[..]|null} per line, in order.
+    #[arg(long, conflicts_with_all = ["x", "y", "given"])]
+    pub queries: Option<PathBuf>,
+    /// Query the mutilated graph do(a) (policy edges removed).
+    #[arg(long = "do-actions")]
+    pub do_actions: bool,
+}
+
+/// One batch answer, fields in the documented order.
+#[derive(Serialize)]
+struct Answer {
+    separated: bool,
+    path: Option<Vec<String>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct QueryLine {
+    x: Vec<String>,
+    y: Vec<String>,
+    #[serde(default)]
+    given: Vec<String>,
+}
+
+/// Reads and validates a masks file.
+pub fn load_masks(path: &Path) -> Result<Masks> {
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("reading masks file {}", path.display()))?;
+    Masks::from_json(&text).with_context(|| format!("masks file {}", path.display()))
+}
+
+fn parse_vars(items: &[String]) -> Result<Vec<Var>> {
+    items
+        .iter()
+        .map(|s| s.parse::<Var>().map_err(anyhow::Error::from))
+        .collect()
+}
+
+/// Runs `adacred dsep`.
+pub fn run(args: &DsepArgs) -> Result<()> {
+    let masks = load_masks(&args.masks)?;
+    let g = if args.do_actions {
+        Unrolled::intervened(&masks, args.horizon)?
+    } else {
+        Unrolled::new(&masks, args.horizon)?
+    };
+    match &args.queries {
+        Some(file) => batch(&g, file),
+        None => {
+            let x = parse_var_list(&args.x).context("--x")?;
+            let y = parse_var_list(&args.y).context("--y")?;
+            let z = parse_var_list(&args.given).context("--given")?;
+            let r = g.d_separated(&x, &y, &z)?;
+            let set = |v: &[Var]| v.iter().map(Var::to_string).collect::<Vec<_>>().join(", ");
+            let head = format!("{{{}}} ⟂ {{{}}} | {{{}}}", set(&x), set(&y), set(&z));
+            match r.witness {
+                None => println!("{head}: separated"),
+                Some(w) => {
+                    println!("{head}: connected");
+                    println!("active path: {}", g.format_path(&w));
+                }
+            }
+            Ok(())
+        }
+    }
+}
+
+fn batch(g: &Unrolled, file: &Path) -> Result<()> {
+    let f = std::fs::File::open(file)
+        .with_context(|| format!("opening queries file {}", file.display()))?;
+    let out = std::io::stdout();
+    let mut out = BufWriter::new(out.lock());
+    answer_lines(g, BufReader::new(f), &mut out)
+        .with_context(|| format!("queries file {}", file.display()))?;
+    out.flush()?;
+    Ok(())
+}
+
+/// Answers one JSON query per input line, one JSON answer per output line.
+fn answer_lines(g: &Unrolled, input: impl BufRead, out: &mut impl Write) -> Result<()> {
+    for (n, line) in input.lines().enumerate() {
+        let lineno = n + 1;
+        let res = (|| -> Result<String> {
+            let line = line?;
+            if line.trim().is_empty() {
+                bail!("empty line (expected one JSON query per line)");
+            }
+            let q: QueryLine = serde_json::from_str(&line)?;
+            let r = g.d_separated(
+                &parse_vars(&q.x)?,
+                &parse_vars(&q.y)?,
+                &parse_vars(&q.given)?,
+            )?;
+            let path = r
+                .witness
+                .map(|w| w.iter().map(Var::to_string).collect::<Vec<_>>());
+            Ok(serde_json::to_string(&Answer {
+                separated: r.separated,
+                path,
+            })?)
+        })()
+        .with_context(|| format!("line {lineno}"))?;
+        writeln!(out, "{res}")?;
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn e1() -> Unrolled {
+        let m = Masks::from_json(
+            r#"{"g_to_g":[[0,0],[1,0]],"a_to_g":[[],[]],"r_to_g":[1,0],"g_to_r":[1,0],"a_to_r":[],"g_to_o":[1,1]}"#,
+        )
+        .unwrap();
+        Unrolled::new(&m, 8).unwrap()
+    }
+
+    #[test]
+    fn batch_answers_in_order_with_paths() {
+        let input = concat!(
+            r#"{"x":["g1@4"],"y":["r@6"],"given":["g0@4"]}"#,
+            "\n",
+            r#"{"x":["g1@4"],"y":["r@6"],"given":["g0@4","r@4"]}"#,
+            "\n"
+        );
+        let mut out = Vec::new();
+        answer_lines(&e1(), input.as_bytes(), &mut out).unwrap();
+        let text = String::from_utf8(out).unwrap();
+        let lines: Vec<&str> = text.lines().collect();
+        assert_eq!(
+            lines,
+            vec![
+                r#"{"separated":false,"path":["g1@4","g0@3","r@4","g0@5","r@6"]}"#,
+                r#"{"separated":true,"path":null}"#,
+            ]
+        );
+    }
+
+    #[test]
+    fn batch_errors_name_the_line() {
+        for (input, needle) in [
+            (
+                "{\"x\":[\"g1@4\"],\"y\":[\"r@6\"]}\n{\"x\":[\"g9@4\"],\"y\":[\"r@6\"]}\n",
+                "g9@4",
+            ),
+            ("{\"x\":[\"g1@4\"],\"y\":[\"r@6\"]}\n\n", "empty line"),
+            (
+                "{\"x\":[\"g1@4\"],\"y\":[\"r@6\"]}\n{\"x\":[\"g1@4\"],\"y\":[\"g1@4\"]}",
+                "g1@4",
+            ),
+        ] {
+            let mut out = Vec::new();
+            let e = answer_lines(&e1(), input.as_bytes(), &mut out).unwrap_err();
+            let msg = format!("{e:#}");
+            assert!(msg.contains("line 2") && msg.contains(needle), "{msg}");
+            assert_eq!(String::from_utf8(out).unwrap().lines().count(), 1);
+        }
+    }
+}
