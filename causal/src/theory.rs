@@ -1,8 +1,8 @@
 //! Set-valued theory functions on the summary graph (DESIGN §4): g^min, the compact set, the
 //! distractors, and the conditioning set S_t of corrected Theorem 1.
 //!
-//! The summary graph has nodes g_0..g_{d-1} and r, edges g_j → g_i (c_gg[i][j]), g_i → r
-//! (c_gr[i]) and r → g_i (c_rg[i]); action and policy edges are excluded.
+//! The summary graph has nodes g_0..g_{d-1} and r, edges g_j → g_i (`c_gg[i][j]`), g_i → r
+//! (`c_gr[i]`) and r → g_i (`c_rg[i]`); action and policy edges are excluded.
 
 use crate::masks::Masks;
 
@@ -49,8 +49,8 @@ pub fn g_min_mask(masks: &Masks) -> Vec<bool> {
     v
 }
 
-/// The compact set of paper §3.1 (from AdaRL): i with c_go[i] = 1, or c_gr[i] = 1, or
-/// c_gg[j][i] = 1 for some j ≠ i.
+/// The compact set of paper §3.1 (from AdaRL): i with `c_go[i]` = 1, or `c_gr[i]` = 1, or
+/// `c_gg[j][i]` = 1 for some j ≠ i.
 ///
 /// g^min minus observation-only latents is contained in it; the inclusion is strict in general
 /// (erratum E5).
@@ -70,7 +70,7 @@ pub fn distractors(masks: &Masks) -> Vec<usize> {
 }
 
 /// The conditioning set S_t of corrected Theorem 1 (DESIGN §4): the g^min latents, and
-/// whether r_t belongs to it (true iff some c_rg[i] = 1 with i ∈ g^min).
+/// whether r_t belongs to it (true iff some `c_rg[i]` = 1 with i ∈ g^min).
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct SufficientSet {
     /// Latent indices of g^min_t.
