@@ -1,0 +1,81 @@
+//! Shared helpers of the causal integration tests: random generic SEMs, hand-built lagged data,
+//! the contract checkers, and the binomial acceptance band of calibration tests.
+#![allow(dead_code)]
+
+use adacred_causal::ci::checks::{contract_errors, contract_values};
+use adacred_causal::{CiTest, LaggedData, LinearGaussianSem, LinearGaussianSemData, Var};
+use rand::rngs::ChaCha8Rng;
+use rand::{RngExt, SeedableRng};
+use rand_distr::{Distribution, StandardNormal};
+use statrs::distribution::{Binomial, DiscreteCDF};
+
+/// A random SEM with generic weights: each possible edge present with probability `density`,
+/// |weight| ~ U[0.3, 0.9] with a random sign; the transition block A is rescaled (all of its
+/// entries by one factor, which keeps the support) to spectral radius ≤ 0.8.
+pub fn random_sem(d: usize, m: usize, density: f64, seed: u64) -> LinearGaussianSem {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let w = |rng: &mut ChaCha8Rng| -> f64 {
+        if rng.random_bool(density) {
+            let s = if rng.random_bool(0.5) { 1.0 } else { -1.0 };
+            s * rng.random_range(0.3..0.9)
+        } else {
+            0.0
+        }
+    };
+    let mut data = LinearGaussianSemData {
+        g_to_g: (0..d).map(|_| (0..d).map(|_| w(&mut rng)).collect()).collect(),
+        a_to_g: (0..d).map(|_| (0..m).map(|_| w(&mut rng)).collect()).collect(),
+        r_to_g: (0..d).map(|_| w(&mut rng)).collect(),
+        g_to_r: (0..d).map(|_| w(&mut rng)).collect(),
+        a_to_r: (0..m).map(|_| w(&mut rng)).collect(),
+        noise_g: (0..d).map(|_| rng.random_range(0.5..1.5)).collect(),
+        noise_r: rng.random_range(0.5..1.5),
+        action_cov: None,
+    };
+    // Spectral radius of A = [[W_gg, w_rg], [w_grᵀ, 0]].
+    let mut a = nalgebra::DMatrix::zeros(d + 1, d + 1);
+    for i in 0..d {
+        for j in 0..d {
+            a[(i, j)] = data.g_to_g[i][j];
+        }
+        a[(i, d)] = data.r_to_g[i];
+        a[(d, i)] = data.g_to_r[i];
+    }
+    let rho = adacred_causal::population::spectral_radius(&a).unwrap();
+    if rho > 0.8 {
+        let c = 0.8 / rho;
+        data.g_to_g.iter_mut().flatten().for_each(|v| *v *= c);
+        data.r_to_g.iter_mut().for_each(|v| *v *= c);
+        data.g_to_r.iter_mut().for_each(|v| *v *= c);
+    }
+    LinearGaussianSem::new(data).unwrap()
+}
+
+/// Lagged data from named columns (one episode).
+pub fn lagged(cols: Vec<(Var, Vec<f64>)>, d: usize, m: usize) -> LaggedData {
+    let n = cols[0].1.len();
+    let vars = cols.iter().map(|c| c.0).collect();
+    let data = cols.into_iter().flat_map(|c| c.1).collect();
+    LaggedData::new(vars, data, vec![0; n], d, m, None).unwrap()
+}
+
+/// n standard normals from `rng`.
+pub fn normals(rng: &mut ChaCha8Rng, n: usize) -> Vec<f64> {
+    (0..n).map(|_| StandardNormal.sample(rng)).collect()
+}
+
+/// Runs both shared checkers and panics with their message.
+pub fn assert_contract(test: &dyn CiTest, x: Var, y: Var, z: &[Var], unknown: Var, tol: f64) {
+    if let Err(e) = contract_values(test, x, y, z, tol) {
+        panic!("{e}");
+    }
+    if let Err(e) = contract_errors(test, x, y, z, unknown) {
+        panic!("{e}");
+    }
+}
+
+/// The central 99.9% acceptance band [lo, hi] of Binomial(trials, alpha) (statrs quantiles).
+pub fn binomial_band(trials: u64, alpha: f64) -> (u64, u64) {
+    let b = Binomial::new(alpha, trials).unwrap();
+    (b.inverse_cdf(0.0005), b.inverse_cdf(0.9995))
+}
