@@ -16,7 +16,11 @@ use statrs::distribution::{ContinuousCDF, Normal, StudentsT};
 /// Residuals of the least-squares fit (with intercept) of `y` on the columns `z`, by SVD.
 fn residuals(y: &[f64], z: &[&[f64]]) -> Vec<f64> {
     let n = y.len();
-    let x = DMatrix::from_fn(n, z.len() + 1, |i, j| if j == 0 { 1.0 } else { z[j - 1][i] });
+    let x = DMatrix::from_fn(
+        n,
+        z.len() + 1,
+        |i, j| if j == 0 { 1.0 } else { z[j - 1][i] },
+    );
     let yv = DVector::from_column_slice(y);
     let beta = x.clone().svd(true, true).solve(&yv, 1e-14).unwrap();
     (yv - x * beta).iter().copied().collect()
@@ -66,8 +70,16 @@ fn p_values_match_independent_least_squares_to_1e_10() {
                 let a = fz.test(x, y, &z).unwrap();
                 let b = st.test(x, y, &z).unwrap();
                 assert!((a.effect - r).abs() < 1e-10, "{x} {y}: {} vs {r}", a.effect);
-                assert!((a.p_value - pz).abs() < 1e-10, "{x} {y}: {} vs {pz}", a.p_value);
-                assert!((b.p_value - pt).abs() < 1e-10, "{x} {y}: {} vs {pt}", b.p_value);
+                assert!(
+                    (a.p_value - pz).abs() < 1e-10,
+                    "{x} {y}: {} vs {pz}",
+                    a.p_value
+                );
+                assert!(
+                    (b.p_value - pt).abs() < 1e-10,
+                    "{x} {y}: {} vs {pt}",
+                    b.p_value
+                );
                 assert_eq!(a.dof, (400 - z.len() - 3) as f64);
                 assert_eq!(b.dof, (400 - z.len() - 2) as f64);
                 checked += 1;
@@ -223,8 +235,14 @@ fn null_rejection_rate_is_inside_the_binomial_band() {
         rej_z += (fz.test(Var::g(0, -1), Var::g(0, 0), &z).unwrap().p_value <= 0.05) as u64;
         rej_t += (st.test(Var::g(0, -1), Var::g(0, 0), &z).unwrap().p_value <= 0.05) as u64;
     }
-    assert!((lo..=hi).contains(&rej_z), "fisher-z: {rej_z} not in [{lo}, {hi}]");
-    assert!((lo..=hi).contains(&rej_t), "student-t: {rej_t} not in [{lo}, {hi}]");
+    assert!(
+        (lo..=hi).contains(&rej_z),
+        "fisher-z: {rej_z} not in [{lo}, {hi}]"
+    );
+    assert!(
+        (lo..=hi).contains(&rej_t),
+        "student-t: {rej_t} not in [{lo}, {hi}]"
+    );
 }
 
 /// FullCI with Fisher-z + Holm at a sample size the population oracle's faithfulness margin

@@ -68,7 +68,10 @@ fn full_conditional_zeros_coincide_with_the_support_of_the_weights() {
             }
         }
     }
-    assert!(edges > 50 && non_edges > 50, "{edges} edges, {non_edges} non-edges");
+    assert!(
+        edges > 50 && non_edges > 50,
+        "{edges} edges, {non_edges} non-edges"
+    );
 }
 
 #[test]
@@ -112,14 +115,27 @@ fn joint_covariance_satisfies_the_structural_equations() {
         let idx = |v: &Var| vars.iter().position(|c| c == v).unwrap();
         let c = pop.covariance();
         for (t, &y) in pop.targets().iter().enumerate() {
-            let w: Vec<f64> = sem.structural_weights(y).unwrap().iter().map(|p| p.1).collect();
+            let w: Vec<f64> = sem
+                .structural_weights(y)
+                .unwrap()
+                .iter()
+                .map(|p| p.1)
+                .collect();
             let mut var_fit = 0.0;
             for (a, va) in lag.iter().enumerate() {
-                let cy: f64 = lag.iter().zip(&w).map(|(vb, wb)| wb * c[(idx(va), idx(vb))]).sum();
+                let cy: f64 = lag
+                    .iter()
+                    .zip(&w)
+                    .map(|(vb, wb)| wb * c[(idx(va), idx(vb))])
+                    .sum();
                 assert!((cy - c[(idx(&y), idx(va))]).abs() < 1e-10);
                 var_fit += w[a] * cy;
             }
-            let noise = if t < sem.d() { sem.noise_g()[t] } else { sem.noise_r() };
+            let noise = if t < sem.d() {
+                sem.noise_g()[t]
+            } else {
+                sem.noise_r()
+            };
             assert!((c[(idx(&y), idx(&y))] - var_fit - noise).abs() < 1e-10);
         }
         // The time-0 actions are independent of everything else.
@@ -154,7 +170,12 @@ fn sampled_covariance_converges_to_the_population_covariance() {
             );
             let se = (c[(ia, ia)] * c[(ib, ib)]).sqrt() * (tau / n as f64).sqrt();
             let diff = (sample[(a, b)] - c[(ia, ib)]).abs();
-            assert!(diff < 6.0 * se, "{va},{vb}: sample {} vs exact {}", sample[(a, b)], c[(ia, ib)]);
+            assert!(
+                diff < 6.0 * se,
+                "{va},{vb}: sample {} vs exact {}",
+                sample[(a, b)],
+                c[(ia, ib)]
+            );
         }
     }
 }
@@ -164,8 +185,22 @@ fn oracle_obeys_the_ci_contract() {
     let sem = random_sem(3, 1, 0.6, 9);
     let oracle = PopulationOracle::new(&sem).unwrap();
     let z = [Var::g(1, -1), Var::a(0, -1), Var::r(-1)];
-    assert_contract(&oracle, Var::g(0, -1), Var::g(2, 0), &z, Var::g(5, -1), 1e-12);
-    assert_contract(&oracle, Var::r(0), Var::g(0, 0), &z[..2], Var::a(4, -1), 1e-12);
+    assert_contract(
+        &oracle,
+        Var::g(0, -1),
+        Var::g(2, 0),
+        &z,
+        Var::g(5, -1),
+        1e-12,
+    );
+    assert_contract(
+        &oracle,
+        Var::r(0),
+        Var::g(0, 0),
+        &z[..2],
+        Var::a(4, -1),
+        1e-12,
+    );
     assert!(oracle.clone().with_threshold(1.5).is_err());
     assert_eq!(oracle.name(), "oracle-pop");
 }
@@ -188,13 +223,33 @@ fn chain_screening_off_is_exact() {
     .unwrap();
     let pop = sem.population().unwrap();
     let r0 = Var::r(0);
-    assert!(pop.partial_correlation(Var::g(1, -1), r0, &[Var::g(0, -1)]).unwrap().abs() < 1e-14);
-    assert!(pop.partial_correlation(Var::g(1, -1), r0, &[]).unwrap().abs() > 0.1);
+    assert!(
+        pop.partial_correlation(Var::g(1, -1), r0, &[Var::g(0, -1)])
+            .unwrap()
+            .abs()
+            < 1e-14
+    );
+    assert!(
+        pop.partial_correlation(Var::g(1, -1), r0, &[])
+            .unwrap()
+            .abs()
+            > 0.1
+    );
     // Marginally open: r@0 ← g0@-1 ← g1@-2 → g1@-1 → g1@0.
-    assert!(pop.partial_correlation(Var::g(1, 0), r0, &[]).unwrap().abs() > 0.01);
+    assert!(
+        pop.partial_correlation(Var::g(1, 0), r0, &[])
+            .unwrap()
+            .abs()
+            > 0.01
+    );
     // ... and closed given the whole lagged slice.
     let lag = pop.lagged().to_vec();
-    assert!(pop.partial_correlation(Var::g(1, 0), r0, &lag).unwrap().abs() < 1e-14);
+    assert!(
+        pop.partial_correlation(Var::g(1, 0), r0, &lag)
+            .unwrap()
+            .abs()
+            < 1e-14
+    );
 }
 
 #[test]
@@ -224,6 +279,8 @@ fn unknown_targets_are_named() {
     }
     assert!(pop.regression_coefficients(Var::g(4, 0)).is_err());
     assert!(sem.structural_weights(Var::a(0, 0)).is_err());
-    let e = pop.partial_correlation(Var::g(9, 0), Var::r(0), &[]).unwrap_err();
+    let e = pop
+        .partial_correlation(Var::g(9, 0), Var::r(0), &[])
+        .unwrap_err();
     assert!(e.to_string().contains("g9@0"));
 }

@@ -23,8 +23,12 @@ pub fn random_sem(d: usize, m: usize, density: f64, seed: u64) -> LinearGaussian
         }
     };
     let mut data = LinearGaussianSemData {
-        g_to_g: (0..d).map(|_| (0..d).map(|_| w(&mut rng)).collect()).collect(),
-        a_to_g: (0..d).map(|_| (0..m).map(|_| w(&mut rng)).collect()).collect(),
+        g_to_g: (0..d)
+            .map(|_| (0..d).map(|_| w(&mut rng)).collect())
+            .collect(),
+        a_to_g: (0..d)
+            .map(|_| (0..m).map(|_| w(&mut rng)).collect())
+            .collect(),
         r_to_g: (0..d).map(|_| w(&mut rng)).collect(),
         g_to_r: (0..d).map(|_| w(&mut rng)).collect(),
         a_to_r: (0..m).map(|_| w(&mut rng)).collect(),
