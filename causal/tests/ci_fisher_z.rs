@@ -269,3 +269,31 @@ fn full_ci_recovers_the_masks_at_ample_n() {
     let dec = multitest(&p, Correction::Holm, 0.01).unwrap();
     assert_eq!(dec.rejected, truth, "n = {n}, margin = {margin:?}");
 }
+
+/// The blocked, parallel covariance behind FisherZ equals the reference two-pass estimator of
+/// `LaggedData::covariance` (same formula, different summation order: agreement to 1e-12
+/// relative), on a sample spanning several 8192-row blocks with large means (the two-pass
+/// centering must survive an offset of 1e3).
+#[test]
+fn blocked_covariance_equals_the_reference() {
+    let sem = random_sem(3, 1, 0.5, 4);
+    let data = sem.sample_lagged(20_000, 3).unwrap();
+    let shifted: Vec<f64> = data.raw().iter().map(|v| v + 1e3).collect();
+    let data = LaggedData::new(
+        data.columns().to_vec(),
+        shifted,
+        data.episodes().to_vec(),
+        3,
+        1,
+        None,
+    )
+    .unwrap();
+    let a = adacred_causal::ci::covariance::sample_covariance(&data).unwrap();
+    let b = data.covariance().unwrap();
+    assert!((&a - &b).amax() < 1e-12 * b.amax(), "{}", (&a - &b).amax());
+    // Deterministic: the same call gives bit-identical output.
+    assert_eq!(
+        a,
+        adacred_causal::ci::covariance::sample_covariance(&data).unwrap()
+    );
+}

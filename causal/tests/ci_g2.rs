@@ -79,7 +79,7 @@ fn hand_computed_table_and_dof_adjustment() {
 fn discrete_null(n: usize, seed: u64) -> LaggedData {
     // z ∈ {0,1}; x ∈ {0,1,2} and y ∈ {0,1,2} each depend on z only.
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let mut cols = vec![Vec::with_capacity(n); 4];
+    let mut cols: Vec<Vec<f64>> = (0..4).map(|_| Vec::with_capacity(n)).collect();
     for _ in 0..n {
         let z = rng.random_range(0..2u32);
         let x = if rng.random_bool(0.3 + 0.4 * z as f64) {

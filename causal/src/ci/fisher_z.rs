@@ -2,7 +2,8 @@
 //!
 //! z = √(n − |Z| − 3) · atanh(ρ̂(X, Y | Z)), two-sided p = erfc(|z| / √2) under N(0, 1)
 //! (Fisher 1921; the form of pcalg `gaussCItest`, causal-learn `fisherz`, Tigramite `ParCorr`
-//! analytic). The covariance is computed once by [`LaggedData::covariance`]; each query is one
+//! analytic). The covariance is computed once ([`crate::ci::covariance::sample_covariance`], the
+//! estimator of [`LaggedData::covariance`] blocked and parallel); each query is one
 //! small Cholesky of a correlation sub-matrix, and [`CiTest::full_conditional`] is one
 //! factorization per target (see `partial_corr`).
 
@@ -73,12 +74,13 @@ pub(crate) fn check_n(
 }
 
 impl FisherZ {
-    /// Builds the test from lagged data: one covariance over all columns (O(n p²) gemm).
+    /// Builds the test from lagged data: one covariance over all columns (O(n p²) gemm, blocked
+    /// and parallel: [`crate::ci::covariance::sample_covariance`]).
     ///
     /// # Errors
     /// [`CausalError::Data`] if n < 2.
     pub fn new(data: &LaggedData) -> Result<Self> {
-        let cov = data.covariance()?;
+        let cov = crate::ci::covariance::sample_covariance(data)?;
         let engine = CovEngine::new(data.columns().to_vec(), cov, Some(constant_columns(data)))?;
         Ok(FisherZ {
             engine,

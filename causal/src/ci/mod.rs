@@ -11,6 +11,7 @@
 use serde::{Deserialize, Serialize};
 
 pub mod checks;
+pub mod covariance;
 pub mod fisher_z;
 pub mod g2;
 pub(crate) mod partial_corr;

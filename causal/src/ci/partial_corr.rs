@@ -47,7 +47,7 @@ fn cholesky(r: &mut [f64], k: usize, allow_last: bool) -> std::result::Result<()
         for p in 0..j {
             diag -= r[j * k + p] * r[j * k + p];
         }
-        if !(diag >= PIVOT_TOL) {
+        if diag.is_nan() || diag < PIVOT_TOL {
             if allow_last && j == k - 1 {
                 r[j * k + j] = diag.max(0.0).sqrt();
                 return Ok(());
@@ -133,7 +133,7 @@ impl CovEngine {
                     allowed: format!("{p} flags"),
                 });
             }
-            None => (0..p).map(|j| !(cov[(j, j)] > 0.0)).collect(),
+            None => (0..p).map(|j| cov[(j, j)] <= 0.0).collect(),
         };
         let sd = (0..p)
             .map(|j| if constant[j] { 0.0 } else { cov[(j, j)].sqrt() })
@@ -233,7 +233,7 @@ impl CovEngine {
         let lyx = r[(k - 1) * k + (k - 2)];
         let lyy = r[(k - 1) * k + (k - 1)];
         let syy = lyx * lyx + lyy * lyy;
-        if !(syy >= PIVOT_TOL) {
+        if syy.is_nan() || syy < PIVOT_TOL {
             return Err(self.collinear(
                 &[z, &[y]].concat(),
                 &PivotFailure {
@@ -344,7 +344,7 @@ mod tests {
         assert!(e.partial_corr(x, y, &[z]).unwrap().abs() < 1e-15);
         // ρ(x, z | y) = (ρxz − ρxy ρyz) / √((1−ρxy²)(1−ρyz²)), ρxz = ρyz = 1/√2.
         let s = std::f64::consts::FRAC_1_SQRT_2;
-        let want = (s - 0.5 * s) / ((1.0 - 0.25) * (1.0 - 0.5) as f64).sqrt();
+        let want = (s - 0.5 * s) / (0.75f64 * 0.5).sqrt();
         assert!((e.partial_corr(x, z, &[y]).unwrap() - want).abs() < 1e-15);
         let fc = e.full_conditional(x, &[y, z]).unwrap();
         assert!(fc[0].abs() < 1e-15);

@@ -11,7 +11,7 @@
 //!    R_x, R_y (with Z = ∅ the centered features themselves);
 //! 3. statistic S = n ‖R_xᵀR_y / n‖²_F;
 //! 4. null: S ≈ Σ_k λ_k χ²_1 with λ_k the eigenvalues of the covariance of the products
-//!    vec(R_x[i] ⊗ R_y[i]), approximated by the **Hall–Buckley–Eagleson** three-moment
+//!    vec(R_x,i ⊗ R_y,i) (row i of each), approximated by the **Hall–Buckley–Eagleson** three-moment
 //!    chi-square (match the mean Σλ, variance 2Σλ², third cumulant 8Σλ³ by a scaled, shifted
 //!    χ²_ν with ν = 8(2Σλ²)³ / (8Σλ³)²). Why HBE: it is closed-form (no root finding), it is
 //!    one of the approximations RCoT ships, and Bodenham & Adams (2016, Stat. Comput.) find it

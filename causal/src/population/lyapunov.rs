@@ -122,7 +122,7 @@ pub fn solve_discrete_lyapunov(a: &DMatrix<f64>, q: &DMatrix<f64>) -> Result<DMa
     }
     let x = 0.5 * (&x + x.transpose());
     let residual = (&x - a * &x * a.transpose() - q).norm() / x.norm().max(f64::MIN_POSITIVE);
-    if !converged || !(residual <= LYAPUNOV_RESIDUAL_TOL) {
+    if !converged || residual.is_nan() || residual > LYAPUNOV_RESIDUAL_TOL {
         return Err(CausalError::Numerical(format!(
             "discrete Lyapunov equation: doubling {} (relative residual {residual:.1e}, \
              spectral radius {rho:.6})",

@@ -173,7 +173,7 @@ impl LinearGaussianSem {
         let w_gr = finite_vec("g_to_r", &p.g_to_r, d, "d")?;
         let w_ar = finite_vec("a_to_r", &p.a_to_r, m, "m")?;
         let noise_g = finite_vec("noise_g", &p.noise_g, d, "d")?;
-        if let Some(i) = noise_g.iter().position(|&v| !(v > 0.0)) {
+        if let Some(i) = noise_g.iter().position(|&v| v <= 0.0) {
             return Err(CausalError::InvalidParam {
                 name: "noise_g",
                 value: format!("entry {i} = {}", noise_g[i]),

@@ -1,0 +1,136 @@
+//! CI-test benchmarks: Fisher-z FullCI for all targets at d = 50, m = 2, 100k transitions
+//! (covariance included; peer: the one-factorization-per-test path), and RCoT throughput.
+//!
+//! Run: `cargo bench -p adacred-causal --bench ci`. Figures: docs/BENCHMARKS-stats.md.
+
+use std::hint::black_box;
+
+use adacred_causal::ci::covariance::sample_covariance;
+use adacred_causal::{CiTest, FisherZ, LaggedData, LinearGaussianSem, LinearGaussianSemData};
+use adacred_causal::{Rcit, RcitParams, Var};
+use criterion::{Criterion, criterion_group, criterion_main};
+use rand::rngs::ChaCha8Rng;
+use rand::{RngExt, SeedableRng};
+
+/// A sparse generic SEM (each edge with probability `density`, |w| in [0.3, 0.9]),
+/// transition block rescaled to spectral radius ≤ 0.8.
+fn sparse_sem(d: usize, m: usize, density: f64, seed: u64) -> LinearGaussianSem {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let w = |rng: &mut ChaCha8Rng| -> f64 {
+        if rng.random_bool(density) {
+            let s = if rng.random_bool(0.5) { 1.0 } else { -1.0 };
+            s * rng.random_range(0.3..0.9)
+        } else {
+            0.0
+        }
+    };
+    let mut data = LinearGaussianSemData {
+        g_to_g: (0..d)
+            .map(|_| (0..d).map(|_| w(&mut rng)).collect())
+            .collect(),
+        a_to_g: (0..d)
+            .map(|_| (0..m).map(|_| w(&mut rng)).collect())
+            .collect(),
+        r_to_g: (0..d).map(|_| w(&mut rng)).collect(),
+        g_to_r: (0..d).map(|_| w(&mut rng)).collect(),
+        a_to_r: (0..m).map(|_| w(&mut rng)).collect(),
+        noise_g: vec![1.0; d],
+        noise_r: 1.0,
+        action_cov: None,
+    };
+    let mut a = nalgebra::DMatrix::zeros(d + 1, d + 1);
+    for i in 0..d {
+        for j in 0..d {
+            a[(i, j)] = data.g_to_g[i][j];
+        }
+        a[(i, d)] = data.r_to_g[i];
+        a[(d, i)] = data.g_to_r[i];
+    }
+    let rho = adacred_causal::population::spectral_radius(&a).expect("spectral radius");
+    if rho > 0.8 {
+        let c = 0.8 / rho;
+        data.g_to_g.iter_mut().flatten().for_each(|v| *v *= c);
+        data.r_to_g.iter_mut().for_each(|v| *v *= c);
+        data.g_to_r.iter_mut().for_each(|v| *v *= c);
+    }
+    LinearGaussianSem::new(data).expect("stable SEM")
+}
+
+fn full_ci(data: &LaggedData) -> usize {
+    let fz = FisherZ::new(data).expect("fisher-z");
+    let lag = data.lagged();
+    let mut rejected = 0;
+    for y in data.targets() {
+        for r in fz.full_conditional(y, &lag).expect("full conditional") {
+            rejected += (r.p_value < 0.01) as usize;
+        }
+    }
+    rejected
+}
+
+fn full_ci_per_test(fz: &FisherZ, data: &LaggedData) -> usize {
+    let lag = data.lagged();
+    let mut rejected = 0;
+    for y in data.targets() {
+        for &x in &lag {
+            let z: Vec<Var> = lag.iter().copied().filter(|&c| c != x).collect();
+            rejected += (fz.test(x, y, &z).expect("test").p_value < 0.01) as usize;
+        }
+    }
+    rejected
+}
+
+fn bench_fisher_z(c: &mut Criterion) {
+    let sem = sparse_sem(50, 2, 0.04, 1);
+    let data = sem.sample_lagged(100_000, 2).expect("sample");
+    let mut g = c.benchmark_group("fisher_z_d50_m2_n100k");
+    g.sample_size(10);
+    g.bench_function("covariance_blocked_parallel", |b| {
+        b.iter(|| black_box(sample_covariance(&data).expect("cov")))
+    });
+    g.bench_function("peer_covariance_lagged_data", |b| {
+        b.iter(|| black_box(data.covariance().expect("cov")))
+    });
+    g.bench_function("full_ci_all_targets_incl_covariance", |b| {
+        b.iter(|| black_box(full_ci(&data)))
+    });
+    let fz = FisherZ::new(&data).expect("fisher-z");
+    let lag = data.lagged();
+    g.bench_function("full_ci_all_targets_given_covariance", |b| {
+        b.iter(|| {
+            for y in data.targets() {
+                black_box(fz.full_conditional(y, &lag).expect("fc"));
+            }
+        })
+    });
+    g.bench_function("peer_one_factorization_per_test_given_covariance", |b| {
+        b.iter(|| black_box(full_ci_per_test(&fz, &data)))
+    });
+    g.finish();
+}
+
+fn bench_rcit(c: &mut Criterion) {
+    let mut g = c.benchmark_group("rcit_query");
+    g.sample_size(10);
+    let sem = sparse_sem(6, 1, 0.4, 3);
+    for n in [1_000usize, 10_000, 100_000] {
+        let data = sem.sample_lagged(n, 4).expect("sample");
+        let rcit = Rcit::new(&data, RcitParams::default()).expect("rcit");
+        for k in [1usize, 7] {
+            let lag = data.lagged();
+            let z: Vec<Var> = lag
+                .iter()
+                .copied()
+                .filter(|&v| v != Var::g(0, -1))
+                .take(k)
+                .collect();
+            g.bench_function(format!("n{n}_z{k}"), |b| {
+                b.iter(|| black_box(rcit.test(Var::g(0, -1), Var::g(1, 0), &z).expect("rcit")))
+            });
+        }
+    }
+    g.finish();
+}
+
+criterion_group!(benches, bench_fisher_z, bench_rcit);
+criterion_main!(benches);
