@@ -15,6 +15,7 @@ pub use dsep_oracle::DsepOracle;
 use serde::{Deserialize, Serialize};
 
 pub mod checks;
+pub mod covariance;
 pub mod fisher_z;
 pub mod g2;
 pub mod kind;

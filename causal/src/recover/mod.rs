@@ -17,3 +17,4 @@ pub use metrics::{
     BlockScore, Confusion, RecoveryMetrics, SetComparison, compare_masks, compare_sets,
 };
 pub use preselect::{Pc1Params, pc1};
+pub use render::render_comparison;
