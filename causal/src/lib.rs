@@ -27,6 +27,7 @@ pub use masks::{Masks, MasksData};
 pub use multitest::{Correction, MultitestResult, adjust_p_values, multitest};
 pub use population::{
     FaithfulnessMargin, LinearGaussianSem, LinearGaussianSemData, PopulationCovariance,
+    WindowCovariance, WindowStart,
 };
 pub use theory::{SufficientSet, compact_set, distractors, g_min, g_min_mask, sufficient_set};
 pub use var::{Node, Var, parse_var_list};

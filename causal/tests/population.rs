@@ -45,7 +45,7 @@ fn full_conditional_zeros_coincide_with_the_support_of_the_weights() {
     let mut non_edges = 0;
     for sem in sems() {
         let oracle = PopulationOracle::new(&sem).unwrap();
-        let pop = oracle.population();
+        let pop = oracle.population().unwrap();
         let masks: Masks = sem.masks();
         assert_eq!(pop.masks(), &masks);
         let lag = pop.lagged().to_vec();
@@ -283,4 +283,57 @@ fn unknown_targets_are_named() {
         .partial_correlation(Var::g(9, 0), Var::r(0), &[])
         .unwrap_err();
     assert!(e.to_string().contains("g9@0"));
+}
+
+/// A stationary window of two slices is the two-slice joint with times shifted by one.
+#[test]
+fn stationary_window_agrees_with_the_two_slice_joint() {
+    use adacred_causal::{WindowCovariance, WindowStart};
+    for sem in sems().into_iter().take(8) {
+        let pop = sem.population().unwrap();
+        let w = WindowCovariance::new(&sem, 1, WindowStart::Stationary).unwrap();
+        let (pv, wv) = (pop.variables(), w.variables());
+        for (a, va) in pv.iter().enumerate() {
+            for (b, vb) in pv.iter().enumerate() {
+                let ia = wv.iter().position(|v| *v == va.shifted(1)).unwrap();
+                let ib = wv.iter().position(|v| *v == vb.shifted(1)).unwrap();
+                let (x, y) = (pop.covariance()[(a, b)], w.covariance()[(ia, ib)]);
+                assert!((x - y).abs() < 1e-12 * (1.0 + x.abs()), "{va},{vb}: {x} vs {y}");
+            }
+        }
+    }
+}
+
+/// On the window from independent roots (the unrolled DAG from time 0): the Markov property
+/// (slice t ⟂ slices < t-1 | slice t-1, exactly) and FullCI support = weights at every t ≥ 1.
+#[test]
+fn root_window_is_markov_and_edges_match_the_weights() {
+    use adacred_causal::{WindowCovariance, WindowStart};
+    for sem in sems().into_iter().take(12) {
+        let h = 3i64;
+        let w = WindowCovariance::new(&sem, h as usize, WindowStart::Roots).unwrap();
+        let pop = sem.population().unwrap();
+        for t in 1..=h {
+            let prev: Vec<Var> = pop.lagged().iter().map(|v| v.shifted(t)).collect();
+            for &y0 in pop.targets() {
+                let y = y0.shifted(t);
+                for &x in &prev {
+                    let z: Vec<Var> = prev.iter().copied().filter(|&c| c != x).collect();
+                    let r = w.partial_correlation(x, y, &z).unwrap();
+                    let edge = pop.is_edge(x.shifted(-t), y0);
+                    assert_eq!(r.abs() > 1e-9, edge, "t={t} {x} -> {y}: rho {r}");
+                }
+                for u in 0..t - 1 {
+                    for x in pop.lagged().iter().map(|v| v.shifted(u + 1)) {
+                        let r = w.partial_correlation(x, y, &prev).unwrap();
+                        assert!(r.abs() < 1e-12, "Markov: {x} vs {y} given slice {}: {r}", t - 1);
+                    }
+                }
+            }
+        }
+        let oracle = PopulationOracle::from_window(&w);
+        assert!(oracle.population().is_none());
+        let z = [Var::g(0, 1), Var::r(1)];
+        assert_contract(&oracle, Var::g(0, 2), Var::r(3), &z, Var::g(0, 9), 1e-12);
+    }
 }

@@ -1,9 +1,10 @@
 //! The population oracle as a CI test: exact partial correlations of a linear-Gaussian SEM
 //! against a threshold (DESIGN §5, oracle 2), so a pipeline can be run on the truth.
 
+use crate::ci::partial_corr::CovEngine;
 use crate::ci::{CiResult, CiTest};
 use crate::error::{CausalError, Result};
-use crate::population::{LinearGaussianSem, PopulationCovariance};
+use crate::population::{LinearGaussianSem, PopulationCovariance, WindowCovariance};
 use crate::var::Var;
 
 /// Default threshold on |ρ|: exact zeros come out of the Lyapunov solve and the Cholesky at
@@ -26,9 +27,14 @@ pub const DEFAULT_POP_THRESHOLD: f64 = 1e-9;
 /// assert_eq!(r.p_value, 1.0);
 /// assert_eq!(oracle.test(Var::g(0, -1), Var::r(0), &[]).unwrap().p_value, 0.0);
 /// ```
+///
+/// Built on the two-slice joint (variables at time -1 / 0, like [`crate::LaggedData`]) by
+/// [`PopulationOracle::new`], or on a window of slices 0..=H with absolute times (like the
+/// unrolled DBN) by [`PopulationOracle::from_window`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct PopulationOracle {
-    pop: PopulationCovariance,
+    engine: CovEngine,
+    pop: Option<PopulationCovariance>,
     threshold: f64,
 }
 
@@ -38,16 +44,23 @@ impl PopulationOracle {
     /// # Errors
     /// Propagates [`LinearGaussianSem::population`].
     pub fn new(sem: &LinearGaussianSem) -> Result<Self> {
-        Ok(PopulationOracle {
-            pop: sem.population()?,
-            threshold: DEFAULT_POP_THRESHOLD,
-        })
+        Ok(Self::from_population(sem.population()?))
     }
 
-    /// The oracle of an assembled population covariance.
+    /// The oracle of an assembled two-slice population covariance.
     pub fn from_population(pop: PopulationCovariance) -> Self {
         PopulationOracle {
-            pop,
+            engine: pop.engine().clone(),
+            pop: Some(pop),
+            threshold: DEFAULT_POP_THRESHOLD,
+        }
+    }
+
+    /// The oracle of a window covariance (variables at absolute times 0..=H).
+    pub fn from_window(window: &WindowCovariance) -> Self {
+        PopulationOracle {
+            engine: window.engine().clone(),
+            pop: None,
             threshold: DEFAULT_POP_THRESHOLD,
         }
     }
@@ -74,9 +87,9 @@ impl PopulationOracle {
         self.threshold
     }
 
-    /// The underlying population covariance.
-    pub fn population(&self) -> &PopulationCovariance {
-        &self.pop
+    /// The two-slice population covariance (`None` for a window oracle).
+    pub fn population(&self) -> Option<&PopulationCovariance> {
+        self.pop.as_ref()
     }
 
     fn result(&self, r: f64) -> CiResult {
@@ -96,13 +109,13 @@ impl CiTest for PopulationOracle {
     }
 
     fn test(&self, x: Var, y: Var, z: &[Var]) -> Result<CiResult> {
-        Ok(self.result(self.pop.partial_correlation(x, y, z)?))
+        Ok(self.result(self.engine.partial_corr(x, y, z)?))
     }
 
     /// One factorization for the whole target (as Fisher-z).
     fn full_conditional(&self, y: Var, candidates: &[Var]) -> Result<Vec<CiResult>> {
         crate::ci::checks::check_full_conditional_query(y, candidates)?;
-        let rs = self.pop.engine().full_conditional(y, candidates)?;
+        let rs = self.engine.full_conditional(y, candidates)?;
         Ok(rs.into_iter().map(|r| self.result(r)).collect())
     }
 }
