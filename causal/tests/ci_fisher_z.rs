@@ -297,3 +297,37 @@ fn blocked_covariance_equals_the_reference() {
         adacred_causal::ci::covariance::sample_covariance(&data).unwrap()
     );
 }
+
+/// Student-t is exact at any n ≥ |Z| + 3 under Gaussian H0: at n = 9 with |Z| = 4 (3 dof) the
+/// rejection count over 2000 seeded trials is Binomial(2000, 0.05), inside the 99.9% band.
+#[test]
+fn student_t_is_calibrated_at_tiny_n() {
+    let trials = 2000u64;
+    let n = 9;
+    let (lo, hi) = binomial_band(trials, 0.05);
+    let mut rej = 0u64;
+    for trial in 0..trials {
+        let mut rng = ChaCha8Rng::seed_from_u64(7_000 + trial);
+        let zs: Vec<Vec<f64>> = (0..4).map(|_| normals(&mut rng, n)).collect();
+        let ex = normals(&mut rng, n);
+        let ey = normals(&mut rng, n);
+        let x: Vec<f64> = (0..n).map(|i| zs[0][i] - 0.5 * zs[3][i] + ex[i]).collect();
+        let y: Vec<f64> = (0..n).map(|i| 0.7 * zs[1][i] + zs[2][i] + ey[i]).collect();
+        let mut cols = vec![(Var::g(0, -1), x), (Var::g(0, 0), y)];
+        for (k, z) in zs.into_iter().enumerate() {
+            cols.push((Var::g(k + 1, -1), z));
+        }
+        let data = lagged(cols, 5, 0);
+        let z: Vec<Var> = (1..5).map(|k| Var::g(k, -1)).collect();
+        let r = StudentT::new(&data)
+            .unwrap()
+            .test(Var::g(0, -1), Var::g(0, 0), &z)
+            .unwrap();
+        assert_eq!(r.dof, 3.0);
+        rej += (r.p_value <= 0.05) as u64;
+    }
+    assert!(
+        (lo..=hi).contains(&rej),
+        "student-t: {rej} not in [{lo}, {hi}]"
+    );
+}

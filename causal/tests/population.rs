@@ -298,7 +298,10 @@ fn stationary_window_agrees_with_the_two_slice_joint() {
                 let ia = wv.iter().position(|v| *v == va.shifted(1)).unwrap();
                 let ib = wv.iter().position(|v| *v == vb.shifted(1)).unwrap();
                 let (x, y) = (pop.covariance()[(a, b)], w.covariance()[(ia, ib)]);
-                assert!((x - y).abs() < 1e-12 * (1.0 + x.abs()), "{va},{vb}: {x} vs {y}");
+                assert!(
+                    (x - y).abs() < 1e-12 * (1.0 + x.abs()),
+                    "{va},{vb}: {x} vs {y}"
+                );
             }
         }
     }
@@ -326,7 +329,11 @@ fn root_window_is_markov_and_edges_match_the_weights() {
                 for u in 0..t - 1 {
                     for x in pop.lagged().iter().map(|v| v.shifted(u + 1)) {
                         let r = w.partial_correlation(x, y, &prev).unwrap();
-                        assert!(r.abs() < 1e-12, "Markov: {x} vs {y} given slice {}: {r}", t - 1);
+                        assert!(
+                            r.abs() < 1e-12,
+                            "Markov: {x} vs {y} given slice {}: {r}",
+                            t - 1
+                        );
                     }
                 }
             }

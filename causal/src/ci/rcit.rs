@@ -302,8 +302,9 @@ impl CiTest for Rcit {
         "rcit"
     }
 
-    /// `statistic` = S, `effect` = ‖R_xᵀR_y/n‖_F / √(fx·fy) (mean |residual feature
-    /// correlation|, in [0, 1]), `dof` = ν of the HBE approximation.
+    /// `statistic` = S, `effect` = ‖R_xᵀR_y/n‖_F / √(F_xy²), the root-mean-square
+    /// cross-covariance of the residual features (0 in the population under H0; features are
+    /// standardized, so it is on a correlation-like scale), `dof` = ν of the HBE approximation.
     fn test(&self, x: Var, y: Var, z: &[Var]) -> Result<CiResult> {
         check_query(x, y, z)?;
         for &v in [x, y].iter().chain(z) {
