@@ -35,6 +35,7 @@ pub use masks::{Masks, MasksData};
 pub use multitest::{Correction, MultitestResult, adjust_p_values, multitest};
 pub use population::{
     FaithfulnessMargin, LinearGaussianSem, LinearGaussianSemData, PopulationCovariance,
+    WindowCovariance, WindowStart,
 };
 pub use theorem1::{
     ActionConditioning, Form, NecessityCheck, SufficiencyViolation, Theorem1Config, Theorem1Report,
