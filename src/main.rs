@@ -3,6 +3,10 @@
 
 use clap::{Parser, Subcommand};
 
+#[path = "cli/dsep.rs"]
+mod dsep_cmd;
+#[path = "cli/truth.rs"]
+mod truth_cmd;
 #[path = "cli/errata.rs"]
 mod errata_cmd;
 
@@ -18,6 +22,10 @@ struct Cli {
 enum Command {
     /// Generate the embedded default latent MDP and verify the theory on it.
     Verify,
+    /// d-separation queries on the DBN unrolled from a masks file (witness path when connected).
+    Dsep(dsep_cmd::DsepArgs),
+    /// g^min, compact set, S_t and the Theorem 1 check (corrected and paper form) for a masks file.
+    Truth(truth_cmd::TruthArgs),
     /// The errata E1–E6 with minimal counterexamples found and checked at run time.
     Errata(errata_cmd::ErrataArgs),
 }
@@ -28,6 +36,8 @@ fn main() -> anyhow::Result<()> {
         Command::Verify => {
             println!("adacred verify");
         }
+        Command::Dsep(a) => dsep_cmd::run(&a)?,
+        Command::Truth(a) => truth_cmd::run(&a)?,
         Command::Errata(a) => errata_cmd::run(&a)?,
     }
     Ok(())

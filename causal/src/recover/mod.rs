@@ -9,6 +9,7 @@ pub mod edges;
 pub mod fullci;
 pub mod metrics;
 pub mod preselect;
+pub mod render;
 
 pub use edges::{Block, BlockValues, EdgeMatrix};
 pub use fullci::{Conditioning, FullCiParams, Recovery, full_ci};
@@ -16,3 +17,4 @@ pub use metrics::{
     BlockScore, Confusion, RecoveryMetrics, SetComparison, compare_masks, compare_sets,
 };
 pub use preselect::{Pc1Params, pc1};
+pub use render::render_comparison;
