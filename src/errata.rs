@@ -26,9 +26,8 @@ use std::fmt;
 use adacred_causal::graph::Unrolled;
 use adacred_causal::recover::{Conditioning, FullCiParams, full_ci};
 use adacred_causal::{
-    CiTest, Correction, DsepOracle, FisherZ, LaggedData, Masks, Rcit, RcitParams, Var,
-    compact_set, default_horizon, g_min, g_min_mask, paper_form_theorem1, sufficient_set,
-    theorem1, theorem1_do,
+    CiTest, Correction, DsepOracle, FisherZ, LaggedData, Masks, Rcit, RcitParams, Var, compact_set,
+    default_horizon, g_min, g_min_mask, paper_form_theorem1, sufficient_set, theorem1, theorem1_do,
 };
 use anyhow::{Context, Result, anyhow, bail};
 use nalgebra::DMatrix;
@@ -427,6 +426,16 @@ pub const E3_DISCOUNT: f64 = 0.95;
 /// Value iteration keeps exact zeros: if a latent cannot reach a costed latent, its rows of P
 /// and its column of K stay exactly 0 in floating point.
 ///
+/// ```
+/// use nalgebra::DMatrix;
+/// // g0 is costed and driven by the action; g1 is neither: K reads g0 alone
+/// let a = DMatrix::from_row_slice(2, 2, &[0.5, 0.0, 0.0, 0.5]);
+/// let b = DMatrix::from_row_slice(2, 1, &[1.0, 0.0]);
+/// let q = DMatrix::from_row_slice(2, 2, &[1.0, 0.0, 0.0, 0.0]);
+/// let k = adacred::errata::lqr_gain(&a, &b, &q, &DMatrix::identity(1, 1), 0.95).unwrap();
+/// assert!(k[(0, 0)] > 0.0 && k[(0, 1)] == 0.0);
+/// ```
+///
 /// # Errors
 /// Shapes inconsistent, R not invertible at some step, non-finite iterates, or no convergence in
 /// 100 000 iterations (e.g. √γ·A unstable and (A, B) not stabilizable).
@@ -475,12 +484,35 @@ pub fn lqr_gain(
     bail!("Riccati iteration did not converge")
 }
 
-/// The latents the gain reads: columns j with max_k |K[k][j]| > 1e-9 · max(1, max |K|).
+/// The latents the gain reads: columns j with `max_k |K[k][j]| > 1e-9 · max(1, max |K|)`.
 pub fn gain_support(k: &DMatrix<f64>) -> Vec<usize> {
     let scale = k.amax().max(1.0);
     (0..k.ncols())
         .filter(|&j| k.column(j).amax() > 1e-9 * scale)
         .collect()
+}
+
+/// A linear-quadratic problem g' = A g + B a + ε, stage cost gᵀQg + aᵀRa.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LqModel {
+    /// A (d × d).
+    pub a: DMatrix<f64>,
+    /// B (d × m).
+    pub b: DMatrix<f64>,
+    /// Q (d × d, PSD).
+    pub q: DMatrix<f64>,
+    /// R (m × m, PD).
+    pub r: DMatrix<f64>,
+}
+
+impl LqModel {
+    /// The optimal gain at `discount` ([`lqr_gain`]).
+    ///
+    /// # Errors
+    /// As [`lqr_gain`].
+    pub fn gain(&self, discount: f64) -> Result<DMatrix<f64>> {
+        lqr_gain(&self.a, &self.b, &self.q, &self.r, discount)
+    }
 }
 
 /// The linear-quadratic model of a structure without r→g edges, as E3 uses it: A = W_gg with
@@ -489,7 +521,7 @@ pub fn gain_support(k: &DMatrix<f64>) -> Vec<usize> {
 ///
 /// # Errors
 /// If the masks have r→g edges or no action.
-pub fn e3_model(masks: &Masks) -> Result<(DMatrix<f64>, DMatrix<f64>, DMatrix<f64>, DMatrix<f64>)> {
+pub fn e3_model(masks: &Masks) -> Result<LqModel> {
     let (d, m) = (masks.d(), masks.m());
     if masks.has_reward_feedback() || m == 0 {
         bail!("E3 models have no r→g edges and at least one action");
@@ -506,10 +538,19 @@ pub fn e3_model(masks: &Masks) -> Result<(DMatrix<f64>, DMatrix<f64>, DMatrix<f6
         }
     }
     let b = DMatrix::from_fn(d, m, |i, k| if masks.a_to_g(i, k) { 1.0 } else { 0.0 });
-    let q = DMatrix::from_fn(d, d, |i, j| {
-        if i == j && masks.g_to_r(i) { 1.0 } else { 0.0 }
-    });
-    Ok((a, b, q, DMatrix::identity(m, m)))
+    let q = DMatrix::from_fn(
+        d,
+        d,
+        |i, j| {
+            if i == j && masks.g_to_r(i) { 1.0 } else { 0.0 }
+        },
+    );
+    Ok(LqModel {
+        a,
+        b,
+        q,
+        r: DMatrix::identity(m, m),
+    })
 }
 
 /// Autonomous latents: their weakly connected component of the g→g graph has no a→g edge, so
@@ -560,25 +601,24 @@ pub fn e3() -> Result<Erratum> {
     let (masks, (k, unread), searched) = search(&[(1, 1), (2, 1), (3, 1)], kinds, true, |ms0| {
         let mut ms = ms0.clone();
         ms.set_a_to_r(0, true)?; // R = I: every action is costed
-        let (a, b, q, r) = e3_model(&ms)?;
-        let k = lqr_gain(&a, &b, &q, &r, E3_DISCOUNT)?;
+        let k = e3_model(&ms)?.gain(E3_DISCOUNT)?;
         let support = gain_support(&k);
         if support.is_empty() {
             return Ok(None);
         }
         let auto = autonomous(&ms);
         let gm = g_min(&ms);
-        let unread: Vec<usize> = gm.iter().copied().filter(|i| !support.contains(i)).collect();
-        Ok(unread
+        let unread: Vec<usize> = gm
             .iter()
-            .find(|&&i| auto[i])
-            .map(|&i| (k.clone(), i)))
+            .copied()
+            .filter(|i| !support.contains(i))
+            .collect();
+        Ok(unread.iter().find(|&&i| auto[i]).map(|&i| (k.clone(), i)))
     })?;
     let mut masks = masks;
     masks.set_a_to_r(0, true)?;
     // re-check: recompute, and check the inclusion support ⊆ g^min on this model
-    let (a, b, q, r) = e3_model(&masks)?;
-    let k2 = lqr_gain(&a, &b, &q, &r, E3_DISCOUNT)?;
+    let k2 = e3_model(&masks)?.gain(E3_DISCOUNT)?;
     let support = gain_support(&k2);
     let gm = g_min(&masks);
     if k2 != k || !support.iter().all(|j| gm.contains(j)) || support.contains(&unread) {
@@ -639,7 +679,8 @@ pub fn e3() -> Result<Erratum> {
 
 const E4_PAPER: &str = "App. B.2, identifiability of C^{g→g}: \"c^{g→g}_{i,j} = 1 ⟺ g_{i,t} ⟂̸ g_{j,t-1} | g_{\\{i},t-1}, a_{t-1}\" (and C^{a→g}, C^{g→r}, C^{a→r} likewise): the set contains the tested g_{j,t-1}, writes a_t for a_{t-1}, treats c^{a→g} as a d-vector, and omits r_{t-1}.";
 const E4_CORRECTED: &str = "FullCI: X → Y iff Y ⟂̸ X | L_{t-1} \\ {X} with L_{t-1} = (g_{t-1}, a_{t-1}, r_{t-1}). With the paper's sets (typos fixed, r_{t-1} omitted) spurious edges into g_i appear only when c_rg[i] = 1, through g_{j,t-2} → r_{t-1} → g_{i,t}.";
-const E4_PROPERTY: &str = "proofs-tests/tests/e4_paper_sets.rs::spurious_edges_enter_only_latents_with_reward_feedback";
+const E4_PROPERTY: &str =
+    "proofs-tests/tests/e4_paper_sets.rs::spurious_edges_enter_only_latents_with_reward_feedback";
 
 /// E4: the paper's Theorem 2 conditioning sets (r_{t-1} omitted) add a spurious edge; the first
 /// structure where FullCI with the d-separation oracle and those sets is not exact.
@@ -840,7 +881,8 @@ pub fn e6_data(n: usize, seed: u64) -> Result<LaggedData> {
 
 const E6_PAPER: &str = "App. B.2 (\"identifiable by observing conditional dependencies in the data\"): identifiability is stated without saying which conditional-independence test realizes it.";
 const E6_CORRECTED: &str = "Identifiability is a population statement about conditional independence; a linear test (Fisher-z) only sees partial correlation and misses effects with zero linear projection (g_i = g_j² + ε); a nonlinear CI test (RCIT/KCI-style) finds them. The test is part of the claim.";
-const E6_PROPERTY: &str = "proofs-tests/tests/e6_test_choice.rs::fisher_z_misses_the_quadratic_edge_and_rcit_finds_it";
+const E6_PROPERTY: &str =
+    "proofs-tests/tests/e6_test_choice.rs::fisher_z_misses_the_quadratic_edge_and_rcit_finds_it";
 
 /// E6: Fisher-z misses the quadratic edge g0 → g1 of [`e6_data`] and RCIT finds it, at the
 /// smallest size in [`E6_SIZES`] where that happens.
@@ -916,6 +958,15 @@ pub fn e6() -> Result<Erratum> {
 
 /// All six errata, computed live, in order E1..E6.
 ///
+/// ```
+/// let c = adacred::errata::catalogue().unwrap();
+/// assert_eq!(c.len(), 6);
+/// // E1 is the two-latent case of DESIGN §4, with the path open given g^min_t
+/// assert_eq!(adacred::errata::describe(&c[0].masks), "d=2 m=0: g0→g1, g0→r, r→g0");
+/// assert_eq!(c[0].path_text, "g1@6 ← g0@5 → r@6 → g0@7 → r@8");
+/// assert!(c.iter().all(|e| e.checked && !e.separated));
+/// ```
+///
 /// # Errors
 /// The first erratum whose search or re-check fails.
 pub fn catalogue() -> Result<Vec<Erratum>> {
@@ -979,6 +1030,9 @@ mod tests {
         assert!((k[(0, 0)] - 0.9 * p / (1.0 + p)).abs() < 1e-10, "{k}");
         assert!(lqr_gain(&one(0.9), &DMatrix::zeros(2, 1), &one(1.0), &one(1.0), 1.0).is_err());
         assert!(lqr_gain(&one(0.9), &one(1.0), &one(1.0), &one(1.0), 0.0).is_err());
-        assert_eq!(gain_support(&DMatrix::from_row_slice(1, 2, &[0.3, 0.0])), vec![0]);
+        assert_eq!(
+            gain_support(&DMatrix::from_row_slice(1, 2, &[0.3, 0.0])),
+            vec![0]
+        );
     }
 }

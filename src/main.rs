@@ -5,10 +5,10 @@ use clap::{Parser, Subcommand};
 
 #[path = "cli/dsep.rs"]
 mod dsep_cmd;
-#[path = "cli/truth.rs"]
-mod truth_cmd;
 #[path = "cli/errata.rs"]
 mod errata_cmd;
+#[path = "cli/truth.rs"]
+mod truth_cmd;
 
 /// Executable, checked causal theory of the AdaCred paper.
 #[derive(Parser)]

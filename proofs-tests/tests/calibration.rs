@@ -47,7 +47,9 @@ fn linear_null(trial: u64, n: usize) -> (LaggedData, Var, Var, Vec<Var>) {
         }
         let mags: Vec<f64> = (0..64).map(|_| rng.random_range(0.5..1.0)).collect();
         let signs: Vec<bool> = (0..64).map(|_| rng.random_bool(0.5)).collect();
-        let sem = sem_on(&ms, &mags, &signs);
+        let Ok(sem) = sem_on(&ms, &mags, &signs) else {
+            continue;
+        };
         let pop = PopulationCovariance::new(&sem).unwrap();
         let lagged = sem.lagged_variables();
         let nulls: Vec<(Var, Var)> = sem
@@ -73,10 +75,18 @@ fn discrete_null(trial: u64, n: usize) -> (LaggedData, Var, Var, Vec<Var>) {
     let stay = rng.random_range(0.4..0.8);
     let copy = rng.random_range(0.4..0.8);
     let mut s = [rng.random_range(0..3u32), rng.random_range(0..3u32)];
-    let mut cols = vec![Vec::with_capacity(n); 4];
+    let mut cols: Vec<Vec<f64>> = (0..4).map(|_| Vec::with_capacity(n)).collect();
     for _ in 0..n {
-        let g0 = if rng.random_bool(stay) { s[0] } else { rng.random_range(0..3) };
-        let g1 = if rng.random_bool(copy) { s[0] } else { rng.random_range(0..3) };
+        let g0 = if rng.random_bool(stay) {
+            s[0]
+        } else {
+            rng.random_range(0..3)
+        };
+        let g1 = if rng.random_bool(copy) {
+            s[0]
+        } else {
+            rng.random_range(0..3)
+        };
         let next = [g0, g1];
         for c in 0..2 {
             cols[c].push(s[c] as f64);
@@ -130,7 +140,10 @@ fn check_size(test: &str) {
         let (lo, hi) = band(TRIALS, alpha);
         let k = p.iter().filter(|&&v| v <= alpha).count() as u64;
         println!("{test}: {k} rejections at α = {alpha} (band [{lo}, {hi}])");
-        assert!((lo..=hi).contains(&k), "{test} at α = {alpha}: {k} ∉ [{lo}, {hi}]");
+        assert!(
+            (lo..=hi).contains(&k),
+            "{test} at α = {alpha}: {k} ∉ [{lo}, {hi}]"
+        );
     }
 }
 
@@ -163,10 +176,14 @@ fn power(test: &str, n: usize) -> f64 {
         let (data, x, y, z) = if test == "g2" {
             let mut rng = ChaCha8Rng::seed_from_u64(t);
             let mut s = [0u32, 0u32];
-            let mut cols = vec![Vec::with_capacity(n); 4];
+            let mut cols: Vec<Vec<f64>> = (0..4).map(|_| Vec::with_capacity(n)).collect();
             for _ in 0..n {
                 let g0 = rng.random_range(0..3u32);
-                let g1 = if rng.random_bool(0.15) { s[0] } else { rng.random_range(0..3) };
+                let g1 = if rng.random_bool(0.15) {
+                    s[0]
+                } else {
+                    rng.random_range(0..3)
+                };
                 let next = [g0, g1];
                 for c in 0..2 {
                     cols[c].push(s[c] as f64);
@@ -190,7 +207,12 @@ fn power(test: &str, n: usize) -> f64 {
             })
             .unwrap();
             let data = sem.sample_lagged(n, 900 + t).unwrap();
-            (data, Var::g(0, -1), Var::g(1, 0), vec![Var::g(1, -1), Var::r(-1)])
+            (
+                data,
+                Var::g(0, -1),
+                Var::g(1, 0),
+                vec![Var::g(1, -1), Var::r(-1)],
+            )
         };
         k += (p_value(test, &data, x, y, &z, t) <= 0.05) as u32;
     }
@@ -207,7 +229,10 @@ fn power_goes_to_one_on_a_fixed_edge() {
         for w in rates.windows(2) {
             assert!(w[1] + 0.1 >= w[0], "{test}: {rates:?}");
         }
-        assert!(rates[3] >= 0.99, "{test}: power at n = 3200 is {}", rates[3]);
+        assert!(
+            rates[3] >= 0.99,
+            "{test}: power at n = 3200 is {}",
+            rates[3]
+        );
     }
 }
-

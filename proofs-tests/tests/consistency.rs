@@ -52,7 +52,11 @@ fn fisher_z_fullci_errors_shrink_with_n_and_vanish_at_200k() {
             let needed = margin
                 .fisher_z_sample_size(ALPHA / n_tests as f64, 0.999)
                 .map_err(fail)?;
-            prop_assert!(needed <= SIZES[2], "margin {} needs n = {needed}", margin.margin);
+            prop_assert!(
+                needed <= SIZES[2],
+                "margin {} needs n = {needed}",
+                margin.margin
+            );
             let params = FullCiParams {
                 alpha: ALPHA,
                 ..Default::default()
@@ -67,7 +71,12 @@ fn fisher_z_fullci_errors_shrink_with_n_and_vanish_at_200k() {
                     let metrics = compare_masks(&c.structure, &rec.masks).map_err(fail)?;
                     total += metrics.shd;
                     if n == SIZES[2] {
-                        prop_assert!(metrics.exact, "n = {n}, seed {seed}: shd {}\n{}", metrics.shd, rec.masks);
+                        prop_assert!(
+                            metrics.exact,
+                            "n = {n}, seed {seed}: shd {}\n{}",
+                            metrics.shd,
+                            rec.masks
+                        );
                     }
                 }
                 if n == SIZES[0] {
@@ -75,7 +84,10 @@ fn fisher_z_fullci_errors_shrink_with_n_and_vanish_at_200k() {
                 }
                 mean.push(total as f64 / SEEDS.len() as f64);
             }
-            println!("margin {:.3} (needs n ≈ {needed}): mean SHD {mean:?}", margin.margin);
+            println!(
+                "margin {:.3} (needs n ≈ {needed}): mean SHD {mean:?}",
+                margin.margin
+            );
             prop_assert!(mean[0] >= mean[1] && mean[1] >= mean[2], "{mean:?}");
             Ok(())
         })

@@ -97,7 +97,11 @@ fn lemma(space: MaskSpace, cases: u32) {
                         && w[1].time == t + 1
                         && matches!(w[1].node, Node::Latent(l) if s.r_to_g(l) && gmm[l])
                 });
-                prop_assert!(through, "witness avoids r_t → g^min_t+1: {}", v.witness_text);
+                prop_assert!(
+                    through,
+                    "witness avoids r_t → g^min_t+1: {}",
+                    v.witness_text
+                );
             }
             // and adding r_t (corrected S_t) repairs every case
             let fixed = theorem1(&s, h).map_err(fail)?;
@@ -115,8 +119,8 @@ fn lemma(space: MaskSpace, cases: u32) {
 #[test]
 fn lemma_paper_form_fails_iff_a_non_minimal_latent_reaches_r_t() {
     let space = MaskSpace::default().feedback(Feedback::IntoGMin);
-    lemma(space.clone(), 256);
-    lemma(space.actions(Actions::ReadsGMin), 256);
+    lemma(space.clone(), 1000);
+    lemma(space.actions(Actions::ReadsGMin), 1000);
     let (h, f) = (HOLDS.load(Ordering::Relaxed), FAILS.load(Ordering::Relaxed));
     println!("E1 lemma held on every case: paper form held on {h}, failed on {f}");
     // both sides of the equivalence were exercised

@@ -24,7 +24,7 @@ static FORCED: AtomicUsize = AtomicUsize::new(0);
 
 #[test]
 fn a_policy_reading_a_non_minimal_latent_breaks_sufficiency_and_do_a_repairs_it() {
-    let mut runner = TestRunner::new(config(256));
+    let mut runner = TestRunner::new(config(1000));
     let space = MaskSpace::default().actions(Actions::ReadsNonMinimal);
     runner
         .run(&masks(space), |s| {
@@ -32,7 +32,8 @@ fn a_policy_reading_a_non_minimal_latent_breaks_sufficiency_and_do_a_repairs_it(
             let obs = theorem1(&s, h).map_err(fail)?;
             prop_assert!(!obs.assumption_holds);
             let gm = g_min_mask(&s);
-            let action_matters = |k: usize| s.a_to_r(k) || (0..s.d()).any(|l| gm[l] && s.a_to_g(l, k));
+            let action_matters =
+                |k: usize| s.a_to_r(k) || (0..s.d()).any(|l| gm[l] && s.a_to_g(l, k));
             let forced = (0..s.m())
                 .any(|k| action_matters(k) && (0..s.d()).any(|j| !gm[j] && s.policy(k, j)));
             if forced {
@@ -81,10 +82,13 @@ fn a_policy_reading_a_non_minimal_latent_breaks_sufficiency_and_do_a_repairs_it(
 fn do_a_satisfies_theorem1_for_every_policy() {
     let mut runner = TestRunner::new(config(192));
     runner
-        .run(&masks(MaskSpace::default().actions(Actions::ReadsAny)), |s| {
-            let rep = theorem1_do(&s, default_horizon(&s)).map_err(fail)?;
-            prop_assert!(rep.holds(), "{rep}");
-            Ok(())
-        })
+        .run(
+            &masks(MaskSpace::default().actions(Actions::ReadsAny)),
+            |s| {
+                let rep = theorem1_do(&s, default_horizon(&s)).map_err(fail)?;
+                prop_assert!(rep.holds(), "{rep}");
+                Ok(())
+            },
+        )
         .unwrap_or_else(|e| panic!("{e}"));
 }

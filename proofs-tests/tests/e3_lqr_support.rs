@@ -13,7 +13,7 @@
 //! The gain comes from `adacred::errata::lqr_gain` (Riccati value iteration; the one swap
 //! point for the synthetic crate's `solve_dare`).
 
-use adacred::errata::{gain_support, lqr_gain};
+use adacred::errata::{LqModel, gain_support};
 use adacred_causal::g_min;
 use adacred_proofs_tests::strategies::{Feedback, MaskSpace, SemCase, config, describe, sems};
 use nalgebra::DMatrix;
@@ -36,7 +36,7 @@ fn space() -> MaskSpace {
 
 /// (A, B, Q, R): Q = diag(c_gr) + u uᵀ with u = w_gr (cross terms among reward latents) when
 /// `cross`, else diag(c_gr); R = I.
-fn model(c: &SemCase, cross: bool) -> (DMatrix<f64>, DMatrix<f64>, DMatrix<f64>, DMatrix<f64>) {
+fn model(c: &SemCase, cross: bool) -> LqModel {
     let sem = &c.sem;
     let d = sem.d();
     let u = sem.g_to_r();
@@ -44,12 +44,12 @@ fn model(c: &SemCase, cross: bool) -> (DMatrix<f64>, DMatrix<f64>, DMatrix<f64>,
         let diag = if i == j && u[i] != 0.0 { 1.0 } else { 0.0 };
         diag + if cross { u[i] * u[j] } else { 0.0 }
     });
-    (
-        sem.g_to_g().clone(),
-        sem.a_to_g().clone(),
+    LqModel {
+        a: sem.g_to_g().clone(),
+        b: sem.a_to_g().clone(),
         q,
-        DMatrix::identity(sem.m(), sem.m()),
-    )
+        r: DMatrix::identity(sem.m(), sem.m()),
+    }
 }
 
 /// Latents whose weakly connected component of the g→g graph has no a→g edge.
@@ -86,8 +86,7 @@ fn lqr_gain_reads_only_g_min() {
     let mut runner = TestRunner::new(config(192));
     runner
         .run(&sems(space()), |c| {
-            let (a, b, q, r) = model(&c, true);
-            let k = lqr_gain(&a, &b, &q, &r, DISCOUNT).map_err(fail)?;
+            let k = model(&c, true).gain(DISCOUNT).map_err(fail)?;
             let gm = g_min(&c.structure);
             for j in gain_support(&k) {
                 prop_assert!(gm.contains(&j), "K reads g{j} ∉ g^min {gm:?}: K = {k}");
@@ -102,8 +101,7 @@ fn autonomous_reward_latents_are_not_read_under_additive_cost() {
     let mut runner = TestRunner::new(config(192));
     runner
         .run(&sems(space()), |c| {
-            let (a, b, q, r) = model(&c, false);
-            let k = lqr_gain(&a, &b, &q, &r, DISCOUNT).map_err(fail)?;
+            let k = model(&c, false).gain(DISCOUNT).map_err(fail)?;
             let sup = gain_support(&k);
             for (i, auto) in autonomous(&c).into_iter().enumerate() {
                 if auto {
@@ -120,8 +118,7 @@ fn strict_inclusion_on_a_generated_case() {
     // search "a nonzero gain reads all of g^min" and shrink the first failure
     let mut runner = TestRunner::new(config(64));
     let result = runner.run(&sems(space()), |c| {
-        let (a, b, q, r) = model(&c, false);
-        let k = lqr_gain(&a, &b, &q, &r, DISCOUNT).map_err(fail)?;
+        let k = model(&c, false).gain(DISCOUNT).map_err(fail)?;
         let sup = gain_support(&k);
         if !sup.is_empty() {
             prop_assert_eq!(sup, g_min(&c.structure));
@@ -132,8 +129,7 @@ fn strict_inclusion_on_a_generated_case() {
         Err(TestError::Fail(_, c)) => c,
         other => panic!("expected a strict case: {other:?}"),
     };
-    let (a, b, q, r) = model(&c, false);
-    let k = lqr_gain(&a, &b, &q, &r, DISCOUNT).unwrap();
+    let k = model(&c, false).gain(DISCOUNT).unwrap();
     let sup = gain_support(&k);
     let gm = g_min(&c.structure);
     println!(

@@ -32,7 +32,9 @@ fn paper_params() -> FullCiParams {
 /// one elsewhere.
 fn spurious(s: &Masks) -> Result<Vec<(usize, usize)>, TestCaseError> {
     let oracle = DsepOracle::new(s).map_err(fail)?;
-    let est = full_ci(&oracle, s.d(), s.m(), &paper_params()).map_err(fail)?.masks;
+    let est = full_ci(&oracle, s.d(), s.m(), &paper_params())
+        .map_err(fail)?
+        .masks;
     let (d, m) = (s.d(), s.m());
     let mut out = Vec::new();
     for i in 0..d {
@@ -94,7 +96,11 @@ fn the_simple_pattern_always_produces_the_spurious_edge() {
             m.set_g_to_g(j, j, true).map_err(fail)?;
             m.set_g_to_g(i, j, false).map_err(fail)?;
             let sp = spurious(&m)?;
-            prop_assert!(sp.contains(&(i, j)), "{}: no spurious g{j} → g{i}", describe(&m));
+            prop_assert!(
+                sp.contains(&(i, j)),
+                "{}: no spurious g{j} → g{i}",
+                describe(&m)
+            );
             // the witness of the printed path is open given the paper's set
             let oracle = DsepOracle::new(&m).map_err(fail)?;
             let given: Vec<Var> = (0..d)
@@ -105,7 +111,10 @@ fn the_simple_pattern_always_produces_the_spurious_edge() {
             let path = [Var::g(j, -1), Var::g(j, -2), Var::r(-1), Var::g(i, 0)];
             let abs: Vec<Var> = path.iter().map(|v| v.shifted(oracle.offset())).collect();
             let g_abs: Vec<Var> = given.iter().map(|v| v.shifted(oracle.offset())).collect();
-            oracle.graph().check_active_path(&abs, &g_abs).map_err(fail)?;
+            oracle
+                .graph()
+                .check_active_path(&abs, &g_abs)
+                .map_err(fail)?;
             Ok(())
         })
         .unwrap_or_else(|e| panic!("{e}"));
@@ -125,7 +134,10 @@ fn shrunk_witness_of_the_paper_sets() {
     };
     let (i, j) = spurious(&s).unwrap()[0];
     let oracle = DsepOracle::new(&s).unwrap();
-    let given: Vec<Var> = (0..s.d()).filter(|&l| l != j).map(|l| Var::g(l, -1)).collect();
+    let given: Vec<Var> = (0..s.d())
+        .filter(|&l| l != j)
+        .map(|l| Var::g(l, -1))
+        .collect();
     let w = oracle
         .query(&[Var::g(j, -1)], &[Var::g(i, 0)], &given)
         .unwrap()

@@ -16,7 +16,10 @@ fn fail(e: impl std::fmt::Display) -> TestCaseError {
 
 #[test]
 fn g_min_is_inside_the_compact_set() {
-    for space in [MaskSpace::default(), MaskSpace::default().without_observations()] {
+    for space in [
+        MaskSpace::default(),
+        MaskSpace::default().without_observations(),
+    ] {
         let mut runner = TestRunner::new(config(512));
         runner
             .run(&masks(space), |s| {

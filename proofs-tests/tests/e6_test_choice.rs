@@ -25,7 +25,11 @@ fn rates(n: usize) -> (f64, f64) {
             seed,
             ..Default::default()
         };
-        let pr = Rcit::new(&data, params).unwrap().test(x, y, &z).unwrap().p_value;
+        let pr = Rcit::new(&data, params)
+            .unwrap()
+            .test(x, y, &z)
+            .unwrap()
+            .p_value;
         fz += (pf <= 0.05) as u32;
         rc += (pr <= 0.05) as u32;
     }
@@ -42,7 +46,10 @@ fn fisher_z_misses_the_quadratic_edge_and_rcit_finds_it() {
     for n in [500, 4000] {
         let (fz, rc) = rates(n);
         println!("E6 n = {n}: Fisher-z rejects {fz:.3} (limit {limit:.3}), RCIT rejects {rc:.3}");
-        assert!((fz - limit).abs() <= tol, "n = {n}: Fisher-z rate {fz} vs limit {limit}");
+        assert!(
+            (fz - limit).abs() <= tol,
+            "n = {n}: Fisher-z rate {fz} vs limit {limit}"
+        );
         // RCIT: at least 97% at both sizes (a miss rate ≥ 3% would fail with prob. < 1e-3)
         assert!(rc >= 0.97, "n = {n}: RCIT rate {rc}");
     }

@@ -11,7 +11,12 @@ fn vars(v: &serde_json::Value) -> Vec<Var> {
     v.as_array()
         .expect("a list")
         .iter()
-        .map(|s| s.as_str().expect("a string").parse().expect("dsep notation"))
+        .map(|s| {
+            s.as_str()
+                .expect("a string")
+                .parse()
+                .expect("dsep notation")
+        })
         .collect()
 }
 
@@ -26,22 +31,37 @@ fn every_witness_checks_from_its_json() {
         let masks: Masks = serde_json::from_value(e["masks"].clone()).unwrap();
         let h = e["horizon"].as_u64().unwrap() as usize;
         let u = Unrolled::new(&masks, h).unwrap();
-        let (x, y, given, path) = (vars(&e["x"]), vars(&e["y"]), vars(&e["given"]), vars(&e["path"]));
+        let (x, y, given, path) = (
+            vars(&e["x"]),
+            vars(&e["y"]),
+            vars(&e["given"]),
+            vars(&e["path"]),
+        );
         // the path is active given the set, and joins x to y
         u.check_active_path(&path, &given).unwrap();
-        assert!(x.contains(&path[0]) && y.contains(path.last().unwrap()), "{e}");
+        assert!(
+            x.contains(&path[0]) && y.contains(path.last().unwrap()),
+            "{e}"
+        );
         assert!(!u.d_separated(&x, &y, &given).unwrap().separated);
         for key in ["paper", "corrected", "property"] {
             assert!(!e[key].as_str().unwrap().is_empty());
         }
         // the corrected query, where the entry has one, is d-separated
         if let Some(g) = e.get("corrected_given") {
-            assert!(u.d_separated(&x, &y, &vars(g)).unwrap().separated, "{}", e["id"]);
+            assert!(
+                u.d_separated(&x, &y, &vars(g)).unwrap().separated,
+                "{}",
+                e["id"]
+            );
         }
     }
     // E1 is the minimal case of DESIGN §4
     let e1 = &c[0];
-    assert_eq!(adacred::errata::describe(&e1.masks), "d=2 m=0: g0→g1, g0→r, r→g0");
+    assert_eq!(
+        adacred::errata::describe(&e1.masks),
+        "d=2 m=0: g0→g1, g0→r, r→g0"
+    );
     // E2 holds under do(a)
     let e2 = &c[1];
     let ui = Unrolled::intervened(&e2.masks, e2.horizon).unwrap();

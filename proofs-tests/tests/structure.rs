@@ -65,7 +65,9 @@ fn d_separation_satisfies_the_graphoid_axioms() {
     let mut runner = TestRunner::new(config(1024));
     runner
         .run(&dag_queries(0.35), |q: DagQuery| {
-            let DagQuery { dag: g, x, y, z, w, .. } = &q;
+            let DagQuery {
+                dag: g, x, y, z, w, ..
+            } = &q;
             let yw = union(y, w);
             let zw = union(z, w);
             let zy = union(z, y);
@@ -154,7 +156,10 @@ fn three_d_separation_implementations_agree_on_unrolled_dbns() {
                     .map(|&m| u.d_separated_with(m, &x, &y, &z).map(|r| r.separated))
                     .collect::<Result<_, _>>()
                     .map_err(fail)?;
-                prop_assert!(answers.iter().all(|&v| v == answers[0]), "{x:?} {y:?} | {z:?}: {answers:?}");
+                prop_assert!(
+                    answers.iter().all(|&v| v == answers[0]),
+                    "{x:?} {y:?} | {z:?}: {answers:?}"
+                );
                 if let Some(w) = u.d_separated(&x, &y, &z).map_err(fail)?.witness {
                     u.check_active_path(&w, &z).map_err(fail)?;
                 }

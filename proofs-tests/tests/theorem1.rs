@@ -25,7 +25,10 @@ fn check(space: MaskSpace, cases: u32) {
             let gm = g_min_mask(&s);
             let t = rep.t as i64;
             let expect_r = (0..s.d()).any(|i| s.r_to_g(i) && gm[i]);
-            prop_assert_eq!(rep.conditioning.iter().any(|v| v.node == Node::Reward), expect_r);
+            prop_assert_eq!(
+                rep.conditioning.iter().any(|v| v.node == Node::Reward),
+                expect_r
+            );
             prop_assert!(rep.conditioning.iter().all(|v| v.time == t));
             // every necessity witness is an active path from g_{i,t} to a future reward
             let u = Unrolled::new(&s, h).map_err(|e| TestCaseError::fail(e.to_string()))?;
@@ -44,10 +47,10 @@ fn check(space: MaskSpace, cases: u32) {
 
 #[test]
 fn sufficiency_and_necessity_with_exogenous_actions() {
-    check(MaskSpace::default(), 192);
+    check(MaskSpace::default(), 1000);
 }
 
 #[test]
 fn sufficiency_and_necessity_when_the_policy_reads_only_s_t() {
-    check(MaskSpace::default().actions(Actions::ReadsGMin), 192);
+    check(MaskSpace::default().actions(Actions::ReadsGMin), 1000);
 }

@@ -66,7 +66,10 @@ fn population_partial_correlations_vanish_exactly_off_the_edges() {
                 let w = c.sem.structural_weights(y).map_err(fail)?;
                 for ((xb, b), (xw, wv)) in beta.iter().zip(&w) {
                     prop_assert_eq!(xb, xw);
-                    prop_assert!((b - wv).abs() <= TOL * (1.0 + wv.abs()), "{xb} → {y}: β = {b}, w = {wv}");
+                    prop_assert!(
+                        (b - wv).abs() <= TOL * (1.0 + wv.abs()),
+                        "{xb} → {y}: β = {b}, w = {wv}"
+                    );
                 }
             }
             // and FullCI on the population oracle is exact
