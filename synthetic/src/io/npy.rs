@@ -1,0 +1,139 @@
+//! `trajectories.npy` (and `observations.npy`): NPY format 1.0, dtype `<f8`, C order, shape
+//! (rows, columns). The writer streams rows after a header that states the final shape; the
+//! reader uses `npyz` and validates like the CSV reader.
+
+use std::fs::File;
+use std::io::BufReader;
+use std::path::Path;
+
+use crate::dataset::{Dataset, EpisodeInfo};
+use crate::error::{Result, SynthError};
+use crate::io::rows::{Assembler, parse_header};
+
+/// The NPY 1.0 header for a `<f8` C-order array of shape (rows, cols), padded so the data
+/// start at a multiple of 64 bytes (NEP 1 / numpy `format.py`).
+pub fn npy_header(rows: usize, cols: usize) -> Vec<u8> {
+    let dict = format!("{{'descr': '<f8', 'fortran_order': False, 'shape': ({rows}, {cols}), }}");
+    let unpadded = 10 + dict.len() + 1;
+    let pad = (64 - unpadded % 64) % 64;
+    let hlen = dict.len() + pad + 1;
+    let mut out = Vec::with_capacity(10 + hlen);
+    out.extend_from_slice(b"\x93NUMPY\x01\x00");
+    out.extend_from_slice(&(hlen as u16).to_le_bytes());
+    out.extend_from_slice(dict.as_bytes());
+    out.extend(std::iter::repeat_n(b' ', pad));
+    out.push(b'\n');
+    out
+}
+
+/// Appends the rows of one episode as little-endian f64: episode, t, g.., a.., r.
+pub fn npy_rows(
+    out: &mut Vec<u8>,
+    info: &EpisodeInfo,
+    g: &[f64],
+    a: &[f64],
+    r: &[f64],
+    d: usize,
+    m: usize,
+) {
+    for t in 0..r.len() {
+        out.extend_from_slice(&(info.id as f64).to_le_bytes());
+        out.extend_from_slice(&((info.t0 + t as i64) as f64).to_le_bytes());
+        for &x in &g[t * d..(t + 1) * d] {
+            out.extend_from_slice(&x.to_le_bytes());
+        }
+        for &x in &a[t * m..(t + 1) * m] {
+            out.extend_from_slice(&x.to_le_bytes());
+        }
+        out.extend_from_slice(&r[t].to_le_bytes());
+    }
+}
+
+/// Reads a 2-D `<f8` C-order NPY file: (rows, cols, data).
+///
+/// # Errors
+/// [`SynthError::Io`] / [`SynthError::Format`] (line 0 = header).
+pub fn read_npy_matrix(path: &Path) -> Result<(usize, usize, Vec<f64>)> {
+    let f = File::open(path).map_err(|e| SynthError::io(path, e))?;
+    let fmt = |message: String| SynthError::Format {
+        file: path.to_path_buf(),
+        line: 0,
+        column: "-".into(),
+        message,
+    };
+    let npy = npyz::NpyFile::new(BufReader::new(f)).map_err(|e| fmt(format!("not NPY: {e}")))?;
+    let shape = npy.shape().to_vec();
+    if shape.len() != 2 {
+        return Err(fmt(format!("shape {shape:?}: expected a 2-D array")));
+    }
+    if npy.order() != npyz::Order::C {
+        return Err(fmt("Fortran order: expected C order".into()));
+    }
+    let (rows, cols) = (shape[0] as usize, shape[1] as usize);
+    let data: Vec<f64> = npy
+        .into_vec()
+        .map_err(|e| fmt(format!("expected dtype <f8: {e}")))?;
+    if data.len() != rows * cols {
+        return Err(fmt(format!(
+            "{} values for shape ({rows}, {cols})",
+            data.len()
+        )));
+    }
+    Ok((rows, cols, data))
+}
+
+impl Dataset {
+    /// Reads `trajectories.npy` with its column-name file (`<stem>.columns.json`, a JSON array
+    /// of the names `episode, t, g0.., a0.., r`), validating like [`Dataset::read_csv`]
+    /// (rows reported 1-based).
+    ///
+    /// # Errors
+    /// [`SynthError::Io`], [`SynthError::Format`].
+    pub fn read_npy(path: &Path, action_levels: Option<usize>) -> Result<Dataset> {
+        let cols_path = path.with_extension("columns.json");
+        let text = std::fs::read_to_string(&cols_path).map_err(|e| SynthError::io(&cols_path, e))?;
+        let names: Vec<String> = serde_json::from_str(&text).map_err(|e| SynthError::Format {
+            file: cols_path.clone(),
+            line: e.line(),
+            column: "-".into(),
+            message: format!("expected a JSON array of column names: {e}"),
+        })?;
+        let (d, m) = parse_header(&cols_path, &names)?;
+        let (rows, cols, data) = read_npy_matrix(path)?;
+        if cols != d + m + 3 {
+            return Err(SynthError::Format {
+                file: path.to_path_buf(),
+                line: 0,
+                column: "-".into(),
+                message: format!("{cols} columns, but {} names in {}", d + m + 3, cols_path.display()),
+            });
+        }
+        if rows == 0 {
+            return Err(SynthError::Format {
+                file: path.to_path_buf(),
+                line: 0,
+                column: "-".into(),
+                message: "no rows".into(),
+            });
+        }
+        let mut asm = Assembler::new(path, d, m, action_levels);
+        asm.reserve(rows);
+        for (i, row) in data.chunks_exact(cols).enumerate() {
+            asm.push(i + 1, row)?;
+        }
+        drop(data);
+        Dataset::from_parts(
+            d,
+            m,
+            action_levels,
+            asm.g,
+            asm.a,
+            asm.r,
+            asm.episodes,
+            None,
+            None,
+            None,
+            None,
+        )
+    }
+}

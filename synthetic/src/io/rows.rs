@@ -1,0 +1,165 @@
+//! Shared row validation of CSV and NPY readers: integral episode ids and times, consecutive t
+//! within contiguous episodes, finite values, valid discrete action codes.
+
+use std::collections::HashSet;
+use std::path::{Path, PathBuf};
+
+use crate::dataset::{EpisodeInfo, column_names};
+use crate::error::{Result, SynthError};
+use crate::generator::EpisodeKind;
+
+/// Parses the trajectory header `episode,t,g0..g{d-1},a0..a{m-1},r` into (d, m).
+pub(crate) fn parse_header(file: &Path, names: &[String]) -> Result<(usize, usize)> {
+    let err = |col: usize, msg: String| SynthError::Format {
+        file: file.to_path_buf(),
+        line: 1,
+        column: format!("#{col}"),
+        message: msg,
+    };
+    if names.len() < 4 {
+        return Err(err(
+            0,
+            format!(
+                "header has {} columns; expected episode,t,g0..,a0..,r (at least 4)",
+                names.len()
+            ),
+        ));
+    }
+    let d = names.iter().skip(2).take_while(|n| n.starts_with('g')).count();
+    let m = names.len() - 3 - d;
+    if d == 0 {
+        return Err(err(2, format!("expected `g0`, found `{}`", names[2])));
+    }
+    let expected = column_names(d, m);
+    for (j, (got, want)) in names.iter().zip(&expected).enumerate() {
+        if got != want {
+            return Err(err(
+                j,
+                format!("expected `{want}`, found `{got}` (header must be episode,t,g0..,a0..,r)"),
+            ));
+        }
+    }
+    Ok((d, m))
+}
+
+pub(crate) struct Assembler {
+    file: PathBuf,
+    names: Vec<String>,
+    d: usize,
+    m: usize,
+    levels: Option<usize>,
+    pub g: Vec<f64>,
+    pub a: Vec<f64>,
+    pub r: Vec<f64>,
+    pub episodes: Vec<EpisodeInfo>,
+    seen: HashSet<u32>,
+    last_t: i64,
+}
+
+impl Assembler {
+    pub(crate) fn new(file: &Path, d: usize, m: usize, levels: Option<usize>) -> Self {
+        Assembler {
+            file: file.to_path_buf(),
+            names: column_names(d, m),
+            d,
+            m,
+            levels,
+            g: vec![],
+            a: vec![],
+            r: vec![],
+            episodes: vec![],
+            seen: HashSet::new(),
+            last_t: 0,
+        }
+    }
+
+    pub(crate) fn reserve(&mut self, rows: usize) {
+        self.g.reserve_exact(rows * self.d);
+        self.a.reserve_exact(rows * self.m);
+        self.r.reserve_exact(rows);
+    }
+
+    pub(crate) fn error(&self, line: usize, col: Option<usize>, message: String) -> SynthError {
+        SynthError::Format {
+            file: self.file.clone(),
+            line,
+            column: match col {
+                Some(j) => format!("{} (#{j})", self.names[j]),
+                None => "-".into(),
+            },
+            message,
+        }
+    }
+
+    /// One row: `values` holds all d + m + 3 columns in header order.
+    pub(crate) fn push(&mut self, line: usize, values: &[f64]) -> Result<()> {
+        let (d, m) = (self.d, self.m);
+        for (j, &v) in values.iter().enumerate() {
+            if !v.is_finite() {
+                return Err(self.error(line, Some(j), format!("non-finite value {v}")));
+            }
+        }
+        let ep = values[0];
+        if !(ep >= 0.0 && ep <= u32::MAX as f64 && ep.fract() == 0.0) {
+            return Err(self.error(
+                line,
+                Some(0),
+                format!("episode id {ep} is not an integer in [0, 2^32)"),
+            ));
+        }
+        let t = values[1];
+        if !(t.fract() == 0.0 && t.abs() < 9.0e15) {
+            return Err(self.error(line, Some(1), format!("t = {t} is not an integer")));
+        }
+        let (id, t) = (ep as u32, t as i64);
+        if let Some(k) = self.levels {
+            for kk in 0..m {
+                let x = values[2 + d + kk];
+                if !(x >= 0.0 && x < k as f64 && x.fract() == 0.0) {
+                    return Err(self.error(
+                        line,
+                        Some(2 + d + kk),
+                        format!("discrete action {x} is not a level code in 0..{k}"),
+                    ));
+                }
+            }
+        }
+        match self.episodes.last_mut() {
+            Some(e) if e.id == id => {
+                if t != self.last_t + 1 {
+                    return Err(self.error(
+                        line,
+                        Some(1),
+                        format!(
+                            "t = {t} follows t = {} in episode {id}: t must increase by 1 \
+                             within an episode",
+                            self.last_t
+                        ),
+                    ));
+                }
+                e.len += 1;
+            }
+            _ => {
+                if !self.seen.insert(id) {
+                    return Err(self.error(
+                        line,
+                        Some(0),
+                        format!("episode {id} appears again: an episode's rows must be contiguous"),
+                    ));
+                }
+                self.episodes.push(EpisodeInfo {
+                    id,
+                    start: self.r.len(),
+                    len: 1,
+                    t0: t,
+                    kind: EpisodeKind::Unknown,
+                });
+            }
+        }
+        self.last_t = t;
+        self.g.extend_from_slice(&values[2..2 + d]);
+        self.a.extend_from_slice(&values[2 + d..2 + d + m]);
+        self.r.push(values[2 + d + m]);
+        Ok(())
+    }
+}

@@ -1,0 +1,98 @@
+//! The lagged-sample view of a dataset for `adacred-causal` (DESIGN §3, Theorem 2).
+
+use adacred_causal::{LaggedData, Var};
+
+use crate::dataset::Dataset;
+use crate::error::Result;
+
+impl Dataset {
+    /// One row per transition t-1 → t (within episodes), columns in this order:
+    /// g_0..g_{d-1}@-1, a_0..a_{m-1}@-1, r@-1 (the lagged slice L_{t-1}), then the targets
+    /// g_0..g_{d-1}@0, r@0. Episode ids are kept per row for splits.
+    ///
+    /// # Complexity
+    /// O(n·p) copies into column-major storage.
+    ///
+    /// # Errors
+    /// [`adacred_causal::CausalError::Data`] (wrapped) if there is no transition at all.
+    ///
+    /// ```
+    /// use adacred_causal::Var;
+    /// use adacred_synthetic::{Generator, GeneratorConfig};
+    /// let mut cfg = GeneratorConfig::default();
+    /// cfg.episodes.n_episodes = 2;
+    /// let ds = Generator::new(&cfg).unwrap().generate().unwrap();
+    /// let x = ds.lagged().unwrap();
+    /// assert_eq!(x.n(), ds.n_transitions());
+    /// // row 0 is the transition 0 -> 1 of the first episode
+    /// assert_eq!(x.column(Var::g(3, -1)).unwrap()[0], ds.episode(0).g(0)[3]);
+    /// assert_eq!(x.column(Var::g(3, 0)).unwrap()[0], ds.episode(0).g(1)[3]);
+    /// assert_eq!(x.column(Var::r(0)).unwrap()[0], ds.episode(0).r(1));
+    /// ```
+    pub fn lagged(&self) -> Result<LaggedData> {
+        self.lagged_impl(false)
+    }
+
+    /// As [`Dataset::lagged`], plus the current actions a_0..a_{m-1}@0 as extra columns (for
+    /// checking behavior-policy edges g_t → a_t, which the targets exclude).
+    ///
+    /// # Errors
+    /// As [`Dataset::lagged`].
+    pub fn lagged_with_actions(&self) -> Result<LaggedData> {
+        self.lagged_impl(true)
+    }
+
+    fn lagged_impl(&self, current_actions: bool) -> Result<LaggedData> {
+        let (d, m) = (self.d(), self.m());
+        let mut columns: Vec<Var> = (0..d).map(|i| Var::g(i, -1)).collect();
+        columns.extend((0..m).map(|k| Var::a(k, -1)));
+        columns.push(Var::r(-1));
+        columns.extend((0..d).map(|i| Var::g(i, 0)));
+        columns.push(Var::r(0));
+        if current_actions {
+            columns.extend((0..m).map(|k| Var::a(k, 0)));
+        }
+        let n = self.n_transitions();
+        let p = columns.len();
+        let mut data = vec![0.0; n * p];
+        let mut episode = Vec::with_capacity(n);
+        let (g, a, r) = (self.latents(), self.actions(), self.rewards());
+        let mut row = 0;
+        for e in self.episodes() {
+            for t in 1..e.len {
+                let (prev, cur) = (e.start + t - 1, e.start + t);
+                let mut j = 0;
+                let mut put = |v: f64| {
+                    data[j * n + row] = v;
+                    j += 1;
+                };
+                for i in 0..d {
+                    put(g[prev * d + i]);
+                }
+                for k in 0..m {
+                    put(a[prev * m + k]);
+                }
+                put(r[prev]);
+                for i in 0..d {
+                    put(g[cur * d + i]);
+                }
+                put(r[cur]);
+                if current_actions {
+                    for k in 0..m {
+                        put(a[cur * m + k]);
+                    }
+                }
+                episode.push(e.id);
+                row += 1;
+            }
+        }
+        Ok(LaggedData::new(
+            columns,
+            data,
+            episode,
+            d,
+            m,
+            self.action_levels(),
+        )?)
+    }
+}
