@@ -614,9 +614,10 @@ impl Weights {
                     .into(),
             ));
         }
+        // exact for linear dynamics (discrete actions are a bounded input and do not matter);
+        // nonlinear edge functions or a nonlinear reward inside the r→g loop need the bound
         let exact = self.mechanism == MechanismKind::Linear
-            && self.reward != RewardFamily::Nonlinear
-            && self.action_levels.is_none();
+            && !(feedback && self.reward == RewardFamily::Nonlinear);
         let w = self.g_to_g_matrix();
         let b = self.a_to_g_matrix();
         let mut gains: Vec<DMatrix<f64>> = Vec::new();
