@@ -1,6 +1,8 @@
 //! The `adacred` command-line interface (thin: parses, calls library functions, prints).
 #![forbid(unsafe_code)]
 
+mod cli;
+
 use clap::{Parser, Subcommand};
 
 /// Executable, checked causal theory of the AdaCred paper.
@@ -14,15 +16,23 @@ struct Cli {
 #[derive(Subcommand)]
 enum Command {
     /// Generate the embedded default latent MDP and verify the theory on it.
-    Verify,
+    Verify(cli::verify::VerifyArgs),
+    /// Generate a synthetic dataset directory with known masks.
+    Generate(Box<cli::generate::GenerateArgs>),
 }
 
-fn main() -> anyhow::Result<()> {
+fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
-    match cli.command {
-        Command::Verify => {
-            println!("adacred verify");
+    let result = match cli.command {
+        Command::Verify(args) => cli::verify::run(&args),
+        Command::Generate(args) => cli::generate::run(&args),
+    };
+    match result {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            // the typed errors already name field, value and allowed range
+            eprintln!("error: {e:#}");
+            std::process::ExitCode::from(2)
         }
     }
-    Ok(())
 }

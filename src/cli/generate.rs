@@ -1,0 +1,326 @@
+//! `adacred generate`: write a synthetic dataset directory.
+
+use std::path::PathBuf;
+
+use adacred_synthetic::{
+    ActionSpec, Generator, GeneratorConfig, InitialState, MechanismKind, NoiseFamily,
+    ObservationSpec, PolicySpec, RewardFamily, StructureSource,
+};
+use anyhow::{Context, bail};
+use clap::{Args, ValueEnum};
+
+/// Generate a synthetic latent-MDP dataset with known masks.
+///
+/// Starts from `--config FILE` (or the embedded default, see `--print-default-config`), applies
+/// the flags given, and writes config.json, masks.json, weights.json, trajectories.csv,
+/// trajectories.npy (+ trajectories.columns.json), episodes.json and, for patch or mixing
+/// observations, observations.npy/json into DIR. Same config + seed ⇒ byte-identical files.
+#[derive(Debug, Args)]
+#[command(after_help = "Examples:
+  adacred generate --seed 1 --out data/default
+  adacred generate --d 50 --m 2 --distractors 10 --episodes 10000 --horizon 100 --seed 3 --out data/big --stream
+  adacred generate --reward quadratic --policy lqr --seed 2 --out data/lqr
+  adacred generate --print-default-config > my.json && adacred generate --config my.json --out data/mine")]
+pub struct GenerateArgs {
+    /// Print the default config as JSON and exit.
+    #[arg(long)]
+    pub print_default_config: bool,
+    /// Start from this config file instead of the default.
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+    /// Master seed (overrides the config's `seed`).
+    #[arg(long, value_name = "S")]
+    pub seed: Option<u64>,
+    /// Output directory (created if missing).
+    #[arg(long, value_name = "DIR", required_unless_present = "print_default_config")]
+    pub out: Option<PathBuf>,
+    /// Stream episodes to disk (constant memory) instead of holding the dataset.
+    #[arg(long)]
+    pub stream: bool,
+    /// Explicit masks (masks.json schema) instead of the structure sampler.
+    #[arg(long, value_name = "FILE")]
+    pub masks: Option<PathBuf>,
+    /// Sampler: number of latents d.
+    #[arg(long)]
+    pub d: Option<usize>,
+    /// Sampler: number of action dimensions m.
+    #[arg(long)]
+    pub m: Option<usize>,
+    /// Sampler: number of distractor latents (no path to reward).
+    #[arg(long)]
+    pub distractors: Option<usize>,
+    /// Sampler: number of latents with a g→r edge.
+    #[arg(long)]
+    pub reward_parents: Option<usize>,
+    /// Sampler: probability of each extra g→g edge.
+    #[arg(long)]
+    pub density_gg: Option<f64>,
+    /// Sampler: number of r→g edges.
+    #[arg(long)]
+    pub r_to_g: Option<usize>,
+    /// Sampler: number of behavior-policy edges (needs --policy linear-feedback).
+    #[arg(long)]
+    pub policy_edges: Option<usize>,
+    /// Mechanism family.
+    #[arg(long, value_enum)]
+    pub mechanism: Option<Mechanism>,
+    /// Noise family.
+    #[arg(long, value_enum)]
+    pub noise: Option<Noise>,
+    /// Degrees of freedom of Student-t noise.
+    #[arg(long, default_value_t = 5.0)]
+    pub dof: f64,
+    /// Standard deviation of the latent noise.
+    #[arg(long)]
+    pub noise_scale: Option<f64>,
+    /// Reward family.
+    #[arg(long, value_enum)]
+    pub reward: Option<Reward>,
+    /// Behavior policy.
+    #[arg(long, value_enum)]
+    pub policy: Option<Policy>,
+    /// Discrete actions with K levels (needs m = 1).
+    #[arg(long, value_name = "K")]
+    pub discrete: Option<usize>,
+    /// Observation model.
+    #[arg(long, value_enum)]
+    pub observation: Option<Observation>,
+    /// Token size of patch observations (or output size of linear mixing).
+    #[arg(long, default_value_t = 8)]
+    pub patch_dim: usize,
+    /// Number of pure-noise distractor patches.
+    #[arg(long, default_value_t = 0)]
+    pub distractor_patches: usize,
+    /// Number of episodes N.
+    #[arg(long)]
+    pub episodes: Option<usize>,
+    /// Rows per episode T.
+    #[arg(long)]
+    pub horizon: Option<usize>,
+    /// Burn-in steps discarded before row 0.
+    #[arg(long)]
+    pub burn_in: Option<usize>,
+    /// Start episodes from the stationary distribution (linear-Gaussian models).
+    #[arg(long)]
+    pub stationary: bool,
+}
+
+/// Mechanism families.
+#[derive(Debug, Clone, Copy, ValueEnum)]
+pub enum Mechanism {
+    /// Linear-Gaussian.
+    Linear,
+    /// Nonlinear additive (tanh / sin / even per edge).
+    NonlinearAdditive,
+}
+/// Noise families.
+#[derive(Debug, Clone, Copy, ValueEnum)]
+pub enum Noise {
+    /// Normal.
+    Gaussian,
+    /// Laplace.
+    Laplace,
+    /// Student-t (--dof).
+    StudentT,
+    /// Uniform.
+    Uniform,
+}
+/// Reward families.
+#[derive(Debug, Clone, Copy, ValueEnum)]
+pub enum Reward {
+    /// Linear.
+    Linear,
+    /// LQR-style quadratic cost.
+    Quadratic,
+    /// Nonlinear.
+    Nonlinear,
+}
+/// Behavior policies.
+#[derive(Debug, Clone, Copy, ValueEnum)]
+pub enum Policy {
+    /// Exogenous Gaussian actions.
+    Exogenous,
+    /// Linear feedback on the policy-edge latents.
+    LinearFeedback,
+    /// LQR-optimal policy plus noise.
+    Lqr,
+    /// 40% random / 30% medium / 30% expert episodes.
+    Mixture,
+}
+/// Observation models.
+#[derive(Debug, Clone, Copy, ValueEnum)]
+pub enum Observation {
+    /// o = rendered latents.
+    Identity,
+    /// One token per rendered latent (+ distractor patches).
+    Patches,
+    /// Linear mixing.
+    LinearMixing,
+}
+
+/// The config this invocation describes: file or default, then the flags.
+///
+/// # Errors
+/// Unreadable / invalid config or masks file; structure flags with explicit masks.
+pub fn build_config(args: &GenerateArgs) -> anyhow::Result<GeneratorConfig> {
+    let mut cfg = match &args.config {
+        Some(p) => {
+            let text =
+                std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
+            GeneratorConfig::from_json(&text).with_context(|| format!("in {}", p.display()))?
+        }
+        None => GeneratorConfig::default(),
+    };
+    if let Some(s) = args.seed {
+        cfg.seed = s;
+    }
+    if let Some(p) = &args.masks {
+        cfg.structure = StructureSource::File { path: p.clone() };
+    }
+    let sampler_flags = args.d.is_some()
+        || args.m.is_some()
+        || args.distractors.is_some()
+        || args.reward_parents.is_some()
+        || args.density_gg.is_some()
+        || args.r_to_g.is_some()
+        || args.policy_edges.is_some();
+    match &mut cfg.structure {
+        StructureSource::Sampled(s) => {
+            if let Some(d) = args.d {
+                s.d = d;
+            }
+            if let Some(m) = args.m {
+                s.m = m;
+            }
+            if let Some(x) = args.distractors {
+                s.n_distractors = x;
+            }
+            if let Some(x) = args.reward_parents {
+                s.n_reward_parents = x;
+            }
+            if let Some(x) = args.density_gg {
+                s.density_gg = x;
+            }
+            if let Some(x) = args.r_to_g {
+                s.n_r_to_g = x;
+            }
+            if let Some(x) = args.policy_edges {
+                s.n_policy_edges = x;
+            }
+        }
+        _ if sampler_flags => {
+            bail!("--d/--m/--distractors/--reward-parents/--density-gg/--r-to-g/--policy-edges need a sampled structure, not explicit masks")
+        }
+        _ => {}
+    }
+    if let Some(mech) = args.mechanism {
+        cfg.mechanism.kind = match mech {
+            Mechanism::Linear => MechanismKind::Linear,
+            Mechanism::NonlinearAdditive => MechanismKind::NonlinearAdditive,
+        };
+    }
+    if let Some(n) = args.noise {
+        cfg.noise.family = match n {
+            Noise::Gaussian => NoiseFamily::Gaussian,
+            Noise::Laplace => NoiseFamily::Laplace,
+            Noise::StudentT => NoiseFamily::StudentT { dof: args.dof },
+            Noise::Uniform => NoiseFamily::Uniform,
+        };
+    }
+    if let Some(s) = args.noise_scale {
+        cfg.noise.latent_scale = s;
+    }
+    if let Some(r) = args.reward {
+        cfg.reward.family = match r {
+            Reward::Linear => RewardFamily::Linear,
+            Reward::Quadratic => RewardFamily::Quadratic,
+            Reward::Nonlinear => RewardFamily::Nonlinear,
+        };
+        if matches!(r, Reward::Quadratic)
+            && let StructureSource::Sampled(s) = &mut cfg.structure
+        {
+            // LQR needs a control cost on every action dimension
+            s.density_ar = 1.0;
+        }
+    }
+    if let Some(p) = args.policy {
+        cfg.policy = match p {
+            Policy::Exogenous => PolicySpec::default(),
+            Policy::LinearFeedback => PolicySpec::LinearFeedback {
+                gain_range: [0.3, 0.8],
+                noise_scale: 0.5,
+            },
+            Policy::Lqr => PolicySpec::Lqr { noise_scale: 0.3 },
+            Policy::Mixture => PolicySpec::Mixture {
+                random: 0.4,
+                medium: 0.3,
+                expert: 0.3,
+                random_scale: 1.0,
+                noise_scale: 0.3,
+                medium_gain: 0.5,
+            },
+        };
+    }
+    if let Some(k) = args.discrete {
+        cfg.actions = ActionSpec::Discrete { levels: k };
+    }
+    if let Some(o) = args.observation {
+        cfg.observation = match o {
+            Observation::Identity => ObservationSpec::Identity,
+            Observation::Patches => ObservationSpec::Patches {
+                patch_dim: args.patch_dim,
+                noise_scale: 0.1,
+                distractor_patches: args.distractor_patches,
+            },
+            Observation::LinearMixing => ObservationSpec::LinearMixing {
+                dim: args.patch_dim,
+                noise_scale: 0.1,
+            },
+        };
+    }
+    if let Some(n) = args.episodes {
+        cfg.episodes.n_episodes = n;
+    }
+    if let Some(t) = args.horizon {
+        cfg.episodes.horizon = t;
+    }
+    if let Some(b) = args.burn_in {
+        cfg.episodes.burn_in = b;
+    }
+    if args.stationary {
+        cfg.episodes.initial = InitialState::Stationary;
+    }
+    cfg.validate()?;
+    Ok(cfg)
+}
+
+/// Runs `adacred generate`.
+///
+/// # Errors
+/// Invalid config, generator errors, I/O errors.
+pub fn run(args: &GenerateArgs) -> anyhow::Result<()> {
+    if args.print_default_config {
+        println!("{}", GeneratorConfig::default().to_json_pretty());
+        return Ok(());
+    }
+    let cfg = build_config(args)?;
+    let out = args.out.as_ref().expect("clap requires --out");
+    let generator = Generator::new(&cfg)?;
+    let rows = if args.stream {
+        generator.stream_to_dir(out)?
+    } else {
+        let ds = generator.generate()?;
+        ds.write_dir(out)?;
+        ds.n_rows()
+    };
+    println!(
+        "wrote {}: {} episodes × {} rows = {rows} rows (d = {}, m = {}){}",
+        out.display(),
+        cfg.episodes.n_episodes,
+        cfg.episodes.horizon,
+        generator.d(),
+        generator.m(),
+        if args.stream { ", streamed" } else { "" }
+    );
+    Ok(())
+}

@@ -1,0 +1,5 @@
+//! Subcommands of the `adacred` CLI. Each file parses its arguments (clap derive) and calls
+//! library functions; no algorithm lives here.
+
+pub mod generate;
+pub mod verify;

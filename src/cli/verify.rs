@@ -1,0 +1,143 @@
+//! `adacred verify`: the README's main command. It generates the embedded default dataset and
+//! runs a fixed sequence of stages on it; each stage prints one section.
+//!
+//! Stages so far: the true structure, the dataset summary. Later issues append stages
+//! (structure recovery, credit masks, learners) to [`STAGES`]; a stage reads the shared
+//! [`VerifyContext`] and writes its section, nothing in it is faked.
+
+use std::io::Write;
+use std::path::PathBuf;
+
+use adacred_causal::Var;
+use adacred_synthetic::{Dataset, Generator, GeneratorConfig, describe_truth, linalg};
+use clap::Args;
+
+/// Generate the embedded default latent MDP and verify the theory on it.
+#[derive(Debug, Args)]
+#[command(after_help = "Example:
+  adacred verify                 # default dataset, seed 0
+  adacred verify --seed 3 --out data/verify")]
+pub struct VerifyArgs {
+    /// Seed of the default dataset.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Also write the generated dataset directory here.
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+}
+
+/// Everything the stages share.
+pub struct VerifyContext {
+    /// The config used (the embedded default with the chosen seed).
+    pub config: GeneratorConfig,
+    /// The generator (truth: masks, weights).
+    pub generator: Generator,
+    /// The generated dataset.
+    pub dataset: Dataset,
+}
+
+/// One stage: a title and a function writing its section.
+pub type Stage = (&'static str, fn(&VerifyContext, &mut dyn Write) -> anyhow::Result<()>);
+
+/// The stages, in order. Append new stages here.
+pub const STAGES: &[Stage] = &[
+    ("true structure", stage_truth),
+    ("dataset", stage_dataset),
+];
+
+/// Builds the context: the embedded default config with `seed`, its generator and dataset.
+///
+/// # Errors
+/// Generator errors (none for the embedded default).
+pub fn context(seed: u64) -> anyhow::Result<VerifyContext> {
+    let config = GeneratorConfig {
+        seed,
+        ..GeneratorConfig::default()
+    };
+    let generator = Generator::new(&config)?;
+    let dataset = generator.generate()?;
+    Ok(VerifyContext {
+        config,
+        generator,
+        dataset,
+    })
+}
+
+/// Prints the masks as matrices, g^min, the compact set and the distractors.
+///
+/// # Errors
+/// Write errors.
+pub fn stage_truth(ctx: &VerifyContext, out: &mut dyn Write) -> anyhow::Result<()> {
+    write!(out, "{}", describe_truth(ctx.generator.masks()))?;
+    Ok(())
+}
+
+/// Prints the dataset summary, the stability margin and the weakest true edge.
+///
+/// # Errors
+/// Write or numerical errors.
+pub fn stage_dataset(ctx: &VerifyContext, out: &mut dyn Write) -> anyhow::Result<()> {
+    let ds = &ctx.dataset;
+    write!(out, "{}", ds.summary())?;
+    let w = ctx.generator.weights();
+    let sys = w.augmented_system()?;
+    writeln!(
+        out,
+        "augmented (g, a, r) system: spectral radius {:.4}",
+        linalg::spectral_radius(&sys.a)?
+    )?;
+    let weakest = w
+        .g_to_g
+        .iter()
+        .flatten()
+        .chain(w.a_to_g.iter().flatten())
+        .chain(&w.r_to_g)
+        .chain(&w.g_to_r)
+        .chain(&w.a_to_r)
+        .filter(|x| **x != 0.0)
+        .fold(f64::INFINITY, |a, &b| a.min(b.abs()));
+    writeln!(
+        out,
+        "{} true edges; weakest |weight| {weakest:.3}",
+        ctx.generator.masks().n_edges()
+    )?;
+    let x = ds.lagged()?;
+    writeln!(
+        out,
+        "lagged view: {} transitions × {} columns ({} lagged: {} …; {} targets)",
+        x.n(),
+        x.p(),
+        x.lagged().len(),
+        x.lagged()
+            .iter()
+            .take(3)
+            .map(Var::to_string)
+            .collect::<Vec<_>>()
+            .join(", "),
+        x.targets().len()
+    )?;
+    Ok(())
+}
+
+/// Runs `adacred verify`: every stage in order, printed to stdout.
+///
+/// # Errors
+/// Any stage's error.
+pub fn run(args: &VerifyArgs) -> anyhow::Result<()> {
+    let ctx = context(args.seed)?;
+    if let Some(dir) = &args.out {
+        ctx.dataset.write_dir(dir)?;
+    }
+    let stdout = std::io::stdout();
+    let mut out = stdout.lock();
+    writeln!(
+        out,
+        "adacred verify: embedded default dataset (seed {})",
+        ctx.config.seed
+    )?;
+    for (title, stage) in STAGES {
+        writeln!(out, "\n== {title} ==")?;
+        stage(&ctx, &mut out)?;
+    }
+    Ok(())
+}
