@@ -26,6 +26,7 @@ pub mod var;
 
 pub use ci::{
     CiResult, CiTest, DsepOracle, FisherZ, G2, PopulationOracle, Rcit, RcitParams, StudentT,
+    TestKind,
 };
 pub use data::{LaggedData, gram};
 pub use dsep::{DsepGraph, DsepResult, Method, check_active_path};

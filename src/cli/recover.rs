@@ -6,14 +6,24 @@ use anyhow::{Context, Result};
 use clap::Args;
 use serde_json::json;
 
-use adacred_causal::recover::{compare_masks, full_ci, render_comparison, Conditioning, FullCiParams, Pc1Params};
-use adacred_causal::{parse_var_list, Correction, TestKind};
+use adacred_causal::recover::{
+    Conditioning, FullCiParams, Pc1Params, compare_masks, full_ci, render_comparison,
+};
+use adacred_causal::{Correction, TestKind, parse_var_list};
 
-use super::data::LoadedData;
+use adacred_synthetic::Dataset;
+
+/// The population oracle's SEM when the dataset's weights are linear-Gaussian with exogenous
+/// actions (None otherwise: `oracle-pop` then reports what is missing).
+fn sem_of(data: &Dataset) -> Option<adacred_causal::LinearGaussianSem> {
+    data.weights().and_then(|w| w.to_sem().ok())
+}
 
 /// Recover the lagged causal structure of a dataset by FullCI (corrected Theorem 2).
 #[derive(Debug, Args)]
-#[command(after_help = "Example:\n  adacred generate --seed 1 --out data/ex1\n  adacred recover --data data/ex1 --test fisher-z --alpha 0.05 --correction holm")]
+#[command(
+    after_help = "Example:\n  adacred generate --seed 1 --out data/ex1\n  adacred recover --data data/ex1 --test fisher-z --alpha 0.05 --correction holm"
+)]
 pub struct RecoverArgs {
     /// Dataset directory (from `adacred generate`) or a trajectories CSV / NPY file.
     #[arg(long)]
@@ -42,7 +52,12 @@ pub struct RecoverArgs {
 }
 
 /// Parses the FullCI settings of the CLI flags (validated once here).
-pub fn fullci_params(alpha: f64, correction: &str, conditioning: &str, preselect: Option<f64>) -> Result<FullCiParams> {
+pub fn fullci_params(
+    alpha: f64,
+    correction: &str,
+    conditioning: &str,
+    preselect: Option<f64>,
+) -> Result<FullCiParams> {
     let correction: Correction = correction.parse().map_err(anyhow::Error::from)?;
     let conditioning = match conditioning {
         "full" => Conditioning::Full,
@@ -53,7 +68,10 @@ pub fn fullci_params(alpha: f64, correction: &str, conditioning: &str, preselect
         alpha,
         correction,
         conditioning,
-        preselect: preselect.map(|alpha_pc| Pc1Params { alpha_pc, max_conds_dim: None }),
+        preselect: preselect.map(|alpha_pc| Pc1Params {
+            alpha_pc,
+            max_conds_dim: None,
+        }),
     };
     params.check()?;
     Ok(params)
@@ -62,13 +80,21 @@ pub fn fullci_params(alpha: f64, correction: &str, conditioning: &str, preselect
 /// Runs `adacred recover`.
 pub fn run_recover(args: &RecoverArgs) -> Result<()> {
     let kind: TestKind = args.test.parse()?;
-    let params = fullci_params(args.alpha, &args.correction, &args.conditioning, args.preselect)?;
-    let data = LoadedData::load(&args.data)?;
+    let params = fullci_params(
+        args.alpha,
+        &args.correction,
+        &args.conditioning,
+        args.preselect,
+    )?;
+    let data = Dataset::load(&args.data)?;
     let lagged = data.lagged()?;
-    let sem = data.sem()?;
+    let sem = sem_of(&data);
     let test = kind.build(&lagged, data.masks(), sem.as_ref(), args.seed)?;
     let rec = full_ci(test.as_ref(), lagged.d(), lagged.m(), &params)?;
-    let metrics = data.masks().map(|t| compare_masks(t, &rec.masks)).transpose()?;
+    let metrics = data
+        .masks()
+        .map(|t| compare_masks(t, &rec.masks))
+        .transpose()?;
     if args.json {
         let out = json!({
             "masks": rec.masks,
@@ -118,8 +144,10 @@ pub fn run_recover(args: &RecoverArgs) -> Result<()> {
 
 /// Run one conditional-independence test on a dataset's lagged view.
 #[derive(Debug, Args)]
-#[command(after_help = "Variables are lagged-view columns: time -1 is the lagged slice, 0 the current one.\n\
-Example:\n  adacred ci-test --data data/ex1 --x g1@-1 --y g0@0 --given g0@-1,a0@-1 --test fisher-z")]
+#[command(
+    after_help = "Variables are lagged-view columns: time -1 is the lagged slice, 0 the current one.\n\
+Example:\n  adacred ci-test --data data/ex1 --x g1@-1 --y g0@0 --given g0@-1,a0@-1 --test fisher-z"
+)]
 pub struct CiTestArgs {
     /// Dataset directory or trajectories CSV / NPY file.
     #[arg(long)]
@@ -153,13 +181,20 @@ pub fn run_ci_test(args: &CiTestArgs) -> Result<()> {
         anyhow::bail!("--x and --y take exactly one variable each");
     };
     let z = parse_var_list(&args.given)?;
-    let data = LoadedData::load(&args.data)?;
+    let data = Dataset::load(&args.data)?;
     let lagged = data.lagged()?;
-    let sem = data.sem()?;
+    let sem = sem_of(&data);
     let test = kind.build(&lagged, data.masks(), sem.as_ref(), args.seed)?;
-    let r = test.test(x, y, &z).with_context(|| format!("{} test of {x} vs {y}", kind))?;
+    let r = test
+        .test(x, y, &z)
+        .with_context(|| format!("{} test of {x} vs {y}", kind))?;
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&json!({"test": kind, "x": x.to_string(), "y": y.to_string(), "given": z.iter().map(|v| v.to_string()).collect::<Vec<_>>(), "result": r}))?);
+        println!(
+            "{}",
+            serde_json::to_string_pretty(
+                &json!({"test": kind, "x": x.to_string(), "y": y.to_string(), "given": z.iter().map(|v| v.to_string()).collect::<Vec<_>>(), "result": r})
+            )?
+        );
     } else {
         let zs: Vec<String> = z.iter().map(|v| v.to_string()).collect();
         println!(

@@ -1,0 +1,8 @@
+//! Subcommands of the `adacred` CLI. Each file parses its arguments (clap derive) and calls
+//! library functions; no algorithm lives here.
+
+pub mod dsep;
+pub mod generate;
+pub mod recover;
+pub mod truth;
+pub mod verify;
