@@ -1,14 +1,11 @@
 //! The `adacred` command-line interface (thin: parses, calls library functions, prints).
+//!
+//! Exit codes: 0 success, 1 a check failed (`verify`), 2 bad input or any other error.
 #![forbid(unsafe_code)]
 
-use clap::{Parser, Subcommand};
+mod cli;
 
-#[path = "cli/dsep.rs"]
-mod dsep_cmd;
-#[path = "cli/errata.rs"]
-mod errata_cmd;
-#[path = "cli/truth.rs"]
-mod truth_cmd;
+use clap::{Parser, Subcommand};
 
 /// Executable, checked causal theory of the AdaCred paper.
 #[derive(Parser)]
@@ -21,24 +18,42 @@ struct Cli {
 #[derive(Subcommand)]
 enum Command {
     /// Generate the embedded default latent MDP and verify the theory on it.
-    Verify,
+    Verify(cli::verify::VerifyArgs),
+    /// Generate a synthetic dataset directory with known masks.
+    Generate(Box<cli::generate::GenerateArgs>),
+    /// Recover the lagged causal structure of a dataset by FullCI (corrected Theorem 2).
+    Recover(cli::recover::RecoverArgs),
+    /// Run one conditional-independence test on a dataset's lagged view.
+    CiTest(cli::recover::CiTestArgs),
     /// d-separation queries on the DBN unrolled from a masks file (witness path when connected).
-    Dsep(dsep_cmd::DsepArgs),
+    Dsep(cli::dsep::DsepArgs),
     /// g^min, compact set, S_t and the Theorem 1 check (corrected and paper form) for a masks file.
-    Truth(truth_cmd::TruthArgs),
+    Truth(cli::truth::TruthArgs),
     /// The errata E1–E6 with minimal counterexamples found and checked at run time.
-    Errata(errata_cmd::ErrataArgs),
+    Errata(cli::errata::ErrataArgs),
 }
 
-fn main() -> anyhow::Result<()> {
+fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
-    match cli.command {
-        Command::Verify => {
-            println!("adacred verify");
+    let result = match cli.command {
+        Command::Verify(args) => cli::verify::run(&args),
+        Command::Generate(args) => cli::generate::run(&args),
+        Command::Recover(args) => cli::recover::run_recover(&args),
+        Command::CiTest(args) => cli::recover::run_ci_test(&args),
+        Command::Dsep(args) => cli::dsep::run(&args),
+        Command::Truth(args) => cli::truth::run(&args),
+        Command::Errata(args) => cli::errata::run(&args),
+    };
+    match result {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) if e.downcast_ref::<cli::verify::ChecksFailed>().is_some() => {
+            eprintln!("{e}");
+            std::process::ExitCode::from(1)
         }
-        Command::Dsep(a) => dsep_cmd::run(&a)?,
-        Command::Truth(a) => truth_cmd::run(&a)?,
-        Command::Errata(a) => errata_cmd::run(&a)?,
+        Err(e) => {
+            // the typed errors already name field, value and allowed range
+            eprintln!("error: {e:#}");
+            std::process::ExitCode::from(2)
+        }
     }
-    Ok(())
 }

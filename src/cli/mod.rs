@@ -1,0 +1,9 @@
+//! Subcommands of the `adacred` CLI. Each file parses its arguments (clap derive) and calls
+//! library functions; no algorithm lives here.
+
+pub mod dsep;
+pub mod errata;
+pub mod generate;
+pub mod recover;
+pub mod truth;
+pub mod verify;
