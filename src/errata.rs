@@ -420,11 +420,11 @@ pub const E3_DISCOUNT: f64 = 0.95;
 
 /// The optimal gain K (m × d, a = −K g) of the discounted LQR problem
 /// g_{t+1} = A g_t + B a_t + ε, stage cost gᵀQg + aᵀRa, discount γ (Bertsekas, *Dynamic
-/// Programming and Optimal Control* I, §4.1): Riccati value iteration
-/// P ← Q + γAᵀP(A − BK), K = γ(R + γBᵀPB)⁻¹BᵀPA, from P = Q until the change is < 1e-13·‖P‖.
+/// Programming and Optimal Control* I, §4.1), from the synthetic crate's DARE solver
+/// ([`adacred_synthetic::solve_dare`]: structure-preserving doubling, residual < 1e-9).
 ///
-/// Value iteration keeps exact zeros: if a latent cannot reach a costed latent, its rows of P
-/// and its column of K stay exactly 0 in floating point.
+/// If a latent cannot reach a costed latent, its column of K is 0 up to rounding
+/// ([`gain_support`] thresholds relative to max |K|).
 ///
 /// ```
 /// use nalgebra::DMatrix;
@@ -433,12 +433,12 @@ pub const E3_DISCOUNT: f64 = 0.95;
 /// let b = DMatrix::from_row_slice(2, 1, &[1.0, 0.0]);
 /// let q = DMatrix::from_row_slice(2, 2, &[1.0, 0.0, 0.0, 0.0]);
 /// let k = adacred::errata::lqr_gain(&a, &b, &q, &DMatrix::identity(1, 1), 0.95).unwrap();
-/// assert!(k[(0, 0)] > 0.0 && k[(0, 1)] == 0.0);
+/// assert_eq!(adacred::errata::gain_support(&k), vec![0]);
 /// ```
 ///
 /// # Errors
-/// Shapes inconsistent, R not invertible at some step, non-finite iterates, or no convergence in
-/// 100 000 iterations (e.g. √γ·A unstable and (A, B) not stabilizable).
+/// As [`adacred_synthetic::solve_dare`]: inconsistent shapes, m = 0, non-finite entries, a
+/// discount outside (0, 1], R not positive definite, or no convergence.
 pub fn lqr_gain(
     a: &DMatrix<f64>,
     b: &DMatrix<f64>,
@@ -446,42 +446,7 @@ pub fn lqr_gain(
     r: &DMatrix<f64>,
     discount: f64,
 ) -> Result<DMatrix<f64>> {
-    let (d, m) = (a.nrows(), b.ncols());
-    if a.ncols() != d || b.nrows() != d || q.shape() != (d, d) || r.shape() != (m, m) {
-        bail!(
-            "LQR shapes: A {:?}, B {:?}, Q {:?}, R {:?} (need A d×d, B d×m, Q d×d, R m×m)",
-            a.shape(),
-            b.shape(),
-            q.shape(),
-            r.shape()
-        );
-    }
-    if !(discount > 0.0 && discount <= 1.0) {
-        bail!("LQR discount {discount}: allowed (0, 1]");
-    }
-    let mut p = q.clone();
-    for _ in 0..100_000 {
-        let s = r + (b.transpose() * &p * b) * discount;
-        let s_inv = s
-            .try_inverse()
-            .ok_or_else(|| anyhow!("R + γBᵀPB is singular"))?;
-        let k = s_inv * (b.transpose() * &p * a) * discount;
-        let next = q + (a.transpose() * &p * (a - b * &k)) * discount;
-        let next = (&next + next.transpose()) * 0.5;
-        if !next.iter().all(|x| x.is_finite()) {
-            bail!("Riccati iteration diverged");
-        }
-        let change = (&next - &p).amax();
-        p = next;
-        if change <= 1e-13 * p.amax().max(1.0) {
-            let s = r + (b.transpose() * &p * b) * discount;
-            let s_inv = s
-                .try_inverse()
-                .ok_or_else(|| anyhow!("R + γBᵀPB is singular"))?;
-            return Ok(s_inv * (b.transpose() * &p * a) * discount);
-        }
-    }
-    bail!("Riccati iteration did not converge")
+    Ok(adacred_synthetic::solve_dare(a, b, q, r, discount)?.gain)
 }
 
 /// The latents the gain reads: columns j with `max_k |K[k][j]| > 1e-9 · max(1, max |K|)`.

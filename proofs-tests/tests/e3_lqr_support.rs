@@ -10,8 +10,8 @@
 //!   is block diagonal there, so P and K decouple;
 //! - so the inclusion is strict on generated cases; the shrunk case is printed.
 //!
-//! The gain comes from `adacred::errata::lqr_gain` (Riccati value iteration; the one swap
-//! point for the synthetic crate's `solve_dare`).
+//! The gain comes from `adacred::errata::lqr_gain`, i.e. `adacred_synthetic::solve_dare`
+//! (structure-preserving doubling); "reads" means a column above 1e-9 · max |K|.
 
 use adacred::errata::{LqModel, gain_support};
 use adacred_causal::g_min;
