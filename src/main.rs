@@ -43,6 +43,10 @@ fn main() -> std::process::ExitCode {
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) if e.downcast_ref::<cli::verify::ChecksFailed>().is_some() => {
+            eprintln!("{e}");
+            std::process::ExitCode::from(1)
+        }
         Err(e) => {
             // the typed errors already name field, value and allowed range
             eprintln!("error: {e:#}");

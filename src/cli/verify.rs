@@ -36,14 +36,42 @@ pub struct VerifyContext {
     pub dataset: Dataset,
 }
 
-/// One stage: a title and a function writing its section.
+/// A verdict of one claim: its name, whether it holds, and the number behind it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Check {
+    /// What is claimed.
+    pub claim: String,
+    /// Whether it holds.
+    pub passed: bool,
+    /// The number(s) behind the verdict.
+    pub detail: String,
+}
+
+impl Check {
+    fn new(claim: impl Into<String>, passed: bool, detail: impl Into<String>) -> Self {
+        Check {
+            claim: claim.into(),
+            passed,
+            detail: detail.into(),
+        }
+    }
+}
+
+/// One stage: a title and a function writing its section and returning its checks.
 pub type Stage = (
     &'static str,
-    fn(&VerifyContext, &mut dyn Write) -> anyhow::Result<()>,
+    fn(&VerifyContext, &mut dyn Write) -> anyhow::Result<Vec<Check>>,
 );
 
 /// The stages, in order. Append new stages here.
-pub const STAGES: &[Stage] = &[("true structure", stage_truth), ("dataset", stage_dataset)];
+pub const STAGES: &[Stage] = &[
+    ("true structure", stage_truth),
+    ("dataset", stage_dataset),
+    (
+        "structure recovery (FullCI, corrected Theorem 2)",
+        stage_recovery,
+    ),
+];
 
 /// Builds the context: the embedded default config with `seed`, its generator and dataset.
 ///
@@ -67,16 +95,38 @@ pub fn context(seed: u64) -> anyhow::Result<VerifyContext> {
 ///
 /// # Errors
 /// Write errors.
-pub fn stage_truth(ctx: &VerifyContext, out: &mut dyn Write) -> anyhow::Result<()> {
-    write!(out, "{}", describe_truth(ctx.generator.masks()))?;
-    Ok(())
+pub fn stage_truth(ctx: &VerifyContext, out: &mut dyn Write) -> anyhow::Result<Vec<Check>> {
+    let masks = ctx.generator.masks();
+    write!(out, "{}", describe_truth(masks))?;
+    let h = adacred_causal::default_horizon(masks);
+    let report = adacred_causal::theorem1(masks, h)?;
+    writeln!(
+        out,
+        "Theorem 1 (corrected) on the DBN unrolled over {h} slices: {} sufficiency queries, {} violations; necessity {}",
+        report.sufficiency_tests,
+        report.sufficiency_violations.len(),
+        if report.necessity_holds() {
+            "holds"
+        } else {
+            "fails"
+        }
+    )?;
+    Ok(vec![Check::new(
+        "Theorem 1 (corrected): S_t keeps exactly g^min on the true DBN",
+        report.holds(),
+        format!(
+            "{} violations over {} queries",
+            report.sufficiency_violations.len(),
+            report.sufficiency_tests
+        ),
+    )])
 }
 
 /// Prints the dataset summary, the stability margin and the weakest true edge.
 ///
 /// # Errors
 /// Write or numerical errors.
-pub fn stage_dataset(ctx: &VerifyContext, out: &mut dyn Write) -> anyhow::Result<()> {
+pub fn stage_dataset(ctx: &VerifyContext, out: &mut dyn Write) -> anyhow::Result<Vec<Check>> {
     let ds = &ctx.dataset;
     write!(out, "{}", ds.summary())?;
     let w = ctx.generator.weights();
@@ -116,7 +166,49 @@ pub fn stage_dataset(ctx: &VerifyContext, out: &mut dyn Write) -> anyhow::Result
             .join(", "),
         x.targets().len()
     )?;
-    Ok(())
+    Ok(Vec::new())
+}
+
+/// FullCI with Fisher-z (default α = 0.05, Holm) on the default dataset: the table true vs
+/// recovered, metrics, and verdicts on exact recovery and on g^min.
+///
+/// # Errors
+/// CI-test errors.
+pub fn stage_recovery(ctx: &VerifyContext, out: &mut dyn Write) -> anyhow::Result<Vec<Check>> {
+    use adacred_causal::recover::{FullCiParams, compare_masks, full_ci, render_comparison};
+    let x = ctx.dataset.lagged()?;
+    let params = FullCiParams::default();
+    let test = adacred_causal::FisherZ::new(&x)?;
+    let rec = full_ci(&test, x.d(), x.m(), &params)?;
+    let truth = ctx.generator.masks();
+    let m = compare_masks(truth, &rec.masks)?;
+    writeln!(
+        out,
+        "test {} on {} transitions, alpha {}, correction {}, {} tests",
+        rec.test,
+        x.n(),
+        params.alpha,
+        params.correction,
+        rec.n_tests
+    )?;
+    write!(out, "{}", render_comparison(Some(truth), &rec.masks))?;
+    writeln!(
+        out,
+        "SHD {}  precision {:.3}  recall {:.3}  F1 {:.3}",
+        m.shd, m.overall.precision, m.overall.recall, m.overall.f1
+    )?;
+    Ok(vec![
+        Check::new(
+            "FullCI recovers every mask block exactly",
+            m.exact,
+            format!("SHD {}, F1 {:.3}", m.shd, m.overall.f1),
+        ),
+        Check::new(
+            "g^min of the recovered masks equals the true g^min",
+            m.g_min_exact,
+            format!("estimated {:?}, true {:?}", m.g_min_estimated, m.g_min_true),
+        ),
+    ])
 }
 
 /// Runs `adacred verify`: every stage in order, printed to stdout.
@@ -135,9 +227,42 @@ pub fn run(args: &VerifyArgs) -> anyhow::Result<()> {
         "adacred verify: embedded default dataset (seed {})",
         ctx.config.seed
     )?;
+    let mut checks = Vec::new();
     for (title, stage) in STAGES {
         writeln!(out, "\n== {title} ==")?;
-        stage(&ctx, &mut out)?;
+        checks.extend(stage(&ctx, &mut out)?);
+    }
+    writeln!(out, "\n== verdicts ==")?;
+    for c in &checks {
+        writeln!(
+            out,
+            "{} {}  ({})",
+            if c.passed { "✓" } else { "✗" },
+            c.claim,
+            c.detail
+        )?;
+    }
+    let failed = checks.iter().filter(|c| !c.passed).count();
+    writeln!(
+        out,
+        "{} of {} checks hold",
+        checks.len() - failed,
+        checks.len()
+    )?;
+    if failed > 0 {
+        anyhow::bail!(ChecksFailed(failed));
     }
     Ok(())
 }
+
+/// The error `verify` returns when a check fails (the CLI maps it to exit code 1).
+#[derive(Debug)]
+pub struct ChecksFailed(pub usize);
+
+impl std::fmt::Display for ChecksFailed {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{} verify check(s) failed", self.0)
+    }
+}
+
+impl std::error::Error for ChecksFailed {}
