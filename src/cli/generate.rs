@@ -32,7 +32,11 @@ pub struct GenerateArgs {
     #[arg(long, value_name = "S")]
     pub seed: Option<u64>,
     /// Output directory (created if missing).
-    #[arg(long, value_name = "DIR", required_unless_present = "print_default_config")]
+    #[arg(
+        long,
+        value_name = "DIR",
+        required_unless_present = "print_default_config"
+    )]
     pub out: Option<PathBuf>,
     /// Stream episodes to disk (constant memory) instead of holding the dataset.
     #[arg(long)]
@@ -209,7 +213,9 @@ pub fn build_config(args: &GenerateArgs) -> anyhow::Result<GeneratorConfig> {
             }
         }
         _ if sampler_flags => {
-            bail!("--d/--m/--distractors/--reward-parents/--density-gg/--r-to-g/--policy-edges need a sampled structure, not explicit masks")
+            bail!(
+                "--d/--m/--distractors/--reward-parents/--density-gg/--r-to-g/--policy-edges need a sampled structure, not explicit masks"
+            )
         }
         _ => {}
     }

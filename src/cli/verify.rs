@@ -37,13 +37,13 @@ pub struct VerifyContext {
 }
 
 /// One stage: a title and a function writing its section.
-pub type Stage = (&'static str, fn(&VerifyContext, &mut dyn Write) -> anyhow::Result<()>);
+pub type Stage = (
+    &'static str,
+    fn(&VerifyContext, &mut dyn Write) -> anyhow::Result<()>,
+);
 
 /// The stages, in order. Append new stages here.
-pub const STAGES: &[Stage] = &[
-    ("true structure", stage_truth),
-    ("dataset", stage_dataset),
-];
+pub const STAGES: &[Stage] = &[("true structure", stage_truth), ("dataset", stage_dataset)];
 
 /// Builds the context: the embedded default config with `seed`, its generator and dataset.
 ///

@@ -449,7 +449,11 @@ fn check_scale(field: &str, x: f64, positive: bool) -> Result<()> {
 
 fn check_count(field: &str, x: usize, lo: usize, hi: usize) -> Result<()> {
     if x < lo || x > hi {
-        return Err(SynthError::config(field, x, format!("an integer in [{lo}, {hi}]")));
+        return Err(SynthError::config(
+            field,
+            x,
+            format!("an integer in [{lo}, {hi}]"),
+        ));
     }
     Ok(())
 }
@@ -604,7 +608,12 @@ impl GeneratorConfig {
             } => {
                 check_count("observation.patch_dim", *patch_dim, 1, 1024)?;
                 check_scale("observation.noise_scale", *noise_scale, false)?;
-                check_count("observation.distractor_patches", *distractor_patches, 0, 1024)?;
+                check_count(
+                    "observation.distractor_patches",
+                    *distractor_patches,
+                    0,
+                    1024,
+                )?;
             }
             ObservationSpec::LinearMixing { dim, noise_scale } => {
                 check_count("observation.dim", *dim, 1, 100_000)?;

@@ -171,13 +171,12 @@ impl Dataset {
         masks: Option<Masks>,
         weights: Option<Weights>,
     ) -> Result<Self> {
-        let bad = |name: &'static str, value: String, allowed: String| {
-            SynthError::InvalidArgument {
+        let bad =
+            |name: &'static str, value: String, allowed: String| SynthError::InvalidArgument {
                 name,
                 value,
                 allowed,
-            }
-        };
+            };
         let n = r.len();
         if d == 0 {
             return Err(bad("d", "0".into(), ">= 1".into()));

@@ -80,7 +80,11 @@ pub enum SynthError {
 
 impl SynthError {
     /// Shorthand for [`SynthError::InvalidConfig`].
-    pub fn config(field: impl Into<String>, value: impl ToString, allowed: impl Into<String>) -> Self {
+    pub fn config(
+        field: impl Into<String>,
+        value: impl ToString,
+        allowed: impl Into<String>,
+    ) -> Self {
         SynthError::InvalidConfig {
             field: field.into(),
             value: value.to_string(),

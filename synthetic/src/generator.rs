@@ -61,7 +61,10 @@ pub(crate) enum ActionRule {
     Random { gaussian: bool, scale: f64 },
     /// Linear in g_t (sparse rows): continuous a_k = row_k·g + noise·N(0,1); discrete
     /// a = argmax_l row_l·g + noise·Gumbel.
-    Linear { rows: Vec<Vec<(usize, f64)>>, noise: f64 },
+    Linear {
+        rows: Vec<Vec<(usize, f64)>>,
+        noise: f64,
+    },
 }
 
 /// Sparse compiled mechanism (CSR rows of parents).
@@ -361,9 +364,7 @@ impl Generator {
         // completed), so that the written config.json regenerates the same dataset alone.
         let mut resolved = config.clone();
         if let StructureSource::File { .. } = &config.structure {
-            resolved.structure = StructureSource::Explicit {
-                masks: input_masks,
-            };
+            resolved.structure = StructureSource::Explicit { masks: input_masks };
         }
         let compiled = Compiled::new(&weights);
         let kinds = episode_kinds(config, &weights);
@@ -424,7 +425,13 @@ impl Generator {
     /// The action rule of an episode kind.
     pub(crate) fn rule(&self, kind: EpisodeKind) -> ActionRule {
         match (&self.weights.policy, kind) {
-            (PolicyParams::Exogenous { distribution, scale }, _) => ActionRule::Random {
+            (
+                PolicyParams::Exogenous {
+                    distribution,
+                    scale,
+                },
+                _,
+            ) => ActionRule::Random {
                 gaussian: *distribution == ActionDistribution::Gaussian,
                 scale: *scale,
             },
@@ -523,9 +530,18 @@ impl Generator {
                     &mut rng,
                 );
             }
-            c.act(&rule, &g[t * d..(t + 1) * d], &mut rng, &mut a[t * m..(t + 1) * m]);
+            c.act(
+                &rule,
+                &g[t * d..(t + 1) * d],
+                &mut rng,
+                &mut a[t * m..(t + 1) * m],
+            );
             if let Some(o) = o.as_deref_mut() {
-                obs.render(&g[t * d..(t + 1) * d], &mut rng, &mut o[t * od..(t + 1) * od]);
+                obs.render(
+                    &g[t * d..(t + 1) * d],
+                    &mut rng,
+                    &mut o[t * od..(t + 1) * od],
+                );
             }
         }
     }
@@ -543,7 +559,11 @@ impl Generator {
             .checked_mul(t)
             .filter(|r| r.checked_mul(d.max(m).max(1)).is_some())
             .ok_or_else(|| {
-                SynthError::config("episodes.n_episodes × episodes.horizon", n * t, "fits memory")
+                SynthError::config(
+                    "episodes.n_episodes × episodes.horizon",
+                    n * t,
+                    "fits memory",
+                )
             })?;
         let obs = &self.weights.observation;
         let od = if obs.is_stored() { obs.dim() } else { 0 };
@@ -559,7 +579,11 @@ impl Generator {
             let mut oi = (od > 0).then(|| o.chunks_mut(t * od));
             for e in 0..n {
                 let ge = gi.next().expect("sized");
-                let ae: &mut [f64] = if m > 0 { ai.next().expect("sized") } else { &mut [] };
+                let ae: &mut [f64] = if m > 0 {
+                    ai.next().expect("sized")
+                } else {
+                    &mut []
+                };
                 let re = ri.next().expect("sized");
                 let oe = oi.as_mut().map(|it| it.next().expect("sized"));
                 jobs.push((e, ge, ae, re, oe));
@@ -629,9 +653,13 @@ fn episode_kinds(config: &GeneratorConfig, w: &Weights) -> Vec<EpisodeKind> {
                 rest -= 1;
             }
             let mut kinds = Vec::with_capacity(n);
-            for (kind, c) in [EpisodeKind::Random, EpisodeKind::Medium, EpisodeKind::Expert]
-                .into_iter()
-                .zip(counts)
+            for (kind, c) in [
+                EpisodeKind::Random,
+                EpisodeKind::Medium,
+                EpisodeKind::Expert,
+            ]
+            .into_iter()
+            .zip(counts)
             {
                 kinds.extend(std::iter::repeat_n(kind, c));
             }

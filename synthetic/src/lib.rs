@@ -36,8 +36,8 @@ pub mod weights;
 pub use adacred_causal as causal;
 pub use config::{
     ActionDistribution, ActionSpec, EdgeFn, EpisodeSpec, GeneratorConfig, InitialState,
-    MechanismKind, MechanismSpec, NoiseSpec, ObservationSpec, PolicySpec, RewardFamily,
-    RewardSpec, StructureSource, StructureSpec,
+    MechanismKind, MechanismSpec, NoiseSpec, ObservationSpec, PolicySpec, RewardFamily, RewardSpec,
+    StructureSource, StructureSpec,
 };
 pub use dataset::{Dataset, DatasetSummary, EpisodeInfo, EpisodeRef, Observations, describe_truth};
 pub use error::{Result, SynthError};

@@ -95,7 +95,10 @@ pub fn solve_dare(
             "A d×d, B d×m (m ≥ 1), Q d×d, R m×m",
         ));
     }
-    if [a, b, q, r].iter().any(|x| x.iter().any(|v| !v.is_finite())) {
+    if [a, b, q, r]
+        .iter()
+        .any(|x| x.iter().any(|v| !v.is_finite()))
+    {
         return Err(bad("matrices", "non-finite entry".into(), "finite entries"));
     }
     if !(discount > 0.0 && discount <= 1.0) {

@@ -129,6 +129,10 @@ mod tests {
             assert!(mean.abs() < 0.03 * s, "{fam:?} mean {mean}");
             assert!((var / (s * s) - 1.0).abs() < 0.06, "{fam:?} var {var}");
         }
-        assert!(NoiseFamily::StudentT { dof: 2.0 }.validate("noise").is_err());
+        assert!(
+            NoiseFamily::StudentT { dof: 2.0 }
+                .validate("noise")
+                .is_err()
+        );
     }
 }

@@ -19,7 +19,7 @@ pub enum ObservationParams {
         rendered: Vec<usize>,
     },
     /// Token j < #rendered renders latent `rendered[j]`:
-    /// token_{j,k} = v[j][k]·tanh(u[j][k]·g_{rendered[j],t} + b[j][k]) + noise_scale·N(0,1);
+    /// `token[j][k] = v[j][k]·tanh(u[j][k]·g_{rendered[j],t} + b[j][k]) + noise_scale·N(0,1)`;
     /// the `distractor_patches` tokens after them are N(0, 1) noise.
     Patches {
         /// Rendered latents, increasing.
@@ -217,7 +217,11 @@ impl ObservationParams {
             } => {
                 for (o, row) in out.iter_mut().zip(matrix) {
                     let z: f64 = StandardNormal.sample(rng);
-                    *o = row.iter().zip(rendered).map(|(w, &i)| w * g[i]).sum::<f64>()
+                    *o = row
+                        .iter()
+                        .zip(rendered)
+                        .map(|(w, &i)| w * g[i])
+                        .sum::<f64>()
                         + noise_scale * z;
                 }
             }

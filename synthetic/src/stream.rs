@@ -64,7 +64,11 @@ impl Generator {
             };
             w.episode(&info, &g, &a, &r, stored.then_some(o.as_slice()))?;
         }
-        w.finish(Some(self.config()), Some(self.masks()), Some(self.weights()))?;
+        w.finish(
+            Some(self.config()),
+            Some(self.masks()),
+            Some(self.weights()),
+        )?;
         Ok(n * t)
     }
 }

@@ -72,13 +72,17 @@ pub struct LqrWeights {
 /// All numeric parameters of a generated model (`weights.json`). Matrices are row = child.
 ///
 /// Equations (DESIGN §3), with f ≡ identity for the linear mechanism:
-/// - g_{i,t} = Σ_j g_to_g[i][j]·f_ij(g_{j,t-1}) + Σ_k a_to_g[i][k]·a_{k,t-1} +
-///   r_to_g[i]·r_{t-1} + latent_noise_scale·ε; for discrete actions the action term is
-///   `a_to_g[i][a_{t-1}]` (a per-level table, level 0 = 0);
-/// - linear reward r_t = Σ g_to_r[i] g_{i,t-1} + Σ a_to_r[k] a_{k,t-1} + reward_noise_scale·ε;
-///   quadratic r_t = −(Σ g_to_r[i] g_{i,t-1}² + Σ a_to_r[k] a_{k,t-1}²) + … (costs > 0);
-///   nonlinear r_t = Σ g_to_r[i] φ_i(g_{i,t-1}) + Σ a_to_r[k] a_{k,t-1} + …; discrete actions add
-///   `a_to_r[a_{t-1}]` (a table, level 0 = 0) in every family.
+///
+/// ```text
+/// g_{i,t} = Σ_j g_to_g[i][j]·f_ij(g_{j,t-1}) + Σ_k a_to_g[i][k]·a_{k,t-1}
+///           + r_to_g[i]·r_{t-1} + latent_noise_scale·ε
+/// linear    r_t =   Σ_i g_to_r[i]·g_{i,t-1}    + Σ_k a_to_r[k]·a_{k,t-1}   + reward_noise_scale·ε
+/// quadratic r_t = −(Σ_i g_to_r[i]·g_{i,t-1}²   + Σ_k a_to_r[k]·a_{k,t-1}²) + …   (costs > 0)
+/// nonlinear r_t =   Σ_i g_to_r[i]·φ_i(g_{i,t-1}) + Σ_k a_to_r[k]·a_{k,t-1} + …
+/// ```
+///
+/// For discrete actions the action terms are tables indexed by the level a_{t-1} (level 0 = 0):
+/// `a_to_g[i][a]` in the latent equation and `a_to_r[a]` added to the reward in every family.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Weights {
     /// Number of latents.
@@ -185,12 +189,20 @@ fn to_rows(m: &DMatrix<f64>) -> Vec<Vec<f64>> {
 }
 
 fn signed<R: Rng + ?Sized>(rng: &mut R, [lo, hi]: [f64; 2]) -> f64 {
-    let x = if lo == hi { lo } else { rng.random_range(lo..=hi) };
+    let x = if lo == hi {
+        lo
+    } else {
+        rng.random_range(lo..=hi)
+    };
     if rng.random::<bool>() { x } else { -x }
 }
 
 fn magnitude<R: Rng + ?Sized>(rng: &mut R, [lo, hi]: [f64; 2]) -> f64 {
-    if lo == hi { lo } else { rng.random_range(lo..=hi) }
+    if lo == hi {
+        lo
+    } else {
+        rng.random_range(lo..=hi)
+    }
 }
 
 impl Weights {
@@ -652,9 +664,15 @@ impl Weights {
                     };
                     a[(d, i)] = self.g_to_r[i] + via_a;
                 }
-                (a, "the augmented (g, r) transition matrix (r→g edges present)")
+                (
+                    a,
+                    "the augmented (g, r) transition matrix (r→g edges present)",
+                )
             } else if self.action_levels.is_none() {
-                (&w + &b * &g, "the g→g transition matrix W + B·G under the policy")
+                (
+                    &w + &b * &g,
+                    "the g→g transition matrix W + B·G under the policy",
+                )
             } else {
                 (w.clone(), "the g→g transition matrix W")
             };

@@ -1,5 +1,7 @@
 //! Same config + seed ⇒ byte-identical files; different seeds differ; streaming, in-memory and
 //! any thread count give the same bytes.
+// Tests start from the default config and change one field at a time, for readability.
+#![allow(clippy::field_reassign_with_default)]
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -78,7 +80,12 @@ fn same_seed_same_bytes_different_seed_different_bytes() {
     assert_eq!(fa.keys().map(String::as_str).collect::<Vec<_>>(), expected);
     assert_eq!(fa, fb, "same config + seed must give identical bytes");
     assert_eq!(fa, fs, "streaming must give the in-memory bytes");
-    for name in ["trajectories.csv", "trajectories.npy", "weights.json", "observations.npy"] {
+    for name in [
+        "trajectories.csv",
+        "trajectories.npy",
+        "weights.json",
+        "observations.npy",
+    ] {
         assert_ne!(fa[name], fc[name], "{name} must change with the seed");
     }
 }

@@ -1,4 +1,6 @@
 //! CSV / NPY round trips are lossless; external CSVs (any float formatting) load without truth.
+// Tests start from the default config and change one field at a time, for readability.
+#![allow(clippy::field_reassign_with_default)]
 
 use adacred_synthetic::{
     ActionSpec, Dataset, Generator, GeneratorConfig, NoiseFamily, ObservationSpec, StructureSource,
@@ -57,9 +59,13 @@ fn discrete_actions_and_patch_observations_round_trip() {
     };
     cfg.episodes.n_episodes = 8;
     let ds = dataset(&cfg);
-    assert!(ds.actions().iter().all(|&a| a.fract() == 0.0 && (0.0..4.0).contains(&a)));
+    assert!(
+        ds.actions()
+            .iter()
+            .all(|&a| a.fract() == 0.0 && (0.0..4.0).contains(&a))
+    );
     for level in 0..4 {
-        assert!(ds.actions().iter().any(|&a| a == level as f64));
+        assert!(ds.actions().contains(&(level as f64)));
     }
     let obs = ds.observations().unwrap();
     assert_eq!(obs.layout.dim, (10 + 3) * 5);

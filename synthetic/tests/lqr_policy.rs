@@ -1,5 +1,7 @@
 //! LQR: Riccati residual, closed-loop stability, optimality; behavior-policy edges appear
 //! exactly where `Masks::policy` says; mixtures; the simulator's normalized scores.
+// Tests start from the default config and change one field at a time, for readability.
+#![allow(clippy::field_reassign_with_default)]
 
 mod common;
 
@@ -30,7 +32,14 @@ fn lq_config() -> GeneratorConfig {
 
 /// Discounted cost of the linear policy a = −K g from g_0 ~ N(0, I):
 /// tr(P_K) with P_K = Q + KᵀRK + γ (A − BK)ᵀ P_K (A − BK) (policy evaluation).
-fn policy_cost(a: &DMatrix<f64>, b: &DMatrix<f64>, q: &DMatrix<f64>, r: &DMatrix<f64>, k: &DMatrix<f64>, gamma: f64) -> f64 {
+fn policy_cost(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    q: &DMatrix<f64>,
+    r: &DMatrix<f64>,
+    k: &DMatrix<f64>,
+    gamma: f64,
+) -> f64 {
     let acl = (a - b * k) * gamma.sqrt();
     let stage = q + k.transpose() * r * k;
     // Σ = Aclᵀ Σ Acl + stage  ⇔ Lyapunov with A := Aclᵀ
@@ -55,7 +64,15 @@ fn lqr_gain_solves_the_riccati_equation_and_is_optimal() {
     let s = &r + (b.transpose() * &p * &b) * gamma;
     let k_from_p = s.clone().try_inverse().unwrap() * b.transpose() * &p * &a * gamma;
     let ric = &q + a.transpose() * &p * &a * gamma
-        - a.transpose() * &p * &b * s.try_inverse().unwrap() * b.transpose() * &p * &a * gamma * gamma;
+        - a.transpose()
+            * &p
+            * &b
+            * s.try_inverse().unwrap()
+            * b.transpose()
+            * &p
+            * &a
+            * gamma
+            * gamma;
     let residual = (&ric - &p).amax() / p.amax().max(1.0);
     assert!(residual < RICCATI_TOLERANCE, "residual {residual}");
     assert!((&k_from_p - &k).amax() < 1e-8 * k.amax().max(1.0));
@@ -79,7 +96,10 @@ fn lqr_gain_solves_the_riccati_equation_and_is_optimal() {
     }
     // latents outside g^min never enter the optimal gain
     for j in adacred_causal::distractors(masks) {
-        assert!((0..m).all(|kk| k[(kk, j)] == 0.0), "distractor g{j} in the LQR gain");
+        assert!(
+            (0..m).all(|kk| k[(kk, j)] == 0.0),
+            "distractor g{j} in the LQR gain"
+        );
     }
 }
 
@@ -129,13 +149,17 @@ fn policy_edges_appear_exactly_where_the_mask_says() {
     let x = generator.generate().unwrap().lagged_with_actions().unwrap();
     let regressors: Vec<Var> = (0..6).map(|j| Var::g(j, 0)).collect();
     let mut n_edges = 0;
-    for k in 0..2 {
+    for (k, row) in gain.iter().enumerate() {
         let (beta, se) = ols(&x, Var::a(k, 0), &regressors);
-        for j in 0..6 {
-            let truth = gain[k][j];
+        for (j, &truth) in row.iter().enumerate() {
             assert_eq!(masks.policy(k, j), truth != 0.0);
             let z = (beta[j] - truth) / se[j];
-            assert!(z.abs() < 5.0, "a{k} on g{j}: {} ± {} vs {truth}", beta[j], se[j]);
+            assert!(
+                z.abs() < 5.0,
+                "a{k} on g{j}: {} ± {} vs {truth}",
+                beta[j],
+                se[j]
+            );
             if truth != 0.0 {
                 n_edges += 1;
                 assert!((beta[j] / se[j]).abs() > 20.0);
@@ -162,7 +186,11 @@ fn mixture_has_exact_fractions_and_kind_specific_actions() {
     let ds = generator.generate().unwrap();
     let count = |k| ds.episodes().iter().filter(|e| e.kind == k).count();
     assert_eq!(
-        (count(EpisodeKind::Random), count(EpisodeKind::Medium), count(EpisodeKind::Expert)),
+        (
+            count(EpisodeKind::Random),
+            count(EpisodeKind::Medium),
+            count(EpisodeKind::Expert)
+        ),
         (5, 3, 2)
     );
     let k = generator.weights().lqr_gain().unwrap();

@@ -5,13 +5,14 @@
 //! Tolerance: every coefficient (on and off the masks) must lie within 5 standard errors of its
 //! true value (0 off the masks). With ~100 coefficients per test the chance that a correct
 //! generator fails is ≈ 100 · 5.7e-7; the seeds are fixed anyway.
+// Tests start from the default config and change one field at a time, for readability.
+#![allow(clippy::field_reassign_with_default)]
 
 mod common;
 
 use adacred_causal::Var;
 use adacred_synthetic::{
-    EdgeFn, Generator, GeneratorConfig, InitialState, MechanismKind, StructureSource,
-    StructureSpec,
+    EdgeFn, Generator, GeneratorConfig, InitialState, MechanismKind, StructureSource, StructureSpec,
 };
 use common::ols;
 
@@ -119,7 +120,12 @@ fn even_edge_has_zero_linear_projection() {
     let f: Vec<f64> = p.iter().map(|&v| v * v / (1.0 + v.abs())).collect();
     let n = f.len() as f64;
     let (mf, mc) = (f.iter().sum::<f64>() / n, c.iter().sum::<f64>() / n);
-    let cov: f64 = f.iter().zip(c).map(|(a, b)| (a - mf) * (b - mc)).sum::<f64>() / n;
+    let cov: f64 = f
+        .iter()
+        .zip(c)
+        .map(|(a, b)| (a - mf) * (b - mc))
+        .sum::<f64>()
+        / n;
     let vf: f64 = f.iter().map(|a| (a - mf).powi(2)).sum::<f64>() / n;
     let vc: f64 = c.iter().map(|b| (b - mc).powi(2)).sum::<f64>() / n;
     let corr = cov / (vf * vc).sqrt();

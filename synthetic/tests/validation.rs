@@ -1,5 +1,7 @@
 //! Every validation path returns its typed error (never a panic): wrong dimensions, non-0/1
 //! entries, unstable dynamics, impossible sampler requests, inapplicable LQR, malformed files.
+// Tests start from the default config and change one field at a time, for readability.
+#![allow(clippy::field_reassign_with_default)]
 
 use adacred_causal::{CausalError, Masks};
 use adacred_synthetic::{
@@ -23,12 +25,19 @@ fn masks_in_config_json_are_validated() {
     // wrong dimension: g_to_g has 2 rows for d = 3
     let bad_dims = r#"{"structure":{"kind":"explicit","masks":{"g_to_g":[[1,0],[0,1]],
         "a_to_g":[[0],[0],[0]],"r_to_g":[0,0,0],"g_to_r":[1,0,0],"a_to_r":[0],"g_to_o":[1,1,1]}}}"#;
-    let e = GeneratorConfig::from_json(bad_dims).unwrap_err().to_string();
+    let e = GeneratorConfig::from_json(bad_dims)
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("g_to_g") && e.contains("3 rows"), "{e}");
     // entry 2
     let bad_entry = bad_dims.replace("[[1,0],[0,1]]", "[[1,0,0],[0,2,0],[0,0,1]]");
-    let e = GeneratorConfig::from_json(&bad_entry).unwrap_err().to_string();
-    assert!(e.contains("entries must be 0 or 1") && e.contains("(1, 1) = 2"), "{e}");
+    let e = GeneratorConfig::from_json(&bad_entry)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("entries must be 0 or 1") && e.contains("(1, 1) = 2"),
+        "{e}"
+    );
     // unknown field
     let e = GeneratorConfig::from_json(r#"{"sead": 3}"#).unwrap_err();
     assert!(matches!(e, SynthError::InvalidConfig { .. }), "{e}");
@@ -44,22 +53,49 @@ fn masks_in_config_json_are_validated() {
     ));
 }
 
+/// An edit of the default config.
+type Edit = Box<dyn Fn(&mut GeneratorConfig)>;
+
 #[test]
 fn config_fields_out_of_range_name_the_field() {
-    let cases: Vec<(&str, Box<dyn Fn(&mut GeneratorConfig)>)> = vec![
-        ("mechanism.weight_range", Box::new(|c| c.mechanism.weight_range = [0.0, 1.0])),
-        ("mechanism.weight_range", Box::new(|c| c.mechanism.weight_range = [2.0, 1.0])),
-        ("mechanism.spectral_radius", Box::new(|c| c.mechanism.spectral_radius = Some(1.0))),
-        ("noise.latent_scale", Box::new(|c| c.noise.latent_scale = 0.0)),
-        ("noise.reward_scale", Box::new(|c| c.noise.reward_scale = f64::NAN)),
+    let cases: Vec<(&str, Edit)> = vec![
+        (
+            "mechanism.weight_range",
+            Box::new(|c| c.mechanism.weight_range = [0.0, 1.0]),
+        ),
+        (
+            "mechanism.weight_range",
+            Box::new(|c| c.mechanism.weight_range = [2.0, 1.0]),
+        ),
+        (
+            "mechanism.spectral_radius",
+            Box::new(|c| c.mechanism.spectral_radius = Some(1.0)),
+        ),
+        (
+            "noise.latent_scale",
+            Box::new(|c| c.noise.latent_scale = 0.0),
+        ),
+        (
+            "noise.reward_scale",
+            Box::new(|c| c.noise.reward_scale = f64::NAN),
+        ),
         (
             "noise.family.student_t.dof",
             Box::new(|c| c.noise.family = adacred_synthetic::NoiseFamily::StudentT { dof: 1.5 }),
         ),
-        ("reward.weight_range", Box::new(|c| c.reward.weight_range = [-1.0, 1.0])),
-        ("actions.discrete.levels", Box::new(|c| c.actions = ActionSpec::Discrete { levels: 1 })),
+        (
+            "reward.weight_range",
+            Box::new(|c| c.reward.weight_range = [-1.0, 1.0]),
+        ),
+        (
+            "actions.discrete.levels",
+            Box::new(|c| c.actions = ActionSpec::Discrete { levels: 1 }),
+        ),
         ("episodes.horizon", Box::new(|c| c.episodes.horizon = 1)),
-        ("episodes.n_episodes", Box::new(|c| c.episodes.n_episodes = 0)),
+        (
+            "episodes.n_episodes",
+            Box::new(|c| c.episodes.n_episodes = 0),
+        ),
         ("episodes.discount", Box::new(|c| c.episodes.discount = 0.0)),
         (
             "policy.random + policy.medium + policy.expert",
@@ -191,7 +227,10 @@ fn policy_and_structure_contradictions_are_typed() {
         ..Default::default()
     };
     let e = Generator::new(&cfg).unwrap_err();
-    assert!(matches!(&e, SynthError::NotApplicable(s) if s.contains("quadratic")), "{e}");
+    assert!(
+        matches!(&e, SynthError::NotApplicable(s) if s.contains("quadratic")),
+        "{e}"
+    );
     // linear feedback without policy edges
     let cfg = GeneratorConfig {
         policy: PolicySpec::LinearFeedback {
@@ -277,16 +316,66 @@ fn malformed_csv_rows_report_line_and_column() {
     let cases = [
         (format!("{h}{ok}0,1,1,2,3\n"), 3, "-", "5 fields"),
         (format!("{h}{ok}0,1,1,2,3,4,5\n"), 3, "-", "7 fields"),
-        (format!("{h}{ok}0,1,1,x,3,4\n"), 3, "g1 (#3)", "not a number"),
-        (format!("{h}{ok}0,1,1,inf,3,4\n"), 3, "g1 (#3)", "non-finite"),
-        (format!("{h}{ok}0,1,1,2,NaN,4\n"), 3, "a0 (#4)", "non-finite"),
-        (format!("{h}{ok}0.5,1,1,2,3,4\n"), 3, "episode (#0)", "not an integer"),
-        (format!("{h}{ok}-1,1,1,2,3,4\n"), 3, "episode (#0)", "not an integer"),
-        (format!("{h}{ok}0,1.5,1,2,3,4\n"), 3, "t (#1)", "not an integer"),
-        (format!("{h}{ok}0,2,1,2,3,4\n"), 3, "t (#1)", "increase by 1"),
-        (format!("{h}{ok}1,0,1,2,3,4\n0,1,1,2,3,4\n"), 4, "episode (#0)", "contiguous"),
-        ("episode,t,g0,g2,a0,r\n0,0,1,2,3,4\n".to_string(), 1, "#3", "expected `g1`"),
-        ("episode,time,g0,a0,r\n".to_string(), 1, "#1", "expected `t`"),
+        (
+            format!("{h}{ok}0,1,1,x,3,4\n"),
+            3,
+            "g1 (#3)",
+            "not a number",
+        ),
+        (
+            format!("{h}{ok}0,1,1,inf,3,4\n"),
+            3,
+            "g1 (#3)",
+            "non-finite",
+        ),
+        (
+            format!("{h}{ok}0,1,1,2,NaN,4\n"),
+            3,
+            "a0 (#4)",
+            "non-finite",
+        ),
+        (
+            format!("{h}{ok}0.5,1,1,2,3,4\n"),
+            3,
+            "episode (#0)",
+            "not an integer",
+        ),
+        (
+            format!("{h}{ok}-1,1,1,2,3,4\n"),
+            3,
+            "episode (#0)",
+            "not an integer",
+        ),
+        (
+            format!("{h}{ok}0,1.5,1,2,3,4\n"),
+            3,
+            "t (#1)",
+            "not an integer",
+        ),
+        (
+            format!("{h}{ok}0,2,1,2,3,4\n"),
+            3,
+            "t (#1)",
+            "increase by 1",
+        ),
+        (
+            format!("{h}{ok}1,0,1,2,3,4\n0,1,1,2,3,4\n"),
+            4,
+            "episode (#0)",
+            "contiguous",
+        ),
+        (
+            "episode,t,g0,g2,a0,r\n0,0,1,2,3,4\n".to_string(),
+            1,
+            "#3",
+            "expected `g1`",
+        ),
+        (
+            "episode,time,g0,a0,r\n".to_string(),
+            1,
+            "#1",
+            "expected `t`",
+        ),
         ("episode,t,a0,r\n".to_string(), 1, "#2", "expected `g0`"),
         ("episode,t,g0,a0,rew\n".to_string(), 1, "#4", "expected `r`"),
         (h.to_string(), 1, "-", "no data rows"),

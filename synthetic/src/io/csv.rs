@@ -114,7 +114,9 @@ impl Dataset {
             column: column.into(),
             message,
         };
-        let n = rd.read_line(&mut line).map_err(|e| SynthError::io(path, e))?;
+        let n = rd
+            .read_line(&mut line)
+            .map_err(|e| SynthError::io(path, e))?;
         if n == 0 {
             return Err(fmt(1, "-", "empty file: expected a header".into()));
         }
@@ -134,7 +136,9 @@ impl Dataset {
         let mut lineno = 1;
         loop {
             line.clear();
-            let n = rd.read_line(&mut line).map_err(|e| SynthError::io(path, e))?;
+            let n = rd
+                .read_line(&mut line)
+                .map_err(|e| SynthError::io(path, e))?;
             if n == 0 {
                 break;
             }

@@ -83,6 +83,31 @@ pub fn read_npy_matrix(path: &Path) -> Result<(usize, usize, Vec<f64>)> {
 }
 
 impl Dataset {
+    /// Writes the trajectory table as NPY (episode, t, g.., a.., r columns) to any writer.
+    ///
+    /// # Errors
+    /// [`SynthError::Io`] (path `<writer>`).
+    pub fn write_npy_to(&self, w: &mut impl std::io::Write) -> Result<()> {
+        let io = |e: std::io::Error| SynthError::io("<writer>", e);
+        w.write_all(&npy_header(self.n_rows(), self.d() + self.m() + 3))
+            .map_err(io)?;
+        let mut buf = Vec::with_capacity(1 << 16);
+        for e in self.iter_episodes() {
+            buf.clear();
+            npy_rows(
+                &mut buf,
+                &e.info,
+                e.latents(),
+                e.actions(),
+                e.rewards(),
+                self.d(),
+                self.m(),
+            );
+            w.write_all(&buf).map_err(io)?;
+        }
+        Ok(())
+    }
+
     /// Reads `trajectories.npy` with its column-name file (`<stem>.columns.json`, a JSON array
     /// of the names `episode, t, g0.., a0.., r`), validating like [`Dataset::read_csv`]
     /// (rows reported 1-based).
@@ -91,7 +116,8 @@ impl Dataset {
     /// [`SynthError::Io`], [`SynthError::Format`].
     pub fn read_npy(path: &Path, action_levels: Option<usize>) -> Result<Dataset> {
         let cols_path = path.with_extension("columns.json");
-        let text = std::fs::read_to_string(&cols_path).map_err(|e| SynthError::io(&cols_path, e))?;
+        let text =
+            std::fs::read_to_string(&cols_path).map_err(|e| SynthError::io(&cols_path, e))?;
         let names: Vec<String> = serde_json::from_str(&text).map_err(|e| SynthError::Format {
             file: cols_path.clone(),
             line: e.line(),
@@ -105,7 +131,11 @@ impl Dataset {
                 file: path.to_path_buf(),
                 line: 0,
                 column: "-".into(),
-                message: format!("{cols} columns, but {} names in {}", d + m + 3, cols_path.display()),
+                message: format!(
+                    "{cols} columns, but {} names in {}",
+                    d + m + 3,
+                    cols_path.display()
+                ),
             });
         }
         if rows == 0 {

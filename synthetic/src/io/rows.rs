@@ -25,7 +25,11 @@ pub(crate) fn parse_header(file: &Path, names: &[String]) -> Result<(usize, usiz
             ),
         ));
     }
-    let d = names.iter().skip(2).take_while(|n| n.starts_with('g')).count();
+    let d = names
+        .iter()
+        .skip(2)
+        .take_while(|n| n.starts_with('g'))
+        .count();
     let m = names.len() - 3 - d;
     if d == 0 {
         return Err(err(2, format!("expected `g0`, found `{}`", names[2])));

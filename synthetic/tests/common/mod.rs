@@ -19,6 +19,8 @@ pub fn ols(data: &LaggedData, y: Var, xs: &[Var]) -> (Vec<f64>, Vec<f64>) {
     // residual variance: (n-1)(s_yy - s_yx β) / (n - p - 1)
     let rss = (n - 1.0) * (c[(yi, yi)] - (sxy.transpose() * &beta)[(0, 0)]);
     let s2 = rss / (n - p as f64 - 1.0);
-    let se = (0..p).map(|j| (s2 * inv[(j, j)] / (n - 1.0)).sqrt()).collect();
+    let se = (0..p)
+        .map(|j| (s2 * inv[(j, j)] / (n - 1.0)).sqrt())
+        .collect();
     (beta.iter().copied().collect(), se)
 }
