@@ -330,3 +330,67 @@ pub fn run(args: &GenerateArgs) -> anyhow::Result<()> {
     );
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[derive(Parser)]
+    struct Wrap {
+        #[command(flatten)]
+        args: GenerateArgs,
+    }
+
+    fn parse(argv: &[&str]) -> GenerateArgs {
+        Wrap::try_parse_from(std::iter::once("generate").chain(argv.iter().copied()))
+            .unwrap()
+            .args
+    }
+
+    #[test]
+    fn flags_override_the_default_config() {
+        let a = parse(&[
+            "--out",
+            "x",
+            "--seed",
+            "7",
+            "--d",
+            "20",
+            "--distractors",
+            "4",
+            "--reward",
+            "quadratic",
+            "--policy",
+            "lqr",
+            "--episodes",
+            "3",
+            "--stationary",
+        ]);
+        let cfg = build_config(&a).unwrap();
+        assert_eq!(cfg.seed, 7);
+        assert_eq!(cfg.episodes.n_episodes, 3);
+        assert_eq!(cfg.episodes.initial, InitialState::Stationary);
+        match &cfg.structure {
+            StructureSource::Sampled(s) => {
+                assert_eq!((s.d, s.n_distractors, s.density_ar), (20, 4, 1.0))
+            }
+            s => panic!("{s:?}"),
+        }
+        assert!(matches!(cfg.policy, PolicySpec::Lqr { .. }));
+        // range errors surface with the field name
+        let a = parse(&["--out", "x", "--horizon", "1"]);
+        assert!(
+            build_config(&a)
+                .unwrap_err()
+                .to_string()
+                .contains("episodes.horizon")
+        );
+        // sampler flags contradict explicit masks
+        let a = parse(&["--out", "x", "--masks", "m.json", "--d", "3"]);
+        assert!(build_config(&a).is_err());
+        // --out is required unless printing the default config
+        assert!(Wrap::try_parse_from(["generate"]).is_err());
+        assert!(Wrap::try_parse_from(["generate", "--print-default-config"]).is_ok());
+    }
+}

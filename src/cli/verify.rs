@@ -141,3 +141,23 @@ pub fn run(args: &VerifyArgs) -> anyhow::Result<()> {
     }
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn stages_print_the_truth_and_the_summary() {
+        let ctx = context(0).unwrap();
+        let mut out = Vec::new();
+        for (_, stage) in STAGES {
+            stage(&ctx, &mut out).unwrap();
+        }
+        let text = String::from_utf8(out).unwrap();
+        let gmin = adacred_causal::g_min(ctx.generator.masks());
+        let listed: Vec<String> = gmin.iter().map(|i| format!("g{i}")).collect();
+        assert!(text.contains(&format!("g^min       = {{{}}}", listed.join(", "))));
+        assert!(text.contains("200 episodes, 20200 rows, 20000 transitions"));
+        assert!(text.contains("lagged view: 20000 transitions × 24 columns"));
+    }
+}
