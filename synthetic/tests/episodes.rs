@@ -17,11 +17,11 @@ fn initial_state_burn_in_and_returns_to_go() {
     let e = ds.episode(2);
     let gamma = 0.9;
     let rtg = e.returns_to_go(gamma);
-    for t in 0..e.len() {
+    for (t, &got) in rtg.iter().enumerate() {
         let direct: f64 = (t + 1..e.len())
             .map(|k| gamma.powi((k - t - 1) as i32) * e.r(k))
             .sum();
-        assert!((rtg[t] - direct).abs() < 1e-12);
+        assert!((got - direct).abs() < 1e-12);
     }
     assert_eq!(rtg[e.len() - 1], 0.0);
     assert!((e.total_return() - e.rewards()[1..].iter().sum::<f64>()).abs() < 1e-12);
