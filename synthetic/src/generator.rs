@@ -359,6 +359,13 @@ impl Generator {
             StructureSource::Explicit { masks } => masks.clone(),
             StructureSource::File { path } => read_masks_file(path)?,
         };
+        if input_masks.m() == 0 {
+            return Err(SynthError::config(
+                "structure masks a_to_r",
+                "0 entries",
+                "m >= 1 action dimensions",
+            ));
+        }
         let (weights, masks) = Weights::sample(config, &input_masks)?;
         // A `file` source becomes `explicit` with the masks as read (before the policy block is
         // completed), so that the written config.json regenerates the same dataset alone.
