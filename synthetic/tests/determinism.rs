@@ -1,5 +1,7 @@
 //! Same config + seed ⇒ byte-identical files; different seeds differ; streaming, in-memory and
 //! any thread count give the same bytes.
+// Tests start from the default config and change one field at a time, for readability.
+#![allow(clippy::field_reassign_with_default)]
 
 use std::collections::BTreeMap;
 use std::path::Path;

@@ -1,5 +1,7 @@
 //! LQR: Riccati residual, closed-loop stability, optimality; behavior-policy edges appear
 //! exactly where `Masks::policy` says; mixtures; the simulator's normalized scores.
+// Tests start from the default config and change one field at a time, for readability.
+#![allow(clippy::field_reassign_with_default)]
 
 mod common;
 
@@ -147,10 +149,9 @@ fn policy_edges_appear_exactly_where_the_mask_says() {
     let x = generator.generate().unwrap().lagged_with_actions().unwrap();
     let regressors: Vec<Var> = (0..6).map(|j| Var::g(j, 0)).collect();
     let mut n_edges = 0;
-    for k in 0..2 {
+    for (k, row) in gain.iter().enumerate() {
         let (beta, se) = ols(&x, Var::a(k, 0), &regressors);
-        for j in 0..6 {
-            let truth = gain[k][j];
+        for (j, &truth) in row.iter().enumerate() {
             assert_eq!(masks.policy(k, j), truth != 0.0);
             let z = (beta[j] - truth) / se[j];
             assert!(

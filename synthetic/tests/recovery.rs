@@ -5,6 +5,8 @@
 //! Tolerance: every coefficient (on and off the masks) must lie within 5 standard errors of its
 //! true value (0 off the masks). With ~100 coefficients per test the chance that a correct
 //! generator fails is ≈ 100 · 5.7e-7; the seeds are fixed anyway.
+// Tests start from the default config and change one field at a time, for readability.
+#![allow(clippy::field_reassign_with_default)]
 
 mod common;
 

@@ -1,5 +1,7 @@
 //! Every validation path returns its typed error (never a panic): wrong dimensions, non-0/1
 //! entries, unstable dynamics, impossible sampler requests, inapplicable LQR, malformed files.
+// Tests start from the default config and change one field at a time, for readability.
+#![allow(clippy::field_reassign_with_default)]
 
 use adacred_causal::{CausalError, Masks};
 use adacred_synthetic::{
@@ -51,9 +53,12 @@ fn masks_in_config_json_are_validated() {
     ));
 }
 
+/// An edit of the default config.
+type Edit = Box<dyn Fn(&mut GeneratorConfig)>;
+
 #[test]
 fn config_fields_out_of_range_name_the_field() {
-    let cases: Vec<(&str, Box<dyn Fn(&mut GeneratorConfig)>)> = vec![
+    let cases: Vec<(&str, Edit)> = vec![
         (
             "mechanism.weight_range",
             Box::new(|c| c.mechanism.weight_range = [0.0, 1.0]),
