@@ -19,7 +19,7 @@ pub enum ObservationParams {
         rendered: Vec<usize>,
     },
     /// Token j < #rendered renders latent `rendered[j]`:
-    /// token_{j,k} = v[j][k]·tanh(u[j][k]·g_{rendered[j],t} + b[j][k]) + noise_scale·N(0,1);
+    /// `token[j][k] = v[j][k]·tanh(u[j][k]·g_{rendered[j],t} + b[j][k]) + noise_scale·N(0,1)`;
     /// the `distractor_patches` tokens after them are N(0, 1) noise.
     Patches {
         /// Rendered latents, increasing.
