@@ -1,6 +1,8 @@
 //! `adacred errata [--json]`: the live errata catalogue (counterexamples searched and checked at
 //! run time by [`adacred::errata::catalogue`]).
 
+use std::io::{ErrorKind, Write};
+
 use clap::Args;
 
 /// Arguments of `adacred errata`.
@@ -11,19 +13,23 @@ pub struct ErrataArgs {
     pub json: bool,
 }
 
-/// Computes the catalogue and prints it.
+/// Computes the catalogue and prints it (a closed pipe, e.g. `| head`, ends quietly).
 pub fn run(args: &ErrataArgs) -> anyhow::Result<()> {
     let errata = adacred::errata::catalogue()?;
-    if args.json {
-        println!(
-            "{}",
-            serde_json::to_string_pretty(&adacred::errata::to_json(&errata))?
-        );
+    let text = if args.json {
+        serde_json::to_string_pretty(&adacred::errata::to_json(&errata))? + "\n"
     } else {
-        println!("AdaCred errata: minimal counterexamples, searched and re-checked at run time\n");
+        let mut s = String::from(
+            "AdaCred errata: minimal counterexamples, searched and re-checked at run time\n\n",
+        );
         for e in &errata {
-            println!("{e}");
+            s.push_str(&format!("{e}\n"));
         }
+        s
+    };
+    let mut out = std::io::stdout().lock();
+    match out.write_all(text.as_bytes()).and_then(|()| out.flush()) {
+        Err(e) if e.kind() == ErrorKind::BrokenPipe => Ok(()),
+        r => Ok(r?),
     }
-    Ok(())
 }
