@@ -5,39 +5,22 @@ use nalgebra::{DMatrix, SymmetricEigen};
 
 use crate::error::{Result, SynthError};
 
-/// Spectral radius max |λ| of a square matrix, through nalgebra's real Schur form.
+/// Spectral radius max |λ| of a square matrix (delegates to
+/// [`adacred_causal::population::spectral_radius`], real Schur form).
 ///
 /// # Errors
-/// [`SynthError::Numerical`] if the Schur iteration does not converge or the matrix has a
-/// non-finite entry.
+/// [`SynthError::Causal`] if the matrix is not square or finite, or the Schur iteration does
+/// not converge.
 pub fn spectral_radius(a: &DMatrix<f64>) -> Result<f64> {
-    if a.nrows() == 0 {
-        return Ok(0.0);
-    }
-    if a.iter().any(|x| !x.is_finite()) {
-        return Err(SynthError::Numerical(
-            "spectral radius of a matrix with non-finite entries".into(),
-        ));
-    }
-    let schur = nalgebra::linalg::Schur::try_new(a.clone(), 1e-14, 10_000).ok_or_else(|| {
-        SynthError::Numerical(format!(
-            "Schur decomposition of a {}×{} matrix did not converge",
-            a.nrows(),
-            a.ncols()
-        ))
-    })?;
-    Ok(schur
-        .complex_eigenvalues()
-        .iter()
-        .map(|z| z.norm())
-        .fold(0.0, f64::max))
+    Ok(adacred_causal::population::spectral_radius(a)?)
 }
 
-/// Solves the discrete Lyapunov equation Σ = A Σ Aᵀ + Q for stable A by the doubling
-/// (Smith) iteration Σ ← Σ + A_k Σ A_kᵀ, A_k ← A_k² (Smith 1968), to relative change < 1e-15.
+/// Solves the discrete Lyapunov equation Σ = A Σ Aᵀ + Q for stable A (doubling / Smith 1968;
+/// delegates to [`adacred_causal::population::solve_discrete_lyapunov`], which checks the
+/// residual).
 ///
 /// # Errors
-/// [`SynthError::Unstable`] if ρ(A) ≥ 1; [`SynthError::Numerical`] if it does not converge.
+/// [`SynthError::Unstable`] if ρ(A) ≥ 1; [`SynthError::Causal`] if the solver fails.
 pub fn lyapunov(a: &DMatrix<f64>, q: &DMatrix<f64>) -> Result<DMatrix<f64>> {
     let rho = spectral_radius(a)?;
     if rho >= 1.0 {
@@ -47,21 +30,7 @@ pub fn lyapunov(a: &DMatrix<f64>, q: &DMatrix<f64>) -> Result<DMatrix<f64>> {
             hint: "the stationary covariance exists only for stable dynamics".into(),
         });
     }
-    let mut sigma = q.clone();
-    let mut ak = a.clone();
-    for _ in 0..200 {
-        let inc = &ak * &sigma * ak.transpose();
-        sigma += &inc;
-        ak = &ak * &ak;
-        let scale = sigma.amax().max(1e-300);
-        if inc.amax() <= 1e-16 * scale && ak.amax() < 1e-8 {
-            let sym = (&sigma + sigma.transpose()) * 0.5;
-            return Ok(sym);
-        }
-    }
-    Err(SynthError::Numerical(format!(
-        "Lyapunov doubling did not converge (spectral radius {rho})"
-    )))
+    Ok(adacred_causal::population::solve_discrete_lyapunov(a, q)?)
 }
 
 /// A factor L with L Lᵀ = S for a symmetric positive semidefinite S (eigen-decomposition; tiny

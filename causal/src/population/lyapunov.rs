@@ -33,14 +33,40 @@ pub fn spectral_radius(a: &DMatrix<f64>) -> Result<f64> {
     if a.nrows() == 0 {
         return Ok(0.0);
     }
-    let schur = Schur::try_new(a.clone(), f64::EPSILON, 10_000).ok_or_else(|| {
-        CausalError::Numerical("spectral radius: the Schur iteration did not converge".into())
-    })?;
-    Ok(schur
-        .complex_eigenvalues()
-        .iter()
-        .map(|c| c.norm())
-        .fold(0.0, f64::max))
+    // The Schur iteration can stall on defective matrices (e.g. a nilpotent block); then fall
+    // back to Gelfand's formula ρ(A) = lim ‖A^k‖^{1/k}, with k = 2^j by repeated squaring
+    // (normalized each step; exact 0 for nilpotent A).
+    match Schur::try_new(a.clone(), f64::EPSILON, 10_000) {
+        Some(schur) => Ok(schur
+            .complex_eigenvalues()
+            .iter()
+            .map(|c| c.norm())
+            .fold(0.0, f64::max)),
+        None => Ok(gelfand_radius(a)),
+    }
+}
+
+/// ρ(A) by Gelfand's formula over k = 2^j, j ≤ 60; relative error ~ log(cond)/2^60.
+fn gelfand_radius(a: &DMatrix<f64>) -> f64 {
+    let mut b = a.clone();
+    let mut log_scale = 0.0f64; // log of the factor divided out of b, per unit exponent
+    let mut k = 1.0f64;
+    for _ in 0..60 {
+        let nrm = b.norm();
+        if nrm == 0.0 {
+            return 0.0;
+        }
+        b /= nrm;
+        log_scale += nrm.ln() / k;
+        b = &b * &b;
+        k *= 2.0;
+    }
+    let nrm = b.norm();
+    if nrm == 0.0 {
+        0.0
+    } else {
+        (log_scale + nrm.ln() / k).exp()
+    }
 }
 
 fn check_square(name: &'static str, a: &DMatrix<f64>) -> Result<()> {
@@ -139,6 +165,17 @@ pub fn solve_discrete_lyapunov(a: &DMatrix<f64>, q: &DMatrix<f64>) -> Result<DMa
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn nilpotent_matrices_have_radius_zero() {
+        // g_to_g [[0,0],[-0.9,0]] with g_to_r [0, 0.9]: the augmented A is nilpotent; the
+        // Schur iteration stalls at machine-epsilon tolerance on it.
+        let a = DMatrix::from_row_slice(3, 3, &[0.0, 0.0, 0.0, -0.9, 0.0, 0.0, 0.0, 0.9, 0.0]);
+        assert!(spectral_radius(&a).unwrap() < 1e-6);
+        let q = DMatrix::identity(3, 3);
+        let s = solve_discrete_lyapunov(&a, &q).unwrap();
+        assert!((&a * &s * a.transpose() + &q - &s).amax() < 1e-10);
+    }
 
     #[test]
     fn matches_vectorized_solution() {
