@@ -12,15 +12,24 @@
 #![warn(missing_docs)]
 
 pub mod ci;
+pub mod credit;
 pub mod data;
 pub mod error;
+pub mod lasso;
+pub mod learn;
 pub mod masks;
 pub mod theory;
 pub mod var;
 
 pub use ci::{CiResult, CiTest};
+pub use credit::{
+    DirectCredit, SetMetrics, direct_credit, direct_credit_columns, population_rtg_coefficients,
+    returns_to_go, structural_credit,
+};
 pub use data::{LaggedData, gram};
 pub use error::{CausalError, Result};
+pub use lasso::{LassoFit, LassoLearner, LassoParams, LassoValidParams, Selection};
+pub use learn::{EdgeScores, LearnedStructure, MaskLearner, ScoreKind, edge_metrics};
 pub use masks::{Masks, MasksData};
 pub use theory::{SufficientSet, compact_set, distractors, g_min, g_min_mask, sufficient_set};
 pub use var::{Node, Var, parse_var_list};

@@ -1,0 +1,473 @@
+//! The Lasso path by cyclic coordinate descent in Gram ("covariance update") form, with warm
+//! starts, sequential strong-rule screening plus KKT checks, and duality-gap stopping.
+//!
+//! Objective (scikit-learn's `Lasso`/`lasso_path`): minimize over β
+//!
+//! ```text
+//! P(β) = (1/2n)‖y − Xβ‖² + λ‖β‖₁  =  ½·yy − cᵀβ + ½·βᵀGβ + λ‖β‖₁,
+//! G = XᵀX/n,  c = Xᵀy/n,  yy = yᵀy/n.
+//! ```
+//!
+//! The solver only sees (G, c, yy), so one Gram matrix of the whole design serves every target
+//! (glmnet's covariance updates: Friedman, Hastie & Tibshirani 2010, §2.2). It keeps the
+//! gradient h = c − Gβ = Xᵀ(y − Xβ)/n; a coordinate update is
+//! β_j ← S(h_j + G_jj β_j, λ)/G_jj with S the soft threshold, followed by h ← h − δ·G[:, j].
+//!
+//! **Screening** (Tibshirani et al. 2012, sequential strong rule): at λ_k only the features with
+//! β_j ≠ 0 or |h_j| ≥ 2λ_k − λ_{k−1} are swept; once that subproblem has converged, every other
+//! feature is checked against the KKT condition |h_j| ≤ λ_k and violators are re-added.
+//!
+//! **Stopping** (scikit-learn `cd_fast.enet_coordinate_descent`): with the residual r = y − Xβ
+//! and the dual point θ = s·r, s = min(1, λ/‖Xᵀr/n‖_∞), the duality gap in the 1/n scaling is
+//!
+//! ```text
+//! gap = ½(rr)(1 + s²) + λ‖β‖₁ − s·ry,   rr = ‖r‖²/n = yy − βᵀc − βᵀh,   ry = rᵀy/n = yy − βᵀc,
+//! ```
+//!
+//! and a λ is done when gap ≤ tol·yy — exactly scikit-learn's test gap_sk < tol·‖y‖², since
+//! gap_sk = n·gap. P(β) − P(β*) ≤ gap, and ½‖β − β*‖²_G ≤ P(β) − P(β*), so every
+//! |h_j − h*_j| ≤ √(2·gap) (G_jj = 1): the KKT conditions hold to √(2·gap).
+
+use nalgebra::DMatrix;
+
+use crate::error::{CausalError, Result};
+use crate::lasso::hyperparams::LassoValidParams;
+
+/// A Lasso problem in Gram form: G = XᵀX/n (p × p, symmetric, positive diagonal), c = Xᵀy/n,
+/// yy = yᵀy/n.
+///
+/// The learner builds it from the standardized design (G is then the correlation matrix of the
+/// candidates); [`GramProblem::from_data`] builds it from a design used as given.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GramProblem {
+    gram: DMatrix<f64>,
+    xty: Vec<f64>,
+    yty: f64,
+}
+
+fn numerical(msg: String) -> CausalError {
+    CausalError::Numerical(msg)
+}
+
+impl GramProblem {
+    /// Validates and wraps (G, c, yy).
+    ///
+    /// # Errors
+    /// [`CausalError::Data`] if G is not square p × p with p = len(c), has a non-finite entry, a
+    /// diagonal entry ≤ 0, or is not symmetric (relative 1e-10); or if yy is not finite and ≥ 0.
+    pub fn new(gram: DMatrix<f64>, xty: Vec<f64>, yty: f64) -> Result<Self> {
+        let p = xty.len();
+        if gram.nrows() != p || gram.ncols() != p {
+            return Err(CausalError::Data(format!(
+                "Gram matrix is {}×{}, expected {p}×{p} (len of Xᵀy)",
+                gram.nrows(),
+                gram.ncols()
+            )));
+        }
+        if let Some(k) = gram.iter().position(|x| !x.is_finite()) {
+            return Err(CausalError::Data(format!(
+                "Gram entry ({}, {}) is not finite",
+                k % p,
+                k / p
+            )));
+        }
+        if let Some(j) = xty.iter().position(|x| !x.is_finite()) {
+            return Err(CausalError::Data(format!("Xᵀy[{j}] is not finite")));
+        }
+        if !(yty.is_finite() && yty >= 0.0) {
+            return Err(CausalError::Data(format!(
+                "yᵀy/n = {yty}: must be finite and >= 0"
+            )));
+        }
+        for j in 0..p {
+            if gram[(j, j)] <= 0.0 {
+                return Err(CausalError::Data(format!(
+                    "Gram diagonal ({j}, {j}) = {} <= 0: column {j} is zero (drop it)",
+                    gram[(j, j)]
+                )));
+            }
+            for i in 0..j {
+                let (a, b) = (gram[(i, j)], gram[(j, i)]);
+                let scale = (gram[(i, i)] * gram[(j, j)]).sqrt();
+                if (a - b).abs() > 1e-10 * scale {
+                    return Err(CausalError::Data(format!(
+                        "Gram matrix not symmetric at ({i}, {j}): {a} vs {b}"
+                    )));
+                }
+            }
+        }
+        Ok(GramProblem { gram, xty, yty })
+    }
+
+    /// The problem of a design `x` (column-major n × p, used exactly as given: no centering or
+    /// scaling) and response `y`: G = XᵀX/n, c = Xᵀy/n, yy = yᵀy/n.
+    ///
+    /// # Errors
+    /// [`CausalError::Data`] on length mismatch, n = 0, non-finite values or a zero column.
+    pub fn from_data(x: &[f64], n: usize, p: usize, y: &[f64]) -> Result<Self> {
+        if n == 0 || x.len() != n * p || y.len() != n {
+            return Err(CausalError::Data(format!(
+                "design has {} values and y {} for n = {n}, p = {p}",
+                x.len(),
+                y.len()
+            )));
+        }
+        if x.iter().chain(y).any(|v| !v.is_finite()) {
+            return Err(CausalError::Data(
+                "design or y has a non-finite value".into(),
+            ));
+        }
+        let mut g = crate::data::gram(x, n, p);
+        g /= n as f64;
+        for i in 0..p {
+            for j in 0..i {
+                let v = 0.5 * (g[(i, j)] + g[(j, i)]);
+                g[(i, j)] = v;
+                g[(j, i)] = v;
+            }
+        }
+        let c = (0..p)
+            .map(|j| {
+                x[j * n..(j + 1) * n]
+                    .iter()
+                    .zip(y)
+                    .map(|(a, b)| a * b)
+                    .sum::<f64>()
+                    / n as f64
+            })
+            .collect();
+        let yy = y.iter().map(|v| v * v).sum::<f64>() / n as f64;
+        GramProblem::new(g, c, yy)
+    }
+
+    /// Number of features p.
+    pub fn p(&self) -> usize {
+        self.xty.len()
+    }
+    /// G = XᵀX/n.
+    pub fn gram(&self) -> &DMatrix<f64> {
+        &self.gram
+    }
+    /// c = Xᵀy/n.
+    pub fn xty(&self) -> &[f64] {
+        &self.xty
+    }
+    /// yy = yᵀy/n.
+    pub fn yty(&self) -> f64 {
+        self.yty
+    }
+    /// λ_max = ‖c‖_∞, the smallest λ at which β = 0 is optimal.
+    pub fn lambda_max(&self) -> f64 {
+        self.xty.iter().fold(0.0f64, |a, &b| a.max(b.abs()))
+    }
+
+    /// The gradient h = c − Gβ = Xᵀ(y − Xβ)/n.
+    ///
+    /// # Panics
+    /// If `beta.len() != p` (caller invariant).
+    pub fn gradient(&self, beta: &[f64]) -> Vec<f64> {
+        assert_eq!(beta.len(), self.p(), "gradient: beta must have p entries");
+        let p = self.p();
+        let g = self.gram.as_slice();
+        let mut h = self.xty.clone();
+        for (j, &b) in beta.iter().enumerate() {
+            if b != 0.0 {
+                for (hi, gi) in h.iter_mut().zip(&g[j * p..(j + 1) * p]) {
+                    *hi -= b * gi;
+                }
+            }
+        }
+        h
+    }
+
+    /// The objective P(β) = (1/2n)‖y − Xβ‖² + λ‖β‖₁.
+    pub fn objective(&self, beta: &[f64], lambda: f64) -> f64 {
+        let h = self.gradient(beta);
+        let (bc, bh, l1) = dots(beta, &self.xty, &h);
+        0.5 * (self.yty - bc - bh).max(0.0) + lambda * l1
+    }
+
+    /// The duality gap at β (see the module docs); ≥ 0.
+    pub fn duality_gap(&self, beta: &[f64], lambda: f64) -> f64 {
+        let h = self.gradient(beta);
+        let dn = h.iter().fold(0.0f64, |a, &b| a.max(b.abs()));
+        gap_from(self.yty, beta, &self.xty, &h, dn, lambda)
+    }
+
+    /// The largest KKT violation at β: for β_j = 0, max(0, |h_j| − λ); for β_j ≠ 0,
+    /// |h_j − λ·sign(β_j)|.
+    pub fn kkt_violation(&self, beta: &[f64], lambda: f64) -> f64 {
+        let h = self.gradient(beta);
+        beta.iter()
+            .zip(&h)
+            .map(|(&b, &hj)| {
+                if b == 0.0 {
+                    (hj.abs() - lambda).max(0.0)
+                } else {
+                    (hj - lambda * b.signum()).abs()
+                }
+            })
+            .fold(0.0, f64::max)
+    }
+}
+
+fn dots(beta: &[f64], c: &[f64], h: &[f64]) -> (f64, f64, f64) {
+    let (mut bc, mut bh, mut l1) = (0.0, 0.0, 0.0);
+    for j in 0..beta.len() {
+        let b = beta[j];
+        if b != 0.0 {
+            bc += b * c[j];
+            bh += b * h[j];
+            l1 += b.abs();
+        }
+    }
+    (bc, bh, l1)
+}
+
+/// Duality gap from the maintained quantities; `dn` is ‖h‖_∞ over the features considered.
+fn gap_from(yy: f64, beta: &[f64], c: &[f64], h: &[f64], dn: f64, lambda: f64) -> f64 {
+    let (bc, bh, l1) = dots(beta, c, h);
+    let rr = (yy - bc - bh).max(0.0);
+    let ry = yy - bc;
+    let (s, mut gap) = if dn > lambda {
+        let s = lambda / dn;
+        (s, 0.5 * rr * (1.0 + s * s))
+    } else {
+        (1.0, rr)
+    };
+    gap += lambda * l1 - s * ry;
+    gap.max(0.0)
+}
+
+/// Solver settings (from [`LassoValidParams`] or [`SolverOptions::new`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SolverOptions {
+    tol: f64,
+    max_sweeps: usize,
+    screening: bool,
+}
+
+impl SolverOptions {
+    /// `tol`: duality-gap tolerance relative to yy (0 < tol < 1); `max_sweeps` ≥ 1 per λ;
+    /// `screening`: strong rule with KKT re-adds (false = sweep every feature).
+    ///
+    /// # Errors
+    /// [`CausalError::InvalidParam`] naming `tol` or `max_sweeps`.
+    pub fn new(tol: f64, max_sweeps: usize, screening: bool) -> Result<Self> {
+        if !(tol > 0.0 && tol < 1.0) {
+            return Err(CausalError::InvalidParam {
+                name: "tol",
+                value: tol.to_string(),
+                allowed: "0 < tol < 1".into(),
+            });
+        }
+        if max_sweeps == 0 {
+            return Err(CausalError::InvalidParam {
+                name: "max_sweeps",
+                value: "0".into(),
+                allowed: ">= 1".into(),
+            });
+        }
+        Ok(SolverOptions {
+            tol,
+            max_sweeps,
+            screening,
+        })
+    }
+}
+
+impl From<&LassoValidParams> for SolverOptions {
+    fn from(p: &LassoValidParams) -> Self {
+        SolverOptions {
+            tol: p.tol(),
+            max_sweeps: p.max_sweeps(),
+            screening: p.screening(),
+        }
+    }
+}
+
+/// The solutions along a λ path (in the order of the given λ).
+#[derive(Debug, Clone, PartialEq)]
+pub struct PathSolution {
+    /// The λ values.
+    pub lambdas: Vec<f64>,
+    /// β(λ_k), one p-vector per λ.
+    pub coefs: Vec<Vec<f64>>,
+    /// Duality gap reached at each λ (absolute, 1/n scaling).
+    pub gaps: Vec<f64>,
+    /// Coordinate-descent sweeps spent at each λ.
+    pub sweeps: Vec<usize>,
+    /// Whether gap ≤ tol·yy was reached within `max_sweeps`.
+    pub converged: Vec<bool>,
+    /// Features re-added by the KKT check at each λ (strong-rule misses).
+    pub kkt_readds: Vec<usize>,
+}
+
+/// Solves the Lasso at every λ of `lambdas` with warm starts (the order is kept; a
+/// decreasing sequence is what makes warm starts and the strong rule effective).
+///
+/// # Complexity
+/// O(p²) per λ for the exact gradient refresh plus O(p) per coordinate change; no pass over
+/// the data (that was paid once for G).
+///
+/// # Errors
+/// [`CausalError::InvalidParam`] (`lambdas`) if a λ is not finite and > 0.
+///
+/// ```
+/// use adacred_causal::lasso::{GramProblem, SolverOptions, solve_path};
+/// // two orthonormal-ish features: the Lasso is the soft threshold of c
+/// let g = nalgebra::DMatrix::identity(2, 2);
+/// let prob = GramProblem::new(g, vec![0.8, -0.3], 1.0).unwrap();
+/// let sol = solve_path(&prob, &[0.5, 0.1], &SolverOptions::new(1e-12, 100, true).unwrap()).unwrap();
+/// assert!((sol.coefs[0][0] - 0.3).abs() < 1e-12 && sol.coefs[0][1] == 0.0);
+/// assert!((sol.coefs[1][1] + 0.2).abs() < 1e-12);
+/// ```
+pub fn solve_path(
+    problem: &GramProblem,
+    lambdas: &[f64],
+    opts: &SolverOptions,
+) -> Result<PathSolution> {
+    if let Some((i, l)) = lambdas
+        .iter()
+        .enumerate()
+        .find(|(_, l)| !(l.is_finite() && **l > 0.0))
+    {
+        return Err(CausalError::InvalidParam {
+            name: "lambdas",
+            value: format!("[{i}] = {l}"),
+            allowed: "finite and > 0".into(),
+        });
+    }
+    let p = problem.p();
+    let g = problem.gram.as_slice();
+    let c = &problem.xty;
+    let yy = problem.yty;
+    let tol_abs = opts.tol * yy;
+    let mut beta = vec![0.0; p];
+    let mut in_strong = vec![false; p];
+    let mut strong: Vec<usize> = Vec::with_capacity(p);
+    let mut lambda_prev = problem
+        .lambda_max()
+        .max(lambdas.first().copied().unwrap_or(0.0));
+    let k = lambdas.len();
+    let mut out = PathSolution {
+        lambdas: lambdas.to_vec(),
+        coefs: Vec::with_capacity(k),
+        gaps: Vec::with_capacity(k),
+        sweeps: Vec::with_capacity(k),
+        converged: Vec::with_capacity(k),
+        kkt_readds: Vec::with_capacity(k),
+    };
+    for &lam in lambdas {
+        // Exact gradient at the warm start (removes drift of the incremental updates).
+        let mut h = problem.gradient(&beta);
+        strong.clear();
+        let thr = 2.0 * lam - lambda_prev;
+        for j in 0..p {
+            in_strong[j] = !opts.screening || beta[j] != 0.0 || h[j].abs() >= thr;
+            if in_strong[j] {
+                strong.push(j);
+            }
+        }
+        let mut sweeps = 0usize;
+        let mut readds = 0usize;
+        let mut converged = false;
+        let mut gap;
+        loop {
+            let mut changed = false;
+            for &j in &strong {
+                let gjj = g[j * p + j];
+                let bj = beta[j];
+                let z = h[j] + gjj * bj;
+                let nb = if z > lam {
+                    (z - lam) / gjj
+                } else if z < -lam {
+                    (z + lam) / gjj
+                } else {
+                    0.0
+                };
+                if nb != bj {
+                    let delta = nb - bj;
+                    beta[j] = nb;
+                    for (hi, gi) in h.iter_mut().zip(&g[j * p..(j + 1) * p]) {
+                        *hi -= delta * gi;
+                    }
+                    changed = true;
+                }
+            }
+            sweeps += 1;
+            let dn = strong.iter().fold(0.0f64, |a, &j| a.max(h[j].abs()));
+            gap = gap_from(yy, &beta, c, &h, dn, lam);
+            if gap <= tol_abs || !changed {
+                // Strong-set subproblem solved: KKT check of the screened-out features.
+                let before = strong.len();
+                for j in 0..p {
+                    if !in_strong[j] && h[j].abs() > lam {
+                        in_strong[j] = true;
+                        strong.push(j);
+                    }
+                }
+                if strong.len() == before {
+                    converged = gap <= tol_abs;
+                    if !converged {
+                        // No coordinate moves but the gap is above tol: rounding floor.
+                        h = problem.gradient(&beta);
+                        let dn = h.iter().fold(0.0f64, |a, &b| a.max(b.abs()));
+                        gap = gap_from(yy, &beta, c, &h, dn, lam);
+                        converged = gap <= tol_abs.max(1e-13 * yy);
+                    }
+                    break;
+                }
+                readds += strong.len() - before;
+                strong.sort_unstable();
+                continue;
+            }
+            if sweeps >= opts.max_sweeps {
+                break;
+            }
+        }
+        if !gap.is_finite() {
+            return Err(numerical(format!(
+                "duality gap is not finite at lambda = {lam}"
+            )));
+        }
+        out.coefs.push(beta.clone());
+        out.gaps.push(gap);
+        out.sweeps.push(sweeps);
+        out.converged.push(converged);
+        out.kkt_readds.push(readds);
+        lambda_prev = lam;
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn orthogonal_design_is_soft_threshold() {
+        let g = DMatrix::identity(3, 3);
+        let prob = GramProblem::new(g, vec![0.9, -0.4, 0.05], 1.0).unwrap();
+        let lams = [0.9, 0.5, 0.2, 0.01];
+        let sol = solve_path(&prob, &lams, &SolverOptions::new(1e-14, 10, true).unwrap()).unwrap();
+        for (k, &l) in lams.iter().enumerate() {
+            for (j, &cj) in prob.xty().iter().enumerate() {
+                let want = cj.signum() * (cj.abs() - l).max(0.0);
+                assert!((sol.coefs[k][j] - want).abs() < 1e-14);
+            }
+            assert!(sol.converged[k]);
+        }
+    }
+
+    #[test]
+    fn rejects_bad_input() {
+        assert!(GramProblem::new(DMatrix::zeros(2, 2), vec![0.0, 0.0], 1.0).is_err());
+        assert!(GramProblem::new(DMatrix::identity(2, 2), vec![0.0], 1.0).is_err());
+        let prob = GramProblem::new(DMatrix::identity(1, 1), vec![0.5], 1.0).unwrap();
+        let o = SolverOptions::new(1e-8, 10, true).unwrap();
+        assert!(solve_path(&prob, &[0.1, f64::NAN], &o).is_err());
+        assert!(solve_path(&prob, &[0.0], &o).is_err());
+        assert!(SolverOptions::new(0.0, 1, true).is_err());
+    }
+}
