@@ -744,3 +744,41 @@ fn both_credit_routes_find_g_min_on_the_planted_model() {
     assert!(!dc.reward || dc.coef_r.abs() < 0.1);
     assert!(direct_credit(&sub, &rtg_sub[1..], &params(Selection::Bic)).is_err());
 }
+
+#[test]
+fn strong_rule_violation_is_caught_by_the_kkt_check() {
+    // Correlated active pair of opposite signs: along the path the inactive feature's gradient
+    // moves with slope G_3A G_AA⁻¹ s_A = (0.3 + 0.3)/(1 − 0.8) = 3 > 1, so the sequential strong
+    // rule (which assumes slope ≤ 1) screens it out at λ = 0.35 although it is active there.
+    let g = DMatrix::from_row_slice(3, 3, &[1.0, 0.8, 0.3, 0.8, 1.0, -0.3, 0.3, -0.3, 1.0]);
+    let prob = GramProblem::new(g, vec![0.5, -0.5, 0.0], 10.0).unwrap();
+    let lams = [0.5, 0.35];
+    let tol = 1e-14;
+    let with = solve_path(
+        &prob,
+        &lams,
+        &SolverOptions::new(tol, 100_000, true).unwrap(),
+    )
+    .unwrap();
+    let without = solve_path(
+        &prob,
+        &lams,
+        &SolverOptions::new(tol, 100_000, false).unwrap(),
+    )
+    .unwrap();
+    assert!(
+        with.kkt_readds[1] >= 1,
+        "expected a strong-rule miss: {:?}",
+        with.kkt_readds
+    );
+    assert!(with.coefs[1][2] != 0.0);
+    for k in 0..2 {
+        // ½‖δ‖²_G ≤ gap for both; μ_min(G) ≈ 0.0169 > 0.01 ⇒ ‖δ‖ ≤ 2√(2·tol·yy/0.01)
+        let bound = 2.0 * (2.0 * tol * 10.0 / 0.01f64).sqrt();
+        for j in 0..3 {
+            assert!((with.coefs[k][j] - without.coefs[k][j]).abs() < bound);
+        }
+        let v = prob.kkt_violation(&with.coefs[k], lams[k]);
+        assert!(v <= (2.0 * with.gaps[k]).sqrt() + 1e-12, "KKT {v}");
+    }
+}

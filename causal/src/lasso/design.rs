@@ -17,9 +17,11 @@
 //! **Constant columns**: a feature whose standard deviation is ≤ 1e-10 of its root mean square
 //! (or exactly zero) is dropped from that fit with a warning; its coefficient is 0, never NaN.
 
-use nalgebra::DMatrix;
+use std::borrow::Cow;
 
-use crate::data::{LaggedData, gram};
+use nalgebra::{DMatrix, DMatrixView};
+
+use crate::data::LaggedData;
 use crate::error::{CausalError, Result};
 use crate::lasso::path::GramProblem;
 use crate::var::{Node, Var};
@@ -65,7 +67,9 @@ pub(crate) struct BlockStats {
     pub cross: DMatrix<f64>,
 }
 
-/// Means and covariance (divisor n) of all columns over some set of rows.
+/// Means and covariance (divisor n) of all columns over some set of rows. Only the entries a
+/// fit reads are meaningful: feature × any column and the target diagonal (see
+/// [`partial_gram`]); target × target off-diagonal entries are not computed.
 #[derive(Debug, Clone)]
 pub(crate) struct Moments {
     pub n: usize,
@@ -118,7 +122,7 @@ impl Design {
             ));
         }
         let mut features = Vec::new();
-        let mut cols: Vec<Vec<f64>> = Vec::new();
+        let mut cols: Vec<Cow<'_, [f64]>> = Vec::new();
         for &v in &lagged {
             let x = data.column(v)?;
             match (v.node, data.action_levels()) {
@@ -142,11 +146,11 @@ impl Design {
                             var: v,
                             level: Some(level),
                         });
-                        cols.push(
+                        cols.push(Cow::Owned(
                             x.iter()
                                 .map(|&a| if a as usize == level { 1.0 } else { 0.0 })
                                 .collect(),
-                        );
+                        ));
                     }
                 }
                 _ => {
@@ -154,14 +158,14 @@ impl Design {
                         var: v,
                         level: None,
                     });
-                    cols.push(x.to_vec());
+                    cols.push(Cow::Borrowed(x));
                 }
             }
         }
         let mut labels = Vec::with_capacity(targets.len());
         for &t in &targets {
             labels.push(t.to_string());
-            cols.push(data.column(t)?.to_vec());
+            cols.push(Cow::Borrowed(data.column(t)?));
         }
         Ok(Self::assemble(
             features,
@@ -209,11 +213,7 @@ impl Design {
                 "non-finite value at flat position {k} of x then y"
             )));
         }
-        let cols = x
-            .chunks(n)
-            .chain(y.chunks(n))
-            .map(<[f64]>::to_vec)
-            .collect();
+        let cols = x.chunks(n).chain(y.chunks(n)).map(Cow::Borrowed).collect();
         Ok(Self::assemble(features, targets, n, cols, episodes))
     }
 
@@ -221,16 +221,24 @@ impl Design {
         features: Vec<Feature>,
         targets: Vec<String>,
         n: usize,
-        cols: Vec<Vec<f64>>,
+        cols: Vec<Cow<'_, [f64]>>,
         episodes: Vec<u32>,
     ) -> Self {
-        let mut means = Vec::with_capacity(cols.len());
-        let mut centered = Vec::with_capacity(n * cols.len());
-        for c in cols {
-            let mu = c.iter().sum::<f64>() / n as f64;
-            means.push(mu);
-            centered.extend(c.iter().map(|v| v - mu));
-        }
+        use rayon::prelude::*;
+        // one column per task: each mean is a sequential sum, so the result does not depend on
+        // the thread count
+        let mut centered = vec![0.0; n * cols.len()];
+        let means: Vec<f64> = centered
+            .par_chunks_mut(n)
+            .zip(cols.par_iter())
+            .map(|(out, c)| {
+                let mu = c.iter().sum::<f64>() / n as f64;
+                for (o, v) in out.iter_mut().zip(c.iter()) {
+                    *o = v - mu;
+                }
+                mu
+            })
+            .collect();
         Design {
             features,
             targets,
@@ -272,9 +280,8 @@ impl Design {
     /// Moments over all rows: one gemm on the centered data.
     pub(crate) fn full_moments(&self) -> Moments {
         let p = self.n_cols();
-        let mut cov = gram(&self.centered, self.n, p);
+        let mut cov = partial_gram(&self.centered, self.n, p, self.features.len());
         cov /= self.n as f64;
-        symmetrize(&mut cov);
         Moments {
             n: self.n,
             mean: self.means.clone(),
@@ -304,7 +311,7 @@ impl Design {
                 let cross = if nb == 0 {
                     DMatrix::zeros(p, p)
                 } else {
-                    gram(&buf, nb, p)
+                    partial_gram(&buf, nb, p, self.features.len())
                 };
                 BlockStats { n: nb, sum, cross }
             })
@@ -374,6 +381,63 @@ impl Design {
         let lin: f64 = w.iter().map(|&(i, wi)| wi * b.sum[i]).sum();
         (quad + 2.0 * c0 * lin + b.n as f64 * c0 * c0).max(0.0)
     }
+}
+
+/// Rows per chunk of the parallel Gram: a fixed size (not the thread count), so the summation
+/// order and hence the result are the same on any number of threads.
+const GRAM_CHUNK_ROWS: usize = 16_384;
+
+/// The "partial Gram" of a column-major n × p block whose first `nf` columns are features:
+/// every feature × column entry (Zᵀ X_f by gemm, mirrored) and the diagonal of the target
+/// columns; target × target off-diagonal entries are left 0 (no fit reads them). Halves the
+/// flops of the full Gram when there are as many targets as features. Row chunks of fixed size
+/// run in parallel and are summed in chunk order (deterministic).
+pub(crate) fn partial_gram(data: &[f64], n: usize, p: usize, nf: usize) -> DMatrix<f64> {
+    debug_assert_eq!(data.len(), n * p);
+    use rayon::prelude::*;
+    let chunks: Vec<(usize, usize)> = (0..n.div_ceil(GRAM_CHUNK_ROWS))
+        .map(|c| (c * GRAM_CHUNK_ROWS, ((c + 1) * GRAM_CHUNK_ROWS).min(n)))
+        .collect();
+    let parts: Vec<DMatrix<f64>> = chunks
+        .par_iter()
+        .map(|&(lo, hi)| {
+            let len = hi - lo;
+            let span = &data[lo..(p - 1) * n + hi];
+            let z = DMatrixView::from_slice_with_strides(span, len, p, 1, n);
+            let x = DMatrixView::from_slice_with_strides(span, len, nf, 1, n);
+            // nalgebra's small-matrix path mis-indexes strided views (see `crate::gram`)
+            if len <= 5 || p <= 5 || nf <= 5 {
+                z.clone_owned().tr_mul(&x.clone_owned())
+            } else {
+                let zt = DMatrixView::from_slice_with_strides(span, p, len, n, 1);
+                zt * x
+            }
+        })
+        .collect();
+    let mut zx = DMatrix::zeros(p, nf);
+    for part in &parts {
+        zx += part;
+    }
+    let mut out = DMatrix::zeros(p, p);
+    for j in 0..nf {
+        for i in 0..p {
+            out[(i, j)] = zx[(i, j)];
+        }
+    }
+    for j in 0..nf {
+        for i in nf..p {
+            out[(j, i)] = zx[(i, j)];
+        }
+    }
+    let diag: Vec<f64> = (nf..p)
+        .into_par_iter()
+        .map(|t| data[t * n..(t + 1) * n].iter().map(|v| v * v).sum())
+        .collect();
+    for (k, v) in diag.into_iter().enumerate() {
+        out[(nf + k, nf + k)] = v;
+    }
+    symmetrize(&mut out);
+    out
 }
 
 fn symmetrize(c: &mut DMatrix<f64>) {
@@ -455,4 +519,43 @@ pub(crate) fn collinear_pairs(g: &DMatrix<f64>) -> Vec<(usize, usize)> {
         }
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn partial_gram_matches_naive_across_chunks() {
+        // 3 row chunks; nf = 3 takes the small-matrix path, nf = 6 the strided gemm path
+        for (n, p, nf) in [(40_000, 8, 3), (40_000, 9, 6), (7, 7, 6)] {
+            let data: Vec<f64> = (0..n * p)
+                .map(|k| ((k * 7919) % 101) as f64 / 50.0 - 1.0)
+                .collect();
+            let g = partial_gram(&data, n, p, nf);
+            let dot = |a: usize, b: usize| -> f64 {
+                (0..n).map(|r| data[a * n + r] * data[b * n + r]).sum()
+            };
+            for i in 0..p {
+                for j in 0..p {
+                    if i < nf || j < nf || i == j {
+                        let want = dot(i, j);
+                        assert!(
+                            (g[(i, j)] - want).abs() <= 1e-9 * want.abs().max(1.0),
+                            "n={n} p={p} nf={nf} ({i},{j}): {} vs {want}",
+                            g[(i, j)]
+                        );
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn constant_detection_is_relative() {
+        assert!(is_constant(5.0, 0.0));
+        assert!(is_constant(1e6, 1e-20));
+        assert!(!is_constant(1e6, 1e-2));
+        assert!(!is_constant(0.0, 1e-30));
+    }
 }
