@@ -459,22 +459,18 @@ fn duplicated_column_is_handled_as_documented() {
         level: None,
     };
     let p = LassoParams::new().tol(1e-13).check().unwrap();
+    let x_dup = [x0.clone(), x1.clone(), x0.clone()].concat();
+    let x_single = [x0, x1].concat();
     let dup = Design::from_columns(
         vec![f(0), f(1), f(2)],
-        &[x0.clone(), x1.clone(), x0.clone()].concat(),
+        &x_dup,
         vec!["y".into()],
         &y,
         ep.clone(),
     )
     .unwrap();
-    let single = Design::from_columns(
-        vec![f(0), f(1)],
-        &[x0, x1].concat(),
-        vec!["y".into()],
-        &y,
-        ep,
-    )
-    .unwrap();
+    let single =
+        Design::from_columns(vec![f(0), f(1)], &x_single, vec!["y".into()], &y, ep).unwrap();
     let learner = LassoLearner::new(p.clone());
     let a = learner.fit_design(&dup).unwrap().remove(0);
     let b = learner.fit_design(&single).unwrap().remove(0);

@@ -1,7 +1,9 @@
 //! The regression design of the linear learners: candidate features (the lagged slice
-//! L_{t-1}, discrete actions one-hot encoded) and targets, centered once, with the Gram matrix
-//! of all columns computed once by one gemm ([`crate::gram`]); per-target standardized
-//! [`GramProblem`]s are then cut out of it without touching the data again.
+//! L_{t-1}, discrete actions one-hot encoded) and targets. One pass over the data forms the
+//! covariance of the features against every column (row chunks centered on the fly, one gemm
+//! per chunk; the target × target block is never needed and is skipped, which halves the flops
+//! when targets ≈ features); per-target standardized [`GramProblem`]s are then cut out of it
+//! without touching the data again.
 //!
 //! **Scaling** (as scikit-learn's `Lasso` on a `StandardScaler`-ed X): feature columns are
 //! centered and divided by their population standard deviation (divisor n), so ‖X_j‖²/n = 1
@@ -47,18 +49,21 @@ impl std::fmt::Display for Feature {
     }
 }
 
-/// Centered features and targets (column-major), their means, episode ids, and the labels.
+/// Features and targets (columns borrowed from the source where possible; one-hot dummies
+/// owned), a centering shift per column, episode ids, and the labels. No centered copy of the
+/// data is stored: row chunks are shifted on the fly into small per-thread buffers when the
+/// Gram is formed, and the exact means come out of the same pass (the column sums).
 #[derive(Debug, Clone)]
-pub struct Design {
+pub struct Design<'a> {
     features: Vec<Feature>,
     targets: Vec<String>,
     n: usize,
-    centered: Vec<f64>,
-    means: Vec<f64>,
-    episodes: Vec<u32>,
+    cols: Vec<Cow<'a, [f64]>>,
+    shift: Vec<f64>,
+    episodes: Cow<'a, [u32]>,
 }
 
-/// Sums over a block of rows of the globally centered columns: count, column sums, cross
+/// Sums over a block of rows of the shifted columns (x − shift): count, column sums, cross
 /// products (all columns: features then targets).
 #[derive(Debug, Clone)]
 pub(crate) struct BlockStats {
@@ -99,7 +104,7 @@ fn is_constant(mean: f64, var: f64) -> bool {
     var == 0.0 || var.sqrt() <= CONSTANT_REL_TOL * (mean * mean + var).sqrt()
 }
 
-impl Design {
+impl<'a> Design<'a> {
     /// The design of a lagged view: features = the lagged columns L_{t-1} (storage order,
     /// discrete actions one-hot as in the module docs), targets = the latent and reward columns
     /// at time 0 (labels as `Var` text, e.g. `g3@0`).
@@ -107,7 +112,7 @@ impl Design {
     /// # Errors
     /// [`CausalError::Data`] if there is no lagged column or no target, or a discrete action
     /// code is not an integer in 0..K (naming row, column and value), or K < 2.
-    pub fn from_lagged(data: &LaggedData) -> Result<Self> {
+    pub fn from_lagged(data: &'a LaggedData) -> Result<Self> {
         let n = data.n();
         let lagged = data.lagged();
         let targets = data.targets();
@@ -172,7 +177,7 @@ impl Design {
             labels,
             n,
             cols,
-            data.episodes().to_vec(),
+            Cow::Borrowed(data.episodes()),
         ))
     }
 
@@ -183,9 +188,9 @@ impl Design {
     /// [`CausalError::Data`] on length mismatch, n < 2, no feature/target, or non-finite values.
     pub fn from_columns(
         features: Vec<Feature>,
-        x: &[f64],
+        x: &'a [f64],
         targets: Vec<String>,
-        y: &[f64],
+        y: &'a [f64],
         episodes: Vec<u32>,
     ) -> Result<Self> {
         let n = episodes.len();
@@ -214,37 +219,36 @@ impl Design {
             )));
         }
         let cols = x.chunks(n).chain(y.chunks(n)).map(Cow::Borrowed).collect();
-        Ok(Self::assemble(features, targets, n, cols, episodes))
+        Ok(Self::assemble(
+            features,
+            targets,
+            n,
+            cols,
+            Cow::Owned(episodes),
+        ))
     }
 
     fn assemble(
         features: Vec<Feature>,
         targets: Vec<String>,
         n: usize,
-        cols: Vec<Cow<'_, [f64]>>,
-        episodes: Vec<u32>,
+        cols: Vec<Cow<'a, [f64]>>,
+        episodes: Cow<'a, [u32]>,
     ) -> Self {
-        use rayon::prelude::*;
-        // one column per task: each mean is a sequential sum, so the result does not depend on
-        // the thread count
-        let mut centered = vec![0.0; n * cols.len()];
-        let means: Vec<f64> = centered
-            .par_chunks_mut(n)
-            .zip(cols.par_iter())
-            .map(|(out, c)| {
-                let mu = c.iter().sum::<f64>() / n as f64;
-                for (o, v) in out.iter_mut().zip(c.iter()) {
-                    *o = v - mu;
-                }
-                mu
-            })
+        // Centering shift: the mean of the first ≤ 4096 rows. It is within a few standard
+        // deviations of the mean, so (x − shift) has no cancellation problem, and it costs no
+        // extra pass over the data (the exact moments follow from the shifted sums).
+        let k = n.min(GRAM_CHUNK_ROWS);
+        let shift: Vec<f64> = cols
+            .iter()
+            .map(|c| c[..k].iter().sum::<f64>() / k as f64)
             .collect();
         Design {
             features,
             targets,
             n,
-            centered,
-            means,
+            cols,
+            shift,
             episodes,
         }
     }
@@ -265,57 +269,96 @@ impl Design {
     pub fn episodes(&self) -> &[u32] {
         &self.episodes
     }
-    /// Column means (features then targets).
-    pub fn means(&self) -> &[f64] {
-        &self.means
-    }
-    /// Centered column `j` (features then targets).
-    pub fn centered_col(&self, j: usize) -> &[f64] {
-        &self.centered[j * self.n..(j + 1) * self.n]
+    /// Column `j` (features then targets), uncentered.
+    pub fn column(&self, j: usize) -> &[f64] {
+        &self.cols[j]
     }
     fn n_cols(&self) -> usize {
         self.features.len() + self.targets.len()
     }
 
-    /// Moments over all rows: one gemm on the centered data.
+    /// Moments over all rows.
     pub(crate) fn full_moments(&self) -> Moments {
-        let p = self.n_cols();
-        let mut cov = partial_gram(&self.centered, self.n, p, self.features.len());
+        let b = self.stats_of_rows(None);
+        let mut cov = b.cross;
         cov /= self.n as f64;
+        // shifted data: cov = E[(x−s)(x−s)ᵀ] − (μ−s)(μ−s)ᵀ, μ = s + sum/n
+        let m: Vec<f64> = b.sum.iter().map(|s| s / self.n as f64).collect();
+        for j in 0..cov.ncols() {
+            for i in 0..cov.nrows() {
+                cov[(i, j)] -= m[i] * m[j];
+            }
+        }
+        symmetrize(&mut cov);
         Moments {
             n: self.n,
-            mean: self.means.clone(),
+            mean: self.shift.iter().zip(&m).map(|(a, b)| a + b).collect(),
             cov,
+        }
+    }
+
+    /// Statistics of the centered columns over `rows` (all rows if `None`): row chunks of a
+    /// fixed size are centered into per-thread buffers, multiplied by gemm ([`partial_gram`])
+    /// and summed in chunk order, so the result does not depend on the thread count.
+    pub(crate) fn stats_of_rows(&self, rows: Option<&[usize]>) -> BlockStats {
+        use rayon::prelude::*;
+        let p = self.n_cols();
+        let nf = self.features.len();
+        let total = rows.map_or(self.n, <[usize]>::len);
+        let chunks: Vec<(usize, usize)> = (0..total.div_ceil(GRAM_CHUNK_ROWS))
+            .map(|c| (c * GRAM_CHUNK_ROWS, ((c + 1) * GRAM_CHUNK_ROWS).min(total)))
+            .collect();
+        let parts: Vec<(Vec<f64>, DMatrix<f64>)> = chunks
+            .par_iter()
+            .map_init(
+                || vec![0.0; GRAM_CHUNK_ROWS * p],
+                |buf, &(lo, hi)| {
+                    let len = hi - lo;
+                    let buf = &mut buf[..len * p];
+                    let mut sum = Vec::with_capacity(p);
+                    for j in 0..p {
+                        let (c, mu) = (&self.cols[j], self.shift[j]);
+                        let out = &mut buf[j * len..(j + 1) * len];
+                        match rows {
+                            None => {
+                                for (o, v) in out.iter_mut().zip(&c[lo..hi]) {
+                                    *o = v - mu;
+                                }
+                            }
+                            Some(r) => {
+                                for (o, &ri) in out.iter_mut().zip(&r[lo..hi]) {
+                                    *o = c[ri] - mu;
+                                }
+                            }
+                        }
+                        sum.push(out.iter().sum::<f64>());
+                    }
+                    (sum, partial_gram(buf, len, p, nf))
+                },
+            )
+            .collect();
+        let mut sum = vec![0.0; p];
+        let mut cross = DMatrix::zeros(p, p);
+        for (s, c) in &parts {
+            for (a, b) in sum.iter_mut().zip(s) {
+                *a += b;
+            }
+            cross += c;
+        }
+        BlockStats {
+            n: total,
+            sum,
+            cross,
         }
     }
 
     /// Block statistics: `block[row]` in 0..n_blocks. Blocks are processed in index order.
     pub(crate) fn block_stats(&self, block: &[usize], n_blocks: usize) -> Vec<BlockStats> {
-        let p = self.n_cols();
         let mut rows: Vec<Vec<usize>> = vec![Vec::new(); n_blocks];
         for (r, &b) in block.iter().enumerate() {
             rows[b].push(r);
         }
-        use rayon::prelude::*;
-        rows.par_iter()
-            .map(|rs| {
-                let nb = rs.len();
-                let mut buf = Vec::with_capacity(nb * p);
-                let mut sum = Vec::with_capacity(p);
-                for j in 0..p {
-                    let c = self.centered_col(j);
-                    let start = buf.len();
-                    buf.extend(rs.iter().map(|&r| c[r]));
-                    sum.push(buf[start..].iter().sum());
-                }
-                let cross = if nb == 0 {
-                    DMatrix::zeros(p, p)
-                } else {
-                    partial_gram(&buf, nb, p, self.features.len())
-                };
-                BlockStats { n: nb, sum, cross }
-            })
-            .collect()
+        rows.iter().map(|rs| self.stats_of_rows(Some(rs))).collect()
     }
 
     /// Moments of the union of the given blocks.
@@ -342,7 +385,7 @@ impl Design {
         symmetrize(&mut c);
         Moments {
             n,
-            mean: self.means.iter().zip(&m).map(|(a, b)| a + b).collect(),
+            mean: self.shift.iter().zip(&m).map(|(a, b)| a + b).collect(),
             cov: c,
         }
     }
@@ -365,12 +408,12 @@ impl Design {
             .map(|(&j, &c)| (j, -c))
             .collect();
         w.push((t, 1.0));
-        let c0 = self.means[t]
+        let c0 = self.shift[t]
             - intercept
             - feats
                 .iter()
                 .zip(coef)
-                .map(|(&j, &c)| c * self.means[j])
+                .map(|(&j, &c)| c * self.shift[j])
                 .sum::<f64>();
         let mut quad = 0.0;
         for &(i, wi) in &w {
@@ -383,41 +426,24 @@ impl Design {
     }
 }
 
-/// Rows per chunk of the parallel Gram: a fixed size (not the thread count), so the summation
-/// order and hence the result are the same on any number of threads.
-const GRAM_CHUNK_ROWS: usize = 16_384;
+/// Rows per chunk of the Gram: a fixed size (not the thread count), so the summation order
+/// and hence the result are the same on any number of threads; 4096 rows × 104 columns is a
+/// 3.4 MB buffer per thread.
+const GRAM_CHUNK_ROWS: usize = 4096;
 
-/// The "partial Gram" of a column-major n × p block whose first `nf` columns are features:
-/// every feature × column entry (Zᵀ X_f by gemm, mirrored) and the diagonal of the target
-/// columns; target × target off-diagonal entries are left 0 (no fit reads them). Halves the
-/// flops of the full Gram when there are as many targets as features. Row chunks of fixed size
-/// run in parallel and are summed in chunk order (deterministic).
+/// The "partial Gram" of a contiguous column-major n × p block whose first `nf` columns are
+/// features: every feature × column entry (Zᵀ X_f by one gemm, mirrored) and the diagonal of
+/// the target columns; target × target off-diagonal entries are left 0 (no fit reads them).
+/// Halves the flops of the full Gram when there are as many targets as features.
 pub(crate) fn partial_gram(data: &[f64], n: usize, p: usize, nf: usize) -> DMatrix<f64> {
     debug_assert_eq!(data.len(), n * p);
-    use rayon::prelude::*;
-    let chunks: Vec<(usize, usize)> = (0..n.div_ceil(GRAM_CHUNK_ROWS))
-        .map(|c| (c * GRAM_CHUNK_ROWS, ((c + 1) * GRAM_CHUNK_ROWS).min(n)))
-        .collect();
-    let parts: Vec<DMatrix<f64>> = chunks
-        .par_iter()
-        .map(|&(lo, hi)| {
-            let len = hi - lo;
-            let span = &data[lo..(p - 1) * n + hi];
-            let z = DMatrixView::from_slice_with_strides(span, len, p, 1, n);
-            let x = DMatrixView::from_slice_with_strides(span, len, nf, 1, n);
-            // nalgebra's small-matrix path mis-indexes strided views (see `crate::gram`)
-            if len <= 5 || p <= 5 || nf <= 5 {
-                z.clone_owned().tr_mul(&x.clone_owned())
-            } else {
-                let zt = DMatrixView::from_slice_with_strides(span, p, len, n, 1);
-                zt * x
-            }
-        })
-        .collect();
-    let mut zx = DMatrix::zeros(p, nf);
-    for part in &parts {
-        zx += part;
-    }
+    let x = DMatrixView::from_slice(&data[..n * nf], n, nf);
+    // nalgebra's small-matrix path mis-indexes strided views (see `crate::gram`)
+    let zx = if n <= 5 || p <= 5 || nf <= 5 {
+        DMatrixView::from_slice(data, n, p).tr_mul(&x)
+    } else {
+        DMatrixView::from_slice_with_strides(data, p, n, n, 1) * x
+    };
     let mut out = DMatrix::zeros(p, p);
     for j in 0..nf {
         for i in 0..p {
@@ -429,12 +455,8 @@ pub(crate) fn partial_gram(data: &[f64], n: usize, p: usize, nf: usize) -> DMatr
             out[(j, i)] = zx[(i, j)];
         }
     }
-    let diag: Vec<f64> = (nf..p)
-        .into_par_iter()
-        .map(|t| data[t * n..(t + 1) * n].iter().map(|v| v * v).sum())
-        .collect();
-    for (k, v) in diag.into_iter().enumerate() {
-        out[(nf + k, nf + k)] = v;
+    for t in nf..p {
+        out[(t, t)] = data[t * n..(t + 1) * n].iter().map(|v| v * v).sum();
     }
     symmetrize(&mut out);
     out
@@ -557,5 +579,59 @@ mod tests {
         assert!(is_constant(1e6, 1e-20));
         assert!(!is_constant(1e6, 1e-2));
         assert!(!is_constant(0.0, 1e-30));
+    }
+}
+
+#[cfg(test)]
+mod moment_tests {
+    use super::*;
+    use crate::var::Var;
+
+    fn lagged(n: usize) -> LaggedData {
+        let cols = vec![
+            Var::g(0, -1),
+            Var::g(1, -1),
+            Var::r(-1),
+            Var::g(0, 0),
+            Var::g(1, 0),
+            Var::r(0),
+        ];
+        let data: Vec<f64> = (0..n * 6)
+            .map(|k| ((k * 7919 + k / 3) % 1009) as f64 / 100.0 + 50.0)
+            .collect();
+        let ep = (0..n as u32).map(|r| r / 100).collect();
+        LaggedData::new(cols, data, ep, 2, 0, None).unwrap()
+    }
+
+    #[test]
+    fn full_moments_match_lagged_covariance() {
+        // n spans several 4096-row chunks; means ≈ 55 test the on-the-fly centering
+        let n = 10_000;
+        let data = lagged(n);
+        let d = Design::from_lagged(&data).unwrap();
+        let m = d.full_moments();
+        let c = data.covariance().unwrap();
+        let scale = (n - 1) as f64 / n as f64;
+        for i in 0..6 {
+            for j in 0..6 {
+                if i < 3 || j < 3 || i == j {
+                    let want = c[(i, j)] * scale;
+                    assert!((m.cov[(i, j)] - want).abs() < 1e-10, "({i},{j})");
+                }
+            }
+        }
+        // a row subset: block statistics equal the moments of the selected rows
+        let rows: Vec<usize> = (0..n).filter(|r| r % 3 != 0).collect();
+        let b = d.stats_of_rows(Some(&rows));
+        let sub = data.select_rows(&rows).unwrap();
+        let mb = d.moments_of(&[&b]);
+        let cs = sub.covariance().unwrap();
+        let sc = (rows.len() - 1) as f64 / rows.len() as f64;
+        for i in 0..3 {
+            for j in 0..6 {
+                assert!((mb.cov[(i, j)] - cs[(i, j)] * sc).abs() < 1e-10);
+            }
+            assert!((mb.mean[i] - sub.means()[i]).abs() < 1e-10);
+        }
     }
 }

@@ -740,7 +740,7 @@ impl LassoLearner {
         if let Some((prob, _)) = &stable {
             score.clone_from(prob);
         }
-        let path = self.make_path(design, t, &full);
+        let path = self.make_path(design, &prep.full.mean, t, &full);
         Ok(TargetFit {
             target: label,
             lambda: chosen.map(|k| lambdas[k]),
@@ -758,7 +758,7 @@ impl LassoLearner {
         })
     }
 
-    fn make_path(&self, design: &Design, t: usize, s: &Solved) -> LassoPath {
+    fn make_path(&self, design: &Design, mean: &[f64], t: usize, s: &Solved) -> LassoPath {
         let nf = design.features().len();
         let k = s.sol.lambdas.len();
         let mut coef_std = Vec::with_capacity(k);
@@ -777,7 +777,7 @@ impl LassoLearner {
             coef.push(co);
             intercept.push(b0);
         }
-        let mut x_mean = design.means()[..nf].to_vec();
+        let mut x_mean = mean[..nf].to_vec();
         let mut x_scale = vec![0.0; nf];
         for (a, &j) in s.sp.kept.iter().enumerate() {
             x_mean[j] = s.sp.mean_x[a];
@@ -826,7 +826,7 @@ pub fn lasso_paths(design: &Design, params: &LassoValidParams) -> Result<Vec<Opt
         .map(|t| {
             Ok(
                 solve_on(&full, nf, t, None, Lambdas::Ratios(&ratios), &opts)?
-                    .map(|s| learner.make_path(design, t, &s)),
+                    .map(|s| learner.make_path(design, &full.mean, t, &s)),
             )
         })
         .collect()
