@@ -3,6 +3,9 @@
 //! Data: small sparse stable VARs simulated here with a seeded ChaCha8 (the synthetic crate
 //! is downstream of `causal`). Every tolerance is derived in a comment next to its assertion.
 
+// Index loops over (λ, feature) grids read more clearly than iterator chains here.
+#![allow(clippy::needless_range_loop)]
+
 use adacred_causal::lasso::{
     Design, Feature, GramProblem, LassoParams, LassoValidParams, Refinement, Selection,
     SolverOptions, StabilityParams, SubsampleUnit, episode_folds, lasso_paths, solve_path,
