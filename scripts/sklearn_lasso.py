@@ -30,6 +30,7 @@ centering included) was measured by the export run in the same session.
 """
 
 import json
+import os
 import sys
 import time
 
@@ -101,19 +102,25 @@ def main() -> None:
                 check_input=False,
             )
 
+    # The machine may be shared: report the minimum over runs (the least-disturbed run) and
+    # the median, for both sides.
     times = {}
-    for name, f in [
-        ("plain", run_plain),
-        ("gram_once", run_gram),
-        ("gram_once_nocheck", run_gram_nocheck),
+    mins = {}
+    for name, f, reps in [
+        ("plain", run_plain, 3),
+        ("gram_once", run_gram, 3),
+        ("gram_once_nocheck", run_gram_nocheck, 7),
     ]:
         runs = []
-        for _ in range(3):
+        for _ in range(reps):
             t0 = time.perf_counter()
             f()
             runs.append(time.perf_counter() - t0)
-        times[name] = sorted(runs)[1]
+        runs.sort()
+        times[name] = runs[len(runs) // 2]
+        mins[name] = runs[0]
     r = rust["rust_path_all_targets_median_s"]
+    r_min = min(rust["rust_path_all_targets_runs_s"])
     out = {
         "sklearn_version": sklearn.__version__,
         "numpy_version": np.__version__,
@@ -131,12 +138,16 @@ def main() -> None:
         "ratio_plain": times["plain"] / r,
         "ratio_gram_once": times["gram_once"] / r,
         "ratio_gram_once_nocheck": times["gram_once_nocheck"] / r,
+        "rust_min_s": r_min,
+        "sklearn_min_s": mins,
+        "ratio_min_plain": mins["plain"] / r_min,
+        "ratio_min_gram_once": mins["gram_once"] / r_min,
+        "ratio_min_gram_once_nocheck": mins["gram_once_nocheck"] / r_min,
+        "loadavg_after": os.getloadavg(),
     }
     print(json.dumps(out, indent=2))
     with open(f"{d}/sklearn_result.json.tmp", "w") as fh:
         json.dump(out, fh, indent=2)
-    import os
-
     os.replace(f"{d}/sklearn_result.json.tmp", f"{d}/sklearn_result.json")
 
 

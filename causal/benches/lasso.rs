@@ -141,9 +141,10 @@ fn export(dir: &str) {
     std::fs::create_dir_all(dir).expect("export dir");
     let data = sparse_var(1);
     let default = LassoParams::new().check().unwrap();
-    // timings of the benchmarked operation in this process (median of 7)
+    // timings of the benchmarked operation in this process (11 runs; median and min reported)
     let mut times = Vec::new();
-    for _ in 0..7 {
+    let load = std::fs::read_to_string("/proc/loadavg").unwrap_or_default();
+    for _ in 0..11 {
         let t0 = Instant::now();
         let design = Design::from_lagged(&data).unwrap();
         black_box(lasso_paths(&design, &default).unwrap());
@@ -190,10 +191,11 @@ fn export(dir: &str) {
     let json = format!(
         "{{\"n\": {n}, \"features\": {nf}, \"targets\": {nt}, \"n_lambdas\": {k}, \
          \"rust_path_all_targets_median_s\": {}, \"rust_path_all_targets_runs_s\": {:?}, \
-         \"rust_tight_tol_1e-12_s\": {t_tight}, \"rayon_threads\": {}}}\n",
+         \"rust_tight_tol_1e-12_s\": {t_tight}, \"rayon_threads\": {}, \"loadavg_before\": {:?}}}\n",
         times[times.len() / 2],
         times,
-        rayon::current_num_threads()
+        rayon::current_num_threads(),
+        load.trim()
     );
     let tmp = dir.join("rust_timing.json.tmp");
     std::fs::write(&tmp, json).unwrap();
