@@ -214,8 +214,9 @@ fn bench(c: &mut Criterion) {
             black_box(lasso_paths(&design, &params).unwrap())
         })
     });
-    group.bench_function("gram_only", |b| {
-        b.iter(|| black_box(Design::from_lagged(black_box(&data)).unwrap()))
+    // peer: the vocabulary's full covariance of all 103 columns (one gemm on a centered copy)
+    group.bench_function("peer_laggeddata_covariance", |b| {
+        b.iter(|| black_box(black_box(&data).covariance().unwrap()))
     });
     group.bench_function("learner_bic_refit", |b| {
         let l = LassoLearner::new(params.clone());

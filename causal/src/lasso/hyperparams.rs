@@ -98,7 +98,8 @@ pub enum Refinement {
     None,
     /// Adaptive Lasso (Zou 2006): penalty weights w_j = 1/|b_j|^γ from the OLS fit b on the
     /// standardized design (a tiny ridge, with a warning, if the design is singular); features
-    /// with b_j = 0 are excluded. Implemented by rescaling column j by |b_j|^γ.
+    /// with b_j = 0 are excluded. Implemented by rescaling column j by |b_j|^γ. The weights come
+    /// from the full data and are reused in every CV fold and stability subsample.
     Adaptive {
         /// γ > 0 (1 is the usual choice).
         gamma: f64,
