@@ -12,10 +12,13 @@
 #![warn(missing_docs)]
 
 pub mod ci;
+pub mod credit;
 pub mod data;
 pub mod dsep;
 pub mod error;
 pub mod graph;
+pub mod lasso;
+pub mod learn;
 pub mod masks;
 pub mod multitest;
 pub mod population;
@@ -28,10 +31,16 @@ pub use ci::{
     CiResult, CiTest, DsepOracle, FisherZ, G2, PopulationOracle, Rcit, RcitParams, StudentT,
     TestKind,
 };
+pub use credit::{
+    DirectCredit, SetMetrics, direct_credit, direct_credit_columns, population_rtg_coefficients,
+    returns_to_go, structural_credit,
+};
 pub use data::{LaggedData, gram};
 pub use dsep::{DsepGraph, DsepResult, Method, check_active_path};
 pub use error::{CausalError, Result};
 pub use graph::{Dag, Dbn, Unrolled, summary_graph};
+pub use lasso::{LassoFit, LassoLearner, LassoParams, LassoValidParams, Selection};
+pub use learn::{EdgeScores, LearnedStructure, MaskLearner, ScoreKind, edge_metrics};
 pub use masks::{Masks, MasksData};
 pub use multitest::{Correction, MultitestResult, adjust_p_values, multitest};
 pub use population::{
