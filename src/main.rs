@@ -23,6 +23,8 @@ enum Command {
     Generate(Box<cli::generate::GenerateArgs>),
     /// Recover the lagged causal structure of a dataset by FullCI (corrected Theorem 2).
     Recover(cli::recover::RecoverArgs),
+    /// Learn the masks by L1-sparse regression and derive the credit masks (both routes).
+    LearnMasks(cli::learn::LearnArgs),
     /// Run one conditional-independence test on a dataset's lagged view.
     CiTest(cli::recover::CiTestArgs),
     /// d-separation queries on the DBN unrolled from a masks file (witness path when connected).
@@ -39,6 +41,7 @@ fn main() -> std::process::ExitCode {
         Command::Verify(args) => cli::verify::run(&args),
         Command::Generate(args) => cli::generate::run(&args),
         Command::Recover(args) => cli::recover::run_recover(&args),
+        Command::LearnMasks(args) => cli::learn::run(&args),
         Command::CiTest(args) => cli::recover::run_ci_test(&args),
         Command::Dsep(args) => cli::dsep::run(&args),
         Command::Truth(args) => cli::truth::run(&args),

@@ -42,6 +42,24 @@ impl Dataset {
         self.lagged_impl(true)
     }
 
+    /// Discounted returns-to-go aligned with the rows of [`Dataset::lagged`]: for the transition
+    /// into slice t, R̂_t = Σ_{k>t} γ^{k−t−1} r_k (the return earned after slice t, the target of
+    /// the direct credit route). Truncated at the episode end.
+    ///
+    /// # Errors
+    /// `InvalidConfig` naming `gamma` unless 0 < γ ≤ 1.
+    pub fn lagged_returns_to_go(&self, gamma: f64) -> Result<Vec<f64>> {
+        if !(gamma > 0.0 && gamma <= 1.0) {
+            return Err(crate::SynthError::config("gamma", gamma, "0 < gamma <= 1"));
+        }
+        let rtg = self.returns_to_go(gamma);
+        let mut out = Vec::with_capacity(self.n_transitions());
+        for e in self.episodes() {
+            out.extend_from_slice(&rtg[e.start + 1..e.start + e.len]);
+        }
+        Ok(out)
+    }
+
     fn lagged_impl(&self, current_actions: bool) -> Result<LaggedData> {
         let (d, m) = (self.d(), self.m());
         let mut columns: Vec<Var> = (0..d).map(|i| Var::g(i, -1)).collect();

@@ -1,0 +1,148 @@
+//! `adacred learn-masks`: sparse-regression mask learning (the paper's J_reg, §3.1) and the two
+//! credit routes derived from it.
+
+use std::path::PathBuf;
+
+use anyhow::Result;
+use clap::Args;
+use serde_json::json;
+
+use adacred_causal::credit::SetMetrics;
+use adacred_causal::lasso::StabilityParams;
+use adacred_causal::recover::{compare_masks, render_comparison};
+use adacred_causal::{
+    LassoLearner, LassoParams, MaskLearner, Selection, direct_credit, g_min, structural_credit,
+};
+use adacred_synthetic::Dataset;
+
+/// Learn the transition/reward masks of a dataset by L1-sparse regression.
+#[derive(Debug, Args)]
+#[command(
+    after_help = "Example:\n  adacred generate --seed 1 --out data/ex1\n  adacred learn-masks --data data/ex1 --method lasso --select cv"
+)]
+pub struct LearnArgs {
+    /// Dataset directory or trajectories CSV / NPY file.
+    #[arg(long)]
+    pub data: PathBuf,
+    /// Learner: lasso (linear, Gram coordinate descent).
+    #[arg(long, default_value = "lasso")]
+    pub method: String,
+    /// λ selection: bic, ebic, cv (5-fold by episode, one-SE rule), stability (the default:
+    /// best exact-g^min rate over 100 seeds of the default dataset, docs/EXPERIMENTS.md).
+    #[arg(long, default_value = "stability")]
+    pub select: String,
+    /// Discount of the return-to-go for the direct credit route.
+    #[arg(long, default_value_t = 0.5)]
+    pub gamma: f64,
+    /// Seed of CV folds / stability subsamples.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Print JSON (masks.json schema + coefficients + chosen λ + credit routes).
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// The Lasso settings for a `--select` name.
+pub fn lasso_params(select: &str, seed: u64) -> Result<LassoParams> {
+    let selection = match select {
+        "bic" => Selection::Bic,
+        "ebic" => Selection::Ebic { gamma: 0.5 },
+        "cv" => Selection::CrossValidation {
+            folds: 5,
+            seed,
+            one_se: true,
+        },
+        "stability" => Selection::Stability(StabilityParams {
+            seed,
+            ..StabilityParams::default()
+        }),
+        other => anyhow::bail!("--select `{other}`: allowed bic, ebic, cv, stability"),
+    };
+    Ok(LassoParams::new().selection(selection))
+}
+
+/// Runs `adacred learn-masks`.
+pub fn run(args: &LearnArgs) -> Result<()> {
+    if args.method != "lasso" {
+        anyhow::bail!("--method `{}`: allowed lasso", args.method);
+    }
+    let params = lasso_params(&args.select, args.seed)?.check()?;
+    let data = Dataset::load(&args.data)?;
+    let lagged = data.lagged()?;
+    let learned = LassoLearner::new(params.clone()).learn(&lagged)?;
+    let structural = structural_credit(&learned.masks);
+    let rtg = data.lagged_returns_to_go(args.gamma)?;
+    let direct = direct_credit(&lagged, &rtg, &params)?;
+    let truth = data.masks();
+    let metrics = truth
+        .map(|t| compare_masks(t, &learned.masks))
+        .transpose()?;
+    let true_gmin = truth.map(g_min);
+    let cmp = |est: &[usize]| true_gmin.as_ref().map(|t| SetMetrics::compare(est, t));
+    if args.json {
+        let out = json!({
+            "method": learned.method,
+            "select": args.select,
+            "masks": learned.masks,
+            "scores": learned.scores,
+            "score_kind": learned.score_kind,
+            "targets": learned.targets,
+            "warnings": learned.warnings,
+            "metrics": metrics,
+            "credit": {
+                "structural": {"latents": structural, "vs_g_min": cmp(&structural)},
+                "direct": {"gamma": args.gamma, "latents": direct.latents, "reward": direct.reward,
+                           "coef_g": direct.coef_g, "lambda": direct.lambda, "vs_g_min": cmp(&direct.latents)},
+                "true_g_min": true_gmin,
+            },
+        });
+        println!("{}", serde_json::to_string_pretty(&out)?);
+        return Ok(());
+    }
+    println!(
+        "Lasso ({}) on {} transitions, d = {}, m = {}",
+        args.select,
+        lagged.n(),
+        lagged.d(),
+        lagged.m()
+    );
+    print!("{}", render_comparison(truth, &learned.masks));
+    if let Some(m) = &metrics {
+        println!(
+            "SHD {}  F1 {:.3}  exact {}",
+            m.shd,
+            m.overall.f1,
+            if m.exact { "✓" } else { "✗" }
+        );
+    }
+    for w in &learned.warnings {
+        println!("warning: {w}");
+    }
+    let verdict = |est: &[usize]| match cmp(est) {
+        Some(c) => format!(
+            "{} (precision {:.2}, recall {:.2})",
+            if c.exact {
+                "✓ = g^min"
+            } else {
+                "✗ ≠ g^min"
+            },
+            c.precision,
+            c.recall
+        ),
+        None => String::new(),
+    };
+    println!(
+        "credit, structural route (g^min of the learned masks): {structural:?} {}",
+        verdict(&structural)
+    );
+    println!(
+        "credit, direct route (L1 regression of the γ = {} return-to-go on g_t, r_t): {:?} {}",
+        args.gamma,
+        direct.latents,
+        verdict(&direct.latents)
+    );
+    if let Some(t) = &true_gmin {
+        println!("true g^min: {t:?}");
+    }
+    Ok(())
+}
