@@ -71,6 +71,10 @@ pub const STAGES: &[Stage] = &[
         "structure recovery (FullCI, corrected Theorem 2)",
         stage_recovery,
     ),
+    (
+        "Lasso masks and credit routes (paper J_reg, Theorem 1)",
+        stage_lasso_credit,
+    ),
 ];
 
 /// Builds the context: the embedded default config with `seed`, its generator and dataset.
@@ -253,6 +257,58 @@ pub fn run(args: &VerifyArgs) -> anyhow::Result<()> {
         anyhow::bail!(ChecksFailed(failed));
     }
     Ok(())
+}
+
+/// Lasso (stability selection) masks, the structural credit route (g^min of the learned masks,
+/// a check) and the direct route (L1 regression of the γ = 0.5 return-to-go on g_t, r_t).
+///
+/// The direct route is reported as a *finding*, not a check: its population coefficients
+/// Σ_k γ^k w_grᵀ A^k shrink geometrically along long paths, so at 20k transitions it finds
+/// g^min in about half of the seeds (docs/EXPERIMENTS.md).
+///
+/// # Errors
+/// Learner errors.
+pub fn stage_lasso_credit(ctx: &VerifyContext, out: &mut dyn Write) -> anyhow::Result<Vec<Check>> {
+    use adacred_causal::credit::SetMetrics;
+    use adacred_causal::recover::{compare_masks, render_comparison};
+    use adacred_causal::{LassoLearner, MaskLearner, direct_credit, g_min, structural_credit};
+    let x = ctx.dataset.lagged()?;
+    let params = crate::cli::learn::lasso_params("stability", ctx.config.seed)?.check()?;
+    let learned = LassoLearner::new(params.clone()).learn(&x)?;
+    let truth = ctx.generator.masks();
+    let m = compare_masks(truth, &learned.masks)?;
+    writeln!(
+        out,
+        "Lasso, stability selection: SHD {}, F1 {:.3}",
+        m.shd, m.overall.f1
+    )?;
+    if !m.exact {
+        write!(out, "{}", render_comparison(Some(truth), &learned.masks))?;
+    }
+    let gm = g_min(truth);
+    let structural = structural_credit(&learned.masks);
+    let gamma = 0.5;
+    let rtg = ctx.dataset.lagged_returns_to_go(gamma)?;
+    let direct = direct_credit(&x, &rtg, &params)?;
+    let dm = SetMetrics::compare(&direct.latents, &gm);
+    writeln!(
+        out,
+        "credit, structural route: {structural:?}; true g^min {gm:?}"
+    )?;
+    writeln!(
+        out,
+        "credit, direct route (γ = {gamma}): {:?} — finding, not a check: {} (precision {:.2}, recall {:.2}); \
+         its coefficients shrink as γ^k along paths of length k (docs/EXPERIMENTS.md)",
+        direct.latents,
+        if dm.exact { "= g^min" } else { "≠ g^min" },
+        dm.precision,
+        dm.recall
+    )?;
+    Ok(vec![Check::new(
+        "credit mask (structural route, Lasso masks) = g^min",
+        structural == gm,
+        format!("{structural:?} vs {gm:?}; Lasso SHD {}", m.shd),
+    )])
 }
 
 /// The error `verify` returns when a check fails (the CLI maps it to exit code 1).
