@@ -171,31 +171,6 @@ pub fn compare_masks(truth: &Masks, est: &Masks) -> Result<RecoveryMetrics> {
     })
 }
 
-/// Set comparison (e.g. a credit mask vs g^min): exact match, precision, recall.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct SetComparison {
-    /// The sets are equal.
-    pub exact: bool,
-    /// |est ∩ truth| / |est| (1 if est is empty).
-    pub precision: f64,
-    /// |est ∩ truth| / |truth| (1 if truth is empty).
-    pub recall: f64,
-}
-
-/// Compares an estimated index set with the true one (order and duplicates ignored).
-pub fn compare_sets(truth: &[usize], est: &[usize]) -> SetComparison {
-    let mut c = Confusion::default();
-    let universe = truth.iter().chain(est).copied().max().map_or(0, |x| x + 1);
-    for i in 0..universe {
-        c.add(truth.contains(&i), est.contains(&i));
-    }
-    SetComparison {
-        exact: c.errors() == 0,
-        precision: c.precision(),
-        recall: c.recall(),
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -226,10 +201,5 @@ mod tests {
     fn empty_sets_never_nan() {
         let c = Confusion::default();
         assert_eq!((c.precision(), c.recall(), c.f1()), (1.0, 1.0, 1.0));
-        let s = compare_sets(&[], &[]);
-        assert!(s.exact && s.precision == 1.0);
-        let s = compare_sets(&[0, 2], &[2, 3]);
-        assert!(!s.exact);
-        assert_eq!((s.precision, s.recall), (0.5, 0.5));
     }
 }

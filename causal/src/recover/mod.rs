@@ -3,7 +3,7 @@
 //! - [`full_ci`]: FullCI by full lagged conditioning, any [`crate::CiTest`];
 //! - [`pc1`]: optional PC1 parent preselection (PCMCI);
 //! - [`EdgeMatrix`]: per-edge values in one (targets × candidates) layout shared by all methods;
-//! - [`compare_masks`], [`compare_sets`]: metrics against the truth.
+//! - [`compare_masks`]: metrics against the truth (sets: [`crate::credit::SetMetrics`]).
 
 pub mod edges;
 pub mod fullci;
@@ -13,8 +13,6 @@ pub mod render;
 
 pub use edges::{Block, BlockValues, EdgeMatrix};
 pub use fullci::{Conditioning, FullCiParams, Recovery, full_ci};
-pub use metrics::{
-    BlockScore, Confusion, RecoveryMetrics, SetComparison, compare_masks, compare_sets,
-};
+pub use metrics::{BlockScore, Confusion, RecoveryMetrics, compare_masks};
 pub use preselect::{Pc1Params, pc1};
 pub use render::render_comparison;
