@@ -35,7 +35,32 @@ enum Command {
     Errata(cli::errata::ErrataArgs),
 }
 
+/// Whether a panic payload is the "failed printing to stdout: Broken pipe" of `println!`.
+fn is_broken_pipe(payload: &(dyn std::any::Any + Send)) -> bool {
+    let msg = payload
+        .downcast_ref::<String>()
+        .map(String::as_str)
+        .or_else(|| payload.downcast_ref::<&str>().copied())
+        .unwrap_or("");
+    msg.contains("Broken pipe")
+}
+
 fn main() -> std::process::ExitCode {
+    // `adacred ... | head` closes stdout early: end quietly instead of printing a panic.
+    let default_hook = std::panic::take_hook();
+    std::panic::set_hook(Box::new(move |info| {
+        if !is_broken_pipe(info.payload()) {
+            default_hook(info);
+        }
+    }));
+    match std::panic::catch_unwind(run) {
+        Ok(code) => code,
+        Err(p) if is_broken_pipe(p.as_ref()) => std::process::ExitCode::SUCCESS,
+        Err(p) => std::panic::resume_unwind(p),
+    }
+}
+
+fn run() -> std::process::ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Verify(args) => cli::verify::run(&args),
