@@ -2,8 +2,35 @@
 //!
 //! Candle models for adacred: the AdaCred transformer (spatial + temporal causal transformer with
 //! Gumbel-sigmoid token crediting, paper §3.2), a Decision Transformer baseline, and a masked
-//! nonlinear world model.
+//! nonlinear world model (the paper's J_reg, §3.1).
+//!
+//! Shared training pieces (DESIGN §6): seeded initialization ([`ParamStore`]), layers built only
+//! from ops with a backward pass ([`Linear`], [`LayerNorm`], [`Mlp`]), AdamW with two parameter
+//! groups and global-norm clipping ([`AdamW`]), warm-up + cosine schedule ([`lr_at`]), atomic
+//! safetensors checkpoints ([`save_tensors`]), a JSONL metrics log and a progress bar.
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
 
+pub mod attention;
+pub mod checkpoint;
+pub mod device;
+pub mod error;
+pub mod gumbel;
+pub mod metrics;
+pub mod nn;
+pub mod optim;
+pub mod params;
+
+pub use attention::{
+    Attention, Block, causal_bias, causal_bias_from_positions, softmax_with_policy,
+};
 pub use candle_core;
+pub use candle_nn;
+pub use checkpoint::{load_tensors, save_tensors, write_atomic, write_json_atomic};
+pub use device::DeviceKind;
+pub use error::{ModelError, Result};
+pub use gumbel::{gumbel_sigmoid, logistic_noise, straight_through};
+pub use metrics::{MetricsLog, MetricsRecord, Progress};
+pub use nn::{LayerNorm, Linear, Mlp, cross_entropy, dropout, mse};
+pub use optim::{AdamW, AdamWConfig, StepInfo, global_grad_norm, lr_at};
+pub use params::{Param, ParamGroup, ParamStore};

@@ -1,0 +1,182 @@
+//! Multi-head self-attention with token-keep policies, and the pre-LN transformer block.
+//!
+//! Masked attention for pruned tokens follows DynamicViT (`softmax_with_policy`, raoyongming/
+//! DynamicViT): the attention weight of query i on key j is multiplied by
+//! `keep[j] + (1 − keep[j])·[i = j]`, so a pruned token is invisible to every other token and
+//! attends only to itself; no row is ever empty, hence no NaN. A structural mask (causal) enters
+//! as an additive bias of −1e9 before the exponent. Weights are
+//! `exp(s − max) · w / (Σ exp(s − max) · w + 1e-20)`; the row max is taken (detached) over the
+//! entries that carry weight — the diagonal always does — so a kept row never underflows, and
+//! exponents of weightless entries are clamped at 80 so none overflows (inf · 0 would be NaN).
+
+use candle_core::{D, DType, Device, Tensor};
+use rand::rngs::ChaCha8Rng;
+
+use crate::error::Result;
+use crate::nn::{LayerNorm, Linear, Mlp, dropout};
+use crate::params::ParamStore;
+
+/// The additive causal bias `[n, n]`: 0 where key j ≤ query i, −1e9 above the diagonal.
+///
+/// # Errors
+/// On a tensor error.
+pub fn causal_bias(n: usize, device: &Device) -> Result<Tensor> {
+    let v: Vec<f32> = (0..n * n)
+        .map(|k| if k % n > k / n { -1e9 } else { 0.0 })
+        .collect();
+    Ok(Tensor::from_vec(v, (n, n), device)?)
+}
+
+/// The additive causal bias for tokens at original positions `pos` (`[b, n]`, u32 or f32):
+/// key j is visible to query i iff `pos[j] ≤ pos[i]`. Used when dropped tokens are removed.
+///
+/// # Errors
+/// On a tensor error.
+pub fn causal_bias_from_positions(pos: &Tensor) -> Result<Tensor> {
+    let p = pos.to_dtype(DType::F32)?;
+    let qi = p.unsqueeze(2)?; // [b, n, 1]
+    let kj = p.unsqueeze(1)?; // [b, 1, n]
+    let allowed = kj.broadcast_le(&qi)?; // [b, n, n]
+    let zeros = Tensor::zeros(allowed.shape(), DType::F32, pos.device())?;
+    let neg = (Tensor::ones(allowed.shape(), DType::F32, pos.device())? * -1e9)?;
+    Ok(allowed.where_cond(&zeros, &neg)?.unsqueeze(1)?) // [b, 1, n, n]
+}
+
+/// Softmax over the last axis of `scores` `[b, h, n, n]` with an optional additive `bias`
+/// (broadcastable to the scores) and an optional key-keep `policy` `[b, n]`
+/// (DynamicViT `softmax_with_policy`, see the module docs). Without a policy this is
+/// `ops::softmax(scores + bias)`.
+///
+/// # Errors
+/// On a shape mismatch.
+pub fn softmax_with_policy(
+    scores: &Tensor,
+    bias: Option<&Tensor>,
+    policy: Option<&Tensor>,
+) -> Result<Tensor> {
+    let s = match bias {
+        Some(b) => scores.broadcast_add(b)?,
+        None => scores.clone(),
+    };
+    let Some(policy) = policy else {
+        return Ok(candle_nn::ops::softmax(&s, D::Minus1)?);
+    };
+    let (b, _h, n, _) = s.dims4()?;
+    let eye = Tensor::eye(n, DType::F32, s.device())?;
+    let keep = policy.reshape((b, 1, 1, n))?;
+    // w[i, j] = keep[j] + (1 - keep[j]) * eye[i, j]
+    let w = keep.broadcast_add(&keep.affine(-1.0, 1.0)?.broadcast_mul(&eye)?)?;
+    // Row max over the entries that carry weight (always includes the diagonal), detached, so
+    // the kept row never underflows; pruned entries above it are clamped before exp.
+    let carries = w.gt(0.0)?.broadcast_as(s.shape())?;
+    let floor = Tensor::full(-1e30f32, s.shape(), s.device())?;
+    let max = carries
+        .where_cond(&s.detach(), &floor)?
+        .max_keepdim(D::Minus1)?;
+    let e = s.broadcast_sub(&max)?.minimum(80.0)?.exp()?;
+    let num = e.broadcast_mul(&w)?;
+    let den = (num.sum_keepdim(D::Minus1)? + 1e-20)?;
+    Ok(num.broadcast_div(&den)?)
+}
+
+/// Multi-head self-attention (`{name}.qkv`, `{name}.proj`).
+#[derive(Debug, Clone)]
+pub struct Attention {
+    qkv: Linear,
+    proj: Linear,
+    heads: usize,
+    dim: usize,
+}
+
+impl Attention {
+    /// Registers the fused QKV projection and the output projection.
+    ///
+    /// # Errors
+    /// If a name is already registered.
+    pub fn new(ps: &mut ParamStore, name: &str, dim: usize, heads: usize) -> Result<Self> {
+        Ok(Attention {
+            qkv: Linear::new(ps, &format!("{name}.qkv"), dim, 3 * dim, true)?,
+            proj: Linear::new(ps, &format!("{name}.proj"), dim, dim, true)?,
+            heads,
+            dim,
+        })
+    }
+
+    /// Attention over `x` `[b, n, dim]`; all heads and batch entries in one batched matmul.
+    ///
+    /// # Errors
+    /// On a shape mismatch.
+    pub fn forward(
+        &self,
+        x: &Tensor,
+        bias: Option<&Tensor>,
+        policy: Option<&Tensor>,
+    ) -> Result<Tensor> {
+        let (b, n, _) = x.dims3()?;
+        let dh = self.dim / self.heads;
+        let qkv = self
+            .qkv
+            .forward(x)?
+            .reshape((b, n, 3, self.heads, dh))?
+            .permute((2, 0, 3, 1, 4))?; // [3, b, h, n, dh]
+        let q = qkv.get(0)?.contiguous()?;
+        let k = qkv.get(1)?.contiguous()?;
+        let v = qkv.get(2)?.contiguous()?;
+        let scores = (q.matmul(&k.t()?)? * (1.0 / (dh as f64).sqrt()))?;
+        let att = softmax_with_policy(&scores, bias, policy)?;
+        let y = att.matmul(&v)?.transpose(1, 2)?.reshape((b, n, self.dim))?;
+        self.proj.forward(&y)
+    }
+}
+
+/// Pre-LN transformer block: `x + Attn(LN(x))`, then `x + MLP(LN(x))` (GPT-2 / minGPT layout).
+#[derive(Debug, Clone)]
+pub struct Block {
+    ln1: LayerNorm,
+    attn: Attention,
+    ln2: LayerNorm,
+    mlp: Mlp,
+    dropout: f64,
+}
+
+impl Block {
+    /// Registers `{name}.ln1`, `{name}.attn`, `{name}.ln2`, `{name}.mlp` (hidden = ratio·dim).
+    ///
+    /// # Errors
+    /// If a name is already registered.
+    pub fn new(
+        ps: &mut ParamStore,
+        name: &str,
+        dim: usize,
+        heads: usize,
+        mlp_ratio: usize,
+        dropout: f64,
+    ) -> Result<Self> {
+        Ok(Block {
+            ln1: LayerNorm::new(ps, &format!("{name}.ln1"), dim)?,
+            attn: Attention::new(ps, &format!("{name}.attn"), dim, heads)?,
+            ln2: LayerNorm::new(ps, &format!("{name}.ln2"), dim)?,
+            mlp: Mlp::new(ps, &format!("{name}.mlp"), dim, mlp_ratio * dim, dim)?,
+            dropout,
+        })
+    }
+
+    /// Applies the block; `rng = Some` enables residual dropout (training).
+    ///
+    /// # Errors
+    /// On a shape mismatch.
+    pub fn forward(
+        &self,
+        x: &Tensor,
+        bias: Option<&Tensor>,
+        policy: Option<&Tensor>,
+        mut rng: Option<&mut ChaCha8Rng>,
+    ) -> Result<Tensor> {
+        let a = self.attn.forward(&self.ln1.forward(x)?, bias, policy)?;
+        let a = dropout(&a, self.dropout, rng.as_deref_mut())?;
+        let x = (x + a)?;
+        let m = self.mlp.forward(&self.ln2.forward(&x)?)?;
+        let m = dropout(&m, self.dropout, rng)?;
+        Ok((x + m)?)
+    }
+}
