@@ -13,6 +13,7 @@
 
 pub mod attention;
 pub mod checkpoint;
+pub mod data;
 pub mod device;
 pub mod error;
 pub mod gumbel;
@@ -20,6 +21,8 @@ pub mod metrics;
 pub mod nn;
 pub mod optim;
 pub mod params;
+pub mod toy;
+pub mod world_model;
 
 pub use attention::{
     Attention, Block, causal_bias, causal_bias_from_positions, softmax_with_policy,
@@ -27,6 +30,7 @@ pub use attention::{
 pub use candle_core;
 pub use candle_nn;
 pub use checkpoint::{load_tensors, save_tensors, write_atomic, write_json_atomic};
+pub use data::{ActionSpace, ActionTarget, Episode, TrajectoryData, WindowBatch};
 pub use device::DeviceKind;
 pub use error::{ModelError, Result};
 pub use gumbel::{gumbel_sigmoid, logistic_noise, straight_through};
@@ -34,3 +38,4 @@ pub use metrics::{MetricsLog, MetricsRecord, Progress};
 pub use nn::{LayerNorm, Linear, Mlp, cross_entropy, dropout, mse};
 pub use optim::{AdamW, AdamWConfig, StepInfo, global_grad_norm, lr_at};
 pub use params::{Param, ParamGroup, ParamStore};
+pub use world_model::{GateMode, MaskedWorldModelFit, WorldModelConfig, fit_masked_world_model};
