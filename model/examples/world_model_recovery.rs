@@ -41,13 +41,12 @@ fn main() -> anyhow::Result<()> {
     for seed in 0..args.seeds {
         let sim = nonlinear_additive(args.d, args.m, args.episodes, 501, seed)?;
         let (truth, data) = (sim.masks.clone(), sim.data.clone());
-        let weakest = sim
-            .edge_share
-            .iter()
-            .cloned()
-            .fold((adacred_causal::Var::r(0), adacred_causal::Var::r(0), 1.0), |a, b| {
+        let weakest = sim.edge_share.iter().cloned().fold(
+            (adacred_causal::Var::r(0), adacred_causal::Var::r(0), 1.0),
+            |a, b| {
                 if b.2 < a.2 { b } else { a }
-            });
+            },
+        );
         let t0 = Instant::now();
         let fit = fit_masked_world_model(
             &data,

@@ -151,7 +151,9 @@ impl TrajectoryData {
             }
             let all = ep.observations.iter().chain(&ep.actions).chain(&ep.rewards);
             if let Some(x) = all.clone().find(|x| !x.is_finite()) {
-                return Err(ModelError::Data(format!("episode {e}: non-finite value {x}")));
+                return Err(ModelError::Data(format!(
+                    "episode {e}: non-finite value {x}"
+                )));
             }
             if let ActionSpace::Discrete { n } = action_space {
                 if let Some(a) = ep
@@ -253,9 +255,10 @@ impl TrajectoryData {
         let mut rtg = Vec::with_capacity(b * k);
         let mut tgt = Vec::with_capacity(b * k * st);
         for (bi, &(e, t0)) in windows.iter().enumerate() {
-            let ep = self.episodes.get(e).ok_or_else(|| {
-                ModelError::Data(format!("window episode {e} out of range"))
-            })?;
+            let ep = self
+                .episodes
+                .get(e)
+                .ok_or_else(|| ModelError::Data(format!("window episode {e} out of range")))?;
             if t0 + k > ep.len() {
                 return Err(ModelError::Data(format!(
                     "window ({e}, {t0}) of length {k} exceeds episode length {}",
@@ -284,9 +287,9 @@ impl TrajectoryData {
             ActionSpace::Continuous { dim } => {
                 ActionTarget::Continuous(Tensor::from_vec(tgt, (b, k, dim), device)?)
             }
-            ActionSpace::Discrete { .. } => ActionTarget::Discrete(
-                Tensor::from_vec(tgt, (b, k), device)?.to_dtype(DType::U32)?,
-            ),
+            ActionSpace::Discrete { .. } => {
+                ActionTarget::Discrete(Tensor::from_vec(tgt, (b, k), device)?.to_dtype(DType::U32)?)
+            }
         };
         Ok(WindowBatch {
             obs: Tensor::from_vec(obs, (b, k, np, pd), device)?,

@@ -11,31 +11,43 @@
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
 
+pub mod adacred;
 pub mod attention;
 pub mod checkpoint;
+pub mod config;
+pub mod credit;
 pub mod data;
 pub mod device;
+pub mod dt;
 pub mod error;
 pub mod gumbel;
 pub mod metrics;
+pub mod model;
 pub mod nn;
 pub mod optim;
 pub mod params;
 pub mod toy;
+pub mod train;
 pub mod world_model;
 
+pub use adacred::{AdaCred, CreditMode, DataShape, ForwardOut};
 pub use attention::{
     Attention, Block, causal_bias, causal_bias_from_positions, softmax_with_policy,
 };
 pub use candle_core;
 pub use candle_nn;
 pub use checkpoint::{load_tensors, save_tensors, write_atomic, write_json_atomic};
+pub use config::{CreditConfig, ModelConfig, ModelKind, RunConfig, TrainConfig};
+pub use credit::{CreditReport, auroc, credit_analysis};
 pub use data::{ActionSpace, ActionTarget, Episode, TrajectoryData, WindowBatch};
 pub use device::DeviceKind;
+pub use dt::DecisionTransformer;
 pub use error::{ModelError, Result};
 pub use gumbel::{gumbel_sigmoid, logistic_noise, straight_through};
 pub use metrics::{MetricsLog, MetricsRecord, Progress};
+pub use model::{CREDIT_PREFIX, Losses, Model, losses};
 pub use nn::{LayerNorm, Linear, Mlp, cross_entropy, dropout, mse};
 pub use optim::{AdamW, AdamWConfig, StepInfo, global_grad_norm, lr_at};
 pub use params::{Param, ParamGroup, ParamStore};
+pub use train::{RunSummary, TrainedRun, load_run, step_seed, train};
 pub use world_model::{GateMode, MaskedWorldModelFit, WorldModelConfig, fit_masked_world_model};

@@ -283,7 +283,8 @@ pub fn toy_trajectories(
         for t in 0..t_len {
             if t > 0 {
                 for (i, gi) in g.iter_mut().enumerate() {
-                    *gi = 0.8 * *gi + 0.3 * prev_a * if i % 2 == 0 { 1.0 } else { -1.0 }
+                    *gi = 0.8 * *gi
+                        + 0.3 * prev_a * if i % 2 == 0 { 1.0 } else { -1.0 }
                         + 0.4 * normal(&mut rng);
                 }
             }

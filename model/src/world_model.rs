@@ -140,14 +140,24 @@ impl WorldModelConfig {
             ">= 0",
         )?;
         f(self.steps >= 1, "steps", self.steps.to_string(), ">= 1")?;
-        f(self.batch_size >= 1, "batch_size", self.batch_size.to_string(), ">= 1")?;
+        f(
+            self.batch_size >= 1,
+            "batch_size",
+            self.batch_size.to_string(),
+            ">= 1",
+        )?;
         f(
             self.gate_samples >= 1,
             "gate_samples",
             self.gate_samples.to_string(),
             ">= 1",
         )?;
-        f(self.lr > 0.0 && self.lr.is_finite(), "lr", self.lr.to_string(), "> 0")?;
+        f(
+            self.lr > 0.0 && self.lr.is_finite(),
+            "lr",
+            self.lr.to_string(),
+            "> 0",
+        )?;
         f(
             (0.0..1.0).contains(&self.pretrain_fraction),
             "pretrain_fraction",
@@ -160,7 +170,12 @@ impl WorldModelConfig {
             self.penalty_warmup.to_string(),
             "[0, 1)",
         )?;
-        f(self.tau > 0.0 && self.tau.is_finite(), "tau", self.tau.to_string(), "> 0")?;
+        f(
+            self.tau > 0.0 && self.tau.is_finite(),
+            "tau",
+            self.tau.to_string(),
+            "> 0",
+        )?;
         f(
             self.init_logit.is_finite(),
             "init_logit",
@@ -360,10 +375,25 @@ pub fn fit_masked_world_model(
     let dev = Device::Cpu;
     let (nt, nv, pc, h) = (des.nt, inputs.len(), des.pc, cfg.hidden);
     let mut ps = ParamStore::new(cfg.seed, &dev);
-    let logits = ps.constant("gate.logits", &[nt, nv], cfg.init_logit, ParamGroup::NoDecay)?;
-    let w1 = ps.normal("mlp.w1", &[pc, nt, h], 1.0 / (pc as f64).sqrt(), ParamGroup::Decay)?;
+    let logits = ps.constant(
+        "gate.logits",
+        &[nt, nv],
+        cfg.init_logit,
+        ParamGroup::NoDecay,
+    )?;
+    let w1 = ps.normal(
+        "mlp.w1",
+        &[pc, nt, h],
+        1.0 / (pc as f64).sqrt(),
+        ParamGroup::Decay,
+    )?;
     let b1 = ps.constant("mlp.b1", &[nt * h], 0.0, ParamGroup::NoDecay)?;
-    let w2 = ps.normal("mlp.w2", &[nt * h, 1], 1.0 / (h as f64).sqrt(), ParamGroup::Decay)?;
+    let w2 = ps.normal(
+        "mlp.w2",
+        &[nt * h, 1],
+        1.0 / (h as f64).sqrt(),
+        ParamGroup::Decay,
+    )?;
     let block: Vec<f32> = (0..nt * h * nt)
         .map(|k| if (k / nt) / h == k % nt { 1.0 } else { 0.0 })
         .collect();
@@ -457,7 +487,10 @@ pub fn fit_masked_world_model(
         .iter()
         .map(|r| r.iter().map(|&s| s > cfg.threshold).collect())
         .collect();
-    let hard = scores_t.gt(cfg.threshold)?.to_dtype(DType::F32)?.unsqueeze(0)?;
+    let hard = scores_t
+        .gt(cfg.threshold)?
+        .to_dtype(DType::F32)?
+        .unsqueeze(0)?;
     let xa = Tensor::from_vec(des.x.clone(), (1, des.n, pc), &dev)?;
     let ya = Tensor::from_vec(des.y.clone(), (1, des.n, nt), &dev)?;
     let err = net.forward(&xa, &hard)?.sub(&ya)?.sqr()?.mean(1)?;

@@ -1,0 +1,483 @@
+//! The AdaCred transformer (paper §3.2, Algorithm 1; architecture after StARformer,
+//! elicassion/StARformer): a spatial transformer over each step's OAR group
+//! {s_{a_{t−1}}, s_{r_t}, s_{o_1,t} … s_{o_n,t}} and a temporal causal transformer over
+//! {g^l_1, h^{l−1}_1, …, g^l_K, h^{l−1}_K}, with token crediting in every block.
+//!
+//! * Spatial layer l: the crediting function σ (LN → MLP → logit on each patch token) gives keep
+//!   probabilities; the cumulative policy `π_l = π_{l−1} ⊙ m_l` (DynamicViT: a pruned token
+//!   stays pruned) masks the block's attention. Action and reward tokens are never pruned.
+//!   Pooling: g^l_t = FC(concat(S^l_t ⊙ π_l)) + e_t — pruned tokens are **zero-filled** in the
+//!   fixed-size concat, in training (multiplied by their 0 mask) and at inference (dropped
+//!   slots left at zero), so both give the same g^l_t.
+//! * Temporal layer l: h⁰_t = Linear(o_t) + e_t (+ Linear(R̂_t) with RTG conditioning). The
+//!   g^l_t tokens are credited (keep mask m^T_l, independent per layer since g^l are new
+//!   tokens); the h tokens are readouts and never pruned. Attention weight of query i on key j:
+//!   `causal[i,j] · keep[j]`, diagonal forced to 1. h^l_t = output at the h positions.
+//! * Head: LN → Linear on h^L_t predicts a_t.
+//!
+//! Training (stage 2): m = Gumbel-sigmoid straight-through samples. Inference: **top-⌈ρN⌉**
+//! — each spatial block keeps the ⌈ρ_S·n⌉ patch tokens with the highest keep probability among
+//! those still kept (so with one ρ_S for every block, pruning happens in the first block), each
+//! temporal block the ⌈ρ_T·K⌉ g tokens of highest probability per window. A fixed count keeps
+//! batches dense, so dropped tokens can really be removed ([`CreditMode::TopK`] `drop = true`).
+
+use candle_core::{D, DType, Device, Tensor};
+use rand::rngs::ChaCha8Rng;
+
+use crate::attention::{Block, causal_bias, causal_bias_from_positions};
+use crate::config::ModelConfig;
+use crate::data::{ActionSpace, WindowBatch};
+use crate::error::{ModelError, Result};
+use crate::gumbel::gumbel_sigmoid;
+use crate::nn::{INIT_STD, LayerNorm, Linear, Mlp};
+use crate::params::{ParamGroup, ParamStore};
+
+/// Shape of the data a model was built for (saved with every run).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct DataShape {
+    /// Observation patches per step.
+    pub n_patches: usize,
+    /// Values per patch.
+    pub patch_dim: usize,
+    /// Action space.
+    pub action_space: ActionSpace,
+}
+
+/// How token crediting runs in a forward pass.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum CreditMode {
+    /// No crediting: every token is used (stage 1, the 100% baseline).
+    Off,
+    /// Training: Gumbel-sigmoid straight-through keep samples at temperature `tau` (needs an RNG).
+    Gumbel {
+        /// Temperature τ.
+        tau: f64,
+    },
+    /// Inference: keep the top ⌈ρN⌉ tokens by keep probability; `drop = true` removes the
+    /// others from the computation, `drop = false` masks them (same outputs, a test checks it).
+    TopK {
+        /// Remove (true) or mask (false) the pruned tokens.
+        drop: bool,
+    },
+}
+
+/// Output of a forward pass.
+#[derive(Debug, Clone)]
+pub struct ForwardOut {
+    /// Action predictions `[B, K, width]` (continuous values or logits).
+    pub pred: Tensor,
+    /// Per spatial block, the cumulative keep mask `[B·K, n_patches]` (empty without crediting).
+    pub spatial_keep: Vec<Tensor>,
+    /// Per spatial block, keep probabilities σ(ℓ) `[B·K, n_patches]` (0 for pruned tokens).
+    pub spatial_prob: Vec<Tensor>,
+    /// Per temporal block, the keep mask of the g tokens `[B, K]`.
+    pub temporal_keep: Vec<Tensor>,
+    /// Per temporal block, keep probabilities `[B, K]`.
+    pub temporal_prob: Vec<Tensor>,
+}
+
+/// The AdaCred model (see the module docs). Parameters of the crediting functions are named
+/// `credit.*` so stage 1 can leave them out of the optimizer.
+#[derive(Debug, Clone)]
+pub struct AdaCred {
+    cfg: ModelConfig,
+    shape: DataShape,
+    patch_emb: Linear,
+    patch_pos: Tensor,
+    act_emb: Linear,
+    rew_emb: Option<Linear>,
+    state_emb: Linear,
+    rtg_emb: Option<Linear>,
+    t_pos: Tensor,
+    spatial: Vec<Block>,
+    temporal: Vec<Block>,
+    pool: Vec<Linear>,
+    s_pred: Vec<(LayerNorm, Mlp)>,
+    t_pred: Vec<(LayerNorm, Mlp)>,
+    ln_f: LayerNorm,
+    head: Linear,
+}
+
+fn credit_fn(ps: &mut ParamStore, name: &str, dim: usize) -> Result<(LayerNorm, Mlp)> {
+    Ok((
+        LayerNorm::new(ps, &format!("{name}.ln"), dim)?,
+        Mlp::new(ps, &format!("{name}.mlp"), dim, (dim / 2).max(1), 1)?,
+    ))
+}
+
+fn credit_logits(f: &(LayerNorm, Mlp), x: &Tensor) -> Result<Tensor> {
+    Ok(f.1.forward(&f.0.forward(x)?)?.squeeze(D::Minus1)?)
+}
+
+/// Top-`k` selection per row among entries with `alive = 1`: returns a 0/1 mask (f32 rows).
+fn topk_mask(prob: &[Vec<f32>], alive: Option<&[Vec<f32>]>, k: usize) -> Vec<Vec<f32>> {
+    prob.iter()
+        .enumerate()
+        .map(|(r, row)| {
+            let mut idx: Vec<usize> = (0..row.len())
+                .filter(|&j| alive.is_none_or(|a| a[r][j] > 0.5))
+                .collect();
+            // descending probability, ties by index (deterministic)
+            idx.sort_by(|&a, &b| row[b].total_cmp(&row[a]).then(a.cmp(&b)));
+            let mut out = vec![0f32; row.len()];
+            for &j in idx.iter().take(k) {
+                out[j] = 1.0;
+            }
+            out
+        })
+        .collect()
+}
+
+fn rows_to_tensor(rows: &[Vec<f32>], dev: &Device) -> Result<Tensor> {
+    let r = rows.len();
+    let c = rows.first().map_or(0, Vec::len);
+    let flat: Vec<f32> = rows.iter().flatten().copied().collect();
+    Ok(Tensor::from_vec(flat, (r, c), dev)?)
+}
+
+/// Interleaves `[B, K, D]` tensors a, b into `[B, 2K, D]` (a_1, b_1, a_2, b_2, …).
+fn interleave(a: &Tensor, b: &Tensor) -> Result<Tensor> {
+    let (bs, k, d) = a.dims3()?;
+    Ok(Tensor::stack(&[a, b], 2)?.reshape((bs, 2 * k, d))?)
+}
+
+impl AdaCred {
+    /// Registers every parameter (seeded init from `ps`).
+    ///
+    /// # Errors
+    /// [`ModelError::Config`] if the config is inconsistent.
+    pub fn new(cfg: &ModelConfig, shape: DataShape, ps: &mut ParamStore) -> Result<Self> {
+        let (ds, dt, l) = (cfg.spatial_dim, cfg.temporal_dim, cfg.layers);
+        let n = shape.n_patches;
+        let a = shape.action_space.width();
+        let n_fixed = 1 + usize::from(cfg.use_reward);
+        let patch_emb = Linear::new(ps, "embed.patch", shape.patch_dim, ds, true)?;
+        let patch_pos = ps.normal("embed.patch_pos", &[n, ds], INIT_STD, ParamGroup::NoDecay)?;
+        let act_emb = Linear::new(ps, "embed.action", a, ds, true)?;
+        let rew_emb = if cfg.use_reward {
+            Some(Linear::new(ps, "embed.reward", 1, ds, true)?)
+        } else {
+            None
+        };
+        let state_emb = Linear::new(ps, "embed.state", n * shape.patch_dim, dt, true)?;
+        let rtg_emb = if cfg.rtg_conditioning && cfg.use_reward {
+            Some(Linear::new(ps, "embed.rtg", 1, dt, true)?)
+        } else {
+            None
+        };
+        let t_pos = ps.normal(
+            "embed.time",
+            &[cfg.context_len, dt],
+            INIT_STD,
+            ParamGroup::NoDecay,
+        )?;
+        let mut spatial = Vec::new();
+        let mut temporal = Vec::new();
+        let mut pool = Vec::new();
+        let mut s_pred = Vec::new();
+        let mut t_pred = Vec::new();
+        for i in 0..l {
+            spatial.push(Block::new(
+                ps,
+                &format!("spatial.{i}"),
+                ds,
+                cfg.spatial_heads,
+                cfg.mlp_ratio,
+                cfg.dropout,
+            )?);
+            temporal.push(Block::new(
+                ps,
+                &format!("temporal.{i}"),
+                dt,
+                cfg.temporal_heads,
+                cfg.mlp_ratio,
+                cfg.dropout,
+            )?);
+            pool.push(Linear::new(
+                ps,
+                &format!("pool.{i}"),
+                (n_fixed + n) * ds,
+                dt,
+                true,
+            )?);
+            s_pred.push(credit_fn(ps, &format!("credit.spatial.{i}"), ds)?);
+            t_pred.push(credit_fn(ps, &format!("credit.temporal.{i}"), dt)?);
+        }
+        let ln_f = LayerNorm::new(ps, "head.ln", dt)?;
+        let head = Linear::new(ps, "head.out", dt, a, true)?;
+        Ok(AdaCred {
+            cfg: cfg.clone(),
+            shape,
+            patch_emb,
+            patch_pos,
+            act_emb,
+            rew_emb,
+            state_emb,
+            rtg_emb,
+            t_pos,
+            spatial,
+            temporal,
+            pool,
+            s_pred,
+            t_pred,
+            ln_f,
+            head,
+        })
+    }
+
+    fn n_fixed(&self) -> usize {
+        1 + usize::from(self.cfg.use_reward)
+    }
+
+    /// Forward pass over a batch of windows (K ≤ `context_len`); all B·K steps of a spatial
+    /// layer run as one batched attention, all windows of a temporal layer as another.
+    ///
+    /// # Errors
+    /// [`ModelError::Data`] if the batch does not match the model's data shape or K is too
+    /// long; [`ModelError::Config`] if `Gumbel` mode gets no RNG.
+    pub fn forward(
+        &self,
+        batch: &WindowBatch,
+        mode: CreditMode,
+        mut rng: Option<&mut ChaCha8Rng>,
+    ) -> Result<ForwardOut> {
+        let (b, k, n, p) = batch.obs.dims4()?;
+        if n != self.shape.n_patches || p != self.shape.patch_dim || k > self.cfg.context_len {
+            return Err(ModelError::Data(format!(
+                "batch has {n} patches × {p} values, K = {k}; model expects {} × {}, K <= {}",
+                self.shape.n_patches, self.shape.patch_dim, self.cfg.context_len
+            )));
+        }
+        if matches!(mode, CreditMode::Gumbel { .. }) && rng.is_none() {
+            return Err(ModelError::config(
+                "credit mode",
+                "gumbel",
+                "Gumbel sampling needs an RNG",
+            ));
+        }
+        let dev = batch.obs.device().clone();
+        let bk = b * k;
+        let nf = self.n_fixed();
+        let (ds, dt) = (self.cfg.spatial_dim, self.cfg.temporal_dim);
+        let a_w = self.shape.action_space.width();
+        let obs = batch.obs.reshape((bk, n, p))?;
+        let patches = self
+            .patch_emb
+            .forward(&obs)?
+            .broadcast_add(&self.patch_pos)?;
+        let mut fixed = vec![
+            self.act_emb
+                .forward(&batch.prev_action.reshape((bk, 1, a_w))?)?,
+        ];
+        if let Some(re) = &self.rew_emb {
+            fixed.push(re.forward(&batch.reward.reshape((bk, 1, 1))?)?);
+        }
+        let fixed = Tensor::cat(&fixed, 1)?; // [BK, nf, Ds]
+        let mut s_patch = patches; // [BK, n or kept, Ds]
+        let mut s_fixed = fixed;
+        let t_pos = self.t_pos.narrow(0, 0, k)?;
+        let mut h = self
+            .state_emb
+            .forward(&batch.obs.reshape((b, k, n * p))?)?
+            .broadcast_add(&t_pos)?;
+        if let Some(re) = &self.rtg_emb {
+            h = (h + re.forward(&batch.rtg)?)?;
+        }
+        let mut out = ForwardOut {
+            pred: Tensor::zeros(1, DType::F32, &dev)?,
+            spatial_keep: vec![],
+            spatial_prob: vec![],
+            temporal_keep: vec![],
+            temporal_prob: vec![],
+        };
+        let ks = ((self.cfg.credit.spatial_keep * n as f64).ceil() as usize).clamp(1, n);
+        let kt = ((self.cfg.credit.temporal_keep * k as f64).ceil() as usize).clamp(1, k);
+        let causal = causal_bias(2 * k, &dev)?;
+        let ones_fixed = Tensor::ones((bk, nf), DType::F32, &dev)?;
+        let mut policy: Option<Tensor> = None; // [BK, n] cumulative (mask modes)
+        let mut kept_idx: Vec<Vec<usize>> = (0..bk).map(|_| (0..n).collect()).collect(); // drop
+        for l in 0..self.cfg.layers {
+            // ---- spatial crediting ----
+            let mut key_policy = None;
+            match mode {
+                CreditMode::Off => {}
+                CreditMode::Gumbel { tau } => {
+                    let logits = credit_logits(&self.s_pred[l], &s_patch)?;
+                    let r = rng.as_deref_mut().ok_or_else(|| {
+                        ModelError::config("credit mode", "gumbel", "needs an RNG")
+                    })?;
+                    let m = gumbel_sigmoid(&logits, tau, true, r)?;
+                    let pol = match &policy {
+                        Some(prev) => prev.mul(&m)?,
+                        None => m,
+                    };
+                    let prob = candle_nn::ops::sigmoid(&logits)?;
+                    out.spatial_prob.push(match &policy {
+                        Some(prev) => prob.mul(prev)?,
+                        None => prob,
+                    });
+                    out.spatial_keep.push(pol.clone());
+                    key_policy = Some(Tensor::cat(&[&ones_fixed, &pol], 1)?);
+                    policy = Some(pol);
+                }
+                CreditMode::TopK { drop: false } => {
+                    let logits = credit_logits(&self.s_pred[l], &s_patch)?;
+                    let prob = candle_nn::ops::sigmoid(&logits)?.detach();
+                    let prob_v = prob.to_vec2::<f32>()?;
+                    let alive = policy.as_ref().map(|t| t.to_vec2::<f32>()).transpose()?;
+                    let mask = topk_mask(&prob_v, alive.as_deref(), ks);
+                    let pol = rows_to_tensor(&mask, &dev)?;
+                    out.spatial_prob.push(match &policy {
+                        Some(prev) => prob.mul(prev)?,
+                        None => prob,
+                    });
+                    out.spatial_keep.push(pol.clone());
+                    key_policy = Some(Tensor::cat(&[&ones_fixed, &pol], 1)?);
+                    policy = Some(pol);
+                }
+                CreditMode::TopK { drop: true } => {
+                    let logits = credit_logits(&self.s_pred[l], &s_patch)?; // [BK, c]
+                    let prob_v = candle_nn::ops::sigmoid(&logits)?.to_vec2::<f32>()?;
+                    let c = prob_v.first().map_or(0, Vec::len);
+                    let keep_n = ks.min(c);
+                    let sel = topk_mask(&prob_v, None, keep_n);
+                    let mut gather = Vec::with_capacity(bk * keep_n);
+                    let mut full_prob = vec![vec![0f32; n]; bk];
+                    let mut full_keep = vec![vec![0f32; n]; bk];
+                    for r in 0..bk {
+                        let mut new_idx = Vec::with_capacity(keep_n);
+                        for j in 0..c {
+                            full_prob[r][kept_idx[r][j]] = prob_v[r][j];
+                            if sel[r][j] > 0.5 {
+                                gather.push(j as u32);
+                                new_idx.push(kept_idx[r][j]);
+                                full_keep[r][kept_idx[r][j]] = 1.0;
+                            }
+                        }
+                        kept_idx[r] = new_idx;
+                    }
+                    let gi = Tensor::from_vec(gather, (bk, keep_n, 1), &dev)?
+                        .broadcast_as((bk, keep_n, ds))?
+                        .contiguous()?;
+                    s_patch = s_patch.gather(&gi, 1)?;
+                    out.spatial_prob.push(rows_to_tensor(&full_prob, &dev)?);
+                    out.spatial_keep.push(rows_to_tensor(&full_keep, &dev)?);
+                }
+            }
+            // ---- spatial block over [fixed, patches] ----
+            let s = Tensor::cat(&[&s_fixed, &s_patch], 1)?;
+            let s = self.spatial[l].forward(&s, None, key_policy.as_ref(), rng.as_deref_mut())?;
+            s_fixed = s.narrow(1, 0, nf)?;
+            s_patch = s.narrow(1, nf, s.dim(1)? - nf)?;
+            // ---- pooling with zero-filled pruned slots ----
+            let full_patch = match (mode, &policy) {
+                (CreditMode::TopK { drop: true }, _) => {
+                    let c = s_patch.dim(1)?;
+                    if c == n {
+                        // nothing dropped yet: slots are in original order
+                        let mut same = true;
+                        for row in &kept_idx {
+                            same &= row.iter().enumerate().all(|(j, &x)| j == x);
+                        }
+                        if same {
+                            s_patch.clone()
+                        } else {
+                            scatter_rows(&s_patch, &kept_idx, n, &dev)?
+                        }
+                    } else {
+                        scatter_rows(&s_patch, &kept_idx, n, &dev)?
+                    }
+                }
+                (_, Some(pol)) => s_patch.broadcast_mul(&pol.unsqueeze(2)?)?,
+                (_, None) => s_patch.clone(),
+            };
+            let flat = Tensor::cat(&[&s_fixed, &full_patch], 1)?.reshape((b, k, (nf + n) * ds))?;
+            let g = self.pool[l].forward(&flat)?.broadcast_add(&t_pos)?; // [B, K, Dt]
+            // ---- temporal crediting + block ----
+            let y = interleave(&g, &h)?; // [B, 2K, Dt]
+            let y_out = match mode {
+                CreditMode::Off => {
+                    self.temporal[l].forward(&y, Some(&causal), None, rng.as_deref_mut())?
+                }
+                CreditMode::Gumbel { tau } => {
+                    let logits = credit_logits(&self.t_pred[l], &g)?; // [B, K]
+                    let r = rng.as_deref_mut().ok_or_else(|| {
+                        ModelError::config("credit mode", "gumbel", "needs an RNG")
+                    })?;
+                    let m = gumbel_sigmoid(&logits, tau, true, r)?;
+                    out.temporal_prob.push(candle_nn::ops::sigmoid(&logits)?);
+                    out.temporal_keep.push(m.clone());
+                    let kp = interleave(
+                        &m.unsqueeze(2)?,
+                        &Tensor::ones((b, k, 1), DType::F32, &dev)?,
+                    )?
+                    .squeeze(2)?;
+                    self.temporal[l].forward(&y, Some(&causal), Some(&kp), rng.as_deref_mut())?
+                }
+                CreditMode::TopK { drop } => {
+                    let logits = credit_logits(&self.t_pred[l], &g)?;
+                    let prob = candle_nn::ops::sigmoid(&logits)?.detach();
+                    let mask = topk_mask(&prob.to_vec2::<f32>()?, None, kt);
+                    let m = rows_to_tensor(&mask, &dev)?;
+                    out.temporal_prob.push(prob);
+                    out.temporal_keep.push(m.clone());
+                    if !drop {
+                        let kp = interleave(
+                            &m.unsqueeze(2)?,
+                            &Tensor::ones((b, k, 1), DType::F32, &dev)?,
+                        )?
+                        .squeeze(2)?;
+                        self.temporal[l].forward(&y, Some(&causal), Some(&kp), None)?
+                    } else {
+                        // keep kt g tokens + all K h tokens, in original order
+                        let len = kt + k;
+                        let mut idx = Vec::with_capacity(b * len);
+                        let mut hpos = Vec::with_capacity(b * k);
+                        for row in &mask {
+                            let mut pos_in = 0u32;
+                            for (t, &keep) in row.iter().enumerate() {
+                                if keep > 0.5 {
+                                    idx.push((2 * t) as u32);
+                                    pos_in += 1;
+                                }
+                                idx.push((2 * t + 1) as u32);
+                                hpos.push(pos_in);
+                                pos_in += 1;
+                            }
+                        }
+                        let pos = Tensor::from_vec(idx, (b, len), &dev)?;
+                        let gi = pos.unsqueeze(2)?.broadcast_as((b, len, dt))?.contiguous()?;
+                        let y_small = y.gather(&gi, 1)?;
+                        let bias = causal_bias_from_positions(&pos)?;
+                        let y_small =
+                            self.temporal[l].forward(&y_small, Some(&bias), None, None)?;
+                        // scatter the h outputs back to a [B, 2K, Dt]-compatible form
+                        let hp = Tensor::from_vec(hpos, (b, k, 1), &dev)?
+                            .broadcast_as((b, k, dt))?
+                            .contiguous()?;
+                        let h_new = y_small.gather(&hp, 1)?;
+                        // rebuild only the h positions (g outputs are never read)
+                        interleave(&h_new, &h_new)?
+                    }
+                }
+            };
+            h = y_out.reshape((b, k, 2, dt))?.narrow(2, 1, 1)?.squeeze(2)?;
+        }
+        out.pred = self.head.forward(&self.ln_f.forward(&h)?)?;
+        Ok(out)
+    }
+}
+
+/// Places rows' kept tokens `x` `[R, c, D]` back at their original slots `idx[r]` of a
+/// zero-filled `[R, n, D]` (one-hot matmul: exact, since every sum has one nonzero term).
+fn scatter_rows(x: &Tensor, idx: &[Vec<usize>], n: usize, dev: &Device) -> Result<Tensor> {
+    let (r, c, _) = x.dims3()?;
+    let mut sel = vec![0f32; r * n * c];
+    for (row, ids) in idx.iter().enumerate() {
+        for (j, &slot) in ids.iter().enumerate() {
+            sel[row * n * c + slot * c + j] = 1.0;
+        }
+    }
+    let sel = Tensor::from_vec(sel, (r, n, c), dev)?;
+    Ok(sel.matmul(&x.contiguous()?)?)
+}

@@ -1,0 +1,146 @@
+//! Credit analysis: how often each observation patch (= latent) and each window position is
+//! kept at inference, and how well the keep rates separate g^min from the other latents.
+
+use serde::{Deserialize, Serialize};
+
+use crate::data::TrajectoryData;
+use crate::error::{ModelError, Result};
+use crate::train::TrainedRun;
+
+/// Keep statistics over held-out windows (issue 6 `adacred credit --json` schema).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CreditReport {
+    /// Per observation patch (latent patches first in latent order, then distractors): the
+    /// fraction of steps in which the patch survives the last spatial block (top-⌈ρN⌉ rule).
+    pub spatial_keep_rate: Vec<f64>,
+    /// Per patch: mean keep probability of the last spatial block (σ of its crediting logit,
+    /// times the earlier blocks' keep decisions) — a tie-free score for AUROCs.
+    pub spatial_keep_prob: Vec<f64>,
+    /// Per window position 0..K: fraction of windows in which the g token is kept, averaged
+    /// over temporal blocks.
+    pub temporal_keep_rate: Vec<f64>,
+    /// Windows analysed.
+    pub n_windows: usize,
+}
+
+/// Runs the model over every window of `data` (stride `stride` ≥ 1 within episodes, in batches
+/// of `batch`) at inference (top-⌈ρN⌉, masked so full-size keep masks are returned) and
+/// averages the keep decisions.
+///
+/// # Errors
+/// [`ModelError::Config`] if `stride` or `batch` is 0; [`ModelError::Data`] if no window fits.
+pub fn credit_analysis(
+    run: &TrainedRun,
+    data: &TrajectoryData,
+    stride: usize,
+    batch: usize,
+) -> Result<CreditReport> {
+    if stride == 0 || batch == 0 {
+        return Err(ModelError::config("stride/batch", 0, ">= 1"));
+    }
+    let k = run.config.model.context_len;
+    let windows: Vec<_> = data
+        .windows(k)
+        .into_iter()
+        .filter(|(_, t0)| t0 % stride == 0)
+        .collect();
+    if windows.is_empty() {
+        return Err(ModelError::Data(format!(
+            "no window of length {k} in the data"
+        )));
+    }
+    let n = data.n_patches();
+    let mut keep = vec![0f64; n];
+    let mut prob = vec![0f64; n];
+    let mut tkeep = vec![0f64; k];
+    let mut steps = 0usize;
+    let dev = run.params.device().clone();
+    for chunk in windows.chunks(batch) {
+        let b = data.batch(
+            chunk,
+            k,
+            run.config.train.gamma,
+            run.config.train.rtg_scale,
+            &dev,
+        )?;
+        let out = run.predict(&b, false)?;
+        if let (Some(kk), Some(pp)) = (out.spatial_keep.last(), out.spatial_prob.last()) {
+            for (row_k, row_p) in kk.to_vec2::<f32>()?.iter().zip(pp.to_vec2::<f32>()?) {
+                for j in 0..n {
+                    keep[j] += row_k[j] as f64;
+                    prob[j] += row_p[j] as f64;
+                }
+            }
+        } else {
+            for j in 0..n {
+                keep[j] += (chunk.len() * k) as f64;
+                prob[j] += (chunk.len() * k) as f64;
+            }
+        }
+        if out.temporal_keep.is_empty() {
+            for v in tkeep.iter_mut() {
+                *v += chunk.len() as f64;
+            }
+        } else {
+            let nb = out.temporal_keep.len() as f64;
+            for t in &out.temporal_keep {
+                for row in t.to_vec2::<f32>()? {
+                    for (j, v) in row.iter().enumerate() {
+                        tkeep[j] += *v as f64 / nb;
+                    }
+                }
+            }
+        }
+        steps += chunk.len() * k;
+    }
+    let nw = windows.len() as f64;
+    Ok(CreditReport {
+        spatial_keep_rate: keep.iter().map(|x| x / steps as f64).collect(),
+        spatial_keep_prob: prob.iter().map(|x| x / steps as f64).collect(),
+        temporal_keep_rate: tkeep.iter().map(|x| x / nw).collect(),
+        n_windows: windows.len(),
+    })
+}
+
+/// Area under the ROC curve of `scores` for the positives `labels[i] = true` (Mann–Whitney U,
+/// ties count ½). `None` if either class is empty or lengths differ.
+///
+/// ```
+/// use adacred_model::auroc;
+/// assert_eq!(auroc(&[0.9, 0.8, 0.1], &[true, true, false]), Some(1.0));
+/// assert_eq!(auroc(&[0.5, 0.5], &[true, false]), Some(0.5));
+/// assert_eq!(auroc(&[0.5], &[true]), None);
+/// ```
+pub fn auroc(scores: &[f64], labels: &[bool]) -> Option<f64> {
+    if scores.len() != labels.len() {
+        return None;
+    }
+    let pos: Vec<f64> = scores
+        .iter()
+        .zip(labels)
+        .filter(|(_, l)| **l)
+        .map(|(s, _)| *s)
+        .collect();
+    let neg: Vec<f64> = scores
+        .iter()
+        .zip(labels)
+        .filter(|(_, l)| !**l)
+        .map(|(s, _)| *s)
+        .collect();
+    if pos.is_empty() || neg.is_empty() {
+        return None;
+    }
+    let mut u = 0.0;
+    for p in &pos {
+        for q in &neg {
+            u += if p > q {
+                1.0
+            } else if p == q {
+                0.5
+            } else {
+                0.0
+            };
+        }
+    }
+    Some(u / (pos.len() * neg.len()) as f64)
+}

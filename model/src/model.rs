@@ -1,0 +1,122 @@
+//! The trainable sequence model (AdaCred or the DT baseline) and its losses.
+
+use candle_core::{Device, Tensor};
+use rand::rngs::ChaCha8Rng;
+
+use crate::adacred::{AdaCred, CreditMode, DataShape, ForwardOut};
+use crate::config::{ModelConfig, ModelKind};
+use crate::data::{ActionTarget, WindowBatch};
+use crate::dt::DecisionTransformer;
+use crate::error::Result;
+use crate::nn::{cross_entropy, mse};
+use crate::params::ParamStore;
+
+/// Name prefix of the crediting-function parameters (left out of the stage-1 optimizer).
+pub const CREDIT_PREFIX: &str = "credit.";
+
+/// AdaCred or the Decision Transformer, behind one forward signature.
+#[derive(Debug, Clone)]
+pub enum Model {
+    /// The AdaCred transformer.
+    AdaCred(AdaCred),
+    /// The Decision Transformer baseline (ignores the credit mode).
+    DecisionTransformer(DecisionTransformer),
+}
+
+impl Model {
+    /// Builds the model of `cfg.kind` with weights drawn from `ChaCha8Rng(seed)`.
+    ///
+    /// # Errors
+    /// On an inconsistent config.
+    pub fn build(
+        cfg: &ModelConfig,
+        shape: DataShape,
+        seed: u64,
+        device: &Device,
+    ) -> Result<(Model, ParamStore)> {
+        let mut ps = ParamStore::new(seed, device);
+        let m = match cfg.kind {
+            ModelKind::AdaCred => Model::AdaCred(AdaCred::new(cfg, shape, &mut ps)?),
+            ModelKind::DecisionTransformer => {
+                Model::DecisionTransformer(DecisionTransformer::new(cfg, shape, &mut ps)?)
+            }
+        };
+        Ok((m, ps))
+    }
+
+    /// Forward pass (see [`AdaCred::forward`]); `rng` feeds dropout and Gumbel noise.
+    ///
+    /// # Errors
+    /// On a shape mismatch.
+    pub fn forward(
+        &self,
+        batch: &WindowBatch,
+        mode: CreditMode,
+        rng: Option<&mut ChaCha8Rng>,
+    ) -> Result<ForwardOut> {
+        match self {
+            Model::AdaCred(m) => m.forward(batch, mode, rng),
+            Model::DecisionTransformer(m) => m.forward(batch, rng),
+        }
+    }
+
+    /// Whether the model has crediting functions.
+    pub fn has_credit(&self) -> bool {
+        matches!(self, Model::AdaCred(_))
+    }
+}
+
+/// The three loss terms of one batch.
+#[derive(Debug, Clone)]
+pub struct Losses {
+    /// L_action (+ α·L_eff in stage 2).
+    pub total: Tensor,
+    /// Action loss: MSE (continuous) or cross-entropy (discrete), mean over B·K steps.
+    pub action: Tensor,
+    /// L_eff = mean over blocks of MSE(ω_d·T_activ/T_total, ω_d·T_target/T_total), per sample
+    /// (per step for spatial blocks, per window for temporal blocks), ω_d = block width / the
+    /// largest width. Zero without crediting.
+    pub eff: Tensor,
+}
+
+/// Computes the losses (paper §3.2, stage 1 and stage 2).
+///
+/// # Errors
+/// On a shape mismatch.
+pub fn losses(out: &ForwardOut, batch: &WindowBatch, cfg: &ModelConfig) -> Result<Losses> {
+    let action = match &batch.target {
+        ActionTarget::Continuous(t) => mse(&out.pred, t)?,
+        ActionTarget::Discrete(t) => cross_entropy(&out.pred, t)?,
+    };
+    let dev = out.pred.device();
+    let wmax = cfg.spatial_dim.max(cfg.temporal_dim) as f64;
+    let mut terms = Vec::new();
+    for (keeps, rho, w) in [
+        (
+            &out.spatial_keep,
+            cfg.credit.spatial_keep,
+            cfg.spatial_dim as f64 / wmax,
+        ),
+        (
+            &out.temporal_keep,
+            cfg.credit.temporal_keep,
+            cfg.temporal_dim as f64 / wmax,
+        ),
+    ] {
+        for k in keeps {
+            let ratio = k.mean(1)?; // per sample
+            terms.push((((ratio - rho)? * w)?.sqr()?.mean_all())?);
+        }
+    }
+    let eff = if terms.is_empty() {
+        Tensor::new(0f32, dev)?
+    } else {
+        (Tensor::stack(&terms, 0)?.mean_all())?
+    };
+    let total = if terms.is_empty() {
+        action.clone()
+    } else {
+        (&action + (&eff * cfg.credit.alpha)?)?
+    };
+    Ok(Losses { total, action, eff })
+}
