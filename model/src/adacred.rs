@@ -359,7 +359,7 @@ impl AdaCred {
                     let gi = Tensor::from_vec(gather, (bk, keep_n, 1), &dev)?
                         .broadcast_as((bk, keep_n, ds))?
                         .contiguous()?;
-                    s_patch = s_patch.gather(&gi, 1)?;
+                    s_patch = s_patch.contiguous()?.gather(&gi, 1)?;
                     out.spatial_prob.push(rows_to_tensor(&full_prob, &dev)?);
                     out.spatial_keep.push(rows_to_tensor(&full_keep, &dev)?);
                 }

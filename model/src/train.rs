@@ -265,7 +265,7 @@ pub fn train(cfg: &RunConfig, data: &TrajectoryData, out_dir: &Path) -> Result<R
         acc_g += info.grad_norm;
         acc_n += 1;
         let done = step + 1;
-        if done % cfg.train.log_every == 0 || done == total {
+        if done % cfg.train.log_every == 0 || done == end {
             let n = acc_n as f64;
             let rec = MetricsRecord {
                 step: done,

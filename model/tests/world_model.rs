@@ -1,0 +1,73 @@
+//! Issue 5: the masked nonlinear world model recovers planted nonlinear masks.
+
+use adacred_causal::g_min;
+use adacred_model::toy::nonlinear_additive;
+use adacred_model::{WorldModelConfig, fit_masked_world_model};
+
+fn cfg(seed: u64) -> WorldModelConfig {
+    WorldModelConfig {
+        steps: 1200,
+        batch_size: 256,
+        lr: 0.02,
+        seed,
+        ..WorldModelConfig::default()
+    }
+}
+
+#[test]
+fn recovers_a_planted_nonlinear_additive_model_exactly() {
+    // d = 4, m = 1, 6000 transitions: every edge of this seed carries ≥ 5% of its target's
+    // variance (checked below), well above λ_mask = 0.01, and non-edges have population gain 0.
+    let sim = nonlinear_additive(4, 1, 12, 501, 3).unwrap();
+    assert!(
+        sim.edge_share.iter().all(|e| e.2 > 0.05),
+        "{:?}",
+        sim.edge_share
+    );
+    let fit = fit_masked_world_model(&sim.data, &cfg(1)).unwrap();
+    let mut learned = fit.to_masks(4, 1).unwrap();
+    for i in 0..4 {
+        learned.set_g_to_o(i, true).unwrap();
+    }
+    assert_eq!(learned, sim.masks, "scores {:?}", fit.scores);
+    assert_eq!(g_min(&learned), g_min(&sim.masks));
+    // true edges are decisive
+    for (ti, row) in fit.edges.iter().enumerate() {
+        for (xi, e) in row.iter().enumerate() {
+            assert!(!e || fit.scores[ti][xi] > 0.9, "{:?}", fit.scores);
+        }
+    }
+    assert!(fit.mse.iter().all(|m| m.is_finite() && *m < 1.0));
+}
+
+#[test]
+fn deterministic_for_a_seed_and_validates_its_config() {
+    let sim = nonlinear_additive(3, 1, 4, 201, 0).unwrap();
+    let short = WorldModelConfig {
+        steps: 60,
+        batch_size: 128,
+        ..cfg(2)
+    };
+    let a = fit_masked_world_model(&sim.data, &short).unwrap();
+    let b = fit_masked_world_model(&sim.data, &short).unwrap();
+    assert_eq!(a, b);
+    for bad in [
+        WorldModelConfig {
+            hidden: 0,
+            ..short.clone()
+        },
+        WorldModelConfig {
+            threshold: 1.0,
+            ..short.clone()
+        },
+        WorldModelConfig {
+            tau: 0.0,
+            ..short.clone()
+        },
+    ] {
+        let e = fit_masked_world_model(&sim.data, &bad)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("allowed"), "{e}");
+    }
+}
