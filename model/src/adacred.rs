@@ -356,10 +356,12 @@ impl AdaCred {
                         }
                         kept_idx[r] = new_idx;
                     }
-                    let gi = Tensor::from_vec(gather, (bk, keep_n, 1), &dev)?
-                        .broadcast_as((bk, keep_n, ds))?
-                        .contiguous()?;
-                    s_patch = s_patch.contiguous()?.gather(&gi, 1)?;
+                    if keep_n < c {
+                        let gi = Tensor::from_vec(gather, (bk, keep_n, 1), &dev)?
+                            .broadcast_as((bk, keep_n, ds))?
+                            .contiguous()?;
+                        s_patch = s_patch.contiguous()?.gather(&gi, 1)?;
+                    }
                     out.spatial_prob.push(rows_to_tensor(&full_prob, &dev)?);
                     out.spatial_keep.push(rows_to_tensor(&full_keep, &dev)?);
                 }
@@ -469,15 +471,19 @@ impl AdaCred {
 }
 
 /// Places rows' kept tokens `x` `[R, c, D]` back at their original slots `idx[r]` of a
-/// zero-filled `[R, n, D]` (one-hot matmul: exact, since every sum has one nonzero term).
+/// zero-filled `[R, n, D]`: one gather from `x` padded with a zero token (dropped slots point
+/// at the padding), so values are copied exactly.
 fn scatter_rows(x: &Tensor, idx: &[Vec<usize>], n: usize, dev: &Device) -> Result<Tensor> {
-    let (r, c, _) = x.dims3()?;
-    let mut sel = vec![0f32; r * n * c];
+    let (r, c, d) = x.dims3()?;
+    let mut src = vec![c as u32; r * n];
     for (row, ids) in idx.iter().enumerate() {
         for (j, &slot) in ids.iter().enumerate() {
-            sel[row * n * c + slot * c + j] = 1.0;
+            src[row * n + slot] = j as u32;
         }
     }
-    let sel = Tensor::from_vec(sel, (r, n, c), dev)?;
-    Ok(sel.matmul(&x.contiguous()?)?)
+    let padded = Tensor::cat(&[x, &Tensor::zeros((r, 1, d), x.dtype(), dev)?], 1)?;
+    let gi = Tensor::from_vec(src, (r, n, 1), dev)?
+        .broadcast_as((r, n, d))?
+        .contiguous()?;
+    Ok(padded.gather(&gi, 1)?)
 }

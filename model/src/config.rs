@@ -176,14 +176,20 @@ impl RunConfig {
     /// [`ModelError::Config`] naming the field (dotted) and its allowed range.
     pub fn check(&self) -> Result<()> {
         let m = &self.model;
-        if m.spatial_dim == 0 || m.spatial_heads == 0 || m.spatial_dim % m.spatial_heads != 0 {
+        if m.spatial_dim == 0
+            || m.spatial_heads == 0
+            || !m.spatial_dim.is_multiple_of(m.spatial_heads)
+        {
             return Err(bad(
                 "model.spatial_dim",
                 m.spatial_dim,
                 "> 0 and divisible by model.spatial_heads",
             ));
         }
-        if m.temporal_dim == 0 || m.temporal_heads == 0 || m.temporal_dim % m.temporal_heads != 0 {
+        if m.temporal_dim == 0
+            || m.temporal_heads == 0
+            || !m.temporal_dim.is_multiple_of(m.temporal_heads)
+        {
             return Err(bad(
                 "model.temporal_dim",
                 m.temporal_dim,

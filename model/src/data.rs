@@ -155,16 +155,15 @@ impl TrajectoryData {
                     "episode {e}: non-finite value {x}"
                 )));
             }
-            if let ActionSpace::Discrete { n } = action_space {
-                if let Some(a) = ep
+            if let ActionSpace::Discrete { n } = action_space
+                && let Some(a) = ep
                     .actions
                     .iter()
                     .find(|a| a.fract() != 0.0 || **a < 0.0 || **a >= n as f32)
-                {
-                    return Err(ModelError::Data(format!(
-                        "episode {e}: action code {a} not an integer in 0..{n}"
-                    )));
-                }
+            {
+                return Err(ModelError::Data(format!(
+                    "episode {e}: action code {a} not an integer in 0..{n}"
+                )));
             }
         }
         Ok(TrajectoryData {

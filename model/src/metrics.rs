@@ -56,11 +56,11 @@ impl MetricsLog {
                 let mut kept = String::new();
                 for line in BufReader::new(f).lines() {
                     let line = line.map_err(|e| ModelError::io(path, e))?;
-                    if let Ok(r) = serde_json::from_str::<MetricsRecord>(&line) {
-                        if r.step <= s {
-                            kept.push_str(&line);
-                            kept.push('\n');
-                        }
+                    if let Ok(r) = serde_json::from_str::<MetricsRecord>(&line)
+                        && r.step <= s
+                    {
+                        kept.push_str(&line);
+                        kept.push('\n');
                     }
                 }
                 write_atomic(path, kept.as_bytes())?;

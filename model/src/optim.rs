@@ -184,7 +184,11 @@ impl AdamW {
             let Some(g) = grads.get(p.var.as_tensor()) else {
                 continue;
             };
-            let g = if clip != 1.0 { (g * clip)? } else { g.clone() };
+            // Gradients from candle's backward can still carry an op graph that references this
+            // step's forward activations; moments built from them would chain every step's
+            // graph together (a memory leak), so everything stored is detached.
+            let g = g.detach();
+            let g = if clip != 1.0 { (g * clip)? } else { g };
             let m = ((&self.m[k] * b1)? + (&g * (1.0 - b1))?)?;
             let v = ((&self.v[k] * b2)? + (g.sqr()? * (1.0 - b2))?)?;
             let denom = ((&v / bc2)?.sqrt()? + self.cfg.eps)?;
@@ -197,8 +201,8 @@ impl AdamW {
                 _ => theta.clone(),
             };
             p.var.set(&(theta - (upd * lr)?)?)?;
-            self.m[k] = m;
-            self.v[k] = v;
+            self.m[k] = m.detach();
+            self.v[k] = v.detach();
         }
         Ok(StepInfo { grad_norm, lr })
     }

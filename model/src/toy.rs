@@ -6,6 +6,10 @@
 //! * [`toy_trajectories`]: patch-token episodes for the transformer (one patch per latent, a
 //!   random nonlinear embedding of it, plus distractor patches).
 
+// The simulators index several parallel mask / mechanism tables by the same (i, j, k): index
+// loops read like the equations they implement.
+#![allow(clippy::needless_range_loop)]
+
 use adacred_causal::{LaggedData, Masks, Var};
 use rand::rngs::ChaCha8Rng;
 use rand::{RngExt, SeedableRng};

@@ -1,0 +1,91 @@
+//! Training-step and inference benchmarks of the AdaCred transformer (issue 6):
+//! batch 64, K = 10, 12 spatial tokens (10 patches + action + reward), D = 64,
+//! 2 spatial + 2 temporal layers. Run with 2 threads, as the PyTorch reference:
+//! `RAYON_NUM_THREADS=2 cargo bench -p adacred-model --bench train_step`
+//! (peer: `scripts/torch_reference.py`, same shapes, `torch.set_num_threads(2)`).
+
+use adacred_model::candle_core::Device;
+use adacred_model::toy::toy_trajectories;
+use adacred_model::{
+    AdamW, AdamWConfig, CREDIT_PREFIX, CreditMode, DataShape, Model, ModelConfig, losses,
+};
+use criterion::{Criterion, criterion_group, criterion_main};
+use rand::SeedableRng;
+use rand::rngs::ChaCha8Rng;
+
+fn setup(
+    spatial_keep: f64,
+) -> (
+    Model,
+    adacred_model::ParamStore,
+    ModelConfig,
+    adacred_model::WindowBatch,
+) {
+    let data = toy_trajectories(6, 4, 8, 3, false, 20, 60, 1).unwrap();
+    let mut cfg = ModelConfig::default(); // D 64, 4 heads, 2 layers, K 10
+    cfg.credit.spatial_keep = spatial_keep;
+    cfg.credit.temporal_keep = 1.0;
+    let shape = DataShape {
+        n_patches: data.n_patches(),
+        patch_dim: data.patch_dim(),
+        action_space: data.action_space(),
+    };
+    let (model, ps) = Model::build(&cfg, shape, 0, &Device::Cpu).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(0);
+    let w = data.sample_windows(64, 10, &mut rng).unwrap();
+    let batch = data.batch(&w, 10, 1.0, 0.01, &Device::Cpu).unwrap();
+    (model, ps, cfg, batch)
+}
+
+fn peak_rss_mib() -> Option<f64> {
+    let s = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = s.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kb: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb / 1024.0)
+}
+
+fn bench(c: &mut Criterion) {
+    let mut g = c.benchmark_group("adacred_b64_k10_d64");
+    g.sample_size(20);
+    for (name, mode, frozen) in [
+        ("train_step_stage1", CreditMode::Off, vec![CREDIT_PREFIX]),
+        ("train_step_stage2", CreditMode::Gumbel { tau: 1.0 }, vec![]),
+    ] {
+        let (model, ps, cfg, batch) = setup(0.75);
+        let mut opt = AdamW::new(ps.trainable(&frozen), AdamWConfig::default()).unwrap();
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        g.bench_function(name, |b| {
+            b.iter(|| {
+                let out = model.forward(&batch, mode, Some(&mut rng)).unwrap();
+                let l = losses(&out, &batch, &cfg).unwrap();
+                let grads = l.total.backward().unwrap();
+                opt.step(&grads, 1e-4).unwrap();
+            })
+        });
+    }
+    let (model, _ps, _cfg, batch) = setup(0.5);
+    g.bench_function("inference_keep100", |b| {
+        b.iter(|| model.forward(&batch, CreditMode::Off, None).unwrap())
+    });
+    g.bench_function("inference_keep50_drop", |b| {
+        b.iter(|| {
+            model
+                .forward(&batch, CreditMode::TopK { drop: true }, None)
+                .unwrap()
+        })
+    });
+    g.bench_function("inference_keep50_mask", |b| {
+        b.iter(|| {
+            model
+                .forward(&batch, CreditMode::TopK { drop: false }, None)
+                .unwrap()
+        })
+    });
+    g.finish();
+    if let Some(m) = peak_rss_mib() {
+        eprintln!("peak RSS (VmHWM) of the benchmark process: {m:.0} MiB");
+    }
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);

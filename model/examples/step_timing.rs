@@ -1,0 +1,91 @@
+//! Lesson / measurement aid: wall-clock and CPU time of one AdaCred training step and of
+//! inference with 100% vs 50% spatial tokens, at the benchmark shapes (batch 64, K = 10,
+//! 12 spatial tokens, D = 64, 2 + 2 layers). CPU time (from /proc/self/stat) is robust to a
+//! loaded machine; compare it with `scripts/torch_reference.py --cpu-time` at 1 thread.
+//!
+//! `RAYON_NUM_THREADS=1 cargo run --release -p adacred-model --example step_timing -- --iters 10`
+
+use std::time::Instant;
+
+use adacred_model::candle_core::Device;
+use adacred_model::toy::toy_trajectories;
+use adacred_model::{AdamW, AdamWConfig, CreditMode, DataShape, Model, ModelConfig, losses};
+use clap::Parser;
+use rand::SeedableRng;
+
+#[derive(Parser, Debug)]
+struct Args {
+    /// Timed iterations per case.
+    #[arg(long, default_value_t = 10)]
+    iters: usize,
+    /// Seed of the toy data and the model.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+}
+
+/// utime + stime of this process in seconds (clock ticks of 10 ms).
+fn cpu_seconds() -> f64 {
+    let s = std::fs::read_to_string("/proc/self/stat").unwrap_or_default();
+    let after = s.rsplit(')').next().unwrap_or("");
+    let f: Vec<&str> = after.split_whitespace().collect();
+    let tick = |i: usize| f.get(i).and_then(|x| x.parse::<f64>().ok()).unwrap_or(0.0);
+    (tick(11) + tick(12)) / 100.0
+}
+
+fn main() -> anyhow::Result<()> {
+    let args = Args::parse();
+    let data = toy_trajectories(6, 4, 8, 3, false, 20, 60, args.seed)?;
+    let mut cfg = ModelConfig::default();
+    cfg.credit.spatial_keep = 0.5;
+    cfg.credit.temporal_keep = 1.0;
+    let shape = DataShape {
+        n_patches: data.n_patches(),
+        patch_dim: data.patch_dim(),
+        action_space: data.action_space(),
+    };
+    let (model, ps) = Model::build(&cfg, shape, args.seed, &Device::Cpu)?;
+    let mut rng = rand::rngs::ChaCha8Rng::seed_from_u64(args.seed);
+    let w = data.sample_windows(64, 10, &mut rng)?;
+    let batch = data.batch(&w, 10, 1.0, 0.01, &Device::Cpu)?;
+    let mut opt = AdamW::new(ps.trainable(&[]), AdamWConfig::default())?;
+    for case in [
+        "train_step_stage2",
+        "train_step_stage1",
+        "inference_keep100",
+        "inference_keep50_drop",
+    ] {
+        let mut run = || -> anyhow::Result<()> {
+            match case {
+                "inference_keep100" => {
+                    model.forward(&batch, CreditMode::Off, None)?;
+                }
+                "inference_keep50_drop" => {
+                    model.forward(&batch, CreditMode::TopK { drop: true }, None)?;
+                }
+                _ => {
+                    let mode = if case.ends_with('2') {
+                        CreditMode::Gumbel { tau: 1.0 }
+                    } else {
+                        CreditMode::Off
+                    };
+                    let out = model.forward(&batch, mode, Some(&mut rng))?;
+                    let l = losses(&out, &batch, &cfg)?;
+                    opt.step(&l.total.backward()?, 1e-4)?;
+                }
+            }
+            Ok(())
+        };
+        run()?; // warm-up
+        let (t, c) = (Instant::now(), cpu_seconds());
+        for _ in 0..args.iters {
+            run()?;
+        }
+        let n = args.iters as f64;
+        println!(
+            "{case}: wall {:.1} ms, cpu {:.1} ms per iteration",
+            1e3 * t.elapsed().as_secs_f64() / n,
+            1e3 * (cpu_seconds() - c) / n
+        );
+    }
+    Ok(())
+}
