@@ -24,7 +24,8 @@ pub struct LearnArgs {
     /// Dataset directory or trajectories CSV / NPY file.
     #[arg(long)]
     pub data: PathBuf,
-    /// Learner: lasso (linear, Gram coordinate descent).
+    /// Learner: lasso (linear, Gram coordinate descent) or masked-mlp (nonlinear masked world
+    /// model in candle: per-target MLPs with gated inputs, penalty λ·Σσ(ℓ) + L1).
     #[arg(long, default_value = "lasso")]
     pub method: String,
     /// λ selection: bic, ebic, cv (5-fold by episode, one-SE rule), stability (the default:
@@ -63,13 +64,14 @@ pub fn lasso_params(select: &str, seed: u64) -> Result<LassoParams> {
 
 /// Runs `adacred learn-masks`.
 pub fn run(args: &LearnArgs) -> Result<()> {
-    if args.method != "lasso" {
-        anyhow::bail!("--method `{}`: allowed lasso", args.method);
-    }
     let params = lasso_params(&args.select, args.seed)?.check()?;
     let data = Dataset::load(&args.data)?;
     let lagged = data.lagged()?;
-    let learned = LassoLearner::new(params.clone()).learn(&lagged)?;
+    let learned = match args.method.as_str() {
+        "lasso" => LassoLearner::new(params.clone()).learn(&lagged)?,
+        "masked-mlp" => return run_masked_mlp(args, &data, &lagged),
+        other => anyhow::bail!("--method `{other}`: allowed lasso, masked-mlp"),
+    };
     let structural = structural_credit(&learned.masks);
     let rtg = data.lagged_returns_to_go(args.gamma)?;
     let direct = direct_credit(&lagged, &rtg, &params)?;
@@ -143,6 +145,64 @@ pub fn run(args: &LearnArgs) -> Result<()> {
     );
     if let Some(t) = &true_gmin {
         println!("true g^min: {t:?}");
+    }
+    Ok(())
+}
+
+/// `--method masked-mlp`: the nonlinear masked world model; edges are σ(ℓ) > 0.5.
+fn run_masked_mlp(
+    args: &LearnArgs,
+    data: &Dataset,
+    lagged: &adacred_causal::LaggedData,
+) -> Result<()> {
+    use adacred_model::{WorldModelConfig, fit_masked_world_model};
+    let fit = fit_masked_world_model(
+        lagged,
+        &WorldModelConfig {
+            seed: args.seed,
+            ..WorldModelConfig::default()
+        },
+    )?;
+    let masks = fit.to_masks(lagged.d(), lagged.m())?;
+    let truth = data.masks();
+    let metrics = truth.map(|t| compare_masks(t, &masks)).transpose()?;
+    let structural = structural_credit(&masks);
+    let true_gmin = truth.map(g_min);
+    if args.json {
+        let out = json!({
+            "method": "masked-mlp",
+            "masks": masks,
+            "inputs": fit.inputs.iter().map(|v| v.to_string()).collect::<Vec<_>>(),
+            "targets": fit.targets.iter().map(|v| v.to_string()).collect::<Vec<_>>(),
+            "gate_probabilities": fit.scores,
+            "metrics": metrics,
+            "credit": {"structural": {"latents": structural, "vs_g_min": true_gmin.as_ref().map(|t| SetMetrics::compare(&structural, t))},
+                       "true_g_min": true_gmin},
+        });
+        println!("{}", serde_json::to_string_pretty(&out)?);
+        return Ok(());
+    }
+    println!(
+        "masked world model on {} transitions, d = {}, m = {}",
+        lagged.n(),
+        lagged.d(),
+        lagged.m()
+    );
+    print!("{}", render_comparison(truth, &masks));
+    if let Some(m) = &metrics {
+        println!(
+            "SHD {}  F1 {:.3}  exact {}",
+            m.shd,
+            m.overall.f1,
+            if m.exact { "✓" } else { "✗" }
+        );
+    }
+    println!("credit, structural route (g^min of the learned masks): {structural:?}");
+    if let Some(t) = &true_gmin {
+        println!(
+            "true g^min: {t:?} ({})",
+            if *t == structural { "✓" } else { "✗" }
+        );
     }
     Ok(())
 }
