@@ -24,6 +24,7 @@ pub mod theorem1;
 pub mod theory;
 pub mod var;
 
+pub use ci::covariance::ColumnSource;
 pub use ci::{
     CiResult, CiTest, DsepOracle, FisherZ, G2, PopulationOracle, Rcit, RcitParams, StudentT,
     TestKind,

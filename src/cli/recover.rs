@@ -9,7 +9,7 @@ use serde_json::json;
 use adacred_causal::recover::{
     Conditioning, FullCiParams, Pc1Params, compare_masks, full_ci, render_comparison,
 };
-use adacred_causal::{Correction, TestKind, parse_var_list};
+use adacred_causal::{CiTest, Correction, FisherZ, TestKind, parse_var_list};
 
 use adacred_synthetic::Dataset;
 
@@ -87,10 +87,20 @@ pub fn run_recover(args: &RecoverArgs) -> Result<()> {
         args.preselect,
     )?;
     let data = Dataset::load(&args.data)?;
-    let lagged = data.lagged()?;
     let sem = sem_of(&data);
-    let test = kind.build(&lagged, data.masks(), sem.as_ref(), args.seed)?;
-    let rec = full_ci(test.as_ref(), lagged.d(), lagged.m(), &params)?;
+    // Fisher-z needs only the covariance: read the lagged rows straight from the dataset instead
+    // of materializing the n × (2d + m + 2) lagged copy (≈ 2× the data), so peak memory stays at
+    // the data plus O(p²) (issue 3). Same estimator, bit-identical test; other tests keep the view.
+    let (test, n): (Box<dyn CiTest>, usize) = if kind == TestKind::FisherZ {
+        let rows = data.lagged_rows()?;
+        (Box::new(FisherZ::from_source(&rows)?), rows.n())
+    } else {
+        let lagged = data.lagged()?;
+        let test = kind.build(&lagged, data.masks(), sem.as_ref(), args.seed)?;
+        (test, lagged.n())
+    };
+    let (d, m) = (data.d(), data.m());
+    let rec = full_ci(test.as_ref(), d, m, &params)?;
     let metrics = data
         .masks()
         .map(|t| compare_masks(t, &rec.masks))
@@ -105,7 +115,7 @@ pub fn run_recover(args: &RecoverArgs) -> Result<()> {
             "alpha": params.alpha,
             "correction": params.correction,
             "conditioning": params.conditioning,
-            "n": lagged.n(),
+            "n": n,
             "n_tests": rec.n_tests,
             "metrics": metrics,
         });
@@ -115,9 +125,9 @@ pub fn run_recover(args: &RecoverArgs) -> Result<()> {
     println!(
         "FullCI on {} ({} transitions, d = {}, m = {}): test {}, alpha {}, correction {}, {} tests",
         args.data.display(),
-        lagged.n(),
-        lagged.d(),
-        lagged.m(),
+        n,
+        d,
+        m,
         rec.test,
         params.alpha,
         params.correction,

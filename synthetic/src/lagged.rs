@@ -1,9 +1,107 @@
 //! The lagged-sample view of a dataset for `adacred-causal` (DESIGN §3, Theorem 2).
 
-use adacred_causal::{LaggedData, Var};
+use std::ops::Range;
+
+use adacred_causal::ci::covariance::ColumnSource;
+use adacred_causal::{CausalError, LaggedData, Var};
 
 use crate::dataset::Dataset;
 use crate::error::Result;
+
+/// The lagged view of a [`Dataset`] read on the fly, without the n × p copy of
+/// [`Dataset::lagged`]: the same columns in the same order and the same row order, each value
+/// looked up in the per-time-step storage. It implements [`ColumnSource`], so
+/// [`adacred_causal::FisherZ::from_source`] builds a Fisher-z test bit-identical to
+/// `FisherZ::new(&dataset.lagged()?)` while allocating only one index per transition and the
+/// p × p covariance (issue 3: "beyond the loaded data, FullCI needs O(p²)").
+///
+/// ```
+/// use adacred_causal::{CiTest, FisherZ, Var};
+/// use adacred_synthetic::{Generator, GeneratorConfig};
+/// let mut cfg = GeneratorConfig::default();
+/// cfg.episodes.n_episodes = 3;
+/// let ds = Generator::new(&cfg).unwrap().generate().unwrap();
+/// let on_the_fly = FisherZ::from_source(&ds.lagged_rows().unwrap()).unwrap();
+/// let copied = FisherZ::new(&ds.lagged().unwrap()).unwrap();
+/// assert_eq!(on_the_fly, copied); // same covariance, bit for bit
+/// ```
+#[derive(Debug, Clone)]
+pub struct LaggedRows<'a> {
+    ds: &'a Dataset,
+    columns: Vec<Var>,
+    /// Storage row of t-1 for each transition (t is the next row).
+    prev: Vec<usize>,
+}
+
+/// Where a lagged-view column lives in the per-time-step storage.
+enum Source {
+    Latent(usize),
+    Action(usize),
+    Reward,
+}
+
+impl LaggedRows<'_> {
+    /// Number of transitions (rows).
+    pub fn n(&self) -> usize {
+        self.prev.len()
+    }
+    /// Number of latents.
+    pub fn d(&self) -> usize {
+        self.ds.d()
+    }
+    /// Number of action dimensions.
+    pub fn m(&self) -> usize {
+        self.ds.m()
+    }
+
+    /// (storage, row offset 0 = t-1 / 1 = t) of column `j`, in the order of [`Dataset::lagged`].
+    fn locate(&self, j: usize) -> (Source, usize) {
+        let (d, m) = (self.ds.d(), self.ds.m());
+        match j {
+            j if j < d => (Source::Latent(j), 0),
+            j if j < d + m => (Source::Action(j - d), 0),
+            j if j == d + m => (Source::Reward, 0),
+            j if j < 2 * d + m + 1 => (Source::Latent(j - d - m - 1), 1),
+            _ => (Source::Reward, 1),
+        }
+    }
+
+    /// The values of column `j` for the transitions in `rows`, in row order.
+    fn values(&self, j: usize, rows: Range<usize>) -> impl Iterator<Item = f64> + '_ {
+        let (src, off) = self.locate(j);
+        let (d, m) = (self.ds.d(), self.ds.m());
+        let (store, stride, k) = match src {
+            Source::Latent(i) => (self.ds.latents(), d, i),
+            Source::Action(k) => (self.ds.actions(), m, k),
+            Source::Reward => (self.ds.rewards(), 1, 0),
+        };
+        self.prev[rows]
+            .iter()
+            .map(move |&r| store[(r + off) * stride + k])
+    }
+}
+
+impl ColumnSource for LaggedRows<'_> {
+    fn columns(&self) -> &[Var] {
+        &self.columns
+    }
+    fn n_rows(&self) -> usize {
+        self.prev.len()
+    }
+    fn column_sum(&self, j: usize) -> f64 {
+        self.values(j, 0..self.n()).sum::<f64>()
+    }
+    fn column_is_constant(&self, j: usize) -> bool {
+        let mut it = self.values(j, 0..self.n());
+        match it.next() {
+            None => true,
+            Some(first) => it.all(|v| v == first),
+        }
+    }
+    fn extend_centered(&self, j: usize, rows: Range<usize>, shift: f64, out: &mut Vec<f64>) {
+        out.extend(self.values(j, rows).map(|x| x - shift));
+    }
+}
 
 impl Dataset {
     /// One row per transition t-1 → t (within episodes), columns in this order:
@@ -40,6 +138,34 @@ impl Dataset {
     /// As [`Dataset::lagged`].
     pub fn lagged_with_actions(&self) -> Result<LaggedData> {
         self.lagged_impl(true)
+    }
+
+    /// The lagged view of [`Dataset::lagged`] without copying it: see [`LaggedRows`].
+    ///
+    /// # Complexity
+    /// O(n) (one storage index per transition).
+    ///
+    /// # Errors
+    /// As [`Dataset::lagged`]: [`CausalError::Data`] (wrapped) if there is no transition.
+    pub fn lagged_rows(&self) -> Result<LaggedRows<'_>> {
+        let (d, m) = (self.d(), self.m());
+        let mut columns: Vec<Var> = (0..d).map(|i| Var::g(i, -1)).collect();
+        columns.extend((0..m).map(|k| Var::a(k, -1)));
+        columns.push(Var::r(-1));
+        columns.extend((0..d).map(|i| Var::g(i, 0)));
+        columns.push(Var::r(0));
+        let mut prev = Vec::with_capacity(self.n_transitions());
+        for e in self.episodes() {
+            prev.extend((1..e.len).map(|t| e.start + t - 1));
+        }
+        if prev.is_empty() {
+            return Err(CausalError::Data("no transitions (n = 0)".into()).into());
+        }
+        Ok(LaggedRows {
+            ds: self,
+            columns,
+            prev,
+        })
     }
 
     fn lagged_impl(&self, current_actions: bool) -> Result<LaggedData> {

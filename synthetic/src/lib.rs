@@ -44,6 +44,7 @@ pub use dataset::{Dataset, DatasetSummary, EpisodeInfo, EpisodeRef, Observations
 pub use error::{Result, SynthError};
 pub use generator::{EpisodeKind, Generator};
 pub use io::dir::TrajectoryWriter;
+pub use lagged::LaggedRows;
 pub use lqr::{LqrSolution, RICCATI_TOLERANCE, solve_dare};
 pub use noise::NoiseFamily;
 pub use observation::{ObservationLayout, ObservationParams};

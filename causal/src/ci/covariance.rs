@@ -5,12 +5,58 @@
 //! [`COV_BLOCK_ROWS`] rows at a time (it stays in cache and nothing of size n × p is
 //! allocated), each block's gram runs through nalgebra's gemm on a rayon thread, and the block
 //! grams are summed in block order, so the result is bit-identical for any thread count.
+//!
+//! The estimator reads its input through [`ColumnSource`], so a dataset stored per time step can
+//! feed it lagged rows on the fly ([`covariance_of`]) and Fisher-z then needs no n × p lagged
+//! copy, only O(p²) beyond the loaded data (issue 3 memory bar).
+
+use std::ops::Range;
 
 use nalgebra::DMatrix;
 use rayon::prelude::*;
 
 use crate::data::{LaggedData, gram};
 use crate::error::{CausalError, Result};
+use crate::var::Var;
+
+/// A table of n rows × p tagged columns that the blocked covariance reads column by column:
+/// the materialized [`LaggedData`], or a view that computes lagged rows from per-time-step
+/// storage (`adacred-synthetic`'s `Dataset::lagged_rows`).
+///
+/// Contract: every call returns the same values for the same (column, row); `column_sum` adds
+/// the column in row order with [`Iterator::sum`], so two sources holding the same values give
+/// bit-identical covariances.
+pub trait ColumnSource: Sync {
+    /// Column tags, in order (p of them).
+    fn columns(&self) -> &[Var];
+    /// Number of rows n.
+    fn n_rows(&self) -> usize;
+    /// Σ_r x_{r,j} in row order (`Iterator::sum`).
+    fn column_sum(&self, j: usize) -> f64;
+    /// Whether every value of column `j` equals its first (an exactly constant column).
+    fn column_is_constant(&self, j: usize) -> bool;
+    /// Appends x_{r,j} − `shift` for r in `rows`, in row order, to `out`.
+    fn extend_centered(&self, j: usize, rows: Range<usize>, shift: f64, out: &mut Vec<f64>);
+}
+
+impl ColumnSource for LaggedData {
+    fn columns(&self) -> &[Var] {
+        LaggedData::columns(self)
+    }
+    fn n_rows(&self) -> usize {
+        self.n()
+    }
+    fn column_sum(&self, j: usize) -> f64 {
+        self.col(j).iter().sum::<f64>()
+    }
+    fn column_is_constant(&self, j: usize) -> bool {
+        let c = self.col(j);
+        c.iter().all(|&v| v == c[0])
+    }
+    fn extend_centered(&self, j: usize, rows: Range<usize>, shift: f64, out: &mut Vec<f64>) {
+        out.extend(self.col(j)[rows].iter().map(|&x| x - shift));
+    }
+}
 
 /// Rows per block (8192 × p doubles: 6.8 MB at p = 104).
 pub const COV_BLOCK_ROWS: usize = 8192;
@@ -32,7 +78,19 @@ pub const COV_BLOCK_ROWS: usize = 8192;
 /// assert!((c - reference).amax() < 1e-12);
 /// ```
 pub fn sample_covariance(data: &LaggedData) -> Result<DMatrix<f64>> {
-    let (n, p) = (data.n(), data.p());
+    covariance_of(data)
+}
+
+/// [`sample_covariance`] of any [`ColumnSource`]: the same two-pass blocked estimator, so a
+/// source with the same values as a [`LaggedData`] gives a bit-identical matrix.
+///
+/// # Errors
+/// [`CausalError::Data`] if n < 2.
+///
+/// # Complexity
+/// As [`sample_covariance`]; nothing of size n × p is allocated.
+pub fn covariance_of<S: ColumnSource + ?Sized>(src: &S) -> Result<DMatrix<f64>> {
+    let (n, p) = (src.n_rows(), src.columns().len());
     if n < 2 {
         return Err(CausalError::Data(format!(
             "covariance needs n >= 2, have n = {n}"
@@ -40,7 +98,7 @@ pub fn sample_covariance(data: &LaggedData) -> Result<DMatrix<f64>> {
     }
     let means: Vec<f64> = (0..p)
         .into_par_iter()
-        .map(|j| data.col(j).iter().sum::<f64>() / n as f64)
+        .map(|j| src.column_sum(j) / n as f64)
         .collect();
     let blocks = n.div_ceil(COV_BLOCK_ROWS);
     let grams: Vec<DMatrix<f64>> = (0..blocks)
@@ -50,7 +108,7 @@ pub fn sample_covariance(data: &LaggedData) -> Result<DMatrix<f64>> {
             let len = COV_BLOCK_ROWS.min(n - r0);
             let mut buf = Vec::with_capacity(len * p);
             for (j, &mu) in means.iter().enumerate() {
-                buf.extend(data.col(j)[r0..r0 + len].iter().map(|&x| x - mu));
+                src.extend_centered(j, r0..r0 + len, mu, &mut buf);
             }
             gram(&buf, len, p)
         })

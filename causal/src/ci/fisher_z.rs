@@ -10,6 +10,7 @@
 use nalgebra::DMatrix;
 use statrs::function::erf::erfc;
 
+use crate::ci::covariance::ColumnSource;
 use crate::ci::partial_corr::CovEngine;
 use crate::ci::{CiResult, CiTest};
 use crate::data::LaggedData;
@@ -80,11 +81,24 @@ impl FisherZ {
     /// # Errors
     /// [`CausalError::Data`] if n < 2.
     pub fn new(data: &LaggedData) -> Result<Self> {
-        let cov = crate::ci::covariance::sample_covariance(data)?;
-        let engine = CovEngine::new(data.columns().to_vec(), cov, Some(constant_columns(data)))?;
+        Self::from_source(data)
+    }
+
+    /// Builds the test from any [`ColumnSource`] (same estimator and constant-column rule as
+    /// [`FisherZ::new`], bit-identical for the same values): e.g. a dataset's lagged rows read on
+    /// the fly, so only the p × p covariance is allocated beyond the data.
+    ///
+    /// # Errors
+    /// [`CausalError::Data`] if n < 2.
+    pub fn from_source<S: ColumnSource + ?Sized>(src: &S) -> Result<Self> {
+        let cov = crate::ci::covariance::covariance_of(src)?;
+        let constant = (0..src.columns().len())
+            .map(|j| src.column_is_constant(j))
+            .collect();
+        let engine = CovEngine::new(src.columns().to_vec(), cov, Some(constant))?;
         Ok(FisherZ {
             engine,
-            n: data.n(),
+            n: src.n_rows(),
         })
     }
 

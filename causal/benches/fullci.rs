@@ -1,0 +1,193 @@
+//! Structure-recovery benchmark (issue 3): FullCI with Fisher-z at d = 50, m = 2, 100 000
+//! transitions, **covariance included** — one iteration = `FisherZ::new(&data)` (the O(n p²)
+//! covariance) + `recover::full_ci` with the default settings (α = 0.05, Holm over all
+//! (d + 1)(d + m + 1) = 2 703 tests), i.e. exactly the library work of `adacred recover` after
+//! loading. Target: ≤ 0.2 s on the 2-core CI machine.
+//!
+//! Data: `LinearGaussianSem::sample_lagged` of a sparse stable random SEM built here (causal
+//! cannot depend on the generator). With `FULLCI_BENCH_CSV=DIR/trajectories.csv` the same
+//! measurement also runs on a dataset exported by `adacred generate` (the CSV is parsed here into
+//! the lagged view of `Dataset::lagged`: g@-1, a@-1, r@-1, g@0, r@0, transitions within episodes;
+//! a `masks.json` next to it is used to print F1 once before timing).
+//!
+//! Run: `cargo bench -p adacred-causal --bench fullci`. Figures: docs/BENCHMARKS-recover.md.
+
+use std::hint::black_box;
+
+use adacred_causal::recover::{FullCiParams, Recovery, compare_masks, full_ci};
+use adacred_causal::{FisherZ, LaggedData, LinearGaussianSem, LinearGaussianSemData, Masks, Var};
+use criterion::{Criterion, criterion_group, criterion_main};
+use rand::rngs::ChaCha8Rng;
+use rand::{RngExt, SeedableRng};
+
+const D: usize = 50;
+const M: usize = 2;
+const N: usize = 100_000;
+
+/// A sparse generic SEM: each g→g / r→g / g→r entry an edge with probability `density`, every
+/// a→g / a→r entry with probability 0.2, |w| ∈ [0.3, 0.9] with a random sign; the transition
+/// block (g, r) rescaled to spectral radius ≤ 0.8 so the chain is stable.
+fn sparse_sem(d: usize, m: usize, density: f64, seed: u64) -> LinearGaussianSem {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let w = |rng: &mut ChaCha8Rng, p: f64| -> f64 {
+        if rng.random_bool(p) {
+            let s = if rng.random_bool(0.5) { 1.0 } else { -1.0 };
+            s * rng.random_range(0.3..0.9)
+        } else {
+            0.0
+        }
+    };
+    let mut data = LinearGaussianSemData {
+        g_to_g: (0..d)
+            .map(|_| (0..d).map(|_| w(&mut rng, density)).collect())
+            .collect(),
+        a_to_g: (0..d)
+            .map(|_| (0..m).map(|_| w(&mut rng, 0.2)).collect())
+            .collect(),
+        r_to_g: (0..d).map(|_| w(&mut rng, density)).collect(),
+        g_to_r: (0..d).map(|_| w(&mut rng, density)).collect(),
+        a_to_r: (0..m).map(|_| w(&mut rng, 0.5)).collect(),
+        noise_g: vec![1.0; d],
+        noise_r: 1.0,
+        action_cov: None,
+    };
+    let mut a = nalgebra::DMatrix::zeros(d + 1, d + 1);
+    for i in 0..d {
+        for j in 0..d {
+            a[(i, j)] = data.g_to_g[i][j];
+        }
+        a[(i, d)] = data.r_to_g[i];
+        a[(d, i)] = data.g_to_r[i];
+    }
+    let rho = adacred_causal::population::spectral_radius(&a).expect("spectral radius");
+    if rho > 0.8 {
+        let c = 0.8 / rho;
+        data.g_to_g.iter_mut().flatten().for_each(|v| *v *= c);
+        data.r_to_g.iter_mut().for_each(|v| *v *= c);
+        data.g_to_r.iter_mut().for_each(|v| *v *= c);
+    }
+    LinearGaussianSem::new(data).expect("stable SEM")
+}
+
+/// The true masks of a SEM: an edge wherever the weight is nonzero.
+fn sem_masks(sem: &LinearGaussianSem) -> Masks {
+    let data = sem.to_data();
+    let (d, m) = (sem.d(), sem.m());
+    let mut masks = Masks::empty(d, m).expect("masks");
+    for i in 0..d {
+        for j in 0..d {
+            masks
+                .set_g_to_g(i, j, data.g_to_g[i][j] != 0.0)
+                .expect("g_to_g");
+        }
+        for k in 0..m {
+            masks
+                .set_a_to_g(i, k, data.a_to_g[i][k] != 0.0)
+                .expect("a_to_g");
+        }
+        masks.set_r_to_g(i, data.r_to_g[i] != 0.0).expect("r_to_g");
+        masks.set_g_to_r(i, data.g_to_r[i] != 0.0).expect("g_to_r");
+    }
+    for k in 0..m {
+        masks.set_a_to_r(k, data.a_to_r[k] != 0.0).expect("a_to_r");
+    }
+    masks
+}
+
+/// What `adacred recover --test fisher-z` runs after loading: covariance + FullCI + Holm.
+fn recover(data: &LaggedData) -> Recovery {
+    let fz = FisherZ::new(data).expect("fisher-z");
+    full_ci(&fz, data.d(), data.m(), &FullCiParams::default()).expect("full_ci")
+}
+
+/// Parses an exported `trajectories.csv` (header `episode,t,g0..,a0..,r`) into the lagged view
+/// of `Dataset::lagged` (one row per within-episode transition).
+fn lagged_from_csv(path: &str) -> LaggedData {
+    let text = std::fs::read_to_string(path).expect("read FULLCI_BENCH_CSV");
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().expect("header").split(',').collect();
+    let d = header[2..]
+        .iter()
+        .take_while(|h| h.starts_with('g'))
+        .count();
+    let m = header.len() - 3 - d;
+    let rows: Vec<Vec<f64>> = lines
+        .filter(|l| !l.trim().is_empty())
+        .map(|l| {
+            l.split(',')
+                .map(|f| f.trim().parse().expect("number"))
+                .collect()
+        })
+        .collect();
+    let mut columns: Vec<Var> = (0..d).map(|i| Var::g(i, -1)).collect();
+    columns.extend((0..m).map(|k| Var::a(k, -1)));
+    columns.push(Var::r(-1));
+    columns.extend((0..d).map(|i| Var::g(i, 0)));
+    columns.push(Var::r(0));
+    let pairs: Vec<usize> = (1..rows.len())
+        .filter(|&t| rows[t][0] == rows[t - 1][0])
+        .collect();
+    let n = pairs.len();
+    let mut data = vec![0.0; n * columns.len()];
+    for (row, &t) in pairs.iter().enumerate() {
+        let (prev, cur) = (&rows[t - 1], &rows[t]);
+        let lagged = prev[2..2 + d + m + 1].iter();
+        let current = cur[2..2 + d].iter().chain(std::iter::once(&cur[2 + d + m]));
+        for (j, &v) in lagged.chain(current).enumerate() {
+            data[j * n + row] = v;
+        }
+    }
+    let episode = pairs.iter().map(|&t| rows[t][0] as u32).collect();
+    LaggedData::new(columns, data, episode, d, m, None).expect("lagged view")
+}
+
+fn report(label: &str, data: &LaggedData, truth: Option<&Masks>) {
+    let rec = recover(data);
+    let edges = rec.masks.to_data().g_to_g.iter().flatten().sum::<i64>();
+    match truth.map(|t| compare_masks(t, &rec.masks).expect("metrics")) {
+        Some(mt) => eprintln!(
+            "[{label}] n = {}, p = {}, {} tests, {edges} g→g edges found; F1 {:.4} (precision {:.4}, recall {:.4}), SHD {}",
+            data.n(),
+            data.p(),
+            rec.n_tests,
+            mt.overall.f1,
+            mt.overall.precision,
+            mt.overall.recall,
+            mt.shd
+        ),
+        None => eprintln!(
+            "[{label}] n = {}, p = {}, {} tests, {edges} g→g edges found",
+            data.n(),
+            data.p(),
+            rec.n_tests
+        ),
+    }
+}
+
+fn bench_fullci(c: &mut Criterion) {
+    let sem = sparse_sem(D, M, 0.06, 7);
+    let data = sem.sample_lagged(N, 11).expect("sample");
+    report("sem", &data, Some(&sem_masks(&sem)));
+    let mut g = c.benchmark_group("fullci_fisher_z_d50_m2_n100k");
+    g.sample_size(20);
+    g.bench_function("sem_covariance_plus_full_ci_holm", |b| {
+        b.iter(|| black_box(recover(&data)))
+    });
+    if let Ok(path) = std::env::var("FULLCI_BENCH_CSV") {
+        let gen_data = lagged_from_csv(&path);
+        // the truth next to the CSV, when it is a dataset directory
+        let truth: Option<Masks> = std::path::Path::new(&path)
+            .parent()
+            .map(|dir| dir.join("masks.json"))
+            .and_then(|p| std::fs::read_to_string(p).ok())
+            .map(|s| serde_json::from_str(&s).expect("masks.json"));
+        report("generator csv", &gen_data, truth.as_ref());
+        g.bench_function("generator_csv_covariance_plus_full_ci_holm", |b| {
+            b.iter(|| black_box(recover(&gen_data)))
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, bench_fullci);
+criterion_main!(benches);

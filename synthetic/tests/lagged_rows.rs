@@ -1,0 +1,120 @@
+//! `Dataset::lagged_rows` (the lagged view read on the fly, no n × p copy) must give exactly
+//! what the materialized `Dataset::lagged` gives: the same columns and n, a bit-identical
+//! covariance and Fisher-z test, the same FullCI recovery, the same constant-column handling and
+//! the same error when there is no transition. `adacred recover --test fisher-z` relies on it.
+
+use adacred_causal::ci::covariance::{covariance_of, sample_covariance};
+use adacred_causal::recover::{FullCiParams, full_ci};
+use adacred_causal::{CiTest, ColumnSource, FisherZ, Var};
+use adacred_synthetic::{
+    Dataset, EpisodeInfo, EpisodeKind, Generator, GeneratorConfig, StructureSource, StructureSpec,
+};
+
+/// d = 6, m = 2, 100 episodes of 101 steps: 10 000 transitions, so the blocked covariance
+/// (8192-row blocks) sums two blocks and episode boundaries fall inside blocks.
+fn generated() -> Dataset {
+    let mut cfg = GeneratorConfig::default();
+    cfg.seed = 5;
+    cfg.structure = StructureSource::Sampled(StructureSpec {
+        d: 6,
+        m: 2,
+        n_distractors: 1,
+        n_reward_parents: 2,
+        n_r_to_g: 1,
+        density_gg: 0.2,
+        ..Default::default()
+    });
+    cfg.mechanism.spectral_radius = Some(0.7);
+    cfg.mechanism.weight_range = [0.3, 0.6];
+    cfg.reward.weight_range = [0.2, 0.4];
+    cfg.episodes.n_episodes = 100;
+    cfg.episodes.horizon = 101;
+    Generator::new(&cfg).unwrap().generate().unwrap()
+}
+
+#[test]
+fn on_the_fly_view_equals_the_materialized_one() {
+    let ds = generated();
+    let lagged = ds.lagged().unwrap();
+    let rows = ds.lagged_rows().unwrap();
+    assert_eq!(rows.n(), 10_000);
+    assert_eq!((rows.n(), rows.d(), rows.m()), (lagged.n(), 6, 2));
+    assert_eq!(ColumnSource::columns(&rows), lagged.columns());
+    for j in 0..lagged.p() {
+        assert_eq!(rows.column_sum(j), lagged.column_sum(j), "column {j}");
+    }
+    // bit-identical, not approximately equal: same values summed in the same order
+    assert_eq!(
+        covariance_of(&rows).unwrap(),
+        sample_covariance(&lagged).unwrap()
+    );
+    let a = FisherZ::from_source(&rows).unwrap();
+    let b = FisherZ::new(&lagged).unwrap();
+    assert_eq!(a, b);
+    let params = FullCiParams::default();
+    assert_eq!(
+        full_ci(&a, 6, 2, &params).unwrap(),
+        full_ci(&b, 6, 2, &params).unwrap()
+    );
+    // one spot value of the view: the last transition of episode 3 (rows 99 → 100)
+    let e = ds.episode(3);
+    let y = a.test(Var::g(0, -1), Var::g(1, 0), &[Var::r(-1)]).unwrap();
+    assert!(y.p_value.is_finite());
+    let mut buf = Vec::new();
+    rows.extend_centered(
+        lagged.index_of(Var::g(2, 0)).unwrap(),
+        399..400,
+        0.0,
+        &mut buf,
+    );
+    assert_eq!(buf, vec![e.g(100)[2]]);
+}
+
+/// Hand-built dataset: two episodes of 3 steps and one of a single step (no transition), a
+/// constant action column a0.
+fn tiny(g: Vec<f64>, lens: &[usize]) -> Dataset {
+    let rows = lens.iter().sum::<usize>();
+    let mut episodes = Vec::new();
+    let mut start = 0;
+    for (id, &len) in lens.iter().enumerate() {
+        episodes.push(EpisodeInfo {
+            id: id as u32,
+            start,
+            len,
+            t0: 0,
+            kind: EpisodeKind::Unknown,
+        });
+        start += len;
+    }
+    let a: Vec<f64> = (0..rows).flat_map(|t| [1.5, t as f64 * 0.5]).collect();
+    let r: Vec<f64> = (0..rows).map(|t| ((t * 7) % 5) as f64).collect();
+    Dataset::from_parts(1, 2, None, g, a, r, episodes, None, None, None, None).unwrap()
+}
+
+#[test]
+fn constant_columns_and_empty_views_behave_the_same() {
+    let ds = tiny(vec![0.3, 1.1, -0.4, 2.0, 0.7, 0.1, 5.0], &[3, 1, 3]);
+    let lagged = ds.lagged().unwrap();
+    let rows = ds.lagged_rows().unwrap();
+    assert_eq!(rows.n(), 4);
+    let a0 = lagged.index_of(Var::a(0, -1)).unwrap();
+    assert!(rows.column_is_constant(a0) && lagged.column_is_constant(a0));
+    assert!(!rows.column_is_constant(0));
+    let (a, b) = (
+        FisherZ::from_source(&rows).unwrap(),
+        FisherZ::new(&lagged).unwrap(),
+    );
+    assert_eq!(a, b);
+    // a test involving the constant column fails the same way on both
+    let q = (Var::a(0, -1), Var::g(0, 0), [Var::r(-1)]);
+    assert_eq!(
+        a.test(q.0, q.1, &q.2).unwrap_err().to_string(),
+        b.test(q.0, q.1, &q.2).unwrap_err().to_string()
+    );
+
+    let none = tiny(vec![0.3, 1.1], &[1, 1]);
+    assert_eq!(
+        none.lagged_rows().unwrap_err().to_string(),
+        none.lagged().unwrap_err().to_string()
+    );
+}
