@@ -14,6 +14,7 @@ pub use adacred_model as model;
 pub use adacred_synthetic as synthetic;
 
 pub mod errata;
+pub mod plot;
 pub mod sweep;
 
 use std::io::Write;

@@ -33,6 +33,10 @@ enum Command {
     Truth(cli::truth::TruthArgs),
     /// The errata E1–E6 with minimal counterexamples found and checked at run time.
     Errata(cli::errata::ErrataArgs),
+    /// Run an experiment sweep over a grid (resumable, shardable); `sweep merge` joins shards.
+    Sweep(cli::sweep::SweepArgs),
+    /// Draw sample-complexity curves (exact recovery and SHD vs n) from sweep results.
+    Plot(cli::plot::PlotArgs),
 }
 
 /// Whether a panic payload is the "failed printing to stdout: Broken pipe" of `println!`.
@@ -71,6 +75,8 @@ fn run() -> std::process::ExitCode {
         Command::Dsep(args) => cli::dsep::run(&args),
         Command::Truth(args) => cli::truth::run(&args),
         Command::Errata(args) => cli::errata::run(&args),
+        Command::Sweep(args) => cli::sweep::run(&args),
+        Command::Plot(args) => cli::plot::run(&args),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

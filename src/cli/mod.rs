@@ -5,6 +5,8 @@ pub mod dsep;
 pub mod errata;
 pub mod generate;
 pub mod learn;
+pub mod plot;
 pub mod recover;
+pub mod sweep;
 pub mod truth;
 pub mod verify;
