@@ -1,6 +1,6 @@
 //! Sample-complexity curves from sweep results: exact-recovery rate and mean SHD against n, one
 //! line per method, with 95% bands (Wilson score interval for the rate; mean ± 1.96 standard
-//! errors for the SHD), drawn as SVG with plotters.
+//! errors for the SHD), drawn with plotters as SVG and as PNG (embedded DejaVu font, no system fonts).
 //!
 //! Wilson interval: E. B. Wilson, "Probable inference, the law of succession, and statistical
 //! inference", JASA 22 (1927), eq. for p̂ ± z·sqrt(p̂(1−p̂)/k + z²/4k²) / (1 + z²/k).
@@ -143,7 +143,10 @@ where
             .chain(pts.iter().rev().map(|p| (p.n as f64, value(p).1.0)))
             .collect();
         chart
-            .draw_series(std::iter::once(Polygon::new(band, colour.mix(0.2).filled())))
+            .draw_series(std::iter::once(Polygon::new(
+                band,
+                colour.mix(0.2).filled(),
+            )))
             .map_err(|e| anyhow::anyhow!("plot: {e}"))?;
         let line: Vec<(f64, f64)> = pts.iter().map(|p| (p.n as f64, value(p).0)).collect();
         chart
@@ -164,57 +167,117 @@ where
     Ok(())
 }
 
+/// Registers the embedded DejaVu Sans (crate `dejavu`) as plotters' `sans-serif`, `serif` and
+/// `monospace` fonts, once. Plotters here renders text with `ab_glyph` and no system fonts, so any
+/// code drawing text with plotters must call this first (the functions of this module do).
+pub fn ensure_fonts() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        for family in ["sans-serif", "serif", "monospace"] {
+            for (style, bytes) in [
+                (FontStyle::Normal, dejavu::sans::regular()),
+                (FontStyle::Bold, dejavu::sans::bold()),
+                (FontStyle::Oblique, dejavu::sans::oblique()),
+                (FontStyle::Italic, dejavu::sans::oblique()),
+            ] {
+                // the embedded font is valid TrueType: a failure here is a packaging bug
+                plotters::style::register_font(family, style, bytes)
+                    .unwrap_or_else(|_| panic!("embedded DejaVu font rejected"));
+            }
+        }
+    });
+}
+
+/// Figure size in pixels (SVG user units and PNG pixels).
+pub const FIGURE_SIZE: (u32, u32) = (1100, 420);
+
+fn draw_figure<DB: DrawingBackend>(
+    root: DrawingArea<DB, plotters::coord::Shift>,
+    curves: &Curves,
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    if curves.values().all(Vec::is_empty) {
+        bail!("no results to plot");
+    }
+    ensure_fonts();
+    root.fill(&WHITE)
+        .map_err(|e| anyhow::anyhow!("plot: {e}"))?;
+    let (left, right) = root.split_horizontally(FIGURE_SIZE.0 / 2);
+    panel(
+        &left,
+        curves,
+        "exact recovery rate (Wilson 95%)",
+        1.05,
+        |p| (p.rate, p.rate_band),
+    )?;
+    let shd_max = curves
+        .values()
+        .flatten()
+        .map(|p| p.shd_band.1)
+        .fold(1.0_f64, f64::max);
+    panel(
+        &right,
+        curves,
+        "mean SHD (± 1.96 s.e.)",
+        shd_max * 1.1,
+        |p| (p.shd_mean, p.shd_band),
+    )?;
+    root.present().map_err(|e| anyhow::anyhow!("plot: {e}"))?;
+    Ok(())
+}
+
 /// Renders the two-panel sample-complexity figure (exact-recovery rate | mean SHD vs n) as SVG.
 ///
 /// # Errors
 /// No curves, or a plotters drawing error.
 pub fn sample_complexity_svg(curves: &Curves) -> Result<String> {
-    if curves.values().all(Vec::is_empty) {
-        bail!("no results to plot");
-    }
     let mut svg = String::new();
-    {
-        let root = SVGBackend::with_string(&mut svg, (1100, 420)).into_drawing_area();
-        root.fill(&WHITE)
-            .map_err(|e| anyhow::anyhow!("plot: {e}"))?;
-        let (left, right) = root.split_horizontally(550);
-        panel(
-            &left,
-            curves,
-            "exact recovery rate (Wilson 95%)",
-            1.05,
-            |p| (p.rate, p.rate_band),
-        )?;
-        let shd_max = curves
-            .values()
-            .flatten()
-            .map(|p| p.shd_band.1)
-            .fold(1.0_f64, f64::max);
-        panel(
-            &right,
-            curves,
-            "mean SHD (± 1.96 s.e.)",
-            shd_max * 1.1,
-            |p| (p.shd_mean, p.shd_band),
-        )?;
-        root.present().map_err(|e| anyhow::anyhow!("plot: {e}"))?;
-    }
+    draw_figure(
+        SVGBackend::with_string(&mut svg, FIGURE_SIZE).into_drawing_area(),
+        curves,
+    )?;
     Ok(svg)
 }
 
-/// Reads a results JSONL file, writes `sample_complexity.svg` and `sample_complexity.json`
+/// Renders the same figure as PNG bytes (RGB, 8 bit), with the embedded font.
+///
+/// # Errors
+/// No curves, a plotters drawing error, or a PNG encoding error.
+pub fn sample_complexity_png(curves: &Curves) -> Result<Vec<u8>> {
+    let (w, h) = FIGURE_SIZE;
+    let mut rgb = vec![0u8; (w * h * 3) as usize];
+    draw_figure(
+        BitMapBackend::with_buffer(&mut rgb, FIGURE_SIZE).into_drawing_area(),
+        curves,
+    )?;
+    let mut out = Vec::new();
+    {
+        let mut enc = png::Encoder::new(&mut out, w, h);
+        enc.set_color(png::ColorType::Rgb);
+        enc.set_depth(png::BitDepth::Eight);
+        let mut writer = enc.write_header().context("PNG header")?;
+        writer.write_image_data(&rgb).context("PNG data")?;
+        writer.finish().context("PNG end")?;
+    }
+    Ok(out)
+}
+
+/// Reads a results JSONL file, writes `sample_complexity.svg`, `sample_complexity.png` and
+/// `sample_complexity.json`
 /// (the curve points) into `dir`, atomically. Returns the curves.
 ///
 /// # Errors
 /// I/O, malformed lines, or drawing errors.
 pub fn plot_results(results: &Path, dir: &Path) -> Result<Curves> {
-    let lines: Vec<Value> = crate::sweep::read_results(results)?
-        .into_values()
-        .collect();
+    let lines: Vec<Value> = crate::sweep::read_results(results)?.into_values().collect();
     let curves = sample_complexity(&lines)?;
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     let svg = sample_complexity_svg(&curves)?;
     crate::atomic_write(&dir.join("sample_complexity.svg"), svg.as_bytes())?;
+    let png = sample_complexity_png(&curves)?;
+    crate::atomic_write(&dir.join("sample_complexity.png"), &png)?;
     let table: BTreeMap<&String, Vec<Value>> = curves
         .iter()
         .map(|(m, pts)| {
@@ -257,9 +320,7 @@ mod tests {
 
     #[test]
     fn curves_group_by_method_and_n() {
-        let line = |n: u64, m: &str, exact: bool, shd: u64| {
-            json!({"params": {"n": n}, "result": {"method": m, "exact": exact, "shd": shd}})
-        };
+        let line = |n: u64, m: &str, exact: bool, shd: u64| json!({"params": {"n": n}, "result": {"method": m, "exact": exact, "shd": shd}});
         let lines = vec![
             line(2000, "a", false, 4),
             line(2000, "a", true, 0),
@@ -273,6 +334,8 @@ mod tests {
         assert_eq!((a[1].trials, a[1].exact, a[1].shd_mean), (2, 1, 2.0));
         let svg = sample_complexity_svg(&c).unwrap();
         assert!(svg.starts_with("<svg") && svg.contains("exact recovery"));
+        let png = sample_complexity_png(&c).unwrap();
+        assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
         assert!(sample_complexity(&[json!({"params": {}})]).is_err());
     }
 }

@@ -67,7 +67,11 @@ fn killed_then_resumed_sweep_equals_uninterrupted() {
     assert!((1..8).contains(&done), "killed mid-way: {done} lines");
 
     sweep(&grid, &part, &[]);
-    assert_eq!(std::fs::read(&part).unwrap(), expected, "resumed ≠ uninterrupted");
+    assert_eq!(
+        std::fs::read(&part).unwrap(),
+        expected,
+        "resumed ≠ uninterrupted"
+    );
 }
 
 #[test]
@@ -126,7 +130,11 @@ fn merged_shards_equal_unsharded() {
 fn unknown_grid_key_exits_2_naming_it() {
     let dir = tempfile::tempdir().unwrap();
     let grid = dir.path().join("grid.json");
-    std::fs::write(&grid, r#"{"n": 500, "d": 3, "colour": ["red"], "seeds": 1}"#).unwrap();
+    std::fs::write(
+        &grid,
+        r#"{"n": 500, "d": 3, "colour": ["red"], "seeds": 1}"#,
+    )
+    .unwrap();
     let out = Command::new(BIN)
         .args(["sweep", "--no-progress", "--grid"])
         .arg(&grid)

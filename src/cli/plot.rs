@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use anyhow::Result;
 use clap::Args;
 
-/// Draw sample-complexity curves (exact-recovery rate and mean SHD vs n, per method) as SVG.
+/// Draw sample-complexity curves (exact-recovery rate and mean SHD vs n, per method) as SVG and PNG.
 #[derive(Debug, Args)]
 #[command(
     after_help = "Example:\n  adacred sweep --grid examples/sweep_grid.toml --out results.jsonl\n  adacred plot --results results.jsonl --out figures/"
@@ -14,7 +14,7 @@ pub struct PlotArgs {
     /// Results file from `adacred sweep` (or `sweep merge`).
     #[arg(long)]
     results: PathBuf,
-    /// Output directory (sample_complexity.svg and sample_complexity.json).
+    /// Output directory (sample_complexity.svg, .png and .json).
     #[arg(long)]
     out: PathBuf,
 }
@@ -30,9 +30,6 @@ pub fn run(args: &PlotArgs) -> Result<()> {
             );
         }
     }
-    println!(
-        "wrote {}",
-        args.out.join("sample_complexity.svg").display()
-    );
+    println!("wrote {}", args.out.join("sample_complexity.svg").display());
     Ok(())
 }

@@ -277,7 +277,8 @@ mod tests {
         for noise in ["gaussian", "laplace", "student_t", "uniform"] {
             for mech in ["linear", "nonlinear_additive"] {
                 for d in [2, 3, 10] {
-                    let s = format!(r#"{{"noise":"{noise}","mechanism":"{mech}","d":{d},"n":1000}}"#);
+                    let s =
+                        format!(r#"{{"noise":"{noise}","mechanism":"{mech}","d":{d},"n":1000}}"#);
                     let spec = CellSpec::from_params(&params(&s)).unwrap();
                     let g = Generator::new(&spec.generator_config().unwrap()).unwrap();
                     assert_eq!(g.d(), d);
