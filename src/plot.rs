@@ -113,6 +113,7 @@ fn panel<DB: DrawingBackend>(
     title: &str,
     y_max: f64,
     value: fn(&CurvePoint) -> (f64, (f64, f64)),
+    legend: bool,
 ) -> Result<()>
 where
     DB::ErrorType: 'static,
@@ -122,12 +123,16 @@ where
         .flatten()
         .fold((u64::MAX, 0), |(a, b), p| (a.min(p.n), b.max(p.n)));
     let (x_lo, x_hi) = ((n_lo as f64 * 0.8).max(1.0), n_hi as f64 * 1.25);
+    // x ticks exactly at the swept sizes
+    let mut ns: Vec<f64> = curves.values().flatten().map(|p| p.n as f64).collect();
+    ns.sort_by(f64::total_cmp);
+    ns.dedup();
     let mut chart = ChartBuilder::on(area)
         .caption(title, ("sans-serif", 20))
         .margin(12)
         .x_label_area_size(40)
         .y_label_area_size(50)
-        .build_cartesian_2d((x_lo..x_hi).log_scale(), 0.0..y_max)
+        .build_cartesian_2d((x_lo..x_hi).log_scale().with_key_points(ns), 0.0..y_max)
         .map_err(|e| anyhow::anyhow!("plot: {e}"))?;
     chart
         .configure_mesh()
@@ -158,12 +163,15 @@ where
             .draw_series(line.into_iter().map(|c| Circle::new(c, 3, colour.filled())))
             .map_err(|e| anyhow::anyhow!("plot: {e}"))?;
     }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .draw()
-        .map_err(|e| anyhow::anyhow!("plot: {e}"))?;
+    if legend {
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .draw()
+            .map_err(|e| anyhow::anyhow!("plot: {e}"))?;
+    }
     Ok(())
 }
 
@@ -211,6 +219,7 @@ where
         "exact recovery rate (Wilson 95%)",
         1.05,
         |p| (p.rate, p.rate_band),
+        false,
     )?;
     let shd_max = curves
         .values()
@@ -223,6 +232,7 @@ where
         "mean SHD (± 1.96 s.e.)",
         shd_max * 1.1,
         |p| (p.shd_mean, p.shd_band),
+        true,
     )?;
     root.present().map_err(|e| anyhow::anyhow!("plot: {e}"))?;
     Ok(())
