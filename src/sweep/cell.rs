@@ -1,16 +1,16 @@
 //! The structure-recovery cell of a sweep: generate a latent MDP with known masks, learn its
 //! masks (FullCI, paper Theorem 2 corrected, or the Lasso), and score them against the truth.
 //!
-//! Parameters (every one optional; the default in brackets):
-//! - `n` [20000]: transitions, as ⌈n / 100⌉ episodes of 101 rows (100 transitions each);
-//! - `d` [10]: latents (≥ 2); distractors max(1, round(0.3 d)), reward parents min(2, d − distractors);
-//! - `mechanism` [linear]: `linear` or `nonlinear_additive` (the reward family follows:
+//! Parameters (every one optional; defaults in parentheses):
+//! - `n` (default 20000): transitions, as ⌈n / 100⌉ episodes of 101 rows (100 transitions each);
+//! - `d` (default 10): latents (≥ 2); distractors max(1, round(0.3 d)), reward parents min(2, d − distractors);
+//! - `mechanism` (default linear): `linear` or `nonlinear_additive` (the reward family follows:
 //!   linear or nonlinear);
-//! - `noise` [gaussian]: `gaussian`, `laplace`, `student_t` (ν = 5) or `uniform`;
-//! - `test` [fisher-z]: a CI test name (`adacred ci-test --help`), FullCI only;
-//! - `alpha` [0.05], `correction` [holm]: decision level and multiple-testing correction;
-//! - `learner` [fullci]: `fullci` or `lasso` (BIC selection);
-//! - `seed` [0]: seeds the generator and the test (RCIT features).
+//! - `noise` (default gaussian): `gaussian`, `laplace`, `student_t` (ν = 5) or `uniform`;
+//! - `test` (default fisher-z): a CI test name (`adacred ci-test --help`), FullCI only;
+//! - `alpha` (default 0.05), `correction` (default holm): decision level and multiple-testing correction;
+//! - `learner` (default fullci): `fullci` or `lasso` (BIC selection);
+//! - `seed` (default 0): seeds the generator and the test (RCIT features).
 //!
 //! The result holds no timings, so the same cell always gives the same bytes.
 //!
