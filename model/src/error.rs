@@ -63,6 +63,9 @@ pub enum ModelError {
     /// An error from the causal vocabulary (lagged data, masks).
     #[error(transparent)]
     Causal(#[from] adacred_causal::CausalError),
+    /// An error from the synthetic generator or simulator (rollouts, dataset adapter).
+    #[error(transparent)]
+    Synthetic(#[from] adacred_synthetic::SynthError),
 }
 
 /// Result alias of this crate.

@@ -12,6 +12,7 @@
 #![warn(missing_docs)]
 
 pub mod adacred;
+pub mod adapter;
 pub mod attention;
 pub mod checkpoint;
 pub mod config;
@@ -26,11 +27,13 @@ pub mod model;
 pub mod nn;
 pub mod optim;
 pub mod params;
+pub mod rollout;
 pub mod toy;
 pub mod train;
 pub mod world_model;
 
 pub use adacred::{AdaCred, CreditMode, DataShape, ForwardOut};
+pub use adapter::patch_latents;
 pub use attention::{
     Attention, Block, causal_bias, causal_bias_from_positions, softmax_with_policy,
 };
@@ -49,5 +52,6 @@ pub use model::{CREDIT_PREFIX, Losses, Model, losses};
 pub use nn::{LayerNorm, Linear, Mlp, cross_entropy, dropout, mse};
 pub use optim::{AdamW, AdamWConfig, StepInfo, global_grad_norm, lr_at};
 pub use params::{Param, ParamGroup, ParamStore};
+pub use rollout::{RolloutConfig, RolloutReport, RolloutShape, evaluate_run, rollout};
 pub use train::{RunSummary, TrainedRun, load_run, step_seed, train};
 pub use world_model::{GateMode, MaskedWorldModelFit, WorldModelConfig, fit_masked_world_model};
