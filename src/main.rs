@@ -33,6 +33,12 @@ enum Command {
     Truth(cli::truth::TruthArgs),
     /// The errata E1–E6 with minimal counterexamples found and checked at run time.
     Errata(cli::errata::ErrataArgs),
+    /// Train the AdaCred transformer (or a baseline) on a dataset with patch observations.
+    Train(cli::model::TrainArgs),
+    /// Evaluate a trained run by rollouts in the simulator (normalized score mean ± std).
+    Eval(cli::model::EvalArgs),
+    /// Spatial/temporal keep rates of a trained run and their AUROC against g^min.
+    Credit(cli::model::CreditArgs),
 }
 
 /// Whether a panic payload is the "failed printing to stdout: Broken pipe" of `println!`.
@@ -71,6 +77,9 @@ fn run() -> std::process::ExitCode {
         Command::Dsep(args) => cli::dsep::run(&args),
         Command::Truth(args) => cli::truth::run(&args),
         Command::Errata(args) => cli::errata::run(&args),
+        Command::Train(args) => cli::model::run_train(&args),
+        Command::Eval(args) => cli::model::run_eval(&args),
+        Command::Credit(args) => cli::model::run_credit(&args),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

@@ -5,6 +5,7 @@ pub mod dsep;
 pub mod errata;
 pub mod generate;
 pub mod learn;
+pub mod model;
 pub mod recover;
 pub mod truth;
 pub mod verify;
