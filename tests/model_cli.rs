@@ -1,0 +1,135 @@
+//! End to end: `adacred generate` → `train` → `eval` → `credit --json` on a tiny patch dataset.
+
+use std::path::Path;
+use std::process::Command;
+
+use adacred_model::RunConfig;
+use adacred_synthetic::{
+    GeneratorConfig, ObservationSpec, PolicySpec, RewardFamily, StructureSource, StructureSpec,
+};
+
+fn adacred(args: &[&str], dir: &Path) -> String {
+    let out = Command::new(env!("CARGO_BIN_EXE_adacred"))
+        .args(args)
+        .current_dir(dir)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "adacred {args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8(out.stdout).unwrap()
+}
+
+#[test]
+fn train_eval_credit_round_trip() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    let mut g = GeneratorConfig::default();
+    g.seed = 21;
+    g.structure = StructureSource::Sampled(StructureSpec {
+        d: 5,
+        m: 2,
+        n_distractors: 2,
+        density_ar: 1.0,
+        density_ag: 0.5,
+        ..Default::default()
+    });
+    g.reward.family = RewardFamily::Quadratic;
+    g.policy = PolicySpec::Mixture {
+        random: 0.4,
+        medium: 0.3,
+        expert: 0.3,
+        random_scale: 1.0,
+        noise_scale: 0.1,
+        medium_gain: 0.5,
+    };
+    g.observation = ObservationSpec::Patches {
+        patch_dim: 3,
+        noise_scale: 0.1,
+        distractor_patches: 2,
+    };
+    g.episodes.n_episodes = 12;
+    g.episodes.horizon = 12;
+    std::fs::write(dir.join("gen.json"), serde_json::to_string(&g).unwrap()).unwrap();
+    adacred(&["generate", "--config", "gen.json", "--out", "data"], dir);
+
+    // the printed default config parses back to the default
+    let def: RunConfig =
+        serde_json::from_str(&adacred(&["train", "--print-default-config"], dir)).unwrap();
+    assert_eq!(def, RunConfig::default());
+    let mut rc = RunConfig::default();
+    rc.model.spatial_dim = 8;
+    rc.model.temporal_dim = 8;
+    rc.model.spatial_heads = 2;
+    rc.model.temporal_heads = 2;
+    rc.model.layers = 1;
+    rc.model.context_len = 4;
+    rc.train.stage1_steps = 4;
+    rc.train.stage2_steps = 4;
+    rc.train.batch_size = 4;
+    rc.train.progress = false;
+    std::fs::write(dir.join("model.json"), serde_json::to_string(&rc).unwrap()).unwrap();
+    adacred(
+        &[
+            "train",
+            "--data",
+            "data",
+            "--config",
+            "model.json",
+            "--out",
+            "run",
+        ],
+        dir,
+    );
+    assert!(dir.join("run/generator_config.json").exists());
+
+    let ev: serde_json::Value = serde_json::from_str(&adacred(
+        &[
+            "eval",
+            "--run",
+            "run",
+            "--episodes",
+            "2",
+            "--seed",
+            "3",
+            "--json",
+        ],
+        dir,
+    ))
+    .unwrap();
+    assert_eq!(ev["scores"].as_array().unwrap().len(), 2);
+    assert!(ev["mean_score"].as_f64().unwrap().is_finite());
+    let ev2: serde_json::Value = serde_json::from_str(&adacred(
+        &[
+            "eval",
+            "--run",
+            "run",
+            "--episodes",
+            "2",
+            "--seed",
+            "3",
+            "--json",
+        ],
+        dir,
+    ))
+    .unwrap();
+    assert_eq!(ev, ev2, "evaluation is deterministic for a seed");
+
+    let cr: serde_json::Value =
+        serde_json::from_str(&adacred(&["credit", "--run", "run", "--json"], dir)).unwrap();
+    let latents = cr["patch_latents"].as_array().unwrap();
+    let spatial = cr["spatial_keep_rate"].as_array().unwrap();
+    assert_eq!(spatial.len(), latents.len());
+    // latent patches first (increasing), then the two distractors
+    assert!(latents[latents.len() - 2..].iter().all(|l| l.is_null()));
+    assert!(
+        spatial
+            .iter()
+            .all(|v| (0.0..=1.0).contains(&v.as_f64().unwrap()))
+    );
+    assert_eq!(cr["temporal_keep_rate"].as_array().unwrap().len(), 4);
+    let a = cr["auroc_g_min"].as_f64().unwrap();
+    assert!((0.0..=1.0).contains(&a));
+}
