@@ -18,30 +18,32 @@ use adacred_synthetic::{
 fn main() -> anyhow::Result<()> {
     // 1. A linear-quadratic latent MDP: 6 latents, 2 of them distractors (no path to reward),
     //    rendered as one 4-dim patch each plus 2 pure-noise patches.
-    let mut g = GeneratorConfig::default();
-    g.seed = 3;
-    g.structure = StructureSource::Sampled(StructureSpec {
-        d: 6,
-        m: 2,
-        n_distractors: 2,
-        density_ar: 1.0,
-        density_ag: 0.5,
+    let mut g = GeneratorConfig {
+        seed: 3,
+        structure: StructureSource::Sampled(StructureSpec {
+            d: 6,
+            m: 2,
+            n_distractors: 2,
+            density_ar: 1.0,
+            density_ag: 0.5,
+            ..Default::default()
+        }),
+        policy: PolicySpec::Mixture {
+            random: 0.3,
+            medium: 0.3,
+            expert: 0.4,
+            random_scale: 1.0,
+            noise_scale: 0.1,
+            medium_gain: 0.5,
+        },
+        observation: ObservationSpec::Patches {
+            patch_dim: 4,
+            noise_scale: 0.1,
+            distractor_patches: 2,
+        },
         ..Default::default()
-    });
+    };
     g.reward.family = RewardFamily::Quadratic;
-    g.policy = PolicySpec::Mixture {
-        random: 0.3,
-        medium: 0.3,
-        expert: 0.4,
-        random_scale: 1.0,
-        noise_scale: 0.1,
-        medium_gain: 0.5,
-    };
-    g.observation = ObservationSpec::Patches {
-        patch_dim: 4,
-        noise_scale: 0.1,
-        distractor_patches: 2,
-    };
     g.episodes.n_episodes = 60;
     g.episodes.horizon = 40;
     let ds = Generator::new(&g)?.generate()?;

@@ -26,30 +26,32 @@ fn adacred(args: &[&str], dir: &Path) -> String {
 fn train_eval_credit_round_trip() {
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path();
-    let mut g = GeneratorConfig::default();
-    g.seed = 21;
-    g.structure = StructureSource::Sampled(StructureSpec {
-        d: 5,
-        m: 2,
-        n_distractors: 2,
-        density_ar: 1.0,
-        density_ag: 0.5,
+    let mut g = GeneratorConfig {
+        seed: 21,
+        structure: StructureSource::Sampled(StructureSpec {
+            d: 5,
+            m: 2,
+            n_distractors: 2,
+            density_ar: 1.0,
+            density_ag: 0.5,
+            ..Default::default()
+        }),
+        policy: PolicySpec::Mixture {
+            random: 0.4,
+            medium: 0.3,
+            expert: 0.3,
+            random_scale: 1.0,
+            noise_scale: 0.1,
+            medium_gain: 0.5,
+        },
+        observation: ObservationSpec::Patches {
+            patch_dim: 3,
+            noise_scale: 0.1,
+            distractor_patches: 2,
+        },
         ..Default::default()
-    });
+    };
     g.reward.family = RewardFamily::Quadratic;
-    g.policy = PolicySpec::Mixture {
-        random: 0.4,
-        medium: 0.3,
-        expert: 0.3,
-        random_scale: 1.0,
-        noise_scale: 0.1,
-        medium_gain: 0.5,
-    };
-    g.observation = ObservationSpec::Patches {
-        patch_dim: 3,
-        noise_scale: 0.1,
-        distractor_patches: 2,
-    };
     g.episodes.n_episodes = 12;
     g.episodes.horizon = 12;
     std::fs::write(dir.join("gen.json"), serde_json::to_string(&g).unwrap()).unwrap();

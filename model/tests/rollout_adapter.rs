@@ -12,30 +12,32 @@ use adacred_synthetic::{
 
 /// A small linear-quadratic mixture dataset with patch observations (LQR expert defined).
 fn lq_patch_config(distractors: usize) -> GeneratorConfig {
-    let mut cfg = GeneratorConfig::default();
-    cfg.seed = 21;
-    cfg.structure = StructureSource::Sampled(StructureSpec {
-        d: 5,
-        m: 2,
-        n_distractors: 2,
-        density_ar: 1.0,
-        density_ag: 0.5,
+    let mut cfg = GeneratorConfig {
+        seed: 21,
+        structure: StructureSource::Sampled(StructureSpec {
+            d: 5,
+            m: 2,
+            n_distractors: 2,
+            density_ar: 1.0,
+            density_ag: 0.5,
+            ..Default::default()
+        }),
+        policy: PolicySpec::Mixture {
+            random: 0.4,
+            medium: 0.3,
+            expert: 0.3,
+            random_scale: 1.0,
+            noise_scale: 0.1,
+            medium_gain: 0.5,
+        },
+        observation: ObservationSpec::Patches {
+            patch_dim: 3,
+            noise_scale: 0.1,
+            distractor_patches: distractors,
+        },
         ..Default::default()
-    });
+    };
     cfg.reward.family = RewardFamily::Quadratic;
-    cfg.policy = PolicySpec::Mixture {
-        random: 0.4,
-        medium: 0.3,
-        expert: 0.3,
-        random_scale: 1.0,
-        noise_scale: 0.1,
-        medium_gain: 0.5,
-    };
-    cfg.observation = ObservationSpec::Patches {
-        patch_dim: 3,
-        noise_scale: 0.1,
-        distractor_patches: distractors,
-    };
     cfg.episodes.n_episodes = 4;
     cfg.episodes.horizon = 12;
     cfg
