@@ -82,7 +82,7 @@ pub struct CreditArgs {
 /// What `train` records about its data (file `run_data.json`).
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct RunData {
-    /// The dataset path given to `train`.
+    /// The dataset path given to `train` (made absolute).
     pub data: PathBuf,
     /// Held-out fraction (0: none).
     pub holdout: f64,
@@ -141,7 +141,8 @@ pub fn run_train(args: &TrainArgs) -> Result<()> {
     write_json_atomic(&out.join("generator_config.json"), gen_cfg)?;
     let masks = ds.masks();
     let run_data = RunData {
-        data: data_dir.clone(),
+        // absolute, so `credit` finds the data from any working directory
+        data: std::fs::canonicalize(data_dir).unwrap_or_else(|_| data_dir.clone()),
         holdout: args.holdout,
         split_seed: cfg.train.seed,
         patch_latents: patch_latents(&ds)?,
