@@ -37,6 +37,12 @@ enum Command {
     Sweep(cli::sweep::SweepArgs),
     /// Draw sample-complexity curves (exact recovery and SHD vs n) from sweep results.
     Plot(cli::plot::PlotArgs),
+    /// Train the AdaCred transformer (or a baseline) on a dataset with patch observations.
+    Train(cli::model::TrainArgs),
+    /// Evaluate a trained run by rollouts in the simulator (normalized score mean ± std).
+    Eval(cli::model::EvalArgs),
+    /// Spatial/temporal keep rates of a trained run and their AUROC against g^min.
+    Credit(cli::model::CreditArgs),
 }
 
 /// Whether a panic payload is the "failed printing to stdout: Broken pipe" of `println!`.
@@ -77,6 +83,9 @@ fn run() -> std::process::ExitCode {
         Command::Errata(args) => cli::errata::run(&args),
         Command::Sweep(args) => cli::sweep::run(&args),
         Command::Plot(args) => cli::plot::run(&args),
+        Command::Train(args) => cli::model::run_train(&args),
+        Command::Eval(args) => cli::model::run_eval(&args),
+        Command::Credit(args) => cli::model::run_credit(&args),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,
