@@ -13,8 +13,10 @@ use adacred_synthetic::{
 /// d = 6, m = 2, 100 episodes of 101 steps: 10 000 transitions, so the blocked covariance
 /// (8192-row blocks) sums two blocks and episode boundaries fall inside blocks.
 fn generated() -> Dataset {
-    let mut cfg = GeneratorConfig::default();
-    cfg.seed = 5;
+    let mut cfg = GeneratorConfig {
+        seed: 5,
+        ..GeneratorConfig::default()
+    };
     cfg.structure = StructureSource::Sampled(StructureSpec {
         d: 6,
         m: 2,
