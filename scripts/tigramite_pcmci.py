@@ -14,13 +14,16 @@ FullCI has no action targets either), contemporaneous links are not tested (tau_
 
 Episode boundaries (the choice, `--episodes`):
   * `concat` (default): episodes are concatenated with one separator row of `missing_flag`
-    between them. Tigramite drops every sample whose window t-2*tau_max..t touches a missing
-    row, so no sample straddles two episodes. Fast: one dataset, vectorized sample construction.
-  * `multiple`: one dataset per episode (`analysis_mode='multiple'`); the same samples, but
-    Tigramite builds every test's array in a Python loop over the 1000 episodes (slow).
-  Either way Tigramite's default cut_off = 2*tau_max keeps t = 2..T-1 of each episode (99 of
-  the 100 transitions of a 101-step episode), so that MCI's conditions on the parents of
-  X_{t-1} (at t-2) stay inside the episode; adacred uses all 100 transitions.
+    between them; Tigramite drops every sample whose own window (Y at t and the lags it uses)
+    touches a missing row, so no sample straddles two episodes. FullCI then uses every
+    within-episode transition (t = 1..T-1, as adacred does) except t = 1 of the first episode
+    (Tigramite's default cut_off = 2*tau_max at the series start); MCI tests whose conditions
+    reach t-2 also lose t = 1 of each episode. Fast: one dataset, vectorized sample selection.
+  * `multiple`: one dataset per episode (`analysis_mode='multiple'`); cut_off = 2*tau_max then
+    applies to every episode (t = 2..T-1: 99 of 100 transitions), and Tigramite builds every
+    test's array in a Python loop over the episodes (slower).
+  On a d = 8, 10k-transition dataset both modes give the same F1; their p-values differ only
+  through those ~1% of samples.
 
 Scoring: the raw lag-1 p-values of the tested family (targets g_t, r_t × parents
 g_{t-1}, a_{t-1}, r_{t-1}: (d+1)(d+m+1) tests, the same family as adacred's FullCI, r→r
@@ -46,10 +49,17 @@ import subprocess
 import sys
 import time
 
-import numpy as np
-from tigramite import data_processing as pp
-from tigramite.independence_tests.parcorr import ParCorr
-from tigramite.pcmci import PCMCI
+# Single-threaded BLAS unless the caller says otherwise: Tigramite's tests are many small
+# least-squares fits, and on the shared 2-core machine OpenBLAS with 2 threads was 1.8-7x SLOWER
+# per lstsq (e.g. 100k x 52: 179 ms with 1 thread, 324 ms with 2), so this is the peer's best
+# setting, not a handicap.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
+from tigramite import data_processing as pp  # noqa: E402
+from tigramite.independence_tests.parcorr import ParCorr  # noqa: E402
+from tigramite.pcmci import PCMCI  # noqa: E402
 
 MISSING = -9.87654321e300
 
@@ -205,8 +215,9 @@ def main():
         "n_tests_family": len(fam), "true_edges_scored": int(sum(truth[i, j] for i, j in scored)),
         "results": {},
     }
-    import tigramite
-    report["tigramite_version"] = getattr(tigramite, "__version__", "?")
+    from importlib.metadata import version
+    report["tigramite_version"] = version("tigramite")
+    report["openblas_num_threads"] = os.environ.get("OPENBLAS_NUM_THREADS")
     print(f"{report['transitions']} transitions ({len(episodes)} episodes), d = {d}, m = {m}, "
           f"N = {n}; family {len(fam)} tests; {report['true_edges_scored']} true edges scored",
           flush=True)
@@ -217,23 +228,24 @@ def main():
         pc = PCMCI(dataframe=df, cond_ind_test=ParCorr(significance="analytic"),
                    verbosity=args.verbosity)
         la = link_assumptions(d, m)
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         if meth == "pcmci":
             res = pc.run_pcmci(link_assumptions=la, tau_min=1, tau_max=1, pc_alpha=args.pc_alpha,
                                alpha_level=args.alpha, fdr_method="none")
         else:
             res = pc.run_fullci(link_assumptions=la, tau_min=1, tau_max=1,
                                 alpha_level=args.alpha, fdr_method="none")
-        secs = time.perf_counter() - t0
+        secs, cpu = time.perf_counter() - t0, time.process_time() - c0
         p1 = res["p_matrix"][:, :, 1]
-        entry = {"seconds": secs}
+        entry = {"seconds": secs, "cpu_seconds": cpu,
+                 "p_lag1": p1.tolist(), "val_lag1": res["val_matrix"][:, :, 1].tolist()}
         for corr in ["holm", "bh", "none"]:
             entry[corr] = score(decide(p1, fam, corr, args.alpha, n), truth, scored)
         q = pc.get_corrected_pvalues(res["p_matrix"], fdr_method="fdr_bh", tau_min=1, tau_max=1,
                                      link_assumptions=la)
         entry["tigramite_fdr_bh"] = score(q[:, :, 1] <= args.alpha, truth, scored)
         report["results"][meth] = entry
-        print(f"tigramite {meth}: {secs:.2f} s; F1 holm {entry['holm']['f1']:.4f}, "
+        print(f"tigramite {meth}: {secs:.2f} s wall ({cpu:.2f} s CPU); F1 holm {entry['holm']['f1']:.4f}, "
               f"bh {entry['bh']['f1']:.4f}, tigramite fdr_bh {entry['tigramite_fdr_bh']['f1']:.4f}",
               flush=True)
 
