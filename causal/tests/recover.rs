@@ -5,56 +5,19 @@ use adacred_causal::recover::{Conditioning, FullCiParams, Pc1Params, compare_mas
 use adacred_causal::{
     Correction, FisherZ, LinearGaussianSem, LinearGaussianSemData, PopulationOracle,
 };
-use rand::rngs::ChaCha8Rng;
-use rand::{RngExt, SeedableRng};
 
-/// A random sparse SEM with weights of magnitude in [0.4, 0.8] and random signs; g→g rows scaled
-/// so the augmented system is comfortably stable. `reward_feedback` adds r→g edges.
+mod common;
+
+/// A random generic SEM (`common::random_sem`, density 0.3); without `reward_feedback` the
+/// r→g weights are zeroed, which keeps the system stable (it removes a feedback loop).
 fn random_sem(seed: u64, d: usize, m: usize, reward_feedback: bool) -> LinearGaussianSem {
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let w = |p: f64, rng: &mut ChaCha8Rng| -> f64 {
-        if rng.random::<f64>() < p {
-            let mag = rng.random_range(0.4..0.8);
-            if rng.random::<bool>() { mag } else { -mag }
-        } else {
-            0.0
-        }
-    };
-    loop {
-        let mut g_to_g: Vec<Vec<f64>> = (0..d)
-            .map(|_| (0..d).map(|_| w(0.25, &mut rng)).collect())
-            .collect();
-        // keep every row's absolute sum < 0.9 so the g block is a contraction
-        for row in &mut g_to_g {
-            let s: f64 = row.iter().map(|x| x.abs()).sum();
-            if s > 0.9 {
-                row.iter_mut().for_each(|x| *x *= 0.9 / s);
-            }
-        }
-        let data = LinearGaussianSemData {
-            g_to_g,
-            a_to_g: (0..d)
-                .map(|_| (0..m).map(|_| w(0.3, &mut rng)).collect())
-                .collect(),
-            r_to_g: (0..d)
-                .map(|_| {
-                    if reward_feedback {
-                        w(0.3, &mut rng) * 0.5
-                    } else {
-                        0.0
-                    }
-                })
-                .collect(),
-            g_to_r: (0..d).map(|_| w(0.4, &mut rng)).collect(),
-            a_to_r: (0..m).map(|_| w(0.5, &mut rng)).collect(),
-            noise_g: vec![1.0; d],
-            noise_r: 1.0,
-            action_cov: None,
-        };
-        if let Ok(sem) = LinearGaussianSem::new(data) {
-            return sem;
-        }
+    let sem = common::random_sem(d, m, 0.3, seed);
+    if reward_feedback {
+        return sem;
     }
+    let mut data = sem.to_data();
+    data.r_to_g = vec![0.0; d];
+    LinearGaussianSem::new(data).expect("removing r->g edges keeps the system stable")
 }
 
 #[test]

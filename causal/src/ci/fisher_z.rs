@@ -11,7 +11,7 @@ use nalgebra::DMatrix;
 use statrs::function::erf::erfc;
 
 use crate::ci::covariance::ColumnSource;
-use crate::ci::partial_corr::CovEngine;
+use crate::ci::partial_corr::{CovEngine, check_n};
 use crate::ci::{CiResult, CiTest};
 use crate::data::LaggedData;
 use crate::error::{CausalError, Result};
@@ -53,25 +53,6 @@ pub(crate) fn constant_columns(data: &LaggedData) -> Vec<bool> {
             c.iter().all(|&v| v == c[0])
         })
         .collect()
-}
-
-/// Validates the sample size of a partial-correlation test: `n − |Z| − reserve ≥ 1`.
-pub(crate) fn check_n(
-    name: &str,
-    n: usize,
-    x: Var,
-    y: Var,
-    k: usize,
-    reserve: usize,
-) -> Result<f64> {
-    if n < k + reserve + 1 {
-        return Err(CausalError::Data(format!(
-            "{name} test of {x} _||_ {y} given |Z| = {k} variables needs n >= |Z| + {} = {}, have n = {n}",
-            reserve + 1,
-            k + reserve + 1
-        )));
-    }
-    Ok((n - k - reserve) as f64)
 }
 
 impl FisherZ {
@@ -163,22 +144,18 @@ impl CiTest for FisherZ {
 
     /// `statistic` = signed z, `effect` = ρ̂, `dof` = n − |Z| − 3 (the effective sample size).
     fn test(&self, x: Var, y: Var, z: &[Var]) -> Result<CiResult> {
-        crate::ci::checks::check_query(x, y, z)?;
-        self.engine.check_known(&[x, y])?;
-        self.engine.check_known(z)?;
-        check_n("fisher-z", self.n, x, y, z.len(), 3)?;
-        let r = self.engine.partial_corr(x, y, z)?;
+        let r = self
+            .engine
+            .checked_partial_corr("fisher-z", self.n, 3, x, y, z)?;
         self.result(r, x, y, z.len())
     }
 
     /// One Cholesky of the correlation matrix of (candidates, y) for the whole target.
     fn full_conditional(&self, y: Var, candidates: &[Var]) -> Result<Vec<CiResult>> {
-        crate::ci::checks::check_full_conditional_query(y, candidates)?;
-        self.engine.check_known(&[y])?;
-        self.engine.check_known(candidates)?;
+        let rs = self
+            .engine
+            .checked_full_conditional("fisher-z", self.n, 3, y, candidates)?;
         let k = candidates.len() - 1;
-        check_n("fisher-z", self.n, candidates[0], y, k, 3)?;
-        let rs = self.engine.full_conditional(y, candidates)?;
         rs.iter()
             .zip(candidates)
             .map(|(&r, &x)| self.result(r, x, y, k))

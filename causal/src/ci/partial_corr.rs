@@ -70,7 +70,61 @@ fn cholesky(r: &mut [f64], k: usize, allow_last: bool) -> std::result::Result<()
     Ok(())
 }
 
+/// Validates the sample size of a partial-correlation test: `n − |Z| − reserve ≥ 1`.
+pub(crate) fn check_n(
+    name: &str,
+    n: usize,
+    x: Var,
+    y: Var,
+    k: usize,
+    reserve: usize,
+) -> Result<f64> {
+    if n < k + reserve + 1 {
+        return Err(CausalError::Data(format!(
+            "{name} test of {x} _||_ {y} given |Z| = {k} variables needs n >= |Z| + {} = {}, have n = {n}",
+            reserve + 1,
+            k + reserve + 1
+        )));
+    }
+    Ok((n - k - reserve) as f64)
+}
+
 impl CovEngine {
+    /// A single query of a partial-correlation test (Fisher-z, Student-t): validates the sets,
+    /// the variables and the sample size (`n − |Z| − reserve ≥ 1`), then returns ρ̂.
+    pub(crate) fn checked_partial_corr(
+        &self,
+        name: &str,
+        n: usize,
+        reserve: usize,
+        x: Var,
+        y: Var,
+        z: &[Var],
+    ) -> Result<f64> {
+        crate::ci::checks::check_query(x, y, z)?;
+        self.check_known(&[x, y])?;
+        self.check_known(z)?;
+        check_n(name, n, x, y, z.len(), reserve)?;
+        self.partial_corr(x, y, z)
+    }
+
+    /// The full-conditional queries of one target, validated as
+    /// [`CovEngine::checked_partial_corr`], with one factorization for the target.
+    pub(crate) fn checked_full_conditional(
+        &self,
+        name: &str,
+        n: usize,
+        reserve: usize,
+        y: Var,
+        candidates: &[Var],
+    ) -> Result<Vec<f64>> {
+        crate::ci::checks::check_full_conditional_query(y, candidates)?;
+        self.check_known(&[y])?;
+        self.check_known(candidates)?;
+        check_n(name, n, candidates[0], y, candidates.len() - 1, reserve)?;
+        self.full_conditional(y, candidates)
+    }
+
     /// Validates a covariance: square, p = number of tags, finite, symmetric to 1e-9 relative,
     /// non-negative diagonal. `constant[j]` marks zero-variance columns (default: variance ≤ 0).
     pub(crate) fn new(

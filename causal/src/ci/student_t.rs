@@ -8,8 +8,8 @@
 use nalgebra::DMatrix;
 use statrs::distribution::{ContinuousCDF, StudentsT};
 
-use crate::ci::fisher_z::{RHO_MAX, check_n, constant_columns};
-use crate::ci::partial_corr::CovEngine;
+use crate::ci::fisher_z::{RHO_MAX, constant_columns};
+use crate::ci::partial_corr::{CovEngine, check_n};
 use crate::ci::{CiResult, CiTest};
 use crate::data::LaggedData;
 use crate::error::{CausalError, Result};
@@ -94,22 +94,18 @@ impl CiTest for StudentT {
 
     /// `statistic` = t, `effect` = ρ̂, `dof` = n − |Z| − 2.
     fn test(&self, x: Var, y: Var, z: &[Var]) -> Result<CiResult> {
-        crate::ci::checks::check_query(x, y, z)?;
-        self.engine.check_known(&[x, y])?;
-        self.engine.check_known(z)?;
-        check_n("student-t", self.n, x, y, z.len(), 2)?;
-        let r = self.engine.partial_corr(x, y, z)?;
+        let r = self
+            .engine
+            .checked_partial_corr("student-t", self.n, 2, x, y, z)?;
         self.result(r, x, y, z.len())
     }
 
     /// One factorization for the whole target.
     fn full_conditional(&self, y: Var, candidates: &[Var]) -> Result<Vec<CiResult>> {
-        crate::ci::checks::check_full_conditional_query(y, candidates)?;
-        self.engine.check_known(&[y])?;
-        self.engine.check_known(candidates)?;
+        let rs = self
+            .engine
+            .checked_full_conditional("student-t", self.n, 2, y, candidates)?;
         let k = candidates.len() - 1;
-        check_n("student-t", self.n, candidates[0], y, k, 2)?;
-        let rs = self.engine.full_conditional(y, candidates)?;
         rs.iter()
             .zip(candidates)
             .map(|(&r, &x)| self.result(r, x, y, k))
