@@ -38,21 +38,8 @@ fn sparse_sem(d: usize, m: usize, density: f64, seed: u64) -> LinearGaussianSem 
         noise_r: 1.0,
         action_cov: None,
     };
-    let mut a = nalgebra::DMatrix::zeros(d + 1, d + 1);
-    for i in 0..d {
-        for j in 0..d {
-            a[(i, j)] = data.g_to_g[i][j];
-        }
-        a[(i, d)] = data.r_to_g[i];
-        a[(d, i)] = data.g_to_r[i];
-    }
-    let rho = adacred_causal::population::spectral_radius(&a).expect("spectral radius");
-    if rho > 0.8 {
-        let c = 0.8 / rho;
-        data.g_to_g.iter_mut().flatten().for_each(|v| *v *= c);
-        data.r_to_g.iter_mut().for_each(|v| *v *= c);
-        data.g_to_r.iter_mut().for_each(|v| *v *= c);
-    }
+    data.rescale_to_spectral_radius(0.8)
+        .expect("spectral radius");
     LinearGaussianSem::new(data).expect("stable SEM")
 }
 

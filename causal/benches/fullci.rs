@@ -51,47 +51,9 @@ fn sparse_sem(d: usize, m: usize, density: f64, seed: u64) -> LinearGaussianSem 
         noise_r: 1.0,
         action_cov: None,
     };
-    let mut a = nalgebra::DMatrix::zeros(d + 1, d + 1);
-    for i in 0..d {
-        for j in 0..d {
-            a[(i, j)] = data.g_to_g[i][j];
-        }
-        a[(i, d)] = data.r_to_g[i];
-        a[(d, i)] = data.g_to_r[i];
-    }
-    let rho = adacred_causal::population::spectral_radius(&a).expect("spectral radius");
-    if rho > 0.8 {
-        let c = 0.8 / rho;
-        data.g_to_g.iter_mut().flatten().for_each(|v| *v *= c);
-        data.r_to_g.iter_mut().for_each(|v| *v *= c);
-        data.g_to_r.iter_mut().for_each(|v| *v *= c);
-    }
+    data.rescale_to_spectral_radius(0.8)
+        .expect("spectral radius");
     LinearGaussianSem::new(data).expect("stable SEM")
-}
-
-/// The true masks of a SEM: an edge wherever the weight is nonzero.
-fn sem_masks(sem: &LinearGaussianSem) -> Masks {
-    let data = sem.to_data();
-    let (d, m) = (sem.d(), sem.m());
-    let mut masks = Masks::empty(d, m).expect("masks");
-    for i in 0..d {
-        for j in 0..d {
-            masks
-                .set_g_to_g(i, j, data.g_to_g[i][j] != 0.0)
-                .expect("g_to_g");
-        }
-        for k in 0..m {
-            masks
-                .set_a_to_g(i, k, data.a_to_g[i][k] != 0.0)
-                .expect("a_to_g");
-        }
-        masks.set_r_to_g(i, data.r_to_g[i] != 0.0).expect("r_to_g");
-        masks.set_g_to_r(i, data.g_to_r[i] != 0.0).expect("g_to_r");
-    }
-    for k in 0..m {
-        masks.set_a_to_r(k, data.a_to_r[k] != 0.0).expect("a_to_r");
-    }
-    masks
 }
 
 /// What `adacred recover --test fisher-z` runs after loading: covariance + FullCI + Holm.
@@ -167,7 +129,7 @@ fn report(label: &str, data: &LaggedData, truth: Option<&Masks>) {
 fn bench_fullci(c: &mut Criterion) {
     let sem = sparse_sem(D, M, 0.06, 7);
     let data = sem.sample_lagged(N, 11).expect("sample");
-    report("sem", &data, Some(&sem_masks(&sem)));
+    report("sem", &data, Some(&sem.masks()));
     let mut g = c.benchmark_group("fullci_fisher_z_d50_m2_n100k");
     g.sample_size(20);
     g.bench_function("sem_covariance_plus_full_ci_holm", |b| {

@@ -147,6 +147,53 @@ fn finite_vec(field: &'static str, v: &[f64], len: usize, what: &str) -> Result<
     Ok(DVector::from_column_slice(v))
 }
 
+impl LinearGaussianSemData {
+    /// Rescales the (g, r) feedback block — W_gg, w_rg, w_gr by one common factor, which keeps
+    /// every support — so that the spectral radius of A = [[W_gg, w_rg], [w_grᵀ, 0]] is at most
+    /// `max_radius`; returns the radius before rescaling. Used to make random generic SEMs
+    /// stable (tests, benchmarks, proptest strategies).
+    ///
+    /// # Errors
+    /// `InvalidParam` unless 0 < `max_radius` < 1, or if the blocks are not d × d / d;
+    /// `Numerical` if the spectral radius cannot be computed.
+    pub fn rescale_to_spectral_radius(&mut self, max_radius: f64) -> Result<f64> {
+        if !(max_radius > 0.0 && max_radius < 1.0) {
+            return Err(CausalError::InvalidParam {
+                name: "max_radius",
+                value: max_radius.to_string(),
+                allowed: "0 < max_radius < 1".into(),
+            });
+        }
+        let d = self.g_to_r.len();
+        if self.g_to_g.len() != d
+            || self.g_to_g.iter().any(|r| r.len() != d)
+            || self.r_to_g.len() != d
+        {
+            return Err(CausalError::InvalidParam {
+                name: "g_to_g / r_to_g",
+                value: "inconsistent shapes".into(),
+                allowed: "d × d and d, d = len(g_to_r)".into(),
+            });
+        }
+        let mut a = DMatrix::zeros(d + 1, d + 1);
+        for i in 0..d {
+            for j in 0..d {
+                a[(i, j)] = self.g_to_g[i][j];
+            }
+            a[(i, d)] = self.r_to_g[i];
+            a[(d, i)] = self.g_to_r[i];
+        }
+        let rho = crate::population::spectral_radius(&a)?;
+        if rho > max_radius {
+            let c = max_radius / rho;
+            self.g_to_g.iter_mut().flatten().for_each(|v| *v *= c);
+            self.r_to_g.iter_mut().for_each(|v| *v *= c);
+            self.g_to_r.iter_mut().for_each(|v| *v *= c);
+        }
+        Ok(rho)
+    }
+}
+
 impl LinearGaussianSem {
     /// Validates the parameters and solves for the stationary covariance.
     ///
