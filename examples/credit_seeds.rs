@@ -3,14 +3,17 @@
 //! For each seed of the embedded default latent MDP (linear-Gaussian, d = 10, 20k transitions)
 //! this example recovers the masks three ways — FullCI (Fisher-z, Holm), the Lasso (λ by
 //! `--select`, default stability selection) — and derives the credit mask by the structural route (g^min of
-//! the learned masks) and by the direct route (L1 regression of the return-to-go on g_t, r_t).
+//! the learned masks) and by the direct route: the multi-horizon form that `verify` runs (one L1
+//! regression of r_{t+1+k} on g_t, r_t per horizon k < d, screened by episode-clustered Wald
+//! tests with Holm) and, for contrast, the single L1 regression of the return-to-go.
 //! It prints how many seeds give exact masks and exact g^min for each.
 //!
 //! Run: `cargo run --release --example credit_seeds -- --seeds 100`
 
 use adacred::causal::recover::{FullCiParams, compare_masks, full_ci};
 use adacred::causal::{
-    FisherZ, LassoLearner, LassoParams, MaskLearner, Selection, direct_credit, g_min,
+    FisherZ, HorizonScreen, LassoLearner, LassoParams, MaskLearner, Selection, direct_credit,
+    direct_credit_horizons, g_min,
 };
 use adacred::synthetic::{Generator, GeneratorConfig};
 use clap::Parser;
@@ -25,8 +28,17 @@ struct Args {
     #[arg(long, default_value = "stability")]
     select: String,
     /// Discount of the return-to-go (direct route).
-    #[arg(long, default_value_t = 0.9)]
+    #[arg(long, default_value_t = 0.5)]
     gamma: f64,
+    /// First seed (seeds first..first + N).
+    #[arg(long, default_value_t = 0)]
+    first: u64,
+    /// Horizons of the multi-horizon direct route (default d = 10, as `verify`).
+    #[arg(long, default_value_t = 10)]
+    horizons: usize,
+    /// Family-wise level of the clustered tests.
+    #[arg(long, default_value_t = 0.01)]
+    alpha: f64,
 }
 
 #[derive(Default, Clone, Copy)]
@@ -37,11 +49,15 @@ struct Tally {
     lasso_gmin: u32,
     direct_bic_gmin: u32,
     direct_cv_gmin: u32,
+    horizon_gmin: u32,
+    horizon_ols_gmin: u32,
+    horizon_fp: u32,
+    horizon_fn: u32,
 }
 
 fn main() -> anyhow::Result<()> {
     let args = Args::parse();
-    let per_seed: Vec<anyhow::Result<Tally>> = (0..args.seeds)
+    let per_seed: Vec<anyhow::Result<Tally>> = (args.first..args.first + args.seeds)
         .into_par_iter()
         .map(|seed| {
             let generator = Generator::new(&GeneratorConfig {
@@ -77,12 +93,32 @@ fn main() -> anyhow::Result<()> {
                 "cv" => cv.clone(),
                 other => anyhow::bail!("--select `{other}`: allowed bic, ebic, cv, stability"),
             };
-            let learned = LassoLearner::new(sel).learn(&x)?;
+            let learned = LassoLearner::new(sel.clone()).learn(&x)?;
             let ml = compare_masks(truth, &learned.masks)?;
             let rtg = data.lagged_returns_to_go(args.gamma)?;
             let bic = LassoParams::new().check()?;
             let d_bic = direct_credit(&x, &rtg, &bic)?;
             let d_cv = direct_credit(&x, &rtg, &cv)?;
+            let cvmin = LassoParams::new()
+                .selection(Selection::CrossValidation {
+                    folds: 5,
+                    seed,
+                    one_se: false,
+                })
+                .check()?;
+            let h_lasso = direct_credit_horizons(
+                &x,
+                args.horizons,
+                &cvmin,
+                HorizonScreen::LassoThenCluster { alpha: args.alpha },
+            )?;
+            let h_ols = direct_credit_horizons(
+                &x,
+                args.horizons,
+                &bic,
+                HorizonScreen::OlsCluster { alpha: args.alpha },
+            )?;
+            let hm = h_lasso.metrics(truth);
             Ok(Tally {
                 fullci_exact: mf.exact as u32,
                 fullci_gmin: mf.g_min_exact as u32,
@@ -90,6 +126,10 @@ fn main() -> anyhow::Result<()> {
                 lasso_gmin: ml.g_min_exact as u32,
                 direct_bic_gmin: (d_bic.latents == gm) as u32,
                 direct_cv_gmin: (d_cv.latents == gm) as u32,
+                horizon_gmin: (h_lasso.latents == gm) as u32,
+                horizon_ols_gmin: (h_ols.latents == gm) as u32,
+                horizon_fp: (hm.precision < 1.0) as u32,
+                horizon_fn: (hm.recall < 1.0) as u32,
             })
         })
         .collect();
@@ -102,9 +142,16 @@ fn main() -> anyhow::Result<()> {
         t.lasso_gmin += r.lasso_gmin;
         t.direct_bic_gmin += r.direct_bic_gmin;
         t.direct_cv_gmin += r.direct_cv_gmin;
+        t.horizon_gmin += r.horizon_gmin;
+        t.horizon_ols_gmin += r.horizon_ols_gmin;
+        t.horizon_fp += r.horizon_fp;
+        t.horizon_fn += r.horizon_fn;
     }
     let n = args.seeds;
-    println!("seeds: {n} (embedded default: linear-Gaussian, d = 10, m = 2, 20k transitions)");
+    println!(
+        "seeds: {n} from {} (embedded default: linear-Gaussian, d = 10, m = 2, 20k transitions)",
+        args.first
+    );
     println!("| method | exact masks | exact g^min |");
     println!("|---|---|---|");
     println!(
@@ -122,6 +169,14 @@ fn main() -> anyhow::Result<()> {
     println!(
         "| direct route, RTG γ = {}, CV one-SE | — | {}/{n} |",
         args.gamma, t.direct_cv_gmin
+    );
+    println!(
+        "| direct route (default): {} horizons r_(t+1+k), L1 with CV-min λ, clustered Wald + Holm α = {} (seeds with a false positive: {}, a false negative: {}) | — | {}/{n} |",
+        args.horizons, args.alpha, t.horizon_fp, t.horizon_fn, t.horizon_gmin
+    );
+    println!(
+        "| direct route, {} horizons, full OLS (no L1 stage), clustered Wald + Holm α = {} | — | {}/{n} |",
+        args.horizons, args.alpha, t.horizon_ols_gmin
     );
     Ok(())
 }

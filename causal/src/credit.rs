@@ -9,6 +9,10 @@
 //!   exogenous zero-mean actions, E[R_{t+1} | g_t, r_t] = Σ_k γ^k w_grᵀ A^k g_t
 //!   = w_grᵀ (I − γA)⁻¹ g_t (r_t has coefficient 0), so the population support is g^min up to
 //!   exact cancellations; [`population_rtg_coefficients`] computes it.
+//! - **Multi-horizon direct route**: one L1 regression per horizon of r_{t+1+k} on (g_t, r_t),
+//!   k < H, screened by episode-clustered Wald tests with Holm; the credit mask is the union,
+//!   [`direct_credit_horizons`]. It removes the γ^k shrinkage that makes the RTG regression
+//!   miss distant ancestors of r (the default in `verify` and `learn-masks`).
 //! - [`SetMetrics`]: exact match, precision, recall of an estimated set against the truth.
 
 use nalgebra::{DMatrix, DVector};
@@ -249,6 +253,361 @@ pub fn direct_credit_columns(
         fit,
         warnings,
     })
+}
+
+/// The multi-horizon direct route: one L1 regression per horizon k = 0..H−1 of the single
+/// future reward r_{t+1+k} on (g_t, r_t), and the credit mask is the union of the supports.
+///
+/// Why: the return-to-go coefficients are Σ_k γ^k β_k with β_k = (A^k)ᵀ w_gr the horizon-k
+/// coefficients, so a latent whose shortest path to r has length L enters the RTG only
+/// through γ^L·β_L and is buried under the RTG's summed noise (docs/EXPERIMENTS.md). Each β_k
+/// is estimated against one reward's noise, without the γ^k shrinkage; in the linear-Gaussian
+/// model with exogenous actions ∪_{k<d} supp β_k = g^min up to exact cancellation (a path of
+/// length L gives β_L ≠ 0 generically), [`population_horizon_coefficients`].
+///
+/// Rows whose episode ends before t + 1 + k are dropped from horizon k (no truncation bias).
+/// Each horizon uses `params` (with its own λ); a horizon with fewer than 2 usable rows is
+/// skipped with a warning.
+///
+/// # Errors
+/// [`CausalError::InvalidParam`] (`horizons`) unless 1 ≤ H ≤ 1000, (`alpha`) unless
+/// 0 < α < 1; [`CausalError::Data`] if
+/// the view has no r@0 or g@0 column or its episodes are not contiguous; as
+/// [`direct_credit_columns`] otherwise.
+pub fn direct_credit_horizons(
+    data: &LaggedData,
+    horizons: usize,
+    params: &LassoValidParams,
+    screen: HorizonScreen,
+) -> Result<HorizonCredit> {
+    if !(1..=1000).contains(&horizons) {
+        return Err(CausalError::InvalidParam {
+            name: "horizons",
+            value: horizons.to_string(),
+            allowed: "1 <= horizons <= 1000".into(),
+        });
+    }
+    if let HorizonScreen::LassoThenCluster { alpha } | HorizonScreen::OlsCluster { alpha } = screen
+        && !(alpha > 0.0 && alpha < 1.0)
+    {
+        return Err(CausalError::InvalidParam {
+            name: "alpha",
+            value: alpha.to_string(),
+            allowed: "0 < alpha < 1".into(),
+        });
+    }
+    let r0 = data.column(Var::r(0))?;
+    let episodes = data.episodes();
+    // contiguity check (returns_to_go validates it and is cheap)
+    returns_to_go(r0, episodes, 0.0)?;
+    let mut tags = Vec::new();
+    let mut cols: Vec<&[f64]> = Vec::new();
+    for i in 0..data.d() {
+        if let Ok(c) = data.column(Var::g(i, 0)) {
+            tags.push(Var::g(i, 0));
+            cols.push(c);
+        }
+    }
+    tags.push(Var::r(0));
+    cols.push(r0);
+    let n = data.n();
+    let mut per_horizon = Vec::with_capacity(horizons);
+    let mut union = Vec::new();
+    let mut warnings = Vec::new();
+    let mut tests: Vec<HorizonTest> = Vec::new();
+    for k in 0..horizons {
+        let rows: Vec<usize> = (0..n)
+            .filter(|&i| i + 1 + k < n && episodes[i + 1 + k] == episodes[i])
+            .collect();
+        if rows.len() < 2 {
+            warnings.push(format!(
+                "horizon {k}: {} usable rows (episodes too short); skipped",
+                rows.len()
+            ));
+            continue;
+        }
+        let mut x = Vec::with_capacity(rows.len() * cols.len());
+        for c in &cols {
+            x.extend(rows.iter().map(|&i| c[i]));
+        }
+        let y: Vec<f64> = rows.iter().map(|&i| r0[i + 1 + k]).collect();
+        let ep: Vec<u32> = rows.iter().map(|&i| episodes[i]).collect();
+        let fit = direct_credit_columns(&x, &tags, &ep, &y, data.d(), params)?;
+        let subset: Vec<usize> = match screen {
+            HorizonScreen::None => Vec::new(),
+            HorizonScreen::LassoThenCluster { .. } => {
+                (0..tags.len()).filter(|&j| fit.fit.selected[j]).collect()
+            }
+            HorizonScreen::OlsCluster { .. } => (0..tags.len()).collect(),
+        };
+        if !subset.is_empty() {
+            let pv = cluster_robust_pvalues(&x, tags.len(), &y, &ep, &subset)?;
+            for (j, p) in subset.iter().zip(pv) {
+                if let Node::Latent(i) = tags[*j].node {
+                    tests.push(HorizonTest {
+                        horizon: k,
+                        latent: i,
+                        p,
+                        p_adjusted: 1.0,
+                        selected: false,
+                    });
+                }
+            }
+        }
+        if screen == HorizonScreen::None {
+            union.extend_from_slice(&fit.latents);
+        }
+        per_horizon.push((k, fit));
+    }
+    if let HorizonScreen::LassoThenCluster { alpha } | HorizonScreen::OlsCluster { alpha } = screen
+    {
+        let p: Vec<f64> = tests.iter().map(|t| t.p).collect();
+        if !p.is_empty() {
+            let adj = crate::multitest::adjust_p_values(&p, crate::multitest::Correction::Holm)?;
+            for (t, a) in tests.iter_mut().zip(adj) {
+                t.p_adjusted = a;
+                t.selected = a <= alpha;
+                if t.selected {
+                    union.push(t.latent);
+                }
+            }
+        }
+    }
+    union.sort_unstable();
+    union.dedup();
+    Ok(HorizonCredit {
+        latents: union,
+        per_horizon,
+        tests,
+        warnings,
+    })
+}
+
+/// One episode-clustered Wald test of the multi-horizon direct route.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct HorizonTest {
+    /// Horizon k (target r_{t+1+k}).
+    pub horizon: usize,
+    /// Latent index i (feature g_{i,t}).
+    pub latent: usize,
+    /// Raw two-sided p-value.
+    pub p: f64,
+    /// Holm-adjusted p-value over all tests of the call.
+    pub p_adjusted: f64,
+    /// Whether p_adjusted ≤ α (the latent enters the credit mask).
+    pub selected: bool,
+}
+
+/// How [`direct_credit_horizons`] turns the per-horizon fits into the credit mask.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub enum HorizonScreen {
+    /// Union of the Lasso supports (λ by the params' selection rule).
+    None,
+    /// Lasso support, then episode-clustered Wald tests on its OLS refit, Holm over all
+    /// (horizon, latent) tests at level `alpha`.
+    LassoThenCluster {
+        /// Family-wise level.
+        alpha: f64,
+    },
+    /// Full OLS per horizon, episode-clustered Wald tests, Holm at `alpha` (no L1 stage).
+    OlsCluster {
+        /// Family-wise level.
+        alpha: f64,
+    },
+}
+
+/// Default horizon count of the multi-horizon route: H = d (a simple path of g→g edges has at
+/// most d − 1 of them, so every latent of g^min has a nonzero β_k at some k < d).
+pub fn default_horizons(d: usize) -> usize {
+    d.clamp(1, 1000)
+}
+
+/// The multi-horizon direct route with the project's defaults, as `verify` and `learn-masks`
+/// run it: H = [`default_horizons`], λ per horizon by 5-fold cross-validation by episode at the
+/// CV minimum (a liberal screen: it rarely drops a relevant latent, which would bias the refit),
+/// then [`HorizonScreen::LassoThenCluster`] at family-wise α = 0.01. Why 0.01: an exact-match
+/// rate ≥ 95% leaves ≤ 5% of seeds for every failure, and α bounds the false-positive share
+/// alone, so it must sit well below 0.05 (at 0.05: 95/100 and 93/100 on seeds 0–99 and
+/// 100–199; at 0.01: 95/100 and 97/100, docs/EXPERIMENTS.md).
+///
+/// # Errors
+/// As [`direct_credit_horizons`].
+pub fn direct_credit_default(data: &LaggedData, seed: u64) -> Result<HorizonCredit> {
+    let params = crate::lasso::LassoParams::new()
+        .selection(crate::lasso::Selection::CrossValidation {
+            folds: 5,
+            seed,
+            one_se: false,
+        })
+        .check()?;
+    direct_credit_horizons(
+        data,
+        default_horizons(data.d()),
+        &params,
+        HorizonScreen::LassoThenCluster { alpha: 0.01 },
+    )
+}
+
+/// The multi-horizon direct route's result, [`direct_credit_horizons`].
+#[derive(Debug, Clone)]
+pub struct HorizonCredit {
+    /// The credit mask: union over horizons of the selected latents.
+    pub latents: Vec<usize>,
+    /// (k, fit of r_{t+1+k} on (g_t, r_t)) per fitted horizon.
+    pub per_horizon: Vec<(usize, DirectCredit)>,
+    /// Every screening test (empty without screening).
+    pub tests: Vec<HorizonTest>,
+    /// Skipped horizons and similar handled problems.
+    pub warnings: Vec<String>,
+}
+
+impl HorizonCredit {
+    /// Metrics of the credit mask against the true g^min.
+    pub fn metrics(&self, truth: &Masks) -> SetMetrics {
+        SetMetrics::compare(&self.latents, &g_min(truth))
+    }
+    /// The first horizon at which each latent entered the credit mask (`None`: never): the
+    /// first significant screening test, or without screening the first Lasso support.
+    pub fn first_horizon(&self, d: usize) -> Vec<Option<usize>> {
+        let mut out = vec![None; d];
+        let mut mark = |k: usize, i: usize| {
+            if i < d && out[i].is_none_or(|f| k < f) {
+                out[i] = Some(k);
+            }
+        };
+        if self.tests.is_empty() {
+            for (k, fit) in &self.per_horizon {
+                fit.latents.iter().for_each(|&i| mark(*k, i));
+            }
+        } else {
+            self.tests
+                .iter()
+                .filter(|t| t.selected)
+                .for_each(|t| mark(t.horizon, t.latent));
+        }
+        out
+    }
+}
+
+/// Population coefficients of the horizon-k regressions of [`direct_credit_horizons`]:
+/// E[r_{t+1+k} | g_t] = w_grᵀ A^k g_t, returned as the columns β_k = (A^k)ᵀ w_gr, k < H (same
+/// model assumptions as [`population_rtg_coefficients`]). Σ_k γ^k β_k converges to that
+/// function's result.
+///
+/// # Errors
+/// [`CausalError::InvalidParam`] if A is not d × d with d = len(w_gr) or H = 0.
+pub fn population_horizon_coefficients(
+    a: &DMatrix<f64>,
+    w_gr: &DVector<f64>,
+    horizons: usize,
+) -> Result<Vec<DVector<f64>>> {
+    let d = w_gr.len();
+    if a.nrows() != d || a.ncols() != d {
+        return Err(CausalError::InvalidParam {
+            name: "A",
+            value: format!("{}×{}", a.nrows(), a.ncols()),
+            allowed: format!("{d}×{d} (d = len(w_gr))"),
+        });
+    }
+    if horizons == 0 {
+        return Err(CausalError::InvalidParam {
+            name: "horizons",
+            value: "0".into(),
+            allowed: ">= 1".into(),
+        });
+    }
+    let mut out = Vec::with_capacity(horizons);
+    let mut beta = w_gr.clone();
+    let at = a.transpose();
+    for _ in 0..horizons {
+        out.push(beta.clone());
+        beta = &at * beta;
+    }
+    Ok(out)
+}
+
+/// Two-sided p-values of the OLS coefficients of `y` on an intercept and the `subset` of the
+/// column-major n × p `features`, from the episode-clustered (cluster-robust, "sandwich")
+/// covariance (Liang & Zeger 1986; CR1 small-sample factor G/(G−1)·(n−1)/(n−q)).
+///
+/// Why clustered: the residuals of a future-reward target are autocorrelated within an
+/// episode (r_{t+1+k} and r_{t+2+k} share noise), which makes iid standard errors, and BIC,
+/// too optimistic; whole episodes are independent, so clustering by episode is valid for any
+/// within-episode dependence. Returns one p-value per entry of `subset`.
+///
+/// # Errors
+/// [`CausalError::Data`] on length mismatch or fewer than 2 episodes;
+/// [`CausalError::Numerical`] if the design restricted to `subset` is singular.
+pub fn cluster_robust_pvalues(
+    features: &[f64],
+    p: usize,
+    y: &[f64],
+    episodes: &[u32],
+    subset: &[usize],
+) -> Result<Vec<f64>> {
+    let n = y.len();
+    if features.len() != n * p || episodes.len() != n || subset.iter().any(|&j| j >= p) {
+        return Err(CausalError::Data(format!(
+            "cluster_robust_pvalues: {} feature values for n = {n}, p = {p}; {} episode ids; subset {subset:?}",
+            features.len(),
+            episodes.len()
+        )));
+    }
+    let q = subset.len() + 1;
+    let row = |i: usize, buf: &mut Vec<f64>| {
+        buf.clear();
+        buf.push(1.0);
+        buf.extend(subset.iter().map(|&j| features[j * n + i]));
+    };
+    let mut xtx = DMatrix::<f64>::zeros(q, q);
+    let mut xty = DVector::<f64>::zeros(q);
+    let mut buf = Vec::with_capacity(q);
+    for i in 0..n {
+        row(i, &mut buf);
+        let v = DVector::from_column_slice(&buf);
+        xtx.ger(1.0, &v, &v, 1.0);
+        xty.axpy(y[i], &v, 1.0);
+    }
+    let chol = xtx.clone().cholesky().ok_or_else(|| {
+        CausalError::Numerical("cluster-robust test: the design is singular".into())
+    })?;
+    let beta = chol.solve(&xty);
+    let inv = chol.inverse();
+    let mut meat = DMatrix::<f64>::zeros(q, q);
+    let mut score = DVector::<f64>::zeros(q);
+    let mut groups = 0usize;
+    for i in 0..n {
+        if i > 0 && episodes[i] != episodes[i - 1] {
+            meat.ger(1.0, &score, &score, 1.0);
+            score.fill(0.0);
+        }
+        if i == 0 || episodes[i] != episodes[i - 1] {
+            groups += 1;
+        }
+        row(i, &mut buf);
+        let v = DVector::from_column_slice(&buf);
+        let e = y[i] - v.dot(&beta);
+        score.axpy(e, &v, 1.0);
+    }
+    meat.ger(1.0, &score, &score, 1.0);
+    if groups < 2 || n <= q {
+        return Err(CausalError::Data(format!(
+            "cluster-robust test needs >= 2 episodes and n > {q} rows (got {groups} episodes, n = {n})"
+        )));
+    }
+    let g = groups as f64;
+    let factor = g / (g - 1.0) * (n as f64 - 1.0) / (n - q) as f64;
+    let v = &inv * meat * &inv * factor;
+    Ok((1..q)
+        .map(|j| {
+            let se = v[(j, j)].max(0.0).sqrt();
+            if se == 0.0 {
+                if beta[j] == 0.0 { 1.0 } else { 0.0 }
+            } else {
+                statrs::function::erf::erfc((beta[j] / se).abs() / std::f64::consts::SQRT_2)
+            }
+        })
+        .collect())
 }
 
 /// Discounted return-to-go per row: `rtg[row] = Σ_{k≥0} γ^k rewards[row + 1 + k]` over the

@@ -33,8 +33,10 @@ pub use ci::{
     TestKind,
 };
 pub use credit::{
-    DirectCredit, SetMetrics, direct_credit, direct_credit_columns, population_rtg_coefficients,
-    returns_to_go, structural_credit,
+    DirectCredit, HorizonCredit, HorizonScreen, HorizonTest, SetMetrics, cluster_robust_pvalues,
+    default_horizons, direct_credit, direct_credit_columns, direct_credit_default,
+    direct_credit_horizons, population_horizon_coefficients, population_rtg_coefficients,
+    population_rtg_coefficients_feedback, returns_to_go, structural_credit,
 };
 pub use data::{LaggedData, gram};
 pub use dsep::{DsepGraph, DsepResult, Method, check_active_path};

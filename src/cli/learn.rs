@@ -11,7 +11,8 @@ use adacred_causal::credit::SetMetrics;
 use adacred_causal::lasso::StabilityParams;
 use adacred_causal::recover::{compare_masks, render_comparison};
 use adacred_causal::{
-    LassoLearner, LassoParams, MaskLearner, Selection, direct_credit, g_min, structural_credit,
+    LassoLearner, LassoParams, MaskLearner, Selection, direct_credit, direct_credit_default, g_min,
+    structural_credit,
 };
 use adacred_synthetic::Dataset;
 
@@ -32,7 +33,8 @@ pub struct LearnArgs {
     /// best exact-g^min rate over 100 seeds of the default dataset, docs/EXPERIMENTS.md).
     #[arg(long, default_value = "stability")]
     pub select: String,
-    /// Discount of the return-to-go for the direct credit route.
+    /// Discount of the single return-to-go regression (reported next to the multi-horizon
+    /// direct route).
     #[arg(long, default_value_t = 0.5)]
     pub gamma: f64,
     /// Seed of CV folds / stability subsamples.
@@ -75,6 +77,7 @@ pub fn run(args: &LearnArgs) -> Result<()> {
     let structural = structural_credit(&learned.masks);
     let rtg = data.lagged_returns_to_go(args.gamma)?;
     let direct = direct_credit(&lagged, &rtg, &params)?;
+    let horizons = direct_credit_default(&lagged, args.seed)?;
     let truth = data.masks();
     let metrics = truth
         .map(|t| compare_masks(t, &learned.masks))
@@ -93,7 +96,10 @@ pub fn run(args: &LearnArgs) -> Result<()> {
             "metrics": metrics,
             "credit": {
                 "structural": {"latents": structural, "vs_g_min": cmp(&structural)},
-                "direct": {"gamma": args.gamma, "latents": direct.latents, "reward": direct.reward,
+                "direct": {"method": "multi-horizon: L1 (CV min) of r_(t+1+k) on g_t, r_t per k < d, episode-clustered Wald tests, Holm 0.01",
+                           "latents": horizons.latents, "first_horizon": horizons.first_horizon(lagged.d()),
+                           "tests": horizons.tests, "vs_g_min": cmp(&horizons.latents)},
+                "return_to_go": {"gamma": args.gamma, "latents": direct.latents, "reward": direct.reward,
                            "coef_g": direct.coef_g, "lambda": direct.lambda, "vs_g_min": cmp(&direct.latents)},
                 "true_g_min": true_gmin,
             },
@@ -138,7 +144,12 @@ pub fn run(args: &LearnArgs) -> Result<()> {
         verdict(&structural)
     );
     println!(
-        "credit, direct route (L1 regression of the γ = {} return-to-go on g_t, r_t): {:?} {}",
+        "credit, direct route (multi-horizon L1 regressions of r_(t+1+k) on g_t, r_t, clustered Holm 0.01): {:?} {}",
+        horizons.latents,
+        verdict(&horizons.latents)
+    );
+    println!(
+        "credit, single return-to-go regression (γ = {}, λ by --select): {:?} {}",
         args.gamma,
         direct.latents,
         verdict(&direct.latents)

@@ -259,10 +259,10 @@ pub fn run(args: &VerifyArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Lasso (stability selection) masks, the structural credit route (g^min of the learned masks,
-/// a check) and the direct route (L1 regression of the γ = 0.5 return-to-go on g_t, r_t).
-///
-/// The direct route is reported as a *finding*, not a check: its population coefficients
+/// Lasso (stability selection) masks, the structural credit route (g^min of the learned masks)
+/// and the multi-horizon direct route (`direct_credit_default`: per-horizon L1 regressions of
+/// r_{t+1+k} on g_t, r_t screened by episode-clustered tests), both checks; the single
+/// return-to-go regression (γ = 0.5) is printed as a finding: its coefficients
 /// Σ_k γ^k w_grᵀ A^k shrink geometrically along long paths, so at 20k transitions it finds
 /// g^min in about half of the seeds (docs/EXPERIMENTS.md).
 ///
@@ -271,7 +271,9 @@ pub fn run(args: &VerifyArgs) -> anyhow::Result<()> {
 pub fn stage_lasso_credit(ctx: &VerifyContext, out: &mut dyn Write) -> anyhow::Result<Vec<Check>> {
     use adacred_causal::credit::SetMetrics;
     use adacred_causal::recover::{compare_masks, render_comparison};
-    use adacred_causal::{LassoLearner, MaskLearner, direct_credit, g_min, structural_credit};
+    use adacred_causal::{
+        LassoLearner, MaskLearner, direct_credit, direct_credit_default, g_min, structural_credit,
+    };
     let x = ctx.dataset.lagged()?;
     let params = crate::cli::learn::lasso_params("stability", ctx.config.seed)?.check()?;
     let learned = LassoLearner::new(params.clone()).learn(&x)?;
@@ -287,28 +289,59 @@ pub fn stage_lasso_credit(ctx: &VerifyContext, out: &mut dyn Write) -> anyhow::R
     }
     let gm = g_min(truth);
     let structural = structural_credit(&learned.masks);
+    writeln!(
+        out,
+        "credit, structural route: {structural:?}; true g^min {gm:?}"
+    )?;
+    let horizons = direct_credit_default(&x, ctx.config.seed)?;
+    let first = horizons.first_horizon(x.d());
+    let hm = SetMetrics::compare(&horizons.latents, &gm);
+    writeln!(
+        out,
+        "credit, direct route ({} horizons r_(t+1+k) on g_t, r_t; clustered Holm α = 0.01): {:?} (precision {:.2}, recall {:.2})",
+        horizons.per_horizon.len(),
+        horizons.latents,
+        hm.precision,
+        hm.recall
+    )?;
+    let firsts: Vec<String> = first
+        .iter()
+        .enumerate()
+        .filter_map(|(i, f)| f.map(|k| format!("g{i}@k={k}")))
+        .collect();
+    writeln!(
+        out,
+        "  first horizon each latent enters: {}",
+        firsts.join(" ")
+    )?;
     let gamma = 0.5;
     let rtg = ctx.dataset.lagged_returns_to_go(gamma)?;
     let direct = direct_credit(&x, &rtg, &params)?;
     let dm = SetMetrics::compare(&direct.latents, &gm);
     writeln!(
         out,
-        "credit, structural route: {structural:?}; true g^min {gm:?}"
-    )?;
-    writeln!(
-        out,
-        "credit, direct route (γ = {gamma}): {:?} — finding, not a check: {} (precision {:.2}, recall {:.2}); \
+        "credit, single return-to-go regression (γ = {gamma}): {:?} — finding, not a check: {} (precision {:.2}, recall {:.2}); \
          its coefficients shrink as γ^k along paths of length k (docs/EXPERIMENTS.md)",
         direct.latents,
         if dm.exact { "= g^min" } else { "≠ g^min" },
         dm.precision,
         dm.recall
     )?;
-    Ok(vec![Check::new(
-        "credit mask (structural route, Lasso masks) = g^min",
-        structural == gm,
-        format!("{structural:?} vs {gm:?}; Lasso SHD {}", m.shd),
-    )])
+    Ok(vec![
+        Check::new(
+            "credit mask (structural route, Lasso masks) = g^min",
+            structural == gm,
+            format!("{structural:?} vs {gm:?}; Lasso SHD {}", m.shd),
+        ),
+        Check::new(
+            "credit mask (direct route, multi-horizon) = g^min",
+            horizons.latents == gm,
+            format!(
+                "{:?} vs {gm:?}; precision {:.2}, recall {:.2}",
+                horizons.latents, hm.precision, hm.recall
+            ),
+        ),
+    ])
 }
 
 /// The error `verify` returns when a check fails (the CLI maps it to exit code 1).
