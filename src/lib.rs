@@ -5,7 +5,8 @@
 //! - [`causal`]: vocabulary (variables, masks, lagged data), graphs, d-separation, oracles,
 //!   CI tests, structure recovery, sparse learners;
 //! - [`synthetic`]: the latent-MDP generator with known masks;
-//! - [`model`]: the AdaCred transformer and baselines (candle).
+//! - [`model`]: the AdaCred transformer and baselines (candle);
+//! - [`verify`] / [`report`]: the stages of `adacred verify` and its report directory.
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
 
@@ -15,7 +16,9 @@ pub use adacred_synthetic as synthetic;
 
 pub mod errata;
 pub mod plot;
+pub mod report;
 pub mod sweep;
+pub mod verify;
 
 use std::io::Write;
 use std::path::Path;

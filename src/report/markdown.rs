@@ -1,0 +1,110 @@
+//! `report.md`: the human-readable verify report (checks, findings, figures, stage texts,
+//! timings).
+
+use crate::verify::{Report, STAGES, Verdict};
+
+fn cell(s: &str) -> String {
+    s.replace('|', "\\|").replace('\n', " ")
+}
+
+fn figure_caption(name: &str) -> String {
+    match name {
+        "fullci_pvalues.svg" => "FullCI: −log10 p-value of every test (true edges outlined)".into(),
+        "credit.svg" => "credit routes per latent (g^min shaded)".into(),
+        "e1_witness.svg" => "E1 witness on the unrolled DBN".into(),
+        "e1_witness.dot" => "E1 witness as Graphviz DOT".into(),
+        n => match n
+            .strip_prefix("masks_")
+            .and_then(|m| m.strip_suffix(".svg"))
+        {
+            Some(m) => format!("masks, {m}: true vs recovered per block"),
+            None => n.into(),
+        },
+    }
+}
+
+/// Renders `report.md` (figure links relative to the report directory).
+pub(super) fn render(report: &Report, figures: &[String]) -> String {
+    let mut s = String::from("# adacred verify report\n\n");
+    let description = report.input["description"].as_str().unwrap_or("?");
+    let failed = report.failed();
+    let skipped = report.count(Verdict::Skipped);
+    s.push_str(&format!(
+        "Input: {description}.\n\n**{} of {} checks hold**{}{} — exit code {}.\n\n",
+        report.count(Verdict::Pass),
+        report.checks.len() - skipped,
+        if skipped > 0 {
+            format!(", {skipped} skipped (no truth)")
+        } else {
+            String::new()
+        },
+        if failed > 0 {
+            format!(", **{failed} failed**")
+        } else {
+            String::new()
+        },
+        if failed > 0 { 1 } else { 0 }
+    ));
+    s.push_str("## Checks\n\n| | claim | the number behind it |\n|---|---|---|\n");
+    for c in &report.checks {
+        s.push_str(&format!(
+            "| {} | {} | {} |\n",
+            c.verdict.mark(),
+            cell(&c.claim),
+            cell(&c.detail)
+        ));
+    }
+    if !report.findings.is_empty() {
+        s.push_str(
+            "\n## Findings (measured and reported; they never fail the run)\n\n| | finding | numbers |\n|---|---|---|\n",
+        );
+        for f in &report.findings {
+            let mark = match f.holds {
+                Some(true) => "✓",
+                Some(false) => "✗",
+                None => "–",
+            };
+            s.push_str(&format!(
+                "| {mark} | {} | {} |\n",
+                cell(&f.claim),
+                cell(&f.detail)
+            ));
+        }
+    }
+    if !figures.is_empty() {
+        s.push_str("\n## Figures\n\n");
+        for f in figures {
+            let caption = figure_caption(f);
+            if f.ends_with(".svg") {
+                s.push_str(&format!("### {caption}\n\n![{caption}]({f})\n\n"));
+            } else {
+                s.push_str(&format!("- [{caption}]({f})\n\n"));
+            }
+        }
+    }
+    s.push_str("## Stages\n");
+    for (key, title) in STAGES {
+        let secs = report
+            .timings
+            .iter()
+            .find(|(k, _)| k == key)
+            .map_or(0.0, |(_, t)| *t);
+        let text = report
+            .text
+            .iter()
+            .find(|(k, _)| k == key)
+            .map_or("", |(_, t)| t.as_str());
+        s.push_str(&format!(
+            "\n### {title} ({secs:.3} s)\n\n```text\n{}```\n",
+            text
+        ));
+    }
+    s.push_str("\n## Timings (wall clock, this run)\n\n| stage | seconds |\n|---|---|\n");
+    for (k, t) in &report.timings {
+        s.push_str(&format!("| {k} | {t:.3} |\n"));
+    }
+    let total: f64 = report.timings.iter().map(|(_, t)| t).sum();
+    s.push_str(&format!("| total | {total:.3} |\n\n"));
+    s.push_str("Machine-readable: [`report.json`](report.json).\n");
+    s
+}

@@ -1,0 +1,182 @@
+//! What `adacred verify` runs on: the embedded default, a generator config file, or a dataset
+//! directory written by `adacred generate` (with or without its truth).
+
+use std::path::{Path, PathBuf};
+
+use adacred_causal::Masks;
+use adacred_synthetic::{Dataset, Generator, GeneratorConfig, Weights};
+use anyhow::{Context, Result};
+use serde::Serialize;
+
+/// Where the dataset came from.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum Source {
+    /// The embedded default config (`adacred generate --print-default-config`) with a seed.
+    Default,
+    /// A generator config file (JSON, or TOML by the `.toml` extension).
+    Config {
+        /// The file.
+        path: PathBuf,
+    },
+    /// A dataset directory (or trajectories file) as written by `adacred generate`.
+    Data {
+        /// The directory.
+        path: PathBuf,
+    },
+}
+
+/// The dataset, its truth where known, and the seed of every randomized learner.
+#[derive(Debug, Clone)]
+pub struct Input {
+    /// Where it came from.
+    pub source: Source,
+    /// The generator config (absent for a dataset directory without `config.json`).
+    pub config: Option<GeneratorConfig>,
+    /// The trajectories.
+    pub dataset: Dataset,
+    /// The true masks (absent for a dataset directory without `masks.json`: checks that need
+    /// the truth are then reported as skipped).
+    pub masks: Option<Masks>,
+    /// The true weights (absent without `weights.json`).
+    pub weights: Option<Weights>,
+    /// Seed of stability subsamples, CV folds and the world model's initialization.
+    pub seed: u64,
+}
+
+impl Input {
+    fn generated(source: Source, config: GeneratorConfig) -> Result<Input> {
+        let generator = Generator::new(&config)?;
+        let dataset = generator.generate()?;
+        Ok(Input {
+            source,
+            seed: config.seed,
+            masks: Some(generator.masks().clone()),
+            weights: Some(generator.weights().clone()),
+            config: Some(config),
+            dataset,
+        })
+    }
+
+    /// The embedded default config with `seed`, generated.
+    ///
+    /// ```no_run
+    /// let input = adacred::verify::Input::default_with_seed(0).unwrap();
+    /// assert_eq!(input.dataset.d(), 10);
+    /// ```
+    ///
+    /// # Errors
+    /// Generator errors (none for the embedded default).
+    pub fn default_with_seed(seed: u64) -> Result<Input> {
+        Input::generated(
+            Source::Default,
+            GeneratorConfig {
+                seed,
+                ..GeneratorConfig::default()
+            },
+        )
+    }
+
+    /// A generator config file (`.toml` is TOML, anything else JSON; the schema of
+    /// `adacred generate --print-default-config`), generated; `seed` overrides its `seed`.
+    ///
+    /// # Errors
+    /// Unreadable file, syntax errors, unknown fields or out-of-range values — the message names
+    /// the file and the field.
+    pub fn from_config_file(path: &Path, seed: Option<u64>) -> Result<Input> {
+        let mut config = read_config(path)?;
+        if let Some(s) = seed {
+            config.seed = s;
+        }
+        Input::generated(
+            Source::Config {
+                path: path.to_path_buf(),
+            },
+            config,
+        )
+        .with_context(|| format!("generating from config file {}", path.display()))
+    }
+
+    /// A dataset directory written by `adacred generate` (or a bare trajectories CSV / NPY).
+    /// The truth is its `masks.json` / `weights.json` when present. The learners' seed is
+    /// `seed`, else the seed of its `config.json`, else 0 — so the directory of a generated
+    /// default reproduces the default's run.
+    ///
+    /// # Errors
+    /// Every reading / validation error, naming the offending file.
+    pub fn from_data(path: &Path, seed: Option<u64>) -> Result<Input> {
+        if path.is_dir() {
+            // validate the config here so that its errors name the file (the reader's
+            // validation error names only the field)
+            let cfg = path.join(adacred_synthetic::io::dir::names::CONFIG);
+            if cfg.exists() {
+                read_config(&cfg)?;
+            }
+        }
+        let dataset = Dataset::load(path).map_err(|e| {
+            let msg = e.to_string();
+            let names_a_file = msg.contains(&path.display().to_string());
+            let err = anyhow::Error::new(e);
+            if names_a_file {
+                err.context(format!("reading dataset {}", path.display()))
+            } else {
+                // e.g. masks.json and the trajectories disagree on d or m
+                err.context(format!(
+                    "reading dataset {}: its files ({}, {}, {}) disagree",
+                    path.display(),
+                    adacred_synthetic::io::dir::names::MASKS,
+                    adacred_synthetic::io::dir::names::WEIGHTS,
+                    adacred_synthetic::io::dir::names::CSV
+                ))
+            }
+        })?;
+        let config = dataset.config().cloned();
+        Ok(Input {
+            source: Source::Data {
+                path: path.to_path_buf(),
+            },
+            seed: seed.or(config.as_ref().map(|c| c.seed)).unwrap_or(0),
+            masks: dataset.masks().cloned(),
+            weights: dataset.weights().cloned(),
+            config,
+            dataset,
+        })
+    }
+
+    /// One line: what the run is on.
+    pub fn describe(&self) -> String {
+        match &self.source {
+            Source::Default => format!("embedded default dataset (seed {})", self.seed),
+            Source::Config { path } => {
+                format!("config {} (seed {})", path.display(), self.seed)
+            }
+            Source::Data { path } => format!(
+                "dataset {} ({}; learner seed {})",
+                path.display(),
+                if self.masks.is_some() {
+                    "truth from its masks.json"
+                } else {
+                    "no masks.json: checks that need the truth are skipped"
+                },
+                self.seed
+            ),
+        }
+    }
+}
+
+/// Reads and validates a generator config file (JSON, or TOML for `.toml`).
+///
+/// # Errors
+/// I/O, syntax, unknown fields, out-of-range values; the message names the file and the field.
+pub fn read_config(path: &Path) -> Result<GeneratorConfig> {
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("reading config file {}", path.display()))?;
+    let json = if path.extension().is_some_and(|e| e == "toml") {
+        let t: toml::Table = toml::from_str(&text)
+            .with_context(|| format!("config file {}: TOML syntax", path.display()))?;
+        serde_json::to_string(&t)?
+    } else {
+        text
+    };
+    GeneratorConfig::from_json(&json).with_context(|| format!("config file {}", path.display()))
+}

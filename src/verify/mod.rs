@@ -1,0 +1,310 @@
+//! `adacred verify`, the library side: a fixed sequence of stages on one dataset, each printing a
+//! section, recording its data for `report.json` and ending in checks (✓ / ✗ / skipped, each
+//! with the number behind it) and findings (measured, reported, never failing the run).
+//!
+//! Stages ([`STAGES`]): the true structure and corrected Theorem 1 on the unrolled DBN → the
+//! dataset → FullCI recovery (corrected Theorem 2) → Lasso masks (stability selection) → masked
+//! world-model masks (reduced budget, [`world_model_config`]) → both credit routes → the errata
+//! summary. The CLI (`src/cli/verify.rs`) builds the [`Input`], calls [`verify`] and writes the
+//! report directory with [`crate::report::write_report`].
+//!
+//! A check that needs the truth (masks.json) is [`Verdict::Skipped`] when the dataset has none;
+//! skipped checks do not fail the run.
+
+mod input;
+mod stages;
+
+pub use input::{Input, Source, read_config};
+pub use stages::world_model_config;
+
+use std::io::Write;
+use std::time::Instant;
+
+use adacred_causal::Masks;
+use adacred_causal::recover::EdgeMatrix;
+use anyhow::Result;
+use serde::Serialize;
+use serde_json::Value;
+
+use crate::errata::Erratum;
+
+/// Version tag of the `report.json` layout.
+pub const REPORT_SCHEMA: &str = "adacred-verify/1";
+
+/// The outcome of one check.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Verdict {
+    /// The claim holds.
+    Pass,
+    /// The claim fails (the run exits with code 1).
+    Fail,
+    /// The claim could not be checked (no truth); does not fail the run.
+    Skipped,
+}
+
+impl Verdict {
+    /// `✓`, `✗` or `–`.
+    pub fn mark(self) -> &'static str {
+        match self {
+            Verdict::Pass => "✓",
+            Verdict::Fail => "✗",
+            Verdict::Skipped => "–",
+        }
+    }
+
+    fn from_bool(ok: bool) -> Self {
+        if ok { Verdict::Pass } else { Verdict::Fail }
+    }
+}
+
+/// A verdict on one claim: what is claimed, the outcome, and the number(s) behind it.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Check {
+    /// Stable identifier (`theorem1`, `fullci_exact`, `errata_E1`, …).
+    pub id: String,
+    /// Key of the stage that made it.
+    pub stage: &'static str,
+    /// What is claimed.
+    pub claim: String,
+    /// The outcome.
+    pub verdict: Verdict,
+    /// The number(s) behind the verdict (or why it was skipped).
+    pub detail: String,
+}
+
+impl Check {
+    fn new(
+        id: impl Into<String>,
+        stage: &'static str,
+        claim: impl Into<String>,
+        passed: bool,
+        detail: impl Into<String>,
+    ) -> Self {
+        Check {
+            id: id.into(),
+            stage,
+            claim: claim.into(),
+            verdict: Verdict::from_bool(passed),
+            detail: detail.into(),
+        }
+    }
+
+    fn skipped(id: impl Into<String>, stage: &'static str, claim: impl Into<String>) -> Self {
+        Check {
+            id: id.into(),
+            stage,
+            claim: claim.into(),
+            verdict: Verdict::Skipped,
+            detail: "skipped: the dataset has no masks.json (no truth)".into(),
+        }
+    }
+
+    /// `✓ claim  (detail)`.
+    pub fn line(&self) -> String {
+        format!("{} {}  ({})", self.verdict.mark(), self.claim, self.detail)
+    }
+}
+
+/// A measured claim that is reported but never fails the run (e.g. a learner that is not exact
+/// on every seed of the default).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Finding {
+    /// Stable identifier.
+    pub id: String,
+    /// Key of the stage that made it.
+    pub stage: &'static str,
+    /// What was measured.
+    pub claim: String,
+    /// Whether it held (`None` without a truth to compare with).
+    pub holds: Option<bool>,
+    /// The numbers.
+    pub detail: String,
+}
+
+impl Finding {
+    /// `✓ claim — finding, not a check  (detail)`.
+    pub fn line(&self) -> String {
+        let mark = match self.holds {
+            Some(true) => "✓",
+            Some(false) => "✗",
+            None => "–",
+        };
+        format!(
+            "{mark} {} — finding, not a check  ({})",
+            self.claim, self.detail
+        )
+    }
+}
+
+/// One credit route's result, per latent, for the credit figure.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct CreditRoute {
+    /// Route name (`structural (Lasso)`, `direct (multi-horizon)`, …).
+    pub name: String,
+    /// Whether it is a check (true) or a finding (false).
+    pub checked: bool,
+    /// The credit mask: selected latents.
+    pub latents: Vec<usize>,
+    /// A score per latent in [0, 1] where the route has one (selection probability,
+    /// 1 − smallest adjusted p-value, …); `None` for pure selections.
+    pub scores: Option<Vec<f64>>,
+    /// What the score is.
+    pub score_kind: String,
+}
+
+/// Typed results the figures are drawn from (the same numbers are in [`Report::sections`]).
+#[derive(Debug, Clone, Default)]
+pub struct Artifacts {
+    /// Latents d.
+    pub d: usize,
+    /// Action dimensions m.
+    pub m: usize,
+    /// The true masks, if known.
+    pub truth: Option<Masks>,
+    /// The true g^min, if known.
+    pub g_min: Option<Vec<usize>>,
+    /// Recovered masks per method (`fullci`, `lasso`, `world_model`), in stage order.
+    pub recovered: Vec<(String, Masks)>,
+    /// FullCI raw p-values (rows = targets g_0..g_{d-1}, r; columns = L_{t-1}).
+    pub fullci_p_values: Option<EdgeMatrix>,
+    /// FullCI decision level α.
+    pub fullci_alpha: f64,
+    /// Every credit route.
+    pub credit: Vec<CreditRoute>,
+    /// The E1 witness (reward feedback), if its demonstration holds.
+    pub e1: Option<Erratum>,
+}
+
+/// Stage keys and titles, in order.
+pub const STAGES: &[(&str, &str)] = &[
+    ("truth", "true structure and corrected Theorem 1"),
+    ("dataset", "dataset"),
+    ("fullci", "structure recovery (FullCI, corrected Theorem 2)"),
+    ("lasso", "Lasso masks (paper J_reg, stability selection)"),
+    (
+        "world_model",
+        "masked world-model masks (paper J_reg, nonlinear, reduced budget)",
+    ),
+    ("credit", "credit routes (Theorem 1)"),
+    ("errata", "errata E1–E6 (live counterexamples)"),
+];
+
+/// Everything a verify run found.
+#[derive(Debug, Clone)]
+pub struct Report {
+    /// What it ran on.
+    pub input: Value,
+    /// Each stage's data for `report.json`, keyed as in [`STAGES`].
+    pub sections: Vec<(&'static str, Value)>,
+    /// Every check, in stage order.
+    pub checks: Vec<Check>,
+    /// Every finding, in stage order.
+    pub findings: Vec<Finding>,
+    /// Wall time per stage in seconds (`input` = generating or loading; `figures` = drawing
+    /// and writing the figures, added by [`crate::report::write_report`]).
+    pub timings: Vec<(String, f64)>,
+    /// Typed data of the figures.
+    pub artifacts: Artifacts,
+    /// The printed text of every stage, by key.
+    pub text: Vec<(&'static str, String)>,
+}
+
+impl Report {
+    /// Number of failed checks.
+    pub fn failed(&self) -> usize {
+        self.count(Verdict::Fail)
+    }
+
+    /// Number of checks with `verdict`.
+    pub fn count(&self, verdict: Verdict) -> usize {
+        self.checks.iter().filter(|c| c.verdict == verdict).count()
+    }
+
+    /// The section of `key` (`Value::Null` if absent).
+    pub fn section(&self, key: &str) -> &Value {
+        self.sections
+            .iter()
+            .find(|(k, _)| *k == key)
+            .map_or(&Value::Null, |(_, v)| v)
+    }
+
+    /// The verdict lines as printed at the end of the run.
+    pub fn verdict_text(&self) -> String {
+        let mut s = String::new();
+        for c in &self.checks {
+            s.push_str(&c.line());
+            s.push('\n');
+        }
+        let skipped = self.count(Verdict::Skipped);
+        s.push_str(&format!(
+            "{} of {} checks hold{}\n",
+            self.count(Verdict::Pass),
+            self.checks.len() - skipped,
+            if skipped > 0 {
+                format!(" ({skipped} skipped: no truth)")
+            } else {
+                String::new()
+            }
+        ));
+        s
+    }
+
+    /// The findings lines.
+    pub fn findings_text(&self) -> String {
+        self.findings.iter().map(|f| f.line() + "\n").collect()
+    }
+}
+
+/// Runs every stage on `input`, printing each section to `out` as it finishes.
+/// `input_seconds` is the time it took to build the input (recorded as the `input` timing).
+///
+/// # Errors
+/// Write errors, and errors of the library calls (invalid data for a learner, numerical
+/// failures) — a failing *claim* is a [`Verdict::Fail`], not an error.
+pub fn verify(input: &Input, input_seconds: f64, out: &mut dyn Write) -> Result<Report> {
+    let lagged = input.dataset.lagged()?;
+    let mut state = stages::State::new(input, lagged);
+    let mut report = Report {
+        input: serde_json::json!({
+            "source": input.source,
+            "description": input.describe(),
+            "seed": input.seed,
+            "config": input.config,
+        }),
+        sections: Vec::new(),
+        checks: Vec::new(),
+        findings: Vec::new(),
+        timings: vec![("input".into(), input_seconds)],
+        artifacts: Artifacts {
+            d: input.dataset.d(),
+            m: input.dataset.m(),
+            truth: input.masks.clone(),
+            g_min: input.masks.as_ref().map(adacred_causal::g_min),
+            ..Artifacts::default()
+        },
+        text: Vec::new(),
+    };
+    writeln!(out, "adacred verify: {}", input.describe())?;
+    for (key, title) in STAGES {
+        writeln!(out, "\n== {title} ==")?;
+        let start = Instant::now();
+        let mut text = Vec::new();
+        let stage_out = state.run(key, &mut text, &mut report.artifacts)?;
+        report
+            .timings
+            .push(((*key).to_string(), start.elapsed().as_secs_f64()));
+        out.write_all(&text)?;
+        report.text.push((key, String::from_utf8(text)?));
+        report.sections.push((key, stage_out.data));
+        report.checks.extend(stage_out.checks);
+        report.findings.extend(stage_out.findings);
+    }
+    if !report.findings.is_empty() {
+        writeln!(out, "\n== findings (reported, never failing the run) ==")?;
+        write!(out, "{}", report.findings_text())?;
+    }
+    writeln!(out, "\n== verdicts ==")?;
+    write!(out, "{}", report.verdict_text())?;
+    Ok(report)
+}
