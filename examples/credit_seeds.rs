@@ -13,7 +13,7 @@
 use adacred::causal::recover::{FullCiParams, compare_masks, full_ci};
 use adacred::causal::{
     FisherZ, HorizonScreen, LassoLearner, LassoParams, MaskLearner, Selection, direct_credit,
-    direct_credit_horizons, g_min,
+    direct_credit_default, direct_credit_horizons, g_min,
 };
 use adacred::synthetic::{Generator, GeneratorConfig};
 use clap::Parser;
@@ -112,13 +112,17 @@ fn main() -> anyhow::Result<()> {
                 &cvmin,
                 HorizonScreen::LassoThenCluster { alpha: args.alpha },
             )?;
-            let h_ols = direct_credit_horizons(
-                &x,
-                args.horizons,
-                &bic,
-                HorizonScreen::OlsCluster { alpha: args.alpha },
-            )?;
-            let hm = h_lasso.metrics(truth);
+            let h_ols = if args.horizons == x.d() && args.alpha == 0.01 {
+                direct_credit_default(&x, seed)?
+            } else {
+                direct_credit_horizons(
+                    &x,
+                    args.horizons,
+                    &cvmin,
+                    HorizonScreen::JointCluster { alpha: args.alpha },
+                )?
+            };
+            let hm = h_ols.metrics(truth);
             Ok(Tally {
                 fullci_exact: mf.exact as u32,
                 fullci_gmin: mf.g_min_exact as u32,
@@ -171,12 +175,12 @@ fn main() -> anyhow::Result<()> {
         args.gamma, t.direct_cv_gmin
     );
     println!(
-        "| direct route (default): {} horizons r_(t+1+k), L1 with CV-min λ, clustered Wald + Holm α = {} (seeds with a false positive: {}, a false negative: {}) | — | {}/{n} |",
-        args.horizons, args.alpha, t.horizon_fp, t.horizon_fn, t.horizon_gmin
+        "| direct route, {} horizons r_(t+1+k), L1 with CV-min λ, one clustered Wald test per (horizon, latent) + Holm α = {} | — | {}/{n} |",
+        args.horizons, args.alpha, t.horizon_gmin
     );
     println!(
-        "| direct route, {} horizons, full OLS (no L1 stage), clustered Wald + Holm α = {} | — | {}/{n} |",
-        args.horizons, args.alpha, t.horizon_ols_gmin
+        "| direct route (default = verify at H = d, α = 0.01): {} horizons, L1 CV-min, joint clustered Wald per latent + Holm α = {} (seeds with a false positive: {}, a false negative: {}) | — | {}/{n} |",
+        args.horizons, args.alpha, t.horizon_fp, t.horizon_fn, t.horizon_ols_gmin
     );
     Ok(())
 }

@@ -10,7 +10,8 @@
 //!   = w_grᵀ (I − γA)⁻¹ g_t (r_t has coefficient 0), so the population support is g^min up to
 //!   exact cancellations; [`population_rtg_coefficients`] computes it.
 //! - **Multi-horizon direct route**: one L1 regression per horizon of r_{t+1+k} on (g_t, r_t),
-//!   k < H, screened by episode-clustered Wald tests with Holm; the credit mask is the union,
+//!   k < H, screened by episode-clustered (joint) Wald tests with Holm; the credit mask is the
+//!   selected latents,
 //!   [`direct_credit_horizons`]. It removes the γ^k shrinkage that makes the RTG regression
 //!   miss distant ancestors of r (the default in `verify` and `learn-masks`).
 //! - [`SetMetrics`]: exact match, precision, recall of an estimated set against the truth.
@@ -287,7 +288,9 @@ pub fn direct_credit_horizons(
             allowed: "1 <= horizons <= 1000".into(),
         });
     }
-    if let HorizonScreen::LassoThenCluster { alpha } | HorizonScreen::OlsCluster { alpha } = screen
+    if let HorizonScreen::LassoThenCluster { alpha }
+    | HorizonScreen::OlsCluster { alpha }
+    | HorizonScreen::JointCluster { alpha } = screen
         && !(alpha > 0.0 && alpha < 1.0)
     {
         return Err(CausalError::InvalidParam {
@@ -315,6 +318,7 @@ pub fn direct_credit_horizons(
     let mut union = Vec::new();
     let mut warnings = Vec::new();
     let mut tests: Vec<HorizonTest> = Vec::new();
+    let mut joint_support = vec![false; tags.len()];
     for k in 0..horizons {
         let rows: Vec<usize> = (0..n)
             .filter(|&i| i + 1 + k < n && episodes[i + 1 + k] == episodes[i])
@@ -339,13 +343,19 @@ pub fn direct_credit_horizons(
                 (0..tags.len()).filter(|&j| fit.fit.selected[j]).collect()
             }
             HorizonScreen::OlsCluster { .. } => (0..tags.len()).collect(),
+            HorizonScreen::JointCluster { .. } => {
+                for (j, sel) in fit.fit.selected.iter().enumerate() {
+                    joint_support[j] |= *sel;
+                }
+                Vec::new()
+            }
         };
         if !subset.is_empty() {
             let pv = cluster_robust_pvalues(&x, tags.len(), &y, &ep, &subset)?;
             for (j, p) in subset.iter().zip(pv) {
                 if let Node::Latent(i) = tags[*j].node {
                     tests.push(HorizonTest {
-                        horizon: k,
+                        horizon: Some(k),
                         latent: i,
                         p,
                         p_adjusted: 1.0,
@@ -359,7 +369,46 @@ pub fn direct_credit_horizons(
         }
         per_horizon.push((k, fit));
     }
-    if let HorizonScreen::LassoThenCluster { alpha } | HorizonScreen::OlsCluster { alpha } = screen
+    if let HorizonScreen::JointCluster { .. } = screen {
+        // common rows: usable at every fitted horizon (episodes are contiguous)
+        let hmax = per_horizon.last().map_or(0, |(k, _)| *k);
+        let rows: Vec<usize> = (0..n)
+            .filter(|&i| i + 1 + hmax < n && episodes[i + 1 + hmax] == episodes[i])
+            .collect();
+        let subset: Vec<usize> = (0..tags.len())
+            .filter(|&j| joint_support[j] && tags[j].is_latent())
+            .collect();
+        if !subset.is_empty() && rows.len() > subset.len() + 1 {
+            let mut x = Vec::with_capacity(rows.len() * cols.len());
+            for c in &cols {
+                x.extend(rows.iter().map(|&i| c[i]));
+            }
+            let ks: Vec<usize> = per_horizon.iter().map(|(k, _)| *k).collect();
+            let ys: Vec<Vec<f64>> = ks
+                .iter()
+                .map(|k| rows.iter().map(|&i| r0[i + 1 + k]).collect())
+                .collect();
+            let ep: Vec<u32> = rows.iter().map(|&i| episodes[i]).collect();
+            // the refit keeps every latent any horizon selected, plus r_t
+            let mut design: Vec<usize> = subset.clone();
+            design.push(tags.len() - 1);
+            let pv = joint_cluster_pvalues(&x, tags.len(), &ys, &ep, &design)?;
+            for (j, p) in subset.iter().zip(pv) {
+                if let Node::Latent(i) = tags[*j].node {
+                    tests.push(HorizonTest {
+                        horizon: None,
+                        latent: i,
+                        p,
+                        p_adjusted: 1.0,
+                        selected: false,
+                    });
+                }
+            }
+        }
+    }
+    if let HorizonScreen::LassoThenCluster { alpha }
+    | HorizonScreen::OlsCluster { alpha }
+    | HorizonScreen::JointCluster { alpha } = screen
     {
         let p: Vec<f64> = tests.iter().map(|t| t.p).collect();
         if !p.is_empty() {
@@ -386,8 +435,8 @@ pub fn direct_credit_horizons(
 /// One episode-clustered Wald test of the multi-horizon direct route.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct HorizonTest {
-    /// Horizon k (target r_{t+1+k}).
-    pub horizon: usize,
+    /// Horizon k (target r_{t+1+k}); `None` for a joint test over all horizons.
+    pub horizon: Option<usize>,
     /// Latent index i (feature g_{i,t}).
     pub latent: usize,
     /// Raw two-sided p-value.
@@ -414,6 +463,14 @@ pub enum HorizonScreen {
         /// Family-wise level.
         alpha: f64,
     },
+    /// Lasso per horizon; the union of the supports is refit by OLS on every horizon (common
+    /// rows), and each latent of the union gets one joint episode-clustered Wald test of
+    /// β_{0,i} = … = β_{H−1,i} = 0 (χ²_H); Holm over the latents at `alpha`.
+    /// A distant ancestor's signal is spread over many horizons, and the joint test adds it up.
+    JointCluster {
+        /// Family-wise level.
+        alpha: f64,
+    },
 }
 
 /// Default horizon count of the multi-horizon route: H = d (a simple path of g→g edges has at
@@ -424,11 +481,14 @@ pub fn default_horizons(d: usize) -> usize {
 
 /// The multi-horizon direct route with the project's defaults, as `verify` and `learn-masks`
 /// run it: H = [`default_horizons`], λ per horizon by 5-fold cross-validation by episode at the
-/// CV minimum (a liberal screen: it rarely drops a relevant latent, which would bias the refit),
-/// then [`HorizonScreen::LassoThenCluster`] at family-wise α = 0.01. Why 0.01: an exact-match
-/// rate ≥ 95% leaves ≤ 5% of seeds for every failure, and α bounds the false-positive share
-/// alone, so it must sit well below 0.05 (at 0.05: 95/100 and 93/100 on seeds 0–99 and
-/// 100–199; at 0.01: 95/100 and 97/100, docs/EXPERIMENTS.md).
+/// CV minimum (a liberal screen: it rarely drops a relevant latent, which would bias the
+/// refit), then [`HorizonScreen::JointCluster`] at family-wise α = 0.01.
+///
+/// Why the joint test: a latent L hops from r has signal at every horizon k ≥ L, and one
+/// χ²_H test per latent adds it up instead of splitting α over d·H single tests. Why α = 0.01:
+/// an exact-match rate ≥ 95% leaves ≤ 5% of seeds for every failure, and α bounds the
+/// false-positive share alone, so it must sit well below 0.05. Measured exact g^min rates on
+/// the default dataset are in docs/EXPERIMENTS.md.
 ///
 /// # Errors
 /// As [`direct_credit_horizons`].
@@ -444,7 +504,7 @@ pub fn direct_credit_default(data: &LaggedData, seed: u64) -> Result<HorizonCred
         data,
         default_horizons(data.d()),
         &params,
-        HorizonScreen::LassoThenCluster { alpha: 0.01 },
+        HorizonScreen::JointCluster { alpha: 0.01 },
     )
 }
 
@@ -483,7 +543,19 @@ impl HorizonCredit {
             self.tests
                 .iter()
                 .filter(|t| t.selected)
-                .for_each(|t| mark(t.horizon, t.latent));
+                .for_each(|t| match t.horizon {
+                    Some(k) => mark(k, t.latent),
+                    // joint test: the first horizon whose Lasso selected the latent
+                    None => {
+                        if let Some((k, _)) = self
+                            .per_horizon
+                            .iter()
+                            .find(|(_, f)| f.latents.contains(&t.latent))
+                        {
+                            mark(*k, t.latent)
+                        }
+                    }
+                });
         }
         out
     }
@@ -608,6 +680,97 @@ pub fn cluster_robust_pvalues(
             }
         })
         .collect())
+}
+
+/// Joint Wald p-values, one per latent position of `subset` (all entries of `subset` are the
+/// design; p-values are returned for every entry), of H0: its coefficients in the OLS fits of
+/// every target in `ys` on (1, subset) are all zero, with the episode-clustered covariance of
+/// the stacked coefficients (Liang & Zeger 1986, CR1 factor); W ~ χ²_H under H0.
+///
+/// # Errors
+/// As [`cluster_robust_pvalues`]; [`CausalError::Numerical`] if a latent's H × H clustered
+/// covariance is singular (H ≥ number of episodes, or a constant target).
+pub fn joint_cluster_pvalues(
+    features: &[f64],
+    p: usize,
+    ys: &[Vec<f64>],
+    episodes: &[u32],
+    subset: &[usize],
+) -> Result<Vec<f64>> {
+    use statrs::distribution::{ChiSquared, ContinuousCDF};
+    let n = episodes.len();
+    let h = ys.len();
+    if h == 0
+        || features.len() != n * p
+        || ys.iter().any(|y| y.len() != n)
+        || subset.iter().any(|&j| j >= p)
+    {
+        return Err(CausalError::Data(format!(
+            "joint_cluster_pvalues: {} feature values for n = {n}, p = {p}; {h} targets; subset {subset:?}",
+            features.len()
+        )));
+    }
+    let q = subset.len() + 1;
+    let x = DMatrix::from_fn(n, q, |i, c| {
+        if c == 0 {
+            1.0
+        } else {
+            features[subset[c - 1] * n + i]
+        }
+    });
+    let y = DMatrix::from_fn(n, h, |i, k| ys[k][i]);
+    let xtx = x.tr_mul(&x);
+    let chol = xtx.cholesky().ok_or_else(|| {
+        CausalError::Numerical("joint clustered test: the design is singular".into())
+    })?;
+    let beta = chol.solve(&x.tr_mul(&y)); // q × h
+    let resid = &y - &x * &beta; // n × h
+    let inv = chol.inverse();
+    // per-cluster influence Ψ_c = (XᵀX)⁻¹ X_cᵀ E_c (q × h); V_j = Σ_c Ψ_c[j,:]ᵀ Ψ_c[j,:]
+    let mut v: Vec<DMatrix<f64>> = vec![DMatrix::zeros(h, h); q];
+    let mut groups = 0usize;
+    let mut start = 0;
+    while start < n {
+        let mut end = start + 1;
+        while end < n && episodes[end] == episodes[start] {
+            end += 1;
+        }
+        groups += 1;
+        let s = x
+            .rows(start, end - start)
+            .tr_mul(&resid.rows(start, end - start));
+        let psi = &inv * s;
+        for (j, vj) in v.iter_mut().enumerate() {
+            let row = psi.row(j);
+            *vj += row.transpose() * row;
+        }
+        start = end;
+    }
+    if groups < 2 || n <= q {
+        return Err(CausalError::Data(format!(
+            "joint clustered test needs >= 2 episodes and n > {q} rows (got {groups} episodes, n = {n})"
+        )));
+    }
+    let g = groups as f64;
+    let factor = g / (g - 1.0) * (n as f64 - 1.0) / (n - q) as f64;
+    let chi =
+        ChiSquared::new(h as f64).map_err(|e| CausalError::Numerical(format!("χ²({h}): {e}")))?;
+    (1..q)
+        .map(|j| {
+            let theta = beta.row(j).transpose();
+            let vj = &v[j] * factor;
+            let w = vj
+                .cholesky()
+                .map(|c| theta.dot(&c.solve(&theta)))
+                .ok_or_else(|| {
+                    CausalError::Numerical(format!(
+                        "joint clustered test: singular {h}×{h} covariance for feature {}",
+                        subset[j - 1]
+                    ))
+                })?;
+            Ok(chi.sf(w.max(0.0)))
+        })
+        .collect()
 }
 
 /// Discounted return-to-go per row: `rtg[row] = Σ_{k≥0} γ^k rewards[row + 1 + k]` over the

@@ -96,7 +96,7 @@ pub fn run(args: &LearnArgs) -> Result<()> {
             "metrics": metrics,
             "credit": {
                 "structural": {"latents": structural, "vs_g_min": cmp(&structural)},
-                "direct": {"method": "multi-horizon: L1 (CV min) of r_(t+1+k) on g_t, r_t per k < d, episode-clustered Wald tests, Holm 0.01",
+                "direct": {"method": "multi-horizon: L1 (CV min) of r_(t+1+k) on g_t, r_t per k < d, joint episode-clustered Wald test per latent, Holm 0.01",
                            "latents": horizons.latents, "first_horizon": horizons.first_horizon(lagged.d()),
                            "tests": horizons.tests, "vs_g_min": cmp(&horizons.latents)},
                 "return_to_go": {"gamma": args.gamma, "latents": direct.latents, "reward": direct.reward,

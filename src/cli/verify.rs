@@ -298,7 +298,7 @@ pub fn stage_lasso_credit(ctx: &VerifyContext, out: &mut dyn Write) -> anyhow::R
     let hm = SetMetrics::compare(&horizons.latents, &gm);
     writeln!(
         out,
-        "credit, direct route ({} horizons r_(t+1+k) on g_t, r_t; clustered Holm α = 0.01): {:?} (precision {:.2}, recall {:.2})",
+        "credit, direct route ({} horizons r_(t+1+k) on g_t, r_t; joint clustered Wald, Holm α = 0.01): {:?} (precision {:.2}, recall {:.2})",
         horizons.per_horizon.len(),
         horizons.latents,
         hm.precision,
