@@ -12,8 +12,8 @@
 
 use adacred::causal::recover::{FullCiParams, compare_masks, full_ci};
 use adacred::causal::{
-    FisherZ, HorizonScreen, LassoLearner, LassoParams, MaskLearner, Selection, direct_credit,
-    direct_credit_default, direct_credit_horizons, g_min,
+    Correction, FisherZ, HorizonScreen, LassoLearner, LassoParams, MaskLearner, Selection,
+    confirm_edges, direct_credit, direct_credit_default, direct_credit_horizons, g_min,
 };
 use adacred::synthetic::{Generator, GeneratorConfig};
 use clap::Parser;
@@ -47,6 +47,8 @@ struct Tally {
     fullci_gmin: u32,
     lasso_exact: u32,
     lasso_gmin: u32,
+    confirmed_exact: u32,
+    confirmed_gmin: u32,
     direct_bic_gmin: u32,
     direct_cv_gmin: u32,
     horizon_gmin: u32,
@@ -95,6 +97,9 @@ fn main() -> anyhow::Result<()> {
             };
             let learned = LassoLearner::new(sel.clone()).learn(&x)?;
             let ml = compare_masks(truth, &learned.masks)?;
+            let fz = FisherZ::new(&x)?;
+            let conf = confirm_edges(&learned.masks, &fz, 0.05, Correction::Holm)?;
+            let mc = compare_masks(truth, &conf.masks)?;
             let rtg = data.lagged_returns_to_go(args.gamma)?;
             let bic = LassoParams::new().check()?;
             let d_bic = direct_credit(&x, &rtg, &bic)?;
@@ -128,6 +133,8 @@ fn main() -> anyhow::Result<()> {
                 fullci_gmin: mf.g_min_exact as u32,
                 lasso_exact: ml.exact as u32,
                 lasso_gmin: ml.g_min_exact as u32,
+                confirmed_exact: mc.exact as u32,
+                confirmed_gmin: mc.g_min_exact as u32,
                 direct_bic_gmin: (d_bic.latents == gm) as u32,
                 direct_cv_gmin: (d_cv.latents == gm) as u32,
                 horizon_gmin: (h_lasso.latents == gm) as u32,
@@ -144,6 +151,8 @@ fn main() -> anyhow::Result<()> {
         t.fullci_gmin += r.fullci_gmin;
         t.lasso_exact += r.lasso_exact;
         t.lasso_gmin += r.lasso_gmin;
+        t.confirmed_exact += r.confirmed_exact;
+        t.confirmed_gmin += r.confirmed_gmin;
         t.direct_bic_gmin += r.direct_bic_gmin;
         t.direct_cv_gmin += r.direct_cv_gmin;
         t.horizon_gmin += r.horizon_gmin;
@@ -165,6 +174,10 @@ fn main() -> anyhow::Result<()> {
     println!(
         "| Lasso, {} (structural credit) | {}/{n} | {}/{n} |",
         args.select, t.lasso_exact, t.lasso_gmin
+    );
+    println!(
+        "| Lasso, {}, edges confirmed by Fisher-z given the learned parents, Holm α = 0.05 (structural credit) | {}/{n} | {}/{n} |",
+        args.select, t.confirmed_exact, t.confirmed_gmin
     );
     println!(
         "| direct route, RTG γ = {}, BIC | — | {}/{n} |",

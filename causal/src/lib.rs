@@ -12,6 +12,7 @@
 #![warn(missing_docs)]
 
 pub mod ci;
+pub mod confirm;
 pub mod credit;
 pub mod data;
 pub mod dsep;
@@ -32,6 +33,7 @@ pub use ci::{
     CiResult, CiTest, DsepOracle, FisherZ, G2, PopulationOracle, Rcit, RcitParams, StudentT,
     TestKind,
 };
+pub use confirm::{Confirmation, EdgeTest, confirm_edges};
 pub use credit::{
     DirectCredit, HorizonCredit, HorizonScreen, HorizonTest, SetMetrics, cluster_robust_pvalues,
     default_horizons, direct_credit, direct_credit_columns, direct_credit_default,

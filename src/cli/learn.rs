@@ -37,6 +37,13 @@ pub struct LearnArgs {
     /// direct route).
     #[arg(long, default_value_t = 0.5)]
     pub gamma: f64,
+    /// Family-wise level of the Fisher-z confirmation of every Lasso edge given the target's
+    /// other learned parents (Holm); the structural credit route reads the confirmed masks.
+    #[arg(long, default_value_t = 0.05)]
+    pub confirm_alpha: f64,
+    /// Skip the confirmation (raw Lasso masks).
+    #[arg(long)]
+    pub no_confirm: bool,
     /// Seed of CV folds / stability subsamples.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
@@ -66,6 +73,12 @@ pub fn lasso_params(select: &str, seed: u64) -> Result<LassoParams> {
 
 /// Runs `adacred learn-masks`.
 pub fn run(args: &LearnArgs) -> Result<()> {
+    if !(args.confirm_alpha > 0.0 && args.confirm_alpha < 1.0) {
+        anyhow::bail!(
+            "--confirm-alpha {}: allowed 0 < alpha < 1",
+            args.confirm_alpha
+        );
+    }
     let params = lasso_params(&args.select, args.seed)?.check()?;
     let data = Dataset::load(&args.data)?;
     let lagged = data.lagged()?;
@@ -74,6 +87,21 @@ pub fn run(args: &LearnArgs) -> Result<()> {
         "masked-mlp" => return run_masked_mlp(args, &data, &lagged),
         other => anyhow::bail!("--method `{other}`: allowed lasso, masked-mlp"),
     };
+    let raw_masks = learned.masks.clone();
+    let confirmation = if args.no_confirm {
+        None
+    } else {
+        Some(adacred_causal::confirm_edges(
+            &learned.masks,
+            &adacred_causal::FisherZ::new(&lagged)?,
+            args.confirm_alpha,
+            adacred_causal::Correction::Holm,
+        )?)
+    };
+    let mut learned = learned;
+    if let Some(c) = &confirmation {
+        learned.masks = c.masks.clone();
+    }
     let structural = structural_credit(&learned.masks);
     let rtg = data.lagged_returns_to_go(args.gamma)?;
     let direct = direct_credit(&lagged, &rtg, &params)?;
@@ -89,6 +117,8 @@ pub fn run(args: &LearnArgs) -> Result<()> {
             "method": learned.method,
             "select": args.select,
             "masks": learned.masks,
+            "raw_lasso_masks": raw_masks,
+            "confirmation": confirmation.as_ref().map(|c| json!({"alpha": args.confirm_alpha, "correction": "holm", "tests": c.tests})),
             "scores": learned.scores,
             "score_kind": learned.score_kind,
             "targets": learned.targets,
@@ -108,8 +138,17 @@ pub fn run(args: &LearnArgs) -> Result<()> {
         return Ok(());
     }
     println!(
-        "Lasso ({}) on {} transitions, d = {}, m = {}",
+        "Lasso ({}{}) on {} transitions, d = {}, m = {}",
         args.select,
+        match &confirmation {
+            Some(c) => format!(
+                ", {} of {} edges confirmed by Fisher-z at Holm α = {}",
+                c.tests.iter().filter(|t| t.kept).count(),
+                c.tests.len(),
+                args.confirm_alpha
+            ),
+            None => String::new(),
+        },
         lagged.n(),
         lagged.d(),
         lagged.m()
@@ -144,7 +183,7 @@ pub fn run(args: &LearnArgs) -> Result<()> {
         verdict(&structural)
     );
     println!(
-        "credit, direct route (multi-horizon L1 regressions of r_(t+1+k) on g_t, r_t, clustered Holm 0.01): {:?} {}",
+        "credit, direct route (multi-horizon L1 regressions of r_(t+1+k) on g_t, r_t, one joint clustered Wald test per latent, Holm 0.01): {:?} {}",
         horizons.latents,
         verdict(&horizons.latents)
     );

@@ -278,17 +278,29 @@ pub fn stage_lasso_credit(ctx: &VerifyContext, out: &mut dyn Write) -> anyhow::R
     let params = crate::cli::learn::lasso_params("stability", ctx.config.seed)?.check()?;
     let learned = LassoLearner::new(params.clone()).learn(&x)?;
     let truth = ctx.generator.masks();
-    let m = compare_masks(truth, &learned.masks)?;
+    let raw = compare_masks(truth, &learned.masks)?;
+    // post-selection confirmation: each selected edge tested given the other learned parents
+    let confirmed = adacred_causal::confirm_edges(
+        &learned.masks,
+        &adacred_causal::FisherZ::new(&x)?,
+        0.05,
+        adacred_causal::Correction::Holm,
+    )?;
+    let m = compare_masks(truth, &confirmed.masks)?;
     writeln!(
         out,
-        "Lasso, stability selection: SHD {}, F1 {:.3}",
-        m.shd, m.overall.f1
+        "Lasso, stability selection: SHD {}, F1 {:.3}; after Fisher-z confirmation of its {} edges (Holm α = 0.05): SHD {}, F1 {:.3}",
+        raw.shd,
+        raw.overall.f1,
+        confirmed.tests.len(),
+        m.shd,
+        m.overall.f1
     )?;
     if !m.exact {
-        write!(out, "{}", render_comparison(Some(truth), &learned.masks))?;
+        write!(out, "{}", render_comparison(Some(truth), &confirmed.masks))?;
     }
     let gm = g_min(truth);
-    let structural = structural_credit(&learned.masks);
+    let structural = structural_credit(&confirmed.masks);
     writeln!(
         out,
         "credit, structural route: {structural:?}; true g^min {gm:?}"
@@ -329,7 +341,7 @@ pub fn stage_lasso_credit(ctx: &VerifyContext, out: &mut dyn Write) -> anyhow::R
     )?;
     Ok(vec![
         Check::new(
-            "credit mask (structural route, Lasso masks) = g^min",
+            "credit mask (structural route, confirmed Lasso masks) = g^min",
             structural == gm,
             format!("{structural:?} vs {gm:?}; Lasso SHD {}", m.shd),
         ),
