@@ -12,8 +12,8 @@
 
 use adacred::causal::recover::{FullCiParams, compare_masks, full_ci};
 use adacred::causal::{
-    FisherZ, HorizonScreen, LassoLearner, LassoParams, MaskLearner, Selection, direct_credit,
-    direct_credit_horizons, g_min,
+    Correction, FisherZ, HorizonScreen, LassoLearner, LassoParams, MaskLearner, Selection,
+    confirm_edges, direct_credit, direct_credit_default, direct_credit_horizons, g_min,
 };
 use adacred::synthetic::{Generator, GeneratorConfig};
 use clap::Parser;
@@ -47,6 +47,8 @@ struct Tally {
     fullci_gmin: u32,
     lasso_exact: u32,
     lasso_gmin: u32,
+    confirmed_exact: u32,
+    confirmed_gmin: u32,
     direct_bic_gmin: u32,
     direct_cv_gmin: u32,
     horizon_gmin: u32,
@@ -95,6 +97,9 @@ fn main() -> anyhow::Result<()> {
             };
             let learned = LassoLearner::new(sel.clone()).learn(&x)?;
             let ml = compare_masks(truth, &learned.masks)?;
+            let fz = FisherZ::new(&x)?;
+            let conf = confirm_edges(&learned.masks, &fz, 0.05, Correction::Holm)?;
+            let mc = compare_masks(truth, &conf.masks)?;
             let rtg = data.lagged_returns_to_go(args.gamma)?;
             let bic = LassoParams::new().check()?;
             let d_bic = direct_credit(&x, &rtg, &bic)?;
@@ -112,18 +117,24 @@ fn main() -> anyhow::Result<()> {
                 &cvmin,
                 HorizonScreen::LassoThenCluster { alpha: args.alpha },
             )?;
-            let h_ols = direct_credit_horizons(
-                &x,
-                args.horizons,
-                &bic,
-                HorizonScreen::OlsCluster { alpha: args.alpha },
-            )?;
-            let hm = h_lasso.metrics(truth);
+            let h_ols = if args.horizons == x.d() && args.alpha == 0.01 {
+                direct_credit_default(&x, seed)?
+            } else {
+                direct_credit_horizons(
+                    &x,
+                    args.horizons,
+                    &cvmin,
+                    HorizonScreen::JointCluster { alpha: args.alpha },
+                )?
+            };
+            let hm = h_ols.metrics(truth);
             Ok(Tally {
                 fullci_exact: mf.exact as u32,
                 fullci_gmin: mf.g_min_exact as u32,
                 lasso_exact: ml.exact as u32,
                 lasso_gmin: ml.g_min_exact as u32,
+                confirmed_exact: mc.exact as u32,
+                confirmed_gmin: mc.g_min_exact as u32,
                 direct_bic_gmin: (d_bic.latents == gm) as u32,
                 direct_cv_gmin: (d_cv.latents == gm) as u32,
                 horizon_gmin: (h_lasso.latents == gm) as u32,
@@ -140,6 +151,8 @@ fn main() -> anyhow::Result<()> {
         t.fullci_gmin += r.fullci_gmin;
         t.lasso_exact += r.lasso_exact;
         t.lasso_gmin += r.lasso_gmin;
+        t.confirmed_exact += r.confirmed_exact;
+        t.confirmed_gmin += r.confirmed_gmin;
         t.direct_bic_gmin += r.direct_bic_gmin;
         t.direct_cv_gmin += r.direct_cv_gmin;
         t.horizon_gmin += r.horizon_gmin;
@@ -163,6 +176,10 @@ fn main() -> anyhow::Result<()> {
         args.select, t.lasso_exact, t.lasso_gmin
     );
     println!(
+        "| Lasso, {}, edges confirmed by Fisher-z given the learned parents, Holm α = 0.05 (structural credit) | {}/{n} | {}/{n} |",
+        args.select, t.confirmed_exact, t.confirmed_gmin
+    );
+    println!(
         "| direct route, RTG γ = {}, BIC | — | {}/{n} |",
         args.gamma, t.direct_bic_gmin
     );
@@ -171,12 +188,12 @@ fn main() -> anyhow::Result<()> {
         args.gamma, t.direct_cv_gmin
     );
     println!(
-        "| direct route (default): {} horizons r_(t+1+k), L1 with CV-min λ, clustered Wald + Holm α = {} (seeds with a false positive: {}, a false negative: {}) | — | {}/{n} |",
-        args.horizons, args.alpha, t.horizon_fp, t.horizon_fn, t.horizon_gmin
+        "| direct route, {} horizons r_(t+1+k), L1 with CV-min λ, one clustered Wald test per (horizon, latent) + Holm α = {} | — | {}/{n} |",
+        args.horizons, args.alpha, t.horizon_gmin
     );
     println!(
-        "| direct route, {} horizons, full OLS (no L1 stage), clustered Wald + Holm α = {} | — | {}/{n} |",
-        args.horizons, args.alpha, t.horizon_ols_gmin
+        "| direct route (default = verify at H = d, α = 0.01): {} horizons, L1 CV-min, joint clustered Wald per latent + Holm α = {} (seeds with a false positive: {}, a false negative: {}) | — | {}/{n} |",
+        args.horizons, args.alpha, t.horizon_fp, t.horizon_fn, t.horizon_ols_gmin
     );
     Ok(())
 }

@@ -290,7 +290,13 @@ pub fn p_value_heatmap_svg(p: &EdgeMatrix, truth: Option<&Masks>, alpha: f64) ->
         }
         for (i, r) in rows.iter().enumerate() {
             let y = y0 + i as i32 * cell;
-            text(root, &r.to_string(), (x0 - 6, y + cell / 2), 10, HPos::Right)?;
+            text(
+                root,
+                &r.to_string(),
+                (x0 - 6, y + cell / 2),
+                10,
+                HPos::Right,
+            )?;
             for (j, c) in cols.iter().enumerate() {
                 let x = x0 + j as i32 * cell;
                 let pv = p.get(*r, *c)?;
@@ -311,12 +317,15 @@ pub fn p_value_heatmap_svg(p: &EdgeMatrix, truth: Option<&Masks>, alpha: f64) ->
                 if let Some(t) = &truth_e
                     && t.get(*r, *c)? > 0.5
                 {
-                    rect(
-                        root,
-                        (x + 2, y + 2),
-                        (x + cell - 2, y + cell - 2),
-                        BLACK.stroke_width(2),
-                    )?;
+                    // two nested outlines: the SVG backend draws rectangles 1 px wide
+                    for inset in [2, 3] {
+                        rect(
+                            root,
+                            (x + inset, y + inset),
+                            (x + cell - inset, y + cell - inset),
+                            BLACK.stroke_width(1),
+                        )?;
+                    }
                 }
             }
         }
@@ -358,7 +367,11 @@ const ROUTE_COLOURS: [RGBColor; 6] = [
 ///
 /// # Errors
 /// No routes, a route with a latent ≥ d or a score vector not of length d; drawing errors.
-pub fn credit_bars_svg(routes: &[CreditRoute], d: usize, g_min: Option<&[usize]>) -> Result<String> {
+pub fn credit_bars_svg(
+    routes: &[CreditRoute],
+    d: usize,
+    g_min: Option<&[usize]>,
+) -> Result<String> {
     if routes.is_empty() {
         anyhow::bail!("credit bars: no routes");
     }
@@ -402,7 +415,11 @@ pub fn credit_bars_svg(routes: &[CreditRoute], d: usize, g_min: Option<&[usize]>
         }
         // axis
         root.draw(&PathElement::new(
-            vec![(x0 - 4, y0), (x0 - 4, y0 + h), (x0 + group * d as i32, y0 + h)],
+            vec![
+                (x0 - 4, y0),
+                (x0 - 4, y0 + h),
+                (x0 + group * d as i32, y0 + h),
+            ],
             BLACK.stroke_width(1),
         ))
         .map_err(err)?;
@@ -570,12 +587,7 @@ pub fn witness_svg(e: &Erratum) -> Result<String> {
         Node::Action(k) => d + k,
         Node::Reward => d + m,
     };
-    let pos = |v: &Var| {
-        (
-            x0 + dx * (v.time - lo) as i32,
-            y0 + dy * row(v) as i32,
-        )
-    };
+    let pos = |v: &Var| (x0 + dx * (v.time - lo) as i32, y0 + dy * row(v) as i32);
     svg_of((width.max(560), height), |root| {
         text(
             root,
@@ -589,7 +601,11 @@ pub fn witness_svg(e: &Erratum) -> Result<String> {
             &format!(
                 "open path {} given {{{}}}",
                 e.path_text,
-                e.given.iter().map(Var::to_string).collect::<Vec<_>>().join(", ")
+                e.given
+                    .iter()
+                    .map(Var::to_string)
+                    .collect::<Vec<_>>()
+                    .join(", ")
             ),
             (10, 36),
             12,
@@ -662,4 +678,85 @@ pub fn witness_svg(e: &Erratum) -> Result<String> {
         )?;
         Ok(())
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn hex(c: RGBColor) -> String {
+        format!("fill=\"#{:02X}{:02X}{:02X}\"", c.0, c.1, c.2)
+    }
+
+    #[test]
+    fn heatmap_cells_are_coloured_found_missed_extra() {
+        let mut truth = Masks::empty(3, 1).unwrap();
+        truth.set_g_to_g(0, 1, true).unwrap();
+        truth.set_g_to_r(2, true).unwrap();
+        let mut est = Masks::empty(3, 1).unwrap();
+        est.set_g_to_g(0, 1, true).unwrap(); // found
+        est.set_a_to_r(0, true).unwrap(); // extra; g2 → r missed
+        let svg = mask_heatmap_svg("t", Some(&truth), &est).unwrap();
+        // one cell each, plus the legend swatch
+        for c in [FOUND, MISSED, EXTRA] {
+            assert_eq!(svg.matches(&hex(c)).count(), 2, "{}", hex(c));
+        }
+        // 3×3 + 3×1 + 3 + 3 + 1 = 19 cells, 3 of them coloured, + the legend swatch
+        assert_eq!(svg.matches(&hex(NON_EDGE)).count(), 19 - 3 + 1);
+        // without a truth: no found / missed / extra colours
+        let plain = mask_heatmap_svg("t", None, &est).unwrap();
+        assert!(!plain.contains(&hex(FOUND)) && plain.contains("no truth"));
+        // sizes must agree
+        let other = Masks::empty(2, 1).unwrap();
+        assert!(mask_heatmap_svg("t", Some(&other), &est).is_err());
+    }
+
+    #[test]
+    fn p_values_map_to_capped_neg_log10_and_true_edges_are_outlined() {
+        assert_eq!(neg_log10(1.0, 20.0), 0.0);
+        assert!((neg_log10(1e-3, 20.0) - 3.0).abs() < 1e-12);
+        assert_eq!(neg_log10(1e-300, 20.0), 20.0);
+        assert_eq!(neg_log10(0.0, 20.0), 20.0);
+        let mut truth = Masks::empty(2, 0).unwrap();
+        truth.set_g_to_r(0, true).unwrap();
+        truth.set_g_to_g(1, 0, true).unwrap();
+        let mut p = EdgeMatrix::filled(2, 0, 0.5);
+        p.set(Var::r(0), Var::g(0, -1), 1e-8).unwrap();
+        let svg = p_value_heatmap_svg(&p, Some(&truth), 0.05).unwrap();
+        // two outlined cells (two nested outlines each); one labelled −log10 p = 8
+        assert_eq!(svg.matches("fill=\"none\" stroke=\"#000000\"").count(), 4);
+        assert!(svg.contains(">\n8\n<"));
+    }
+
+    #[test]
+    fn witness_dot_marks_exactly_the_path_edges() {
+        let e1 = crate::errata::e1().unwrap();
+        let dot = witness_dot(&e1);
+        assert_eq!(dot.matches("color=red").count(), e1.path.len() - 1);
+        for w in e1.path.windows(2) {
+            let (a, b) = (w[0].to_string(), w[1].to_string());
+            assert!(
+                dot.contains(&format!("\"{a}\" -> \"{b}\" [color=red"))
+                    || dot.contains(&format!("\"{b}\" -> \"{a}\" [color=red")),
+                "{a} – {b}"
+            );
+        }
+        let svg = witness_svg(&e1).unwrap();
+        assert!(svg.starts_with("<svg") && svg.contains(&e1.path_text));
+    }
+
+    #[test]
+    fn credit_bars_reject_routes_that_do_not_fit() {
+        let route = |latents: Vec<usize>, scores: Option<Vec<f64>>| CreditRoute {
+            name: "r".into(),
+            checked: true,
+            latents,
+            scores,
+            score_kind: "selection".into(),
+        };
+        assert!(credit_bars_svg(&[route(vec![0, 2], None)], 3, Some(&[0, 2])).is_ok());
+        assert!(credit_bars_svg(&[route(vec![3], None)], 3, None).is_err());
+        assert!(credit_bars_svg(&[route(vec![], Some(vec![0.5]))], 3, None).is_err());
+        assert!(credit_bars_svg(&[], 3, None).is_err());
+    }
 }

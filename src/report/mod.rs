@@ -123,7 +123,12 @@ pub fn write_report(report: &mut Report, dir: &Path) -> Result<Vec<String>> {
     let mut figs = Vec::new();
     for (method, masks) in &art.recovered {
         let svg = figures::mask_heatmap_svg(method, art.truth.as_ref(), masks)?;
-        write(dir, &format!("masks_{method}.svg"), svg.as_bytes(), &mut figs)?;
+        write(
+            dir,
+            &format!("masks_{method}.svg"),
+            svg.as_bytes(),
+            &mut figs,
+        )?;
     }
     if let Some(p) = &art.fullci_p_values {
         let svg = figures::p_value_heatmap_svg(p, art.truth.as_ref(), art.fullci_alpha)?;
@@ -134,8 +139,18 @@ pub fn write_report(report: &mut Report, dir: &Path) -> Result<Vec<String>> {
         write(dir, "credit.svg", svg.as_bytes(), &mut figs)?;
     }
     if let Some(e1) = &art.e1 {
-        write(dir, "e1_witness.svg", figures::witness_svg(e1)?.as_bytes(), &mut figs)?;
-        write(dir, "e1_witness.dot", figures::witness_dot(e1).as_bytes(), &mut figs)?;
+        write(
+            dir,
+            "e1_witness.svg",
+            figures::witness_svg(e1)?.as_bytes(),
+            &mut figs,
+        )?;
+        write(
+            dir,
+            "e1_witness.dot",
+            figures::witness_dot(e1).as_bytes(),
+            &mut figs,
+        )?;
     }
     let mut names = figs.clone();
     names.push("report.md".into());

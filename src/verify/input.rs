@@ -60,9 +60,10 @@ impl Input {
 
     /// The embedded default config with `seed`, generated.
     ///
-    /// ```no_run
+    /// ```
     /// let input = adacred::verify::Input::default_with_seed(0).unwrap();
-    /// assert_eq!(input.dataset.d(), 10);
+    /// assert_eq!((input.dataset.d(), input.seed), (10, 0));
+    /// assert!(input.masks.is_some());
     /// ```
     ///
     /// # Errors
@@ -114,20 +115,27 @@ impl Input {
             }
         }
         let dataset = Dataset::load(path).map_err(|e| {
-            let msg = e.to_string();
-            let names_a_file = msg.contains(&path.display().to_string());
+            use adacred_synthetic::SynthError;
+            use adacred_synthetic::io::dir::names;
+            let names_a_file = e.to_string().contains(&path.display().to_string());
+            // the cross-file checks of the reader name the argument, not the file
+            let culprit = match &e {
+                SynthError::InvalidArgument { name, .. } if !names_a_file => match *name {
+                    "masks" => Some(names::MASKS),
+                    "weights" => Some(names::WEIGHTS),
+                    "observations" => Some(names::OBS_NPY),
+                    _ => None,
+                },
+                _ => None,
+            };
             let err = anyhow::Error::new(e);
-            if names_a_file {
-                err.context(format!("reading dataset {}", path.display()))
-            } else {
-                // e.g. masks.json and the trajectories disagree on d or m
-                err.context(format!(
-                    "reading dataset {}: its files ({}, {}, {}) disagree",
+            match culprit {
+                Some(file) => err.context(format!(
+                    "reading dataset {}: {} disagrees with the trajectories",
                     path.display(),
-                    adacred_synthetic::io::dir::names::MASKS,
-                    adacred_synthetic::io::dir::names::WEIGHTS,
-                    adacred_synthetic::io::dir::names::CSV
-                ))
+                    path.join(file).display()
+                )),
+                None => err.context(format!("reading dataset {}", path.display())),
             }
         })?;
         let config = dataset.config().cloned();

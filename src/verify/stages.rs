@@ -7,9 +7,9 @@ use adacred_causal::credit::SetMetrics;
 use adacred_causal::lasso::StabilityParams;
 use adacred_causal::recover::{FullCiParams, compare_masks, full_ci, render_comparison};
 use adacred_causal::{
-    FisherZ, LaggedData, LassoLearner, LassoParams, LassoValidParams, MaskLearner, Masks, Selection, Var,
-    compact_set, default_horizon, direct_credit, direct_credit_default, distractors, g_min,
-    structural_credit, sufficient_set, theorem1,
+    Correction, FisherZ, LaggedData, LassoLearner, LassoParams, LassoValidParams, MaskLearner,
+    Masks, Selection, Var, compact_set, confirm_edges, default_horizon, direct_credit,
+    direct_credit_default, distractors, g_min, structural_credit, sufficient_set, theorem1,
 };
 use adacred_model::{WorldModelConfig, fit_masked_world_model};
 use adacred_synthetic::{describe_truth, linalg};
@@ -310,18 +310,52 @@ impl<'a> State<'a> {
         })
     }
 
-    /// Lasso with stability selection: masks and their metrics (a finding: the Lasso's exact
-    /// mask rate on the default is 68/100 seeds, docs/EXPERIMENTS.md).
+    /// Lasso with stability selection, then the Fisher-z confirmation of each selected edge
+    /// given the target's other learned parents (Holm α = 0.05, `confirm_edges`): raw and
+    /// confirmed masks and their metrics. The confirmed masks' exactness is a finding (the
+    /// Lasso's exact *mask* rate trails FullCI, docs/EXPERIMENTS.md); the credit stage checks
+    /// their g^min.
     fn lasso(&mut self, out: &mut dyn Write, art: &mut Artifacts) -> Result<StageOut> {
+        const CONFIRM_ALPHA: f64 = 0.05;
         let params = lasso_params(self.input.seed)?;
         let learned = LassoLearner::new(params).learn(&self.x)?;
         let truth = self.truth_masks();
-        let m = truth
+        let raw = truth
             .map(|t| compare_masks(t, &learned.masks))
             .transpose()?;
-        let finding = learner_finding("lasso", "Lasso (stability selection)", m.as_ref(), out)?;
+        // post-selection confirmation: each selected edge tested given the other learned parents
+        let confirmed = confirm_edges(
+            &learned.masks,
+            &FisherZ::new(&self.x)?,
+            CONFIRM_ALPHA,
+            Correction::Holm,
+        )?;
+        let m = truth
+            .map(|t| compare_masks(t, &confirmed.masks))
+            .transpose()?;
+        let kept = confirmed.tests.iter().filter(|t| t.kept).count();
+        match &raw {
+            Some(raw) => writeln!(
+                out,
+                "Lasso, stability selection: SHD {}, F1 {:.3}; after Fisher-z confirmation of its {} edges (Holm α = {CONFIRM_ALPHA}, {kept} kept):",
+                raw.shd,
+                raw.overall.f1,
+                confirmed.tests.len()
+            )?,
+            None => writeln!(
+                out,
+                "Lasso, stability selection; after Fisher-z confirmation of its {} edges (Holm α = {CONFIRM_ALPHA}, {kept} kept):",
+                confirmed.tests.len()
+            )?,
+        }
+        let finding = learner_finding(
+            "lasso",
+            "Lasso (stability selection, confirmed)",
+            m.as_ref(),
+            out,
+        )?;
         if m.as_ref().is_none_or(|m| !m.exact) {
-            write!(out, "{}", render_comparison(truth, &learned.masks))?;
+            write!(out, "{}", render_comparison(truth, &confirmed.masks))?;
         }
         for w in &learned.warnings {
             writeln!(out, "warning: {w}")?;
@@ -330,15 +364,19 @@ impl<'a> State<'a> {
             "method": learned.method,
             "selection": "stability",
             "seed": self.input.seed,
-            "masks": learned.masks,
-            "g_min": g_min(&learned.masks),
+            "masks": confirmed.masks,
+            "raw_lasso_masks": learned.masks,
+            "confirmation": {"test": "fisher-z", "alpha": CONFIRM_ALPHA, "correction": "holm", "tests": confirmed.tests},
+            "g_min": g_min(&confirmed.masks),
             "scores": learned.scores,
             "score_kind": learned.score_kind,
             "warnings": learned.warnings,
+            "raw_metrics": raw,
             "metrics": m,
         });
-        art.recovered.push(("lasso".into(), learned.masks.clone()));
-        self.lasso = Some(learned.masks);
+        art.recovered
+            .push(("lasso".into(), confirmed.masks.clone()));
+        self.lasso = Some(confirmed.masks);
         Ok(StageOut {
             data,
             checks: Vec::new(),
@@ -394,14 +432,14 @@ impl<'a> State<'a> {
         })
     }
 
-    /// The structural credit route (g^min of the Lasso masks; of the world-model masks as a
+    /// The structural credit route (g^min of the confirmed Lasso masks; of the world-model masks as a
     /// finding) and the multi-horizon direct route (`direct_credit_default`: per-horizon L1
     /// regressions of r_{t+1+k} on g_t, r_t screened by episode-clustered tests), both checks;
     /// the single return-to-go regression (γ = 0.5) is printed as a finding: its coefficients
     /// Σ_k γ^k w_grᵀ A^k shrink geometrically along long paths, so at 20k transitions it finds
     /// g^min in about half of the seeds (docs/EXPERIMENTS.md).
     fn credit(&self, out: &mut dyn Write, art: &mut Artifacts) -> Result<StageOut> {
-        const STRUCTURAL: &str = "credit mask (structural route, Lasso masks) = g^min";
+        const STRUCTURAL: &str = "credit mask (structural route, confirmed Lasso masks) = g^min";
         const DIRECT: &str = "credit mask (direct route, multi-horizon) = g^min";
         let x = &self.x;
         let d = x.d();
@@ -422,7 +460,10 @@ impl<'a> State<'a> {
             None => writeln!(out, "credit, structural route: {structural:?}")?,
         }
         if let Some(w) = &wm_structural {
-            writeln!(out, "credit, structural route on the world-model masks: {w:?}")?;
+            writeln!(
+                out,
+                "credit, structural route on the world-model masks: {w:?}"
+            )?;
         }
         let horizons = direct_credit_default(x, seed)?;
         let first = horizons.first_horizon(d);
@@ -433,7 +474,7 @@ impl<'a> State<'a> {
         };
         writeln!(
             out,
-            "credit, direct route ({} horizons r_(t+1+k) on g_t, r_t; clustered Holm α = 0.01): {:?}{}",
+            "credit, direct route ({} horizons r_(t+1+k) on g_t, r_t; joint clustered Wald, Holm α = 0.01): {:?}{}",
             horizons.per_horizon.len(),
             horizons.latents,
             pr(&hm)
@@ -468,7 +509,8 @@ impl<'a> State<'a> {
             },
             pr(&dm)
         )?;
-        // per latent: 1 − the smallest Holm-adjusted p-value over horizons
+        // per latent: 1 − the smallest Holm-adjusted p-value of its tests (one joint test per
+        // latent by default; the smallest over horizons for per-horizon screens)
         let mut min_p = vec![1.0_f64; d];
         for t in &horizons.tests {
             if t.latent < d {
@@ -478,7 +520,7 @@ impl<'a> State<'a> {
         let direct_scores: Vec<f64> = min_p.iter().map(|p| 1.0 - p).collect();
         art.credit = vec![
             CreditRoute {
-                name: "structural (Lasso masks)".into(),
+                name: "structural (confirmed Lasso masks)".into(),
                 checked: true,
                 latents: structural.clone(),
                 scores: None,
@@ -496,7 +538,7 @@ impl<'a> State<'a> {
                 checked: true,
                 latents: horizons.latents.clone(),
                 scores: Some(direct_scores.clone()),
-                score_kind: "1 − smallest Holm-adjusted p over horizons".into(),
+                score_kind: "1 − Holm-adjusted p of the joint clustered Wald test".into(),
             },
             CreditRoute {
                 name: format!("return-to-go (γ = {gamma})"),
@@ -507,7 +549,9 @@ impl<'a> State<'a> {
             },
         ];
         let (mut checks, mut findings) = (Vec::new(), Vec::new());
-        let lasso_shd = self.truth_masks().and_then(|t| compare_masks(t, lasso).ok());
+        let lasso_shd = self
+            .truth_masks()
+            .and_then(|t| compare_masks(t, lasso).ok());
         match &gm {
             Some(gm) => {
                 checks.push(Check::new(
@@ -564,7 +608,7 @@ impl<'a> State<'a> {
             "structural_lasso": {"latents": structural, "vs_g_min": cmp(&structural)},
             "structural_world_model": wm_structural.as_ref().map(|w| json!({"latents": w, "vs_g_min": cmp(w)})),
             "direct": {
-                "method": "multi-horizon: L1 (CV min) of r_(t+1+k) on g_t, r_t per k < d, episode-clustered Wald tests, Holm 0.01",
+                "method": "multi-horizon: L1 (CV min) of r_(t+1+k) on g_t, r_t per k < d, one joint episode-clustered Wald test per latent across horizons, Holm 0.01",
                 "latents": horizons.latents,
                 "horizons": horizons.per_horizon.len(),
                 "first_horizon": first,
@@ -615,7 +659,11 @@ fn learner_finding(
             )?;
             Finding {
                 id: format!("{id}_exact"),
-                stage: if id == "lasso" { "lasso" } else { "world_model" },
+                stage: if id == "lasso" {
+                    "lasso"
+                } else {
+                    "world_model"
+                },
                 claim,
                 holds: Some(m.exact),
                 detail: format!(
@@ -630,7 +678,11 @@ fn learner_finding(
             writeln!(out, "{name}: no truth to compare with")?;
             Finding {
                 id: format!("{id}_exact"),
-                stage: if id == "lasso" { "lasso" } else { "world_model" },
+                stage: if id == "lasso" {
+                    "lasso"
+                } else {
+                    "world_model"
+                },
                 claim,
                 holds: None,
                 detail: "no truth".into(),
@@ -657,14 +709,15 @@ fn errata(out: &mut dyn Write, art: &mut Artifacts) -> Result<StageOut> {
         let check = match find() {
             Ok(e) => {
                 // the numbers that carry the numeric errata (E3 gain support, E6 p-values)
-                let mut numbers: Vec<String> = ["g_min", "compact", "gain_support", "fisher_z_p", "rcit_p"]
-                    .iter()
-                    .filter_map(|k| e.numbers.get(*k).map(|v| (k, v)))
-                    .map(|(k, v)| match v.as_f64() {
-                        Some(x) if v.is_f64() => format!("{k} {x:.3e}"),
-                        _ => format!("{k} {v}"),
-                    })
-                    .collect();
+                let mut numbers: Vec<String> =
+                    ["g_min", "compact", "gain_support", "fisher_z_p", "rcit_p"]
+                        .iter()
+                        .filter_map(|k| e.numbers.get(*k).map(|v| (k, v)))
+                        .map(|(k, v)| match v.as_f64() {
+                            Some(x) if v.is_f64() => format!("{k} {x:.3e}"),
+                            _ => format!("{k} {v}"),
+                        })
+                        .collect();
                 numbers.insert(0, format!("witness {}", e.path_text));
                 let c = Check::new(
                     format!("errata_{id}"),
