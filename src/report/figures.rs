@@ -75,7 +75,7 @@ struct Block {
     name: &'static str,
     rows: Vec<String>,
     cols: Vec<String>,
-    get: Box<dyn Fn(&Masks, usize, usize) -> bool>,
+    get: fn(&Masks, usize, usize) -> bool,
 }
 
 fn blocks(d: usize, m: usize) -> Vec<Block> {
@@ -86,31 +86,31 @@ fn blocks(d: usize, m: usize) -> Vec<Block> {
             name: "g_to_g",
             rows: g("@t"),
             cols: g("@t-1"),
-            get: Box::new(|ms, i, j| ms.g_to_g(i, j)),
+            get: |ms, i, j| ms.g_to_g(i, j),
         },
         Block {
             name: "a_to_g",
             rows: g("@t"),
             cols: a.clone(),
-            get: Box::new(|ms, i, k| ms.a_to_g(i, k)),
+            get: |ms, i, k| ms.a_to_g(i, k),
         },
         Block {
             name: "r_to_g",
             rows: g("@t"),
             cols: vec!["r@t-1".into()],
-            get: Box::new(|ms, i, _| ms.r_to_g(i)),
+            get: |ms, i, _| ms.r_to_g(i),
         },
         Block {
             name: "g_to_r",
             rows: vec!["r@t".into()],
             cols: g("@t-1"),
-            get: Box::new(|ms, _, j| ms.g_to_r(j)),
+            get: |ms, _, j| ms.g_to_r(j),
         },
         Block {
             name: "a_to_r",
             rows: vec!["r@t".into()],
             cols: a,
-            get: Box::new(|ms, _, k| ms.a_to_r(k)),
+            get: |ms, _, k| ms.a_to_r(k),
         },
     ]
 }

@@ -308,3 +308,34 @@ pub fn verify(input: &Input, input_seconds: f64, out: &mut dyn Write) -> Result<
     write!(out, "{}", report.verdict_text())?;
     Ok(report)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn stages_print_the_truth_and_the_summary_and_record_every_stage() {
+        let input = Input::default_with_seed(0).unwrap();
+        let mut out = Vec::new();
+        let report = verify(&input, 0.0, &mut out).unwrap();
+        let text = String::from_utf8(out).unwrap();
+        let gmin = adacred_causal::g_min(input.masks.as_ref().unwrap());
+        let listed: Vec<String> = gmin.iter().map(|i| format!("g{i}")).collect();
+        assert!(text.contains(&format!("g^min       = {{{}}}", listed.join(", "))));
+        assert!(text.contains("200 episodes, 20200 rows, 20000 transitions"));
+        assert!(text.contains("lagged view: 20000 transitions × 24 columns"));
+        // one section, one text and one timing per stage, in order
+        let keys: Vec<&str> = report.sections.iter().map(|(k, _)| *k).collect();
+        let stages: Vec<&str> = STAGES.iter().map(|(k, _)| *k).collect();
+        assert_eq!(keys, stages);
+        assert_eq!(report.text.len(), STAGES.len());
+        assert_eq!(report.timings.len(), STAGES.len() + 1);
+        // every check's line is in the printed verdicts
+        for c in &report.checks {
+            assert!(text.contains(&c.line()), "{}", c.line());
+        }
+        assert_eq!(report.section("truth")["g_min"], serde_json::json!(gmin));
+        assert_eq!(report.artifacts.recovered.len(), 3);
+        assert!(report.artifacts.e1.is_some());
+    }
+}
