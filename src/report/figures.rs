@@ -553,7 +553,11 @@ pub fn witness_dot(e: &Erratum) -> String {
             if e.x.contains(&v) || e.y.contains(&v) {
                 attrs.push("color=blue, penwidth=3".to_string());
             }
-            s.push_str(&format!(" \"{v}\"[{}];", attrs.join(", ")));
+            if attrs.is_empty() {
+                s.push_str(&format!(" \"{v}\";"));
+            } else {
+                s.push_str(&format!(" \"{v}\" [{}];", attrs.join(", ")));
+            }
         }
         s.push_str(" }\n");
     }
