@@ -634,11 +634,11 @@ pub fn cluster_robust_pvalues(
     let mut xtx = DMatrix::<f64>::zeros(q, q);
     let mut xty = DVector::<f64>::zeros(q);
     let mut buf = Vec::with_capacity(q);
-    for i in 0..n {
+    for (i, &yi) in y.iter().enumerate() {
         row(i, &mut buf);
         let v = DVector::from_column_slice(&buf);
         xtx.ger(1.0, &v, &v, 1.0);
-        xty.axpy(y[i], &v, 1.0);
+        xty.axpy(yi, &v, 1.0);
     }
     let chol = xtx.clone().cholesky().ok_or_else(|| {
         CausalError::Numerical("cluster-robust test: the design is singular".into())
