@@ -11,6 +11,8 @@
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
 
+#[cfg(feature = "mimalloc")]
+mod alloc;
 pub mod adacred;
 pub mod adapter;
 pub mod attention;
