@@ -35,7 +35,8 @@ enum Command {
     Errata(cli::errata::ErrataArgs),
     /// Run an experiment sweep over a grid (resumable, shardable); `sweep merge` joins shards.
     Sweep(cli::sweep::SweepArgs),
-    /// Draw sample-complexity curves (exact recovery and SHD vs n) from sweep results.
+    /// Draw figures as SVG and PNG: sample-complexity and type-I/power curves from sweep
+    /// results, training curves from a metrics log (chosen by input, or `--kind`).
     Plot(cli::plot::PlotArgs),
     /// Train the AdaCred transformer (or a baseline) on a dataset with patch observations.
     Train(cli::model::TrainArgs),

@@ -124,6 +124,26 @@ fn merged_shards_equal_unsharded() {
     assert!(out.status.success());
     let svg = std::fs::read_to_string(figs.join("sample_complexity.svg")).unwrap();
     assert!(svg.contains("fullci/fisher-z") && svg.contains("lasso/bic"));
+    // the cells record their confusion counts, so auto also draws type-I error and power
+    let svg = std::fs::read_to_string(figs.join("type1_power.svg")).unwrap();
+    assert!(svg.contains("type-I error") && svg.contains("lasso/bic"));
+    assert!(figs.join("type1_power.png").exists());
+    // a corrupted middle line: exit 2, naming the file and the line
+    let text = std::fs::read_to_string(&full).unwrap();
+    let mut lines: Vec<&str> = text.lines().collect();
+    lines[1] = "{not json";
+    let bad = dir.path().join("bad_results.jsonl");
+    std::fs::write(&bad, lines.join("\n") + "\n").unwrap();
+    let out = Command::new(BIN)
+        .args(["plot", "--results"])
+        .arg(&bad)
+        .arg("--out")
+        .arg(&figs)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("bad_results.jsonl line 2"), "{err}");
 }
 
 #[test]

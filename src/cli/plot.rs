@@ -1,35 +1,96 @@
-//! `adacred plot`: sample-complexity curves from a sweep's results file.
+//! `adacred plot`: figures from a sweep's results file or a training run's metrics log (thin
+//! wrapper over `adacred::plot::plot`).
 
 use std::path::PathBuf;
 
+use adacred::plot::{PlotKind, PlotReport};
 use anyhow::Result;
 use clap::Args;
 
-/// Draw sample-complexity curves (exact-recovery rate and mean SHD vs n, per method) as SVG and PNG.
+/// Draw figures as SVG and PNG: sample-complexity and type-I/power curves from sweep results,
+/// training curves from a metrics log.
 #[derive(Debug, Args)]
-#[command(
-    after_help = "Example:\n  adacred sweep --grid examples/sweep_grid.toml --out results.jsonl\n  adacred plot --results results.jsonl --out figures/"
-)]
+#[command(after_help = "Kinds (default auto: chosen from the input):
+  sample-complexity  exact-recovery rate and mean SHD vs n, per method (sweep results)
+  type1-power        type-I error and power vs n, per method (sweep results with tp/fp/fn/tn)
+  training           losses and keep rates vs step (metrics.jsonl of `adacred train`)
+
+Examples:
+  adacred sweep --grid examples/sweep_grid.toml --out results.jsonl
+  adacred plot --results results.jsonl --out figures/
+  adacred plot --results runs/small --out figures/ --kind training")]
 pub struct PlotArgs {
-    /// Results file from `adacred sweep` (or `sweep merge`).
+    /// Results file from `adacred sweep` (or `sweep merge`), a `metrics.jsonl` training log,
+    /// or a run directory holding one.
     #[arg(long)]
     results: PathBuf,
-    /// Output directory (sample_complexity.svg, .png and .json).
+    /// Output directory (`<kind>.svg`, `.png`, and a `.json` of the curve points for sweeps).
     #[arg(long)]
     out: PathBuf,
+    /// Which figure: sample-complexity, type1-power, training, or auto.
+    #[arg(long, default_value = "auto")]
+    kind: PlotKind,
+}
+
+fn print_report(r: &PlotReport) {
+    if let Some(curves) = &r.sample_complexity {
+        println!("sample complexity:");
+        for (method, pts) in curves {
+            for p in pts {
+                println!(
+                    "  {method:<18} n = {:>7}: exact {}/{} = {:.2} [{:.2}, {:.2}], mean SHD {:.2}",
+                    p.n, p.exact, p.trials, p.rate, p.rate_band.0, p.rate_band.1, p.shd_mean
+                );
+            }
+        }
+    }
+    if let Some(t) = &r.type1_power {
+        println!("type-I error and power (edges pooled over cells):");
+        for (method, pts) in &t.type1 {
+            for (a, b) in pts.iter().zip(&t.power[method]) {
+                println!(
+                    "  {method:<18} n = {:>7}: type-I {}/{} = {:.4} [{:.4}, {:.4}], power {}/{} = {:.3} [{:.3}, {:.3}]",
+                    a.n,
+                    a.successes,
+                    a.trials,
+                    a.rate,
+                    a.band.0,
+                    a.band.1,
+                    b.successes,
+                    b.trials,
+                    b.rate,
+                    b.band.0,
+                    b.band.1
+                );
+            }
+        }
+    }
+    if let Some(c) = &r.training {
+        let last = c.steps.len() - 1;
+        println!(
+            "training: {} records, steps {}..{}, loss {:.4} → {:.4}, keep S {:.2} / T {:.2} at the end{}",
+            c.steps.len(),
+            c.steps[0],
+            c.steps[last],
+            c.loss[0],
+            c.loss[last],
+            c.spatial_keep[last],
+            c.temporal_keep[last],
+            c.stage2_start
+                .map_or(String::new(), |s| format!("; stage 2 from step {s}"))
+        );
+    }
+    for n in &r.notes {
+        println!("note: {n}");
+    }
+    for f in &r.files {
+        println!("wrote {}", f.display());
+    }
 }
 
 /// Runs `adacred plot`.
 pub fn run(args: &PlotArgs) -> Result<()> {
-    let curves = adacred::plot::plot_results(&args.results, &args.out)?;
-    for (method, pts) in &curves {
-        for p in pts {
-            println!(
-                "{method:<18} n = {:>7}: exact {}/{} = {:.2} [{:.2}, {:.2}], mean SHD {:.2}",
-                p.n, p.exact, p.trials, p.rate, p.rate_band.0, p.rate_band.1, p.shd_mean
-            );
-        }
-    }
-    println!("wrote {}", args.out.join("sample_complexity.svg").display());
+    let report = adacred::plot::plot(&args.results, &args.out, args.kind)?;
+    print_report(&report);
     Ok(())
 }

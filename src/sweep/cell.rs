@@ -209,7 +209,10 @@ pub fn check_grid(grid: &Grid) -> Result<()> {
 /// Runs one cell: generate → learn → compare with the true masks.
 ///
 /// Result keys: `method`, `n_transitions`, `exact`, `shd`, `f1`, `precision`, `recall`,
-/// `g_min_exact`, `n_tests` (FullCI's correction family; 0 for the Lasso).
+/// `g_min_exact`, `n_tests` (FullCI's correction family; 0 for the Lasso), and the pooled
+/// confusion counts over every mask block `tp`, `fp`, `fn`, `tn` (candidate edges: true edges
+/// found, false edges, true edges missed, non-edges left out), from which `adacred plot` draws
+/// type-I error (fp / (fp + tn)) and power (tp / (tp + fn)) curves.
 ///
 /// # Errors
 /// Bad parameters (named), or the generator's / learner's error.
@@ -247,6 +250,10 @@ pub fn run_cell(params: &Map<String, Value>) -> Result<Value> {
         "recall": m.overall.recall,
         "g_min_exact": m.g_min_exact,
         "n_tests": n_tests,
+        "tp": m.overall.confusion.tp,
+        "fp": m.overall.confusion.fp,
+        "fn": m.overall.confusion.fn_,
+        "tn": m.overall.confusion.tn,
     }))
 }
 
@@ -261,9 +268,19 @@ mod tests {
     #[test]
     fn same_cell_same_bytes_and_errors_name_the_key() {
         let p = params(r#"{"n": 800, "d": 3, "seeds": [4], "learner": "lasso"}"#);
-        let a = serde_json::to_string(&run_cell(&p).unwrap()).unwrap();
+        let r = run_cell(&p).unwrap();
+        let a = serde_json::to_string(&r).unwrap();
         let b = serde_json::to_string(&run_cell(&p).unwrap()).unwrap();
         assert_eq!(a, b);
+        // the confusion counts cover every candidate edge of the mask blocks:
+        // g_to_g d², a_to_g d·m, r_to_g d, g_to_r d, a_to_r m (d = 3, m = 2 here)
+        let count = |k: &str| r[k].as_u64().unwrap();
+        let (d, m) = (3, 2);
+        assert_eq!(
+            count("tp") + count("fp") + count("fn") + count("tn"),
+            d * d + d * m + 2 * d + m
+        );
+        assert_eq!(count("fp") + count("fn"), r["shd"].as_u64().unwrap());
         let e = run_cell(&params(r#"{"noise": "cauchy"}"#)).unwrap_err();
         assert!(e.to_string().contains("`noise`"), "{e}");
         let e = run_cell(&params(r#"{"alpha": 2}"#)).unwrap_err();
