@@ -106,13 +106,21 @@ fn lesson(seed: u64) -> anyhow::Result<Summary> {
     })
 }
 
+/// Edges of the blocks FullCI can see (everything but the rendering mask g_to_o).
+fn lagged_edges(m: &Masks) -> usize {
+    m.n_edges() - (0..m.d()).filter(|&i| m.g_to_o(i)).count()
+}
+
 fn main() -> anyhow::Result<()> {
     let args = Args::parse();
     let s = lesson(args.seed)?;
     print!("{}", s.text);
     println!(
-        "\n{} tests, SHD {} — {}",
+        "\n{} transitions, {} tests; lagged edges: {} true, {} recovered; SHD {} — {}",
+        s.n,
         s.n_tests,
+        lagged_edges(&s.truth),
+        lagged_edges(&s.recovered),
         s.shd,
         if s.exact {
             "every mask block recovered exactly"
