@@ -234,7 +234,9 @@ fn main() -> anyhow::Result<()> {
         s.patches.len()
     );
     for (j, p) in s.patches.iter().enumerate() {
-        let name = p.latent.map_or("distractor".to_string(), |i| format!("g{i}"));
+        let name = p
+            .latent
+            .map_or("distractor".to_string(), |i| format!("g{i}"));
         println!(
             "{j:>5}  {name:<11} {:<9} {:>9.3}  {:>9.3}",
             if p.in_g_min { "yes" } else { "no" },
@@ -246,7 +248,10 @@ fn main() -> anyhow::Result<()> {
         Some(a) => println!("AUROC (keep prob, g^min vs other latents) = {a:.3}  (0.5 = chance)"),
         None => println!("AUROC undefined (one class empty)"),
     }
-    println!("curves: adacred plot --results {} --out figures/", out.join("metrics.jsonl").display());
+    println!(
+        "curves: adacred plot --results {} --out figures/",
+        out.join("metrics.jsonl").display()
+    );
     Ok(())
 }
 
@@ -278,7 +283,10 @@ mod tests {
             assert_eq!(r.stage, if r.step <= 10 { 1 } else { 2 }, "step {}", r.step);
             assert!(r.loss.is_finite() && r.action_loss.is_finite() && r.grad_norm.is_finite());
             if r.stage == 1 {
-                assert_eq!((r.spatial_keep, r.temporal_keep, r.eff_loss), (1.0, 1.0, 0.0));
+                assert_eq!(
+                    (r.spatial_keep, r.temporal_keep, r.eff_loss),
+                    (1.0, 1.0, 0.0)
+                );
             }
         }
         // 6 latent patches + 2 distractors; 4 of the 6 latents in g^min

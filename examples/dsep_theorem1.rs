@@ -93,8 +93,20 @@ fn lesson() -> anyhow::Result<Summary> {
     let collider = Dag::new(3, &[(0, 1), (2, 1)])?; // 0 → 1 ← 2
     let mut patterns = Vec::new();
     for (name, g) in [("chain", &chain), ("fork", &fork), ("collider", &collider)] {
-        patterns.push(ask(g, &format!("{name:<8} 0 ⟂ 2 | {{}} "), &[0], &[2], &[])?);
-        patterns.push(ask(g, &format!("{name:<8} 0 ⟂ 2 | {{1}}"), &[0], &[2], &[1])?);
+        patterns.push(ask(
+            g,
+            &format!("{name:<8} 0 ⟂ 2 | {{}} "),
+            &[0],
+            &[2],
+            &[],
+        )?);
+        patterns.push(ask(
+            g,
+            &format!("{name:<8} 0 ⟂ 2 | {{1}}"),
+            &[0],
+            &[2],
+            &[1],
+        )?);
     }
 
     // --- Part 2: Theorem 1 on the E1 structure, unrolled over slices 0..=H.

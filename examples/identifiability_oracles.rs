@@ -216,10 +216,7 @@ fn lesson(seed: u64) -> anyhow::Result<Summary> {
                     .witness
                     .ok_or_else(|| anyhow::anyhow!("a reported edge has an active path"))?;
                 let abs: Vec<Var> = path.iter().map(|v| v.shifted(dsep.offset())).collect();
-                paper_witnesses.push(format!(
-                    "g{j}→g{i}: {}",
-                    dsep.graph().format_path(&abs)
-                ));
+                paper_witnesses.push(format!("g{j}→g{i}: {}", dsep.graph().format_path(&abs)));
             }
         }
     }
@@ -328,7 +325,11 @@ mod tests {
         assert_eq!(s.weakest, "g1@-1 → g2@0");
         assert!(s.margin > 0.0 && s.margin < 0.15, "{}", s.margin);
         // at n/40 the weak edge has power ≈ 2% (see `lesson`): missed at this seed
-        assert!(s.small.missed.contains(&"g1→g2".to_string()), "{:?}", s.small.missed);
+        assert!(
+            s.small.missed.contains(&"g1→g2".to_string()),
+            "{:?}",
+            s.small.missed
+        );
         // above the predicted size (power 0.99 per edge, FWER ≤ 0.05) this seed is exact
         assert!(s.large.missed.is_empty() && s.large.extra.is_empty());
         // E4: the oracles agree on the spurious edges, all of them into g1 (c_rg[1] = 1)
@@ -336,10 +337,18 @@ mod tests {
         assert_eq!(s.paper_extra_pop, s.paper_extra_dsep);
         // Fisher-z finds the strong one (n = 2 · predicted) and nothing the oracles do not have
         assert!(s.paper_extra_fisher.contains(&"g0→g1".to_string()));
-        assert!(s.paper_extra_fisher.iter().all(|e| s.paper_extra_dsep.contains(e)));
+        assert!(
+            s.paper_extra_fisher
+                .iter()
+                .all(|e| s.paper_extra_dsep.contains(e))
+        );
         // each witness ends through the omitted r_(t-1) into g1_t
         let tail = format!("→ r@{} → g1@{}", s.offset - 1, s.offset);
         assert_eq!(s.paper_witnesses.len(), 2);
-        assert!(s.paper_witnesses.iter().all(|w| w.ends_with(&tail)), "{:?}", s.paper_witnesses);
+        assert!(
+            s.paper_witnesses.iter().all(|w| w.ends_with(&tail)),
+            "{:?}",
+            s.paper_witnesses
+        );
     }
 }

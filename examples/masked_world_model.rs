@@ -139,7 +139,13 @@ fn candidate_edges(
             out.push((format!("a{k}→{cname}"), child, Var::a(k, -1), t, None));
         }
         if i < d {
-            out.push((format!("r→{cname}"), child, Var::r(-1), truth.r_to_g(i), None));
+            out.push((
+                format!("r→{cname}"),
+                child,
+                Var::r(-1),
+                truth.r_to_g(i),
+                None,
+            ));
         }
     }
     out
@@ -164,7 +170,11 @@ fn has_even_edge(generator: &Generator) -> bool {
     let d = m.d();
     (0..d).any(|i| {
         (0..d).any(|j| {
-            i != j && m.g_to_g(i, j) && w.g_to_g_fn.as_ref().is_some_and(|f| f[i][j] == EdgeFn::Even)
+            i != j
+                && m.g_to_g(i, j)
+                && w.g_to_g_fn
+                    .as_ref()
+                    .is_some_and(|f| f[i][j] == EdgeFn::Even)
         }) || (m.g_to_r(i) && w.g_to_r_fn.as_ref().is_some_and(|f| f[i] == EdgeFn::Even))
     })
 }
@@ -254,7 +264,8 @@ fn main() -> anyhow::Result<()> {
                 "| {} | {} | {} | {:.3} | {} | {} |",
                 r.name,
                 mark(r.truth),
-                r.function.map_or("—".to_string(), |f| format!("{f:?}").to_lowercase()),
+                r.function
+                    .map_or("—".to_string(), |f| format!("{f:?}").to_lowercase()),
                 r.score,
                 mark(r.world_model),
                 mark(r.fisher_z)
@@ -306,6 +317,9 @@ mod tests {
         assert_eq!(s.world_model_shd, 0);
         assert_eq!(s.world_model_g_min, s.g_min);
         // the gates are decisive, not borderline: every gate at least 0.3 from the threshold
-        assert!(s.rows.iter().all(|r| (r.score - 0.5).abs() > 0.3), "a borderline gate");
+        assert!(
+            s.rows.iter().all(|r| (r.score - 0.5).abs() > 0.3),
+            "a borderline gate"
+        );
     }
 }

@@ -18,9 +18,7 @@
 //!
 //! **Run.** `cargo run --release --example minimal_vs_compact` (milliseconds).
 
-use adacred::causal::{
-    Masks, Theorem1Config, compact_set, default_horizon, g_min, theorem1_with,
-};
+use adacred::causal::{Masks, Theorem1Config, compact_set, default_horizon, g_min, theorem1_with};
 use adacred::errata::{E3_DISCOUNT, autonomous, e3_model, gain_support};
 use adacred::synthetic::{Generator, GeneratorConfig};
 
@@ -145,7 +143,10 @@ fn main() -> anyhow::Result<()> {
     let auto: Vec<usize> = (0..s.autonomous.len())
         .filter(|&i| s.autonomous[i])
         .collect();
-    println!("  autonomous latents (no action reaches their component): {}", set(&auto));
+    println!(
+        "  autonomous latents (no action reaches their component): {}",
+        set(&auto)
+    );
     println!(
         "\nTheorem 1 (corrected) on this graph: {} — g2 and g3 are d-separated from every future\n\
          reward given S_t; g1 is needed to predict it: {}",
@@ -158,9 +159,7 @@ fn main() -> anyhow::Result<()> {
         set(&s.coupled_reads)
     );
     let (c, g, d) = s.default_sizes;
-    println!(
-        "\nembedded default MDP (all {d} latents rendered): |compact| = {c}, |g^min| = {g}"
-    );
+    println!("\nembedded default MDP (all {d} latents rendered): |compact| = {c}, |g^min| = {g}");
     Ok(())
 }
 

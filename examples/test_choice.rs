@@ -238,6 +238,11 @@ mod tests {
         }
         // Holm at family-wise 0.05 over 16 tests: no false edge for the calibrated tests
         // (Fisher-z and RCIT; G² with 3 bins is only approximately calibrated: not asserted)
-        assert!(fz.extra.is_empty() && rcit.extra.is_empty(), "{:?} {:?}", fz.extra, rcit.extra);
+        assert!(
+            fz.extra.is_empty() && rcit.extra.is_empty(),
+            "{:?} {:?}",
+            fz.extra,
+            rcit.extra
+        );
     }
 }

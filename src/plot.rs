@@ -159,13 +159,14 @@ pub(crate) fn curve_labels(file: &Path, lines: &[Line]) -> Result<Vec<String>, P
     lines
         .iter()
         .map(|l| {
-            let method = field(file, l, "/result/method")?
-                .as_str()
-                .ok_or_else(|| PlotError::BadLine {
-                    file: file.into(),
-                    line: l.0,
-                    reason: "`result.method` is not a string".into(),
-                })?;
+            let method =
+                field(file, l, "/result/method")?
+                    .as_str()
+                    .ok_or_else(|| PlotError::BadLine {
+                        file: file.into(),
+                        line: l.0,
+                        reason: "`result.method` is not a string".into(),
+                    })?;
             let mut label = method.to_string();
             for k in &varying {
                 let x = match l.1.pointer(&format!("/params/{k}")) {
@@ -221,7 +222,12 @@ pub fn wilson(successes: usize, trials: usize, z: f64) -> (f64, f64) {
 /// [`PlotError::BadLine`] for a line without `params.n`, `result.method`, `result.exact` or
 /// `result.shd`.
 pub fn sample_complexity(lines: &[Value]) -> Result<BTreeMap<String, Vec<CurvePoint>>> {
-    let numbered: Vec<Line> = lines.iter().cloned().enumerate().map(|(i, v)| (i + 1, v)).collect();
+    let numbered: Vec<Line> = lines
+        .iter()
+        .cloned()
+        .enumerate()
+        .map(|(i, v)| (i + 1, v))
+        .collect();
     Ok(sample_complexity_lines(Path::new("results"), &numbered)?)
 }
 
@@ -235,13 +241,14 @@ pub fn sample_complexity_lines(file: &Path, lines: &[Line]) -> Result<Curves, Pl
     let labels = curve_labels(file, lines)?;
     for (l, label) in lines.iter().zip(labels) {
         let n = field_u64(file, l, "/params/n")?;
-        let exact = field(file, l, "/result/exact")?
-            .as_bool()
-            .ok_or_else(|| PlotError::BadLine {
-                file: file.into(),
-                line: l.0,
-                reason: "`result.exact` is not a boolean".into(),
-            })?;
+        let exact =
+            field(file, l, "/result/exact")?
+                .as_bool()
+                .ok_or_else(|| PlotError::BadLine {
+                    file: file.into(),
+                    line: l.0,
+                    reason: "`result.exact` is not a boolean".into(),
+                })?;
         let shd = field(file, l, "/result/shd")?
             .as_f64()
             .ok_or_else(|| PlotError::BadLine {
@@ -379,7 +386,10 @@ where
                 .chain(pts.iter().rev().map(|p| (p.x, p.band.0)))
                 .collect();
             chart
-                .draw_series(std::iter::once(Polygon::new(band, colour.mix(0.2).filled())))
+                .draw_series(std::iter::once(Polygon::new(
+                    band,
+                    colour.mix(0.2).filled(),
+                )))
                 .map_err(draw_err)?;
         }
         let line: Vec<(f64, f64)> = pts.iter().map(|p| (p.x, p.y)).collect();
@@ -469,7 +479,10 @@ where
         Some(ticks) => {
             let (a, b) = ((x_lo * 0.8).max(f64::MIN_POSITIVE), x_hi * 1.25);
             let mut chart = builder
-                .build_cartesian_2d((a..b).log_scale().with_key_points(ticks.clone()), y_lo..y_hi)
+                .build_cartesian_2d(
+                    (a..b).log_scale().with_key_points(ticks.clone()),
+                    y_lo..y_hi,
+                )
                 .map_err(draw_err)?;
             finish_panel(&mut chart, series, spec)
         }
@@ -743,7 +756,9 @@ impl FromStr for PlotKind {
         .into_iter()
         .find(|k| k.name() == s)
         .ok_or_else(|| {
-            format!("unknown plot kind `{s}`: allowed sample-complexity, type1-power, training, auto")
+            format!(
+                "unknown plot kind `{s}`: allowed sample-complexity, type1-power, training, auto"
+            )
         })
     }
 }
@@ -950,11 +965,16 @@ mod tests {
 
     #[test]
     fn varying_parameters_split_the_curves() {
-        let line = |alpha: f64, seed: u64| json!({"params": {"n": 100, "alpha": alpha, "seed": seed},
-            "result": {"method": "fullci/fisher-z", "exact": true, "shd": 0}});
+        let line = |alpha: f64, seed: u64| {
+            json!({"params": {"n": 100, "alpha": alpha, "seed": seed},
+            "result": {"method": "fullci/fisher-z", "exact": true, "shd": 0}})
+        };
         let c = sample_complexity(&[line(0.01, 0), line(0.05, 0), line(0.05, 1)]).unwrap();
         let keys: Vec<&String> = c.keys().collect();
-        assert_eq!(keys, ["fullci/fisher-z alpha=0.01", "fullci/fisher-z alpha=0.05"]);
+        assert_eq!(
+            keys,
+            ["fullci/fisher-z alpha=0.01", "fullci/fisher-z alpha=0.05"]
+        );
         assert_eq!(c["fullci/fisher-z alpha=0.05"][0].trials, 2); // seeds pooled
     }
 
@@ -994,7 +1014,11 @@ mod tests {
         let mut text = String::new();
         for step in (10..=200).step_by(10) {
             let stage2 = step > 100;
-            let keep = if stage2 { 0.75 + 25.0 / step as f64 } else { 1.0 };
+            let keep = if stage2 {
+                0.75 + 25.0 / step as f64
+            } else {
+                1.0
+            };
             let r = adacred_model::MetricsRecord {
                 step,
                 stage: if stage2 { 2 } else { 1 },
@@ -1019,7 +1043,10 @@ mod tests {
     /// size.
     fn check_files(dir: &Path, stem: &str, labels: &[&str]) {
         let svg = std::fs::read_to_string(dir.join(format!("{stem}.svg"))).unwrap();
-        assert!(svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"), "{stem}");
+        assert!(
+            svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"),
+            "{stem}"
+        );
         for l in labels {
             assert!(svg.contains(l), "{stem}.svg lacks {l:?}");
         }
@@ -1037,16 +1064,32 @@ mod tests {
         let r = plot(&input, &out, PlotKind::Auto).unwrap();
         assert_eq!(r.kinds, [PlotKind::SampleComplexity, PlotKind::Type1Power]);
         assert_eq!(r.files.len(), 6);
-        check_files(&out, "sample_complexity", &["exact recovery rate", "lasso/bic"]);
+        check_files(
+            &out,
+            "sample_complexity",
+            &["exact recovery rate", "lasso/bic"],
+        );
         check_files(
             &out,
             "type1_power",
-            &["type-I error", "power", "fullci/fisher-z", "lasso/bic", "α = 0.05"],
+            &[
+                "type-I error",
+                "power",
+                "fullci/fisher-z",
+                "lasso/bic",
+                "α = 0.05",
+            ],
         );
         let t = r.type1_power.unwrap();
         // n = 500, Fisher-z: found 4 + 5 + 6 of 3 × 7 true edges, no false edge among 3 × 16
-        let (a, b) = (&t.type1["fullci/fisher-z"][0], &t.power["fullci/fisher-z"][0]);
-        assert_eq!((a.successes, a.trials, b.successes, b.trials), (0, 48, 15, 21));
+        let (a, b) = (
+            &t.type1["fullci/fisher-z"][0],
+            &t.power["fullci/fisher-z"][0],
+        );
+        assert_eq!(
+            (a.successes, a.trials, b.successes, b.trials),
+            (0, 48, 15, 21)
+        );
         assert!(a.band.0 == 0.0 && a.band.1 > 0.0 && a.band.1 < 0.1);
         // the Lasso's one false edge per size
         assert_eq!(t.type1["lasso/bic"][1].successes, 1);
@@ -1064,7 +1107,11 @@ mod tests {
         let e = plot(&input, &old.path().join("f"), PlotKind::Type1Power).unwrap_err();
         let pe = e.downcast_ref::<PlotError>().unwrap();
         assert!(matches!(pe, PlotError::BadLine { line: 1, .. }), "{pe}");
-        assert!(pe.to_string().contains("results.jsonl line 1: no `result.tp`"), "{pe}");
+        assert!(
+            pe.to_string()
+                .contains("results.jsonl line 1: no `result.tp`"),
+            "{pe}"
+        );
     }
 
     #[test]
@@ -1078,14 +1125,23 @@ mod tests {
         check_files(
             &out,
             "training",
-            &["training loss", "action loss", "L_eff", "spatial keep", "stage 2"],
+            &[
+                "training loss",
+                "action loss",
+                "L_eff",
+                "spatial keep",
+                "stage 2",
+            ],
         );
         let c = r.training.unwrap();
         assert_eq!((c.steps.len(), c.stage2_start), (20, Some(110)));
         // a sweep kind asked of a metrics log is refused, naming the file
         let e = plot(dir.path(), &out, PlotKind::SampleComplexity).unwrap_err();
         let msg = e.downcast_ref::<PlotError>().unwrap().to_string();
-        assert!(msg.contains("metrics.jsonl") && msg.contains("sweep results"), "{msg}");
+        assert!(
+            msg.contains("metrics.jsonl") && msg.contains("sweep results"),
+            "{msg}"
+        );
     }
 
     #[test]
@@ -1100,15 +1156,24 @@ mod tests {
         let good = r#"{"step":1,"stage":1,"loss":1.0,"action_loss":1.0,"eff_loss":0.0,"spatial_keep":1.0,"temporal_keep":1.0,"lr":0.001,"grad_norm":1.0,"elapsed_s":0.1}"#;
         let cases = [
             // not JSON in the middle
-            (write("a.jsonl", &format!("{good}\nnot json\n{good}\n")), "a.jsonl line 2"),
+            (
+                write("a.jsonl", &format!("{good}\nnot json\n{good}\n")),
+                "a.jsonl line 2",
+            ),
             // steps out of order
             (
-                write("b.jsonl", &format!("{good}\n{}\n", good.replace("\"step\":1", "\"step\":0"))),
+                write(
+                    "b.jsonl",
+                    &format!("{good}\n{}\n", good.replace("\"step\":1", "\"step\":0")),
+                ),
                 "b.jsonl line 2",
             ),
             // a record with a field missing
             (
-                write("c.jsonl", &format!("{good}\n{}\n", good.replace(",\"lr\":0.001", ""))),
+                write(
+                    "c.jsonl",
+                    &format!("{good}\n{}\n", good.replace(",\"lr\":0.001", "")),
+                ),
                 "c.jsonl line 2",
             ),
             // neither format
@@ -1125,7 +1190,10 @@ mod tests {
         }
         // a missing file and a directory without a log
         let e = plot(&dir.path().join("none.jsonl"), &out, PlotKind::Auto).unwrap_err();
-        assert!(matches!(e.downcast_ref::<PlotError>(), Some(PlotError::Io { .. })));
+        assert!(matches!(
+            e.downcast_ref::<PlotError>(),
+            Some(PlotError::Io { .. })
+        ));
         let empty = tempfile::tempdir().unwrap();
         let e = plot(empty.path(), &out, PlotKind::Auto).unwrap_err();
         assert!(e.to_string().contains("without a metrics.jsonl"), "{e}");
@@ -1133,6 +1201,11 @@ mod tests {
         let torn = write("t.jsonl", &format!("{good}\n{{\"step\":2,\"sta"));
         assert_eq!(read_jsonl(&torn).unwrap().len(), 1);
         assert_eq!("type1-power".parse::<PlotKind>(), Ok(PlotKind::Type1Power));
-        assert!("heatmap".parse::<PlotKind>().unwrap_err().contains("allowed"));
+        assert!(
+            "heatmap"
+                .parse::<PlotKind>()
+                .unwrap_err()
+                .contains("allowed")
+        );
     }
 }

@@ -67,11 +67,19 @@ fn build(
             return Err(bad(
                 file,
                 line(i),
-                format!("step {} after step {} (steps must increase)", r.step, recs[i - 1].step),
+                format!(
+                    "step {} after step {} (steps must increase)",
+                    r.step,
+                    recs[i - 1].step
+                ),
             ));
         }
         if !(r.stage == 1 || r.stage == 2) {
-            return Err(bad(file, line(i), format!("stage {} (allowed 1, 2)", r.stage)));
+            return Err(bad(
+                file,
+                line(i),
+                format!("stage {} (allowed 1, 2)", r.stage),
+            ));
         }
         let values = [
             ("loss", r.loss),
@@ -158,7 +166,9 @@ impl super::Figure for Figure<'_> {
         keep.insert("spatial keep".into(), line(&c.steps, &c.spatial_keep));
         keep.insert("temporal keep".into(), line(&c.steps, &c.temporal_keep));
         let all = losses.values().flatten().map(|p| p.y);
-        let (lo, hi) = all.fold((0.0_f64, f64::NEG_INFINITY), |(a, b), y| (a.min(y), b.max(y)));
+        let (lo, hi) = all.fold((0.0_f64, f64::NEG_INFINITY), |(a, b), y| {
+            (a.min(y), b.max(y))
+        });
         let hi = if hi > lo { hi } else { lo + 1.0 };
         let vlines: Vec<(f64, String)> = c
             .stage2_start

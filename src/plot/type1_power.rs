@@ -29,8 +29,8 @@ use plotters::prelude::*;
 use serde_json::{Value, json};
 
 use super::{
-    BandPoint, Line, PanelSpec, PlotError, Series, curve_labels, distinct_x, field_u64,
-    line_panel, wilson,
+    BandPoint, Line, PanelSpec, PlotError, Series, curve_labels, distinct_x, field_u64, line_panel,
+    wilson,
 };
 
 /// One point of a rate curve: all cells of one label at one n, edges pooled.
@@ -85,9 +85,10 @@ impl Type1Power {
 
 /// Whether a sweep line carries the confusion counts `result.tp`, `fp`, `fn`, `tn`.
 pub fn has_counts(v: &Value) -> bool {
-    ["tp", "fp", "fn", "tn"]
-        .iter()
-        .all(|k| v.pointer(&format!("/result/{k}")).is_some_and(Value::is_u64))
+    ["tp", "fp", "fn", "tn"].iter().all(|k| {
+        v.pointer(&format!("/result/{k}"))
+            .is_some_and(Value::is_u64)
+    })
 }
 
 /// Type-I / power curves from sweep result lines (numbered 1, 2, … in errors).
@@ -133,7 +134,10 @@ pub fn type1_power_lines(file: &Path, lines: &[Line]) -> Result<Type1Power, Plot
         let n = field_u64(file, l, "/params/n")?;
         let c = |k: &str| field_u64(file, l, &format!("/result/{k}"));
         let (tp, fp, fn_, tn) = (c("tp")?, c("fp")?, c("fn")?, c("tn")?);
-        let a = l.1.pointer("/params/alpha").and_then(Value::as_f64).unwrap_or(0.05);
+        let a =
+            l.1.pointer("/params/alpha")
+                .and_then(Value::as_f64)
+                .unwrap_or(0.05);
         if !alphas.contains(&a) {
             alphas.push(a);
         }
@@ -151,7 +155,9 @@ pub fn type1_power_lines(file: &Path, lines: &[Line]) -> Result<Type1Power, Plot
     for (label, by_n) in acc {
         let (t1, pw): (Vec<RatePoint>, Vec<RatePoint>) = by_n
             .into_iter()
-            .map(|(n, (cells, fp, neg, tp, pos))| (point(n, cells, fp, neg), point(n, cells, tp, pos)))
+            .map(|(n, (cells, fp, neg, tp, pos))| {
+                (point(n, cells, fp, neg), point(n, cells, tp, pos))
+            })
             .unzip();
         out.type1.insert(label.clone(), t1);
         out.power.insert(label, pw);
