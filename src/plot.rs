@@ -4,8 +4,8 @@
 //! | kind | input | figure | files |
 //! |------|-------|--------|-------|
 //! | [`PlotKind::SampleComplexity`] | sweep results JSONL | exact-recovery rate and mean SHD vs n, per method | `sample_complexity.{svg,png,json}` |
-//! | [`PlotKind::Type1Power`] | sweep results JSONL with confusion counts | type-I error and power vs n, per method ([`type1_power`]) | `type1_power.{svg,png,json}` |
-//! | [`PlotKind::Training`] | `metrics.jsonl` of `adacred train` (or its run directory) | losses and keep rates vs step ([`training`]) | `training.{svg,png}` |
+//! | [`PlotKind::Type1Power`] | sweep results JSONL with confusion counts | type-I error and power vs n, per method ([`mod@type1_power`]) | `type1_power.{svg,png,json}` |
+//! | [`PlotKind::Training`] | `metrics.jsonl` of `adacred train` (or its run directory) | losses and keep rates vs step ([`mod@training`]) | `training.{svg,png}` |
 //!
 //! Bands are 95%: the Wilson score interval for rates, mean ± 1.96 standard errors for the SHD.
 //! Curves are keyed by the result's `method`, plus every other grid parameter that varies in the

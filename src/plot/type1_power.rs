@@ -121,13 +121,22 @@ fn point(n: u64, cells: usize, successes: u64, trials: u64) -> RatePoint {
     }
 }
 
+/// Counts of one (label, n), pooled over cells.
+#[derive(Debug, Default)]
+struct Pooled {
+    cells: usize,
+    false_edges: u64,
+    non_edges: u64,
+    found: u64,
+    edges: u64,
+}
+
 /// As [`type1_power`], on numbered lines of `file`.
 ///
 /// # Errors
 /// As [`type1_power`], naming `file`.
 pub fn type1_power_lines(file: &Path, lines: &[Line]) -> Result<Type1Power, PlotError> {
-    // label → n → (cells, fp, fp + tn, tp, tp + fn)
-    let mut acc: BTreeMap<String, BTreeMap<u64, (usize, u64, u64, u64, u64)>> = BTreeMap::new();
+    let mut acc: BTreeMap<String, BTreeMap<u64, Pooled>> = BTreeMap::new();
     let labels = curve_labels(file, lines)?;
     let mut alphas: Vec<f64> = Vec::new();
     for (l, label) in lines.iter().zip(labels) {
@@ -142,11 +151,11 @@ pub fn type1_power_lines(file: &Path, lines: &[Line]) -> Result<Type1Power, Plot
             alphas.push(a);
         }
         let e = acc.entry(label).or_default().entry(n).or_default();
-        e.0 += 1;
-        e.1 += fp;
-        e.2 += fp + tn;
-        e.3 += tp;
-        e.4 += tp + fn_;
+        e.cells += 1;
+        e.false_edges += fp;
+        e.non_edges += fp + tn;
+        e.found += tp;
+        e.edges += tp + fn_;
     }
     let mut out = Type1Power {
         alpha: (alphas.len() == 1).then(|| alphas[0]),
@@ -155,8 +164,11 @@ pub fn type1_power_lines(file: &Path, lines: &[Line]) -> Result<Type1Power, Plot
     for (label, by_n) in acc {
         let (t1, pw): (Vec<RatePoint>, Vec<RatePoint>) = by_n
             .into_iter()
-            .map(|(n, (cells, fp, neg, tp, pos))| {
-                (point(n, cells, fp, neg), point(n, cells, tp, pos))
+            .map(|(n, p)| {
+                (
+                    point(n, p.cells, p.false_edges, p.non_edges),
+                    point(n, p.cells, p.found, p.edges),
+                )
             })
             .unzip();
         out.type1.insert(label.clone(), t1);
