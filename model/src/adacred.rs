@@ -86,7 +86,7 @@ pub struct AdaCred {
     patch_pos: Tensor,
     act_emb: Linear,
     rew_emb: Option<Linear>,
-    state_emb: Linear,
+    state_emb: Option<Linear>,
     rtg_emb: Option<Linear>,
     t_pos: Tensor,
     spatial: Vec<Block>,
@@ -159,7 +159,17 @@ impl AdaCred {
         } else {
             None
         };
-        let state_emb = Linear::new(ps, "embed.state", n * shape.patch_dim, dt, true)?;
+        let state_emb = if cfg.state_embedding {
+            Some(Linear::new(
+                ps,
+                "embed.state",
+                n * shape.patch_dim,
+                dt,
+                true,
+            )?)
+        } else {
+            None
+        };
         let rtg_emb = if cfg.rtg_conditioning && cfg.use_reward {
             Some(Linear::new(ps, "embed.rtg", 1, dt, true)?)
         } else {
@@ -276,10 +286,12 @@ impl AdaCred {
         let mut s_patch = patches; // [BK, n or kept, Ds]
         let mut s_fixed = fixed;
         let t_pos = self.t_pos.narrow(0, 0, k)?;
-        let mut h = self
-            .state_emb
-            .forward(&batch.obs.reshape((b, k, n * p))?)?
-            .broadcast_add(&t_pos)?;
+        let mut h = match &self.state_emb {
+            Some(se) => se
+                .forward(&batch.obs.reshape((b, k, n * p))?)?
+                .broadcast_add(&t_pos)?,
+            None => t_pos.unsqueeze(0)?.broadcast_as((b, k, dt))?.contiguous()?,
+        };
         if let Some(re) = &self.rtg_emb {
             h = (h + re.forward(&batch.rtg)?)?;
         }

@@ -74,6 +74,12 @@ pub struct ModelConfig {
     /// Feed rewards r_t as tokens; `false` = the paper's imitation setting (no reward token,
     /// and no return-to-go either).
     pub use_reward: bool,
+    /// h⁰_t = Embed(o_t) + e_temporal as the paper writes it (`true`). `false` is an
+    /// ablation: h⁰_t = e_temporal (+ the RTG term), so the raw observation reaches the
+    /// temporal stream only through the credited spatial tokens. With `true` the temporal
+    /// stream sees every patch uncredited, so dropping a spatial token costs the action loss
+    /// little and the spatial keep probabilities get a weak gradient (docs/EXPERIMENTS.md).
+    pub state_embedding: bool,
     /// Token crediting.
     pub credit: CreditConfig,
 }
@@ -92,6 +98,7 @@ impl Default for ModelConfig {
             context_len: 10,
             rtg_conditioning: true,
             use_reward: true,
+            state_embedding: true,
             credit: CreditConfig::default(),
         }
     }

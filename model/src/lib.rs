@@ -11,10 +11,10 @@
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
 
-#[cfg(feature = "mimalloc")]
-mod alloc;
 pub mod adacred;
 pub mod adapter;
+#[cfg(feature = "mimalloc")]
+mod alloc;
 pub mod attention;
 pub mod checkpoint;
 pub mod config;

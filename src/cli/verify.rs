@@ -8,7 +8,7 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
-use adacred::verify::{Input, verify};
+use adacred::verify::{Input, Options, verify_with};
 use clap::Args;
 
 /// Generate the embedded default latent MDP (or use --config / --data) and verify the theory
@@ -18,7 +18,8 @@ use clap::Args;
   adacred verify                                   # embedded default, seed 0, report in ./adacred-report/
   adacred verify --seed 3 --out reports/s3 --save-data data/s3
   adacred verify --data data/ex1                   # a directory written by `adacred generate`
-  adacred verify --config my.json                  # a config like `adacred generate --print-default-config`")]
+  adacred verify --config my.json                  # a config like `adacred generate --print-default-config`
+  adacred verify --with-model                      # + a short AdaCred training and its credit")]
 pub struct VerifyArgs {
     /// Seed: of the generated dataset (default 0; overrides a --config file's seed) and of the
     /// randomized learners (with --data: default the seed of its config.json).
@@ -38,6 +39,10 @@ pub struct VerifyArgs {
     /// Also write the dataset directory (trajectories, masks, config) here.
     #[arg(long, value_name = "DIR")]
     pub save_data: Option<PathBuf>,
+    /// Add a short AdaCred training (about a minute on 2 cores), its rollout score and its
+    /// credit vs g^min; the run is kept in `<out>/model-run` for `adacred eval` / `credit`.
+    #[arg(long)]
+    pub with_model: bool,
 }
 
 /// Runs `adacred verify`.
@@ -59,7 +64,11 @@ pub fn run(args: &VerifyArgs) -> anyhow::Result<()> {
     let mut report = {
         let stdout = std::io::stdout();
         let mut out = stdout.lock();
-        verify(&input, input_seconds, &mut out)?
+        let opts = Options {
+            model_dir: args.with_model.then(|| args.out.join("model-run")),
+            model_run: None,
+        };
+        verify_with(&input, &opts, input_seconds, &mut out)?
     };
     let files = adacred::report::write_report(&mut report, &args.out)?;
     let total: f64 = report.timings.iter().map(|(_, s)| s).sum();

@@ -1,7 +1,7 @@
 //! `report.md`: the human-readable verify report (checks, findings, figures, stage texts,
 //! timings).
 
-use crate::verify::{Report, STAGES, Verdict};
+use crate::verify::{MODEL_STAGE, Report, STAGES, Verdict};
 
 fn cell(s: &str) -> String {
     s.replace('|', "\\|").replace('\n', " ")
@@ -83,7 +83,8 @@ pub(super) fn render(report: &Report, figures: &[String]) -> String {
         }
     }
     s.push_str("## Stages\n");
-    for (key, title) in STAGES {
+    let stages = STAGES.iter().chain(std::iter::once(&MODEL_STAGE));
+    for (key, title) in stages.filter(|(k, _)| report.text.iter().any(|(t, _)| t == k)) {
         let secs = report
             .timings
             .iter()

@@ -12,9 +12,11 @@
 //! skipped checks do not fail the run.
 
 mod input;
+mod model_stage;
 mod stages;
 
 pub use input::{Input, Source, read_config};
+pub use model_stage::{model_dataset_config, model_run_config};
 pub use stages::world_model_config;
 
 use std::io::Write;
@@ -190,6 +192,21 @@ pub const STAGES: &[(&str, &str)] = &[
     ("errata", "errata E1–E6 (live counterexamples)"),
 ];
 
+/// The optional stage of `verify --with-model` (inserted before the errata).
+pub const MODEL_STAGE: (&str, &str) = (
+    "model",
+    "AdaCred transformer: short training, rollouts, credit vs g^min (--with-model)",
+);
+
+/// Options of [`verify_with`].
+#[derive(Debug, Clone, Default)]
+pub struct Options {
+    /// Run [`MODEL_STAGE`], writing the trained run to this directory.
+    pub model_dir: Option<std::path::PathBuf>,
+    /// The model stage's run config (`None`: [`model_run_config`] with the input's seed).
+    pub model_run: Option<adacred_model::RunConfig>,
+}
+
 /// Everything a verify run found.
 #[derive(Debug, Clone)]
 pub struct Report {
@@ -263,6 +280,19 @@ impl Report {
 /// Write errors, and errors of the library calls (invalid data for a learner, numerical
 /// failures) — a failing *claim* is a [`Verdict::Fail`], not an error.
 pub fn verify(input: &Input, input_seconds: f64, out: &mut dyn Write) -> Result<Report> {
+    verify_with(input, &Options::default(), input_seconds, out)
+}
+
+/// [`verify`] with [`Options`] (`--with-model`).
+///
+/// # Errors
+/// As [`verify`]; training, rollout and I/O errors of the model stage.
+pub fn verify_with(
+    input: &Input,
+    opts: &Options,
+    input_seconds: f64,
+    out: &mut dyn Write,
+) -> Result<Report> {
     let lagged = input.dataset.lagged()?;
     let mut state = stages::State::new(input, lagged);
     let mut report = Report {
@@ -286,11 +316,25 @@ pub fn verify(input: &Input, input_seconds: f64, out: &mut dyn Write) -> Result<
         text: Vec::new(),
     };
     writeln!(out, "adacred verify: {}", input.describe())?;
-    for (key, title) in STAGES {
+    let mut stages: Vec<(&str, &str)> = STAGES.to_vec();
+    if opts.model_dir.is_some() {
+        let at = stages.len() - 1; // before the errata
+        stages.insert(at, MODEL_STAGE);
+    }
+    for (key, title) in stages {
         writeln!(out, "\n== {title} ==")?;
         let start = Instant::now();
         let mut text = Vec::new();
-        let stage_out = state.run(key, &mut text, &mut report.artifacts)?;
+        let stage_out = match (key, &opts.model_dir) {
+            ("model", Some(dir)) => {
+                let rc = opts
+                    .model_run
+                    .clone()
+                    .unwrap_or_else(|| model_run_config(input.seed));
+                model_stage::model_stage(input.config.as_ref(), input.seed, &rc, dir, &mut text)?
+            }
+            _ => state.run(key, &mut text, &mut report.artifacts)?,
+        };
         report
             .timings
             .push(((*key).to_string(), start.elapsed().as_secs_f64()));
@@ -337,5 +381,38 @@ mod tests {
         assert_eq!(report.section("truth")["g_min"], serde_json::json!(gmin));
         assert_eq!(report.artifacts.recovered.len(), 3);
         assert!(report.artifacts.e1.is_some());
+    }
+
+    #[test]
+    fn with_model_adds_the_model_stage_before_the_errata() {
+        // a 10 + 10 step run: the stage's plumbing, not the credit quality (docs/EXPERIMENTS.md)
+        let input = Input::default_with_seed(0).unwrap();
+        let dir = std::env::temp_dir().join(format!("adacred-verify-model-{}", std::process::id()));
+        let mut rc = model_run_config(0);
+        rc.train.stage1_steps = 10;
+        rc.train.stage2_steps = 10;
+        rc.train.warmup_steps = 2;
+        rc.train.log_every = 5;
+        let opts = Options {
+            model_dir: Some(dir.clone()),
+            model_run: Some(rc),
+        };
+        let mut out = Vec::new();
+        let report = verify_with(&input, &opts, 0.0, &mut out).unwrap();
+        let keys: Vec<&str> = report.sections.iter().map(|(k, _)| *k).collect();
+        let n = keys.len();
+        assert_eq!(&keys[n - 2..], &["model", "errata"]);
+        let m = report.section("model");
+        let patches = m["patch_latents"].as_array().unwrap().len();
+        assert_eq!(
+            m["credit"]["spatial_keep_rate"].as_array().unwrap().len(),
+            patches
+        );
+        assert_eq!(m["train"]["steps"], 20);
+        for id in ["model_trains", "model_beats_random"] {
+            assert!(report.checks.iter().any(|c| c.id == id), "{id}");
+        }
+        assert!(dir.join("config.json").exists());
+        let _ = std::fs::remove_dir_all(&dir);
     }
 }

@@ -1,0 +1,345 @@
+//! Experiment: the paper's ablations (§4, Tables 3–5) on synthetic data (issue 6).
+//!
+//! What it does, per cell and seed:
+//! 1. Generates a linear-quadratic latent MDP (d = 6, two of them distractors). It is rendered
+//!    as one 4-dim patch per latent plus 2 pure-noise patches, with a mixture of random /
+//!    medium / expert-LQR episodes. The data seed is the cell's seed.
+//! 2. Trains the model of the cell: AdaCred at keep ratios (S, T), the 100% baseline, or the
+//!    Decision Transformer, with context K.
+//! 3. Scores the policy by rollouts in the simulator, conditioned on the expert's return:
+//!    normalized score 100·(R − R_random)/(R_expert − R_random).
+//! 4. Reads the spatial credit on held-out episodes: AUROC of the per-patch keep probability
+//!    for g^min vs the other latents, and for the latents the expert (LQR) gain reads vs the
+//!    rest.
+//!
+//! Cells run in parallel (rayon), each seeded. Candle's CPU kernels may reorder float sums
+//! with the thread count, so the numbers are reproducible for a fixed `RAYON_NUM_THREADS`.
+//!
+//! Run: `RAYON_NUM_THREADS=2 cargo run --release --example ablations -- --seeds 3`
+//! (`--cells keep|context|dt|all`, `--steps N` per stage, `--jsonl FILE`).
+
+use adacred::causal::g_min;
+use adacred::model::{
+    ModelKind, RolloutConfig, RunConfig, TrajectoryData, auroc, credit_analysis, evaluate_run,
+    load_run, patch_latents, train,
+};
+use adacred::synthetic::{
+    Generator, GeneratorConfig, ObservationSpec, PolicySpec, RewardFamily, StructureSource,
+    StructureSpec,
+};
+use clap::Parser;
+use rayon::prelude::*;
+use serde::Serialize;
+
+#[derive(Parser)]
+struct Args {
+    /// Seeds per cell (data and model seed 0..N).
+    #[arg(long, default_value_t = 3)]
+    seeds: u64,
+    /// Which ablation: keep (keep ratios at K = 10), context (K at 75/75), dt, arch (h⁰
+    /// without the observation embedding), all.
+    #[arg(long, default_value = "all")]
+    cells: String,
+    /// Steps per training stage.
+    #[arg(long, default_value_t = 600)]
+    steps: usize,
+    /// Spatial = temporal layers.
+    #[arg(long, default_value_t = 1)]
+    layers: usize,
+    /// Batch size (windows).
+    #[arg(long, default_value_t = 32)]
+    batch: usize,
+    /// Rollout episodes per evaluation.
+    #[arg(long, default_value_t = 10)]
+    episodes: usize,
+    /// Run only the cell with this index (0-based, in table order).
+    #[arg(long)]
+    only: Option<usize>,
+    /// Append one JSON line per (cell, seed) here.
+    #[arg(long)]
+    jsonl: Option<std::path::PathBuf>,
+}
+
+#[derive(Clone, Copy, Debug)]
+struct Cell {
+    label: &'static str,
+    kind: ModelKind,
+    credit: bool,
+    s: f64,
+    t: f64,
+    k: usize,
+    state_emb: bool,
+}
+
+#[derive(Serialize, Clone)]
+struct Outcome {
+    cell: String,
+    seed: u64,
+    k: usize,
+    spatial_keep_target: f64,
+    temporal_keep_target: f64,
+    score_mean: f64,
+    score_std: f64,
+    auroc_gmin: Option<f64>,
+    auroc_policy: Option<f64>,
+    expert_reads_all_gmin: bool,
+    g_min: Vec<usize>,
+    expert_reads: Vec<usize>,
+    action_driven: Vec<usize>,
+    spatial_keep_prob: Vec<f64>,
+    spatial_keep: f64,
+    temporal_keep: f64,
+    final_action_loss: f64,
+    train_seconds: f64,
+}
+
+fn cells(which: &str) -> anyhow::Result<Vec<Cell>> {
+    let ada = |label, s, t, k| Cell {
+        label,
+        kind: ModelKind::AdaCred,
+        credit: s < 1.0 || t < 1.0,
+        s,
+        t,
+        k,
+        state_emb: true,
+    };
+    let keep = vec![
+        ada("AdaCred 100% S / 100% T (credit off)", 1.0, 1.0, 10),
+        ada("AdaCred 75% S / 75% T", 0.75, 0.75, 10),
+        ada("AdaCred 50% S / 100% T", 0.5, 1.0, 10),
+        ada("AdaCred 100% S / 50% T", 1.0, 0.5, 10),
+        ada("AdaCred 50% S / 50% T", 0.5, 0.5, 10),
+    ];
+    let context = vec![
+        ada("AdaCred 75/75, K = 5", 0.75, 0.75, 5),
+        ada("AdaCred 75/75, K = 20", 0.75, 0.75, 20),
+    ];
+    let dt = vec![Cell {
+        label: "Decision Transformer, K = 10",
+        kind: ModelKind::DecisionTransformer,
+        credit: false,
+        s: 1.0,
+        t: 1.0,
+        k: 10,
+        state_emb: true,
+    }];
+    let no_state = |label, s, t| Cell {
+        state_emb: false,
+        ..ada(label, s, t, 10)
+    };
+    let arch = vec![
+        no_state("AdaCred 100/100, h⁰ without Embed(o_t)", 1.0, 1.0),
+        no_state("AdaCred 75/75, h⁰ without Embed(o_t)", 0.75, 0.75),
+        no_state("AdaCred 50/100, h⁰ without Embed(o_t)", 0.5, 1.0),
+    ];
+    Ok(match which {
+        "keep" => keep,
+        "context" => context,
+        "dt" => dt,
+        "arch" => arch,
+        "all" => [keep, context, dt, arch].concat(),
+        other => anyhow::bail!("--cells `{other}`: allowed keep, context, dt, arch, all"),
+    })
+}
+
+/// The experiment's latent MDP (the same family as examples/adacred_train.rs).
+fn data_config(seed: u64) -> GeneratorConfig {
+    let mut g = GeneratorConfig {
+        seed,
+        structure: StructureSource::Sampled(StructureSpec {
+            d: 6,
+            m: 2,
+            n_distractors: 2,
+            density_ar: 1.0,
+            density_ag: 0.5,
+            ..Default::default()
+        }),
+        policy: PolicySpec::Mixture {
+            random: 0.3,
+            medium: 0.3,
+            expert: 0.4,
+            random_scale: 1.0,
+            noise_scale: 0.1,
+            medium_gain: 0.5,
+        },
+        observation: ObservationSpec::Patches {
+            patch_dim: 4,
+            noise_scale: 0.1,
+            distractor_patches: 2,
+        },
+        ..Default::default()
+    };
+    g.reward.family = RewardFamily::Quadratic;
+    g.episodes.n_episodes = 120;
+    g.episodes.horizon = 40;
+    g
+}
+
+fn run_cell(cell: Cell, seed: u64, args: &Args) -> anyhow::Result<Outcome> {
+    let gcfg = data_config(seed);
+    let generator = Generator::new(&gcfg)?;
+    let ds = generator.generate()?;
+    let gmin = g_min(generator.masks());
+    // latents the expert (LQR) gain reads: nonzero columns of K
+    let gain = generator
+        .weights()
+        .lqr_gain()
+        .ok_or_else(|| anyhow::anyhow!("seed {seed}: no LQR gain"))?;
+    let scale = gain.amax().max(f64::MIN_POSITIVE);
+    let read: Vec<usize> = (0..gain.ncols())
+        .filter(|&j| gain.column(j).amax() > 1e-6 * scale)
+        .collect();
+    // latents driven by the actions (a → g): they reveal past actions and so the episode's
+    // behavior policy, which makes them useful for imitation although they are not in g^min
+    let masks = generator.masks();
+    let action_driven: Vec<usize> = (0..masks.d())
+        .filter(|&i| (0..masks.m()).any(|k| masks.a_to_g(i, k)))
+        .collect();
+    let latents = patch_latents(&ds)?;
+    let data = TrajectoryData::from_dataset(&ds)?;
+    let (train_data, held) = data.split(0.8, seed)?;
+    let mut rc = RunConfig::default();
+    rc.model.kind = cell.kind;
+    rc.model.spatial_dim = 32;
+    rc.model.temporal_dim = 32;
+    rc.model.layers = args.layers;
+    rc.model.state_embedding = cell.state_emb;
+    rc.model.context_len = cell.k;
+    rc.model.credit.enabled = cell.credit;
+    rc.model.credit.spatial_keep = cell.s;
+    rc.model.credit.temporal_keep = cell.t;
+    rc.train.seed = seed;
+    rc.train.stage1_steps = args.steps;
+    rc.train.stage2_steps = args.steps;
+    rc.train.batch_size = args.batch;
+    rc.train.progress = false;
+    rc.train.checkpoint_every = 0;
+    rc.train.warmup_steps = (args.steps / 10).max(1);
+    let out = std::env::temp_dir().join(format!(
+        "adacred_ablation_{}_{seed}_{}",
+        cell.label
+            .chars()
+            .filter(char::is_ascii_alphanumeric)
+            .collect::<String>(),
+        std::process::id()
+    ));
+    let _ = std::fs::remove_dir_all(&out);
+    let summary = train(&rc, &train_data, &out)?;
+    let t_eval = std::time::Instant::now();
+    let run = load_run(&out)?;
+    let ev = evaluate_run(
+        &run,
+        &gcfg,
+        &RolloutConfig {
+            episodes: args.episodes,
+            ..Default::default()
+        },
+    )?;
+    let (auroc_gmin, auroc_policy, prob) = if cell.kind == ModelKind::AdaCred && cell.credit {
+        let cr = credit_analysis(&run, &held, 1, 64)?;
+        let score_of = |set: &[usize]| {
+            let (s, l): (Vec<f64>, Vec<bool>) = cr
+                .spatial_keep_prob
+                .iter()
+                .zip(&latents)
+                .filter_map(|(s, l)| l.map(|i| (*s, set.contains(&i))))
+                .unzip();
+            auroc(&s, &l)
+        };
+        (score_of(&gmin), score_of(&read), cr.spatial_keep_prob)
+    } else {
+        (None, None, Vec::new())
+    };
+    let _ = std::fs::remove_dir_all(&out);
+    eprintln!(
+        "{} seed {seed}: g^min {gmin:?}, expert reads {read:?}, action-driven {action_driven:?}; train {:.1} s, eval + credit {:.1} s",
+        cell.label,
+        summary.seconds,
+        t_eval.elapsed().as_secs_f64()
+    );
+    Ok(Outcome {
+        cell: cell.label.to_string(),
+        seed,
+        k: cell.k,
+        spatial_keep_target: cell.s,
+        temporal_keep_target: cell.t,
+        score_mean: ev.mean_score,
+        score_std: ev.std_score,
+        auroc_gmin,
+        auroc_policy,
+        expert_reads_all_gmin: gmin.iter().all(|i| read.contains(i)),
+        g_min: gmin.clone(),
+        expert_reads: read.clone(),
+        action_driven: action_driven.clone(),
+        spatial_keep_prob: prob,
+        spatial_keep: summary.spatial_keep,
+        temporal_keep: summary.temporal_keep,
+        final_action_loss: summary.final_action_loss,
+        train_seconds: summary.seconds,
+    })
+}
+
+fn mean_std(x: &[f64]) -> (f64, f64) {
+    let n = x.len() as f64;
+    let m = x.iter().sum::<f64>() / n;
+    let v = if x.len() > 1 {
+        x.iter().map(|v| (v - m).powi(2)).sum::<f64>() / (n - 1.0)
+    } else {
+        0.0
+    };
+    (m, v.sqrt())
+}
+
+fn main() -> anyhow::Result<()> {
+    let args = Args::parse();
+    let mut cells = cells(&args.cells)?;
+    if let Some(i) = args.only {
+        anyhow::ensure!(i < cells.len(), "--only {i}: {} cells", cells.len());
+        cells = vec![cells[i]];
+    }
+    let jobs: Vec<(Cell, u64)> = cells
+        .iter()
+        .flat_map(|&c| (0..args.seeds).map(move |s| (c, s)))
+        .collect();
+    let outcomes: Vec<anyhow::Result<Outcome>> = jobs
+        .par_iter()
+        .map(|&(c, s)| run_cell(c, s, &args))
+        .collect();
+    let outcomes: Vec<Outcome> = outcomes.into_iter().collect::<anyhow::Result<_>>()?;
+    if let Some(p) = &args.jsonl {
+        let mut text = String::new();
+        for o in &outcomes {
+            text.push_str(&serde_json::to_string(o)?);
+            text.push('\n');
+        }
+        adacred::atomic_write(p, text.as_bytes())?;
+    }
+    println!(
+        "| model | K | normalized score (mean ± std over seeds) | AUROC g^min | AUROC expert-read | seeds where the expert reads all of g^min | train s/run |"
+    );
+    println!("|---|---|---|---|---|---|---|");
+    let fmt = |v: Vec<f64>| {
+        if v.is_empty() {
+            "—".to_string()
+        } else {
+            let (m, s) = mean_std(&v);
+            format!("{m:.2} ± {s:.2}")
+        }
+    };
+    for c in &cells {
+        let os: Vec<&Outcome> = outcomes.iter().filter(|o| o.cell == c.label).collect();
+        let scores: Vec<f64> = os.iter().map(|o| o.score_mean).collect();
+        let (m, s) = mean_std(&scores);
+        println!(
+            "| {} | {} | {m:.1} ± {s:.1} | {} | {} | {}/{} | {:.0} |",
+            c.label,
+            c.k,
+            fmt(os.iter().filter_map(|o| o.auroc_gmin).collect()),
+            fmt(os.iter().filter_map(|o| o.auroc_policy).collect()),
+            os.iter().filter(|o| o.expert_reads_all_gmin).count(),
+            os.len(),
+            mean_std(&os.iter().map(|o| o.train_seconds).collect::<Vec<_>>()).0
+        );
+    }
+    Ok(())
+}

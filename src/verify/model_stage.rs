@@ -1,0 +1,234 @@
+//! `verify --with-model`: a short AdaCred training (paper §3.2, Algorithm 1: stage 1 action
+//! loss, stage 2 + α·L_eff at 75% S / 75% T), its rollout score and its spatial credit read
+//! against g^min.
+//!
+//! The embedded default has identity observations and exogenous actions: there is no patch
+//! token to credit and no behavior policy to imitate. So the model trains on its own companion
+//! latent MDP, [`model_dataset_config`], which renders one patch per latent plus distractor
+//! patches and mixes random / medium / expert-LQR episodes. If the verify input already has
+//! patch observations and a behavior policy, it trains on that instead.
+
+use std::io::Write;
+use std::path::Path;
+
+use adacred_causal::g_min;
+use adacred_model::{
+    RolloutConfig, RunConfig, TrajectoryData, auroc, credit_analysis, evaluate_run, load_run,
+    patch_latents, train,
+};
+use adacred_synthetic::{
+    Generator, GeneratorConfig, ObservationSpec, PolicySpec, RewardFamily, StructureSource,
+    StructureSpec,
+};
+use anyhow::Result;
+use serde_json::json;
+
+use super::stages::StageOut;
+use super::{Check, Finding};
+
+/// The companion latent MDP of the model experiments (`examples/ablations.rs`, `verify
+/// --with-model`): d = 6 latents (2 distractors), m = 2, quadratic reward, one 4-dim patch
+/// per latent plus 2 pure-noise patches, 120 episodes × 40 steps mixing 30% random, 30%
+/// medium and 40% expert (LQR) episodes.
+pub fn model_dataset_config(seed: u64) -> GeneratorConfig {
+    let mut g = GeneratorConfig {
+        seed,
+        structure: StructureSource::Sampled(StructureSpec {
+            d: 6,
+            m: 2,
+            n_distractors: 2,
+            density_ar: 1.0,
+            density_ag: 0.5,
+            ..Default::default()
+        }),
+        policy: PolicySpec::Mixture {
+            random: 0.3,
+            medium: 0.3,
+            expert: 0.4,
+            random_scale: 1.0,
+            noise_scale: 0.1,
+            medium_gain: 0.5,
+        },
+        observation: ObservationSpec::Patches {
+            patch_dim: 4,
+            noise_scale: 0.1,
+            distractor_patches: 2,
+        },
+        ..Default::default()
+    };
+    g.reward.family = RewardFamily::Quadratic;
+    g.episodes.n_episodes = 120;
+    g.episodes.horizon = 40;
+    g
+}
+
+/// The short run of `verify --with-model`: 1 spatial + 1 temporal layer, D = 32, K = 10,
+/// batch 32, 600 + 600 steps at keep 75% / 75% (about a minute on 2 cores).
+pub fn model_run_config(seed: u64) -> RunConfig {
+    let mut rc = RunConfig::default();
+    rc.model.spatial_dim = 32;
+    rc.model.temporal_dim = 32;
+    rc.model.layers = 1;
+    rc.model.context_len = 10;
+    rc.train.seed = seed;
+    rc.train.stage1_steps = 600;
+    rc.train.stage2_steps = 600;
+    rc.train.warmup_steps = 60;
+    rc.train.batch_size = 32;
+    rc.train.progress = false;
+    rc.train.checkpoint_every = 0;
+    rc
+}
+
+/// Trains, evaluates and reads the credit; the run directory is `run_dir` (kept, so
+/// `adacred eval --run` / `adacred credit --run` work on it afterwards).
+pub(super) fn model_stage(
+    input_config: Option<&GeneratorConfig>,
+    seed: u64,
+    rc: &RunConfig,
+    run_dir: &Path,
+    out: &mut dyn Write,
+) -> Result<StageOut> {
+    let gcfg = match input_config {
+        Some(c)
+            if matches!(c.observation, ObservationSpec::Patches { .. })
+                && !matches!(c.policy, PolicySpec::Exogenous { .. }) =>
+        {
+            c.clone()
+        }
+        _ => model_dataset_config(seed),
+    };
+    let generator = Generator::new(&gcfg)?;
+    let ds = generator.generate()?;
+    let gmin = g_min(generator.masks());
+    let read: Option<Vec<usize>> = generator.weights().lqr_gain().map(|k| {
+        let scale = k.amax().max(f64::MIN_POSITIVE);
+        (0..k.ncols())
+            .filter(|&j| k.column(j).amax() > 1e-6 * scale)
+            .collect()
+    });
+    let latents = patch_latents(&ds)?;
+    let data = TrajectoryData::from_dataset(&ds)?;
+    let (train_data, held) = data.split(0.8, seed)?;
+    writeln!(
+        out,
+        "companion dataset: d = {}, {} episodes, {} patches ({} distractor); g^min {gmin:?}; expert (LQR) reads {}",
+        ds.d(),
+        ds.n_episodes(),
+        latents.len(),
+        latents.iter().filter(|l| l.is_none()).count(),
+        read.as_ref().map_or("—".to_string(), |r| format!("{r:?}"))
+    )?;
+    // a fresh run each time: an earlier verify's run in the same place would be resumed
+    if run_dir.join("config.json").exists() {
+        std::fs::remove_dir_all(run_dir)?;
+    }
+    let summary = train(rc, &train_data, run_dir)?;
+    writeln!(
+        out,
+        "trained {} steps in {:.1} s: action loss {:.3}, keep S {:.2} / T {:.2} (targets {:.2} / {:.2})",
+        summary.steps,
+        summary.seconds,
+        summary.final_action_loss,
+        summary.spatial_keep,
+        summary.temporal_keep,
+        rc.model.credit.spatial_keep,
+        rc.model.credit.temporal_keep
+    )?;
+    let run = load_run(run_dir)?;
+    let ev = evaluate_run(
+        &run,
+        &gcfg,
+        &RolloutConfig {
+            episodes: 10,
+            ..Default::default()
+        },
+    )?;
+    writeln!(
+        out,
+        "rollouts (10 episodes, target = expert return): normalized score {:.1} ± {:.1} (random {:.1}, expert {:.1})",
+        ev.mean_score, ev.std_score, ev.random_return, ev.expert_return
+    )?;
+    let cr = credit_analysis(&run, &held, 1, 64)?;
+    writeln!(out, "patch  latent      in g^min  keep rate  keep prob")?;
+    for (j, l) in latents.iter().enumerate() {
+        let (name, inmin) = match l {
+            Some(i) => (format!("g{i}"), if gmin.contains(i) { "yes" } else { "no" }),
+            None => ("distractor".into(), "no"),
+        };
+        writeln!(
+            out,
+            "{j:>5}  {name:<11} {inmin:<9} {:>9.3}  {:>9.3}",
+            cr.spatial_keep_rate[j], cr.spatial_keep_prob[j]
+        )?;
+    }
+    let score_of = |set: &[usize]| {
+        let (s, l): (Vec<f64>, Vec<bool>) = cr
+            .spatial_keep_prob
+            .iter()
+            .zip(&latents)
+            .filter_map(|(s, l)| l.map(|i| (*s, set.contains(&i))))
+            .unzip();
+        auroc(&s, &l)
+    };
+    let a_gmin = score_of(&gmin);
+    let a_read = read.as_deref().and_then(score_of);
+    let fmt = |a: Option<f64>| a.map_or("undefined".to_string(), |a| format!("{a:.3}"));
+    writeln!(
+        out,
+        "AUROC of the spatial keep probability: g^min vs other latents {}; expert-read vs other latents {}",
+        fmt(a_gmin),
+        fmt(a_read)
+    )?;
+    let finite = summary.final_loss.is_finite() && summary.final_action_loss.is_finite();
+    let keep_err = (summary.spatial_keep - rc.model.credit.spatial_keep)
+        .abs()
+        .max((summary.temporal_keep - rc.model.credit.temporal_keep).abs());
+    let checks = vec![
+        Check::new(
+            "model_trains",
+            "model",
+            "AdaCred trains with finite losses and its keep rates reach the targets (±0.1)",
+            finite && keep_err <= 0.1,
+            format!(
+                "final loss {:.3}, keep S {:.2} / T {:.2} vs 0.75 / 0.75",
+                summary.final_loss, summary.spatial_keep, summary.temporal_keep
+            ),
+        ),
+        Check::new(
+            "model_beats_random",
+            "model",
+            "the AdaCred policy beats the random policy in rollouts (normalized score > 0)",
+            ev.mean_score > 0.0,
+            format!("score {:.1} ± {:.1}", ev.mean_score, ev.std_score),
+        ),
+    ];
+    let findings = vec![Finding {
+        id: "model_credit_auroc".into(),
+        stage: "model",
+        claim: "spatial credit separates g^min from the other latents (AUROC ≥ 0.9)".into(),
+        holds: a_gmin.map(|a| a >= 0.9),
+        detail: format!(
+            "AUROC {} (expert-read {}); docs/EXPERIMENTS.md has the ablations",
+            fmt(a_gmin),
+            fmt(a_read)
+        ),
+    }];
+    Ok(StageOut {
+        data: json!({
+            "dataset_config": gcfg,
+            "run_config": rc,
+            "run_dir": run_dir,
+            "g_min": gmin,
+            "expert_reads": read,
+            "patch_latents": latents,
+            "train": summary,
+            "rollouts": ev,
+            "credit": cr,
+            "auroc_g_min": a_gmin,
+            "auroc_expert_reads": a_read,
+        }),
+        checks,
+        findings,
+    })
+}
