@@ -1,7 +1,8 @@
 //! Experiment: the paper's ablations (§4, Tables 3–5) on synthetic data (issue 6).
 //!
 //! What it does, per cell and seed:
-//! 1. Generates a linear-quadratic latent MDP (d = 6, two of them distractors). It is rendered
+//! 1. Generates the companion latent MDP of `verify --with-model`
+//!    (`adacred::verify::model_dataset_config`: d = 6, two of them distractors). It is rendered
 //!    as one 4-dim patch per latent plus 2 pure-noise patches, with a mixture of random /
 //!    medium / expert-LQR episodes. The data seed is the cell's seed.
 //! 2. Trains the model of the cell: AdaCred at keep ratios (S, T), the 100% baseline, or the
@@ -23,10 +24,7 @@ use adacred::model::{
     ModelKind, RolloutConfig, RunConfig, TrajectoryData, auroc, credit_analysis, evaluate_run,
     load_run, patch_latents, train,
 };
-use adacred::synthetic::{
-    Generator, GeneratorConfig, ObservationSpec, PolicySpec, RewardFamily, StructureSource,
-    StructureSpec,
-};
+use adacred::synthetic::Generator;
 use clap::Parser;
 use rayon::prelude::*;
 use serde::Serialize;
@@ -142,41 +140,8 @@ fn cells(which: &str) -> anyhow::Result<Vec<Cell>> {
     })
 }
 
-/// The experiment's latent MDP (the same family as examples/adacred_train.rs).
-fn data_config(seed: u64) -> GeneratorConfig {
-    let mut g = GeneratorConfig {
-        seed,
-        structure: StructureSource::Sampled(StructureSpec {
-            d: 6,
-            m: 2,
-            n_distractors: 2,
-            density_ar: 1.0,
-            density_ag: 0.5,
-            ..Default::default()
-        }),
-        policy: PolicySpec::Mixture {
-            random: 0.3,
-            medium: 0.3,
-            expert: 0.4,
-            random_scale: 1.0,
-            noise_scale: 0.1,
-            medium_gain: 0.5,
-        },
-        observation: ObservationSpec::Patches {
-            patch_dim: 4,
-            noise_scale: 0.1,
-            distractor_patches: 2,
-        },
-        ..Default::default()
-    };
-    g.reward.family = RewardFamily::Quadratic;
-    g.episodes.n_episodes = 120;
-    g.episodes.horizon = 40;
-    g
-}
-
 fn run_cell(cell: Cell, seed: u64, args: &Args) -> anyhow::Result<Outcome> {
-    let gcfg = data_config(seed);
+    let gcfg = adacred::verify::model_dataset_config(seed);
     let generator = Generator::new(&gcfg)?;
     let ds = generator.generate()?;
     let gmin = g_min(generator.masks());

@@ -31,10 +31,7 @@ use adacred::model::{
     MetricsLog, MetricsRecord, RolloutConfig, RunConfig, TrajectoryData, auroc, credit_analysis,
     evaluate_run, load_run, patch_latents, train,
 };
-use adacred::synthetic::{
-    Generator, GeneratorConfig, ObservationSpec, PolicySpec, RewardFamily, StructureSource,
-    StructureSpec,
-};
+use adacred::synthetic::Generator;
 use clap::Parser;
 
 #[derive(Parser)]
@@ -98,32 +95,9 @@ fn lesson(set: &Settings) -> anyhow::Result<Summary> {
     // 1. A linear-quadratic latent MDP: 6 latents, 2 of them distractors (no path to reward),
     //    rendered as one 4-dim patch each plus 2 pure-noise patches. The behavior data mixes
     //    random, medium (a damped LQR gain) and expert (LQR) episodes.
-    let mut g = GeneratorConfig {
-        seed: set.seed,
-        structure: StructureSource::Sampled(StructureSpec {
-            d: 6,
-            m: 2,
-            n_distractors: 2,
-            density_ar: 1.0,
-            density_ag: 0.5,
-            ..Default::default()
-        }),
-        policy: PolicySpec::Mixture {
-            random: 0.3,
-            medium: 0.3,
-            expert: 0.4,
-            random_scale: 1.0,
-            noise_scale: 0.1,
-            medium_gain: 0.5,
-        },
-        observation: ObservationSpec::Patches {
-            patch_dim: 4,
-            noise_scale: 0.1,
-            distractor_patches: 2,
-        },
-        ..Default::default()
-    };
-    g.reward.family = RewardFamily::Quadratic; // LQ cost: the expert is the exact optimum
+    //    (`adacred::verify::model_dataset_config`, shared with `verify --with-model` and the
+    //    ablations; quadratic reward, so the LQ expert is the exact optimum.)
+    let mut g = adacred::verify::model_dataset_config(set.seed);
     g.episodes.n_episodes = set.episodes;
     g.episodes.horizon = 40;
     let ds = Generator::new(&g)?.generate()?;

@@ -573,14 +573,7 @@ pub fn population_horizon_coefficients(
     w_gr: &DVector<f64>,
     horizons: usize,
 ) -> Result<Vec<DVector<f64>>> {
-    let d = w_gr.len();
-    if a.nrows() != d || a.ncols() != d {
-        return Err(CausalError::InvalidParam {
-            name: "A",
-            value: format!("{}×{}", a.nrows(), a.ncols()),
-            allowed: format!("{d}×{d} (d = len(w_gr))"),
-        });
-    }
+    check_transition(a, w_gr)?;
     if horizons == 0 {
         return Err(CausalError::InvalidParam {
             name: "horizons",
@@ -864,6 +857,17 @@ pub fn population_rtg_coefficients(
     w_gr: &DVector<f64>,
     gamma: f64,
 ) -> Result<DVector<f64>> {
+    let d = check_transition(a, w_gr)?;
+    check_gamma(a, gamma)?;
+    let m = DMatrix::identity(d, d) - a * gamma;
+    m.transpose()
+        .lu()
+        .solve(w_gr)
+        .ok_or_else(|| CausalError::Numerical("I − γA is singular".into()))
+}
+
+/// d = len(w_gr), after checking that A is d × d.
+fn check_transition(a: &DMatrix<f64>, w_gr: &DVector<f64>) -> Result<usize> {
     let d = w_gr.len();
     if a.nrows() != d || a.ncols() != d {
         return Err(CausalError::InvalidParam {
@@ -872,12 +876,7 @@ pub fn population_rtg_coefficients(
             allowed: format!("{d}×{d} (d = len(w_gr))"),
         });
     }
-    check_gamma(a, gamma)?;
-    let m = DMatrix::identity(d, d) - a * gamma;
-    m.transpose()
-        .lu()
-        .solve(w_gr)
-        .ok_or_else(|| CausalError::Numerical("I − γA is singular".into()))
+    Ok(d)
 }
 
 fn check_gamma(a: &DMatrix<f64>, gamma: f64) -> Result<()> {
