@@ -3,10 +3,7 @@
 use std::path::Path;
 use std::process::Command;
 
-use adacred_model::RunConfig;
-use adacred_synthetic::{
-    GeneratorConfig, ObservationSpec, PolicySpec, RewardFamily, StructureSource, StructureSpec,
-};
+use adacred_model::{PatchMixture, RunConfig};
 
 fn adacred(args: &[&str], dir: &Path) -> String {
     let out = Command::new(env!("CARGO_BIN_EXE_adacred"))
@@ -26,34 +23,17 @@ fn adacred(args: &[&str], dir: &Path) -> String {
 fn train_eval_credit_round_trip() {
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path();
-    let mut g = GeneratorConfig {
+    let g = PatchMixture {
         seed: 21,
-        structure: StructureSource::Sampled(StructureSpec {
-            d: 5,
-            m: 2,
-            n_distractors: 2,
-            density_ar: 1.0,
-            density_ag: 0.5,
-            ..Default::default()
-        }),
-        policy: PolicySpec::Mixture {
-            random: 0.4,
-            medium: 0.3,
-            expert: 0.3,
-            random_scale: 1.0,
-            noise_scale: 0.1,
-            medium_gain: 0.5,
-        },
-        observation: ObservationSpec::Patches {
-            patch_dim: 3,
-            noise_scale: 0.1,
-            distractor_patches: 2,
-        },
-        ..Default::default()
-    };
-    g.reward.family = RewardFamily::Quadratic;
-    g.episodes.n_episodes = 12;
-    g.episodes.horizon = 12;
+        d: 5,
+        n_distractors: 2,
+        patch_dim: 3,
+        distractor_patches: 2,
+        episodes: 12,
+        horizon: 12,
+        mix: [0.4, 0.3, 0.3],
+    }
+    .config();
     std::fs::write(dir.join("gen.json"), serde_json::to_string(&g).unwrap()).unwrap();
     adacred(&["generate", "--config", "gen.json", "--out", "data"], dir);
 

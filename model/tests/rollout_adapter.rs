@@ -2,45 +2,24 @@
 
 use adacred_model::candle_core::{DType, Device, Tensor};
 use adacred_model::{
-    ActionSpace, DataShape, Model, ModelKind, RolloutConfig, RolloutShape, RunConfig, TrainedRun,
-    TrajectoryData, evaluate_run, patch_latents, rollout,
+    ActionSpace, DataShape, Model, ModelKind, PatchMixture, RolloutConfig, RolloutShape, RunConfig,
+    TrainedRun, TrajectoryData, evaluate_run, patch_latents, rollout,
 };
-use adacred_synthetic::{
-    Generator, GeneratorConfig, ObservationSpec, PolicySpec, RewardFamily, StructureSource,
-    StructureSpec,
-};
+use adacred_synthetic::{Generator, GeneratorConfig, ObservationSpec};
 
 /// A small linear-quadratic mixture dataset with patch observations (LQR expert defined).
 fn lq_patch_config(distractors: usize) -> GeneratorConfig {
-    let mut cfg = GeneratorConfig {
+    PatchMixture {
         seed: 21,
-        structure: StructureSource::Sampled(StructureSpec {
-            d: 5,
-            m: 2,
-            n_distractors: 2,
-            density_ar: 1.0,
-            density_ag: 0.5,
-            ..Default::default()
-        }),
-        policy: PolicySpec::Mixture {
-            random: 0.4,
-            medium: 0.3,
-            expert: 0.3,
-            random_scale: 1.0,
-            noise_scale: 0.1,
-            medium_gain: 0.5,
-        },
-        observation: ObservationSpec::Patches {
-            patch_dim: 3,
-            noise_scale: 0.1,
-            distractor_patches: distractors,
-        },
-        ..Default::default()
-    };
-    cfg.reward.family = RewardFamily::Quadratic;
-    cfg.episodes.n_episodes = 4;
-    cfg.episodes.horizon = 12;
-    cfg
+        d: 5,
+        n_distractors: 2,
+        patch_dim: 3,
+        distractor_patches: distractors,
+        episodes: 4,
+        horizon: 12,
+        mix: [0.4, 0.3, 0.3],
+    }
+    .config()
 }
 
 #[test]

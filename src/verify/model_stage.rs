@@ -16,10 +16,7 @@ use adacred_model::{
     RolloutConfig, RunConfig, TrajectoryData, auroc, credit_analysis, evaluate_run, load_run,
     patch_latents, train,
 };
-use adacred_synthetic::{
-    Generator, GeneratorConfig, ObservationSpec, PolicySpec, RewardFamily, StructureSource,
-    StructureSpec,
-};
+use adacred_synthetic::{Generator, GeneratorConfig, ObservationSpec, PolicySpec};
 use anyhow::Result;
 use serde_json::json;
 
@@ -31,35 +28,7 @@ use super::{Check, Finding};
 /// per latent plus 2 pure-noise patches, 120 episodes × 40 steps mixing 30% random, 30%
 /// medium and 40% expert (LQR) episodes.
 pub fn model_dataset_config(seed: u64) -> GeneratorConfig {
-    let mut g = GeneratorConfig {
-        seed,
-        structure: StructureSource::Sampled(StructureSpec {
-            d: 6,
-            m: 2,
-            n_distractors: 2,
-            density_ar: 1.0,
-            density_ag: 0.5,
-            ..Default::default()
-        }),
-        policy: PolicySpec::Mixture {
-            random: 0.3,
-            medium: 0.3,
-            expert: 0.4,
-            random_scale: 1.0,
-            noise_scale: 0.1,
-            medium_gain: 0.5,
-        },
-        observation: ObservationSpec::Patches {
-            patch_dim: 4,
-            noise_scale: 0.1,
-            distractor_patches: 2,
-        },
-        ..Default::default()
-    };
-    g.reward.family = RewardFamily::Quadratic;
-    g.episodes.n_episodes = 120;
-    g.episodes.horizon = 40;
-    g
+    adacred_model::PatchMixture::companion(seed).config()
 }
 
 /// The short run of `verify --with-model`: 1 spatial + 1 temporal layer, D = 32, K = 10,
