@@ -598,7 +598,8 @@ pub fn population_horizon_coefficients(
 /// Why clustered: the residuals of a future-reward target are autocorrelated within an
 /// episode (r_{t+1+k} and r_{t+2+k} share noise), which makes iid standard errors, and BIC,
 /// too optimistic; whole episodes are independent, so clustering by episode is valid for any
-/// within-episode dependence. Returns one p-value per entry of `subset`.
+/// within-episode dependence. Each run of equal consecutive `episodes` ids is one cluster, so
+/// an episode's rows must be contiguous. Returns one p-value per entry of `subset`.
 ///
 /// # Errors
 /// [`CausalError::Data`] on length mismatch or fewer than 2 episodes;
@@ -678,7 +679,8 @@ pub fn cluster_robust_pvalues(
 /// Joint Wald p-values, one per latent position of `subset` (all entries of `subset` are the
 /// design; p-values are returned for every entry), of H0: its coefficients in the OLS fits of
 /// every target in `ys` on (1, subset) are all zero, with the episode-clustered covariance of
-/// the stacked coefficients (Liang & Zeger 1986, CR1 factor); W ~ χ²_H under H0.
+/// the stacked coefficients (Liang & Zeger 1986, CR1 factor); W ~ χ²_H under H0. Clusters
+/// are runs of equal consecutive `episodes` ids (an episode's rows must be contiguous).
 ///
 /// # Errors
 /// As [`cluster_robust_pvalues`]; [`CausalError::Numerical`] if a latent's H × H clustered
@@ -955,6 +957,57 @@ mod tests {
             ak = &ak * &a;
         }
         assert!((s - plain).norm() < 1e-10);
+    }
+
+    /// 40 episodes × 50 rows: y = 0.5·x + AR(1) noise within an episode (ρ = 0.8), z
+    /// independent of y. Returns (features [x | z] column-major, y, episode ids).
+    fn clustered_data(seed: u64) -> (Vec<f64>, Vec<f64>, Vec<u32>) {
+        use rand::SeedableRng;
+        use rand_distr::{Distribution, StandardNormal};
+        let mut rng = rand::rngs::ChaCha8Rng::seed_from_u64(seed);
+        let (mut x, mut z, mut y, mut ep) = (vec![], vec![], vec![], vec![]);
+        for e in 0..40u32 {
+            let mut u = 0.0;
+            for _ in 0..50 {
+                let xi: f64 = StandardNormal.sample(&mut rng);
+                let zi: f64 = StandardNormal.sample(&mut rng);
+                let ei: f64 = StandardNormal.sample(&mut rng);
+                u = 0.8 * u + ei;
+                x.push(xi);
+                z.push(zi);
+                y.push(0.5 * xi + u);
+                ep.push(e);
+            }
+        }
+        x.extend(z);
+        (x, y, ep)
+    }
+
+    #[test]
+    fn clustered_tests_find_the_signal_and_spare_the_null() {
+        // x's coefficient 0.5 has SE ≈ sd(u)/sqrt(n) ≈ 1.67/44.7 ≈ 0.037 (x is iid, so the
+        // AR noise does not inflate it): z ≈ 13, p < 1e-20. z is null: with the fixed seed its
+        // p-value is one draw of a (nearly) uniform variable; it must not be below 1e-3.
+        let (f, y, ep) = clustered_data(5);
+        let p = cluster_robust_pvalues(&f, 2, &y, &ep, &[0, 1]).unwrap();
+        assert!(p[0] < 1e-20, "{p:?}");
+        assert!(p[1] > 1e-3, "{p:?}");
+        // the joint test over two targets (y, and the next row's y: x has no effect there)
+        // still finds x and spares z
+        let n = y.len();
+        let y2: Vec<f64> = (0..n).map(|i| y[(i + 1) % n]).collect();
+        let pj = joint_cluster_pvalues(&f, 2, &[y.clone(), y2.clone()], &ep, &[0, 1]).unwrap();
+        assert!(pj[0] < 1e-20 && pj[1] > 1e-3, "{pj:?}");
+        // perfectly collinear targets make the stacked covariance singular: a typed error
+        let y3: Vec<f64> = y.iter().map(|v| v * 0.5).collect();
+        assert!(joint_cluster_pvalues(&f, 2, &[y.clone(), y3], &ep, &[0, 1]).is_err());
+        // mismatched lengths and bad indices are typed errors
+        assert!(cluster_robust_pvalues(&f, 2, &y[..10], &ep, &[0]).is_err());
+        assert!(cluster_robust_pvalues(&f, 2, &y, &ep, &[2]).is_err());
+        assert!(joint_cluster_pvalues(&f, 2, &[], &ep, &[0]).is_err());
+        // a single episode cannot be clustered
+        let one = vec![0u32; ep.len()];
+        assert!(cluster_robust_pvalues(&f, 2, &y, &one, &[0]).is_err());
     }
 
     #[test]
