@@ -21,8 +21,8 @@
 
 use adacred::causal::g_min;
 use adacred::model::{
-    ModelKind, RolloutConfig, RunConfig, TrajectoryData, auroc, credit_analysis, evaluate_run,
-    load_run, patch_latents, train,
+    ModelKind, RolloutConfig, RunConfig, TrajectoryData, credit_analysis, evaluate_run,
+    latent_auroc, load_run, patch_latents, train,
 };
 use adacred::synthetic::Generator;
 use clap::Parser;
@@ -150,10 +150,7 @@ fn run_cell(cell: Cell, seed: u64, args: &Args) -> anyhow::Result<Outcome> {
         .weights()
         .lqr_gain()
         .ok_or_else(|| anyhow::anyhow!("seed {seed}: no LQR gain"))?;
-    let scale = gain.amax().max(f64::MIN_POSITIVE);
-    let read: Vec<usize> = (0..gain.ncols())
-        .filter(|&j| gain.column(j).amax() > 1e-6 * scale)
-        .collect();
+    let read = adacred::errata::gain_support(&gain);
     // latents driven by the actions (a → g): they reveal past actions and so the episode's
     // behavior policy, which makes them useful for imitation although they are not in g^min
     let masks = generator.masks();
@@ -202,15 +199,7 @@ fn run_cell(cell: Cell, seed: u64, args: &Args) -> anyhow::Result<Outcome> {
     )?;
     let (auroc_gmin, auroc_policy, prob) = if cell.kind == ModelKind::AdaCred && cell.credit {
         let cr = credit_analysis(&run, &held, 1, 64)?;
-        let score_of = |set: &[usize]| {
-            let (s, l): (Vec<f64>, Vec<bool>) = cr
-                .spatial_keep_prob
-                .iter()
-                .zip(&latents)
-                .filter_map(|(s, l)| l.map(|i| (*s, set.contains(&i))))
-                .unzip();
-            auroc(&s, &l)
-        };
+        let score_of = |set: &[usize]| latent_auroc(&cr.spatial_keep_prob, &latents, set);
         (score_of(&gmin), score_of(&read), cr.spatial_keep_prob)
     } else {
         (None, None, Vec::new())

@@ -102,6 +102,28 @@ pub fn credit_analysis(
     })
 }
 
+/// AUROC of per-patch `scores` for the latent patches whose latent is in `positives`, against
+/// the other latent patches; distractor patches (`None` in `patch_latents`, the order of
+/// [`crate::patch_latents`]) are left out. `None` if either class is empty.
+///
+/// ```
+/// use adacred_model::latent_auroc;
+/// let lat = [Some(0), Some(1), Some(2), None];
+/// assert_eq!(latent_auroc(&[0.9, 0.2, 0.8, 1.0], &lat, &[0, 2]), Some(1.0));
+/// ```
+pub fn latent_auroc(
+    scores: &[f64],
+    patch_latents: &[Option<usize>],
+    positives: &[usize],
+) -> Option<f64> {
+    let (s, l): (Vec<f64>, Vec<bool>) = scores
+        .iter()
+        .zip(patch_latents)
+        .filter_map(|(s, l)| l.map(|i| (*s, positives.contains(&i))))
+        .unzip();
+    auroc(&s, &l)
+}
+
 /// Area under the ROC curve of `scores` for the positives `labels[i] = true` (Mann–Whitney U,
 /// ties count ½). `None` if either class is empty or lengths differ.
 ///

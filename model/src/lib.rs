@@ -44,7 +44,7 @@ pub use candle_core;
 pub use candle_nn;
 pub use checkpoint::{load_tensors, save_tensors, write_atomic, write_json_atomic};
 pub use config::{CreditConfig, ModelConfig, ModelKind, RunConfig, TrainConfig};
-pub use credit::{CreditReport, auroc, credit_analysis};
+pub use credit::{CreditReport, auroc, credit_analysis, latent_auroc};
 pub use data::{ActionSpace, ActionTarget, Episode, TrajectoryData, WindowBatch};
 pub use device::DeviceKind;
 pub use dt::DecisionTransformer;

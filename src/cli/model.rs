@@ -14,8 +14,8 @@ use serde::{Deserialize, Serialize};
 
 use adacred_causal::g_min;
 use adacred_model::{
-    RolloutConfig, RunConfig, TrajectoryData, auroc, credit_analysis, evaluate_run, load_run,
-    patch_latents, train, write_json_atomic,
+    RolloutConfig, RunConfig, TrajectoryData, credit_analysis, evaluate_run, latent_auroc,
+    load_run, patch_latents, train, write_json_atomic,
 };
 use adacred_synthetic::{Dataset, GeneratorConfig};
 
@@ -188,16 +188,6 @@ pub fn run_eval(args: &EvalArgs) -> Result<()> {
         );
     }
     Ok(())
-}
-
-/// AUROC of `score` for latent patches in `positives` against the other latent patches.
-fn latent_auroc(scores: &[f64], latents: &[Option<usize>], positives: &[usize]) -> Option<f64> {
-    let (s, l): (Vec<f64>, Vec<bool>) = scores
-        .iter()
-        .zip(latents)
-        .filter_map(|(s, l)| l.map(|i| (*s, positives.contains(&i))))
-        .unzip();
-    auroc(&s, &l)
 }
 
 /// Runs `adacred credit`.

@@ -13,8 +13,8 @@ use std::path::Path;
 
 use adacred_causal::g_min;
 use adacred_model::{
-    RolloutConfig, RunConfig, TrajectoryData, auroc, credit_analysis, evaluate_run, load_run,
-    patch_latents, train,
+    RolloutConfig, RunConfig, TrajectoryData, credit_analysis, evaluate_run, latent_auroc,
+    load_run, patch_latents, train,
 };
 use adacred_synthetic::{Generator, GeneratorConfig, ObservationSpec, PolicySpec};
 use anyhow::Result;
@@ -70,12 +70,10 @@ pub(super) fn model_stage(
     let generator = Generator::new(&gcfg)?;
     let ds = generator.generate()?;
     let gmin = g_min(generator.masks());
-    let read: Option<Vec<usize>> = generator.weights().lqr_gain().map(|k| {
-        let scale = k.amax().max(f64::MIN_POSITIVE);
-        (0..k.ncols())
-            .filter(|&j| k.column(j).amax() > 1e-6 * scale)
-            .collect()
-    });
+    let read: Option<Vec<usize>> = generator
+        .weights()
+        .lqr_gain()
+        .map(|k| crate::errata::gain_support(&k));
     let latents = patch_latents(&ds)?;
     let data = TrajectoryData::from_dataset(&ds)?;
     let (train_data, held) = data.split(0.8, seed)?;
@@ -131,15 +129,7 @@ pub(super) fn model_stage(
             cr.spatial_keep_rate[j], cr.spatial_keep_prob[j]
         )?;
     }
-    let score_of = |set: &[usize]| {
-        let (s, l): (Vec<f64>, Vec<bool>) = cr
-            .spatial_keep_prob
-            .iter()
-            .zip(&latents)
-            .filter_map(|(s, l)| l.map(|i| (*s, set.contains(&i))))
-            .unzip();
-        auroc(&s, &l)
-    };
+    let score_of = |set: &[usize]| latent_auroc(&cr.spatial_keep_prob, &latents, set);
     let a_gmin = score_of(&gmin);
     let a_read = read.as_deref().and_then(score_of);
     let fmt = |a: Option<f64>| a.map_or("undefined".to_string(), |a| format!("{a:.3}"));
