@@ -71,6 +71,23 @@ pub fn lasso_params(select: &str, seed: u64) -> Result<LassoParams> {
     Ok(LassoParams::new().selection(selection))
 }
 
+/// Prints the learned masks next to the truth and, with a truth, the SHD / F1 / exact line.
+fn print_comparison(
+    truth: Option<&adacred_causal::Masks>,
+    masks: &adacred_causal::Masks,
+    metrics: Option<&adacred_causal::recover::RecoveryMetrics>,
+) {
+    print!("{}", render_comparison(truth, masks));
+    if let Some(m) = metrics {
+        println!(
+            "SHD {}  F1 {:.3}  exact {}",
+            m.shd,
+            m.overall.f1,
+            if m.exact { "✓" } else { "✗" }
+        );
+    }
+}
+
 /// Runs `adacred learn-masks`.
 pub fn run(args: &LearnArgs) -> Result<()> {
     if !(args.confirm_alpha > 0.0 && args.confirm_alpha < 1.0) {
@@ -153,15 +170,7 @@ pub fn run(args: &LearnArgs) -> Result<()> {
         lagged.d(),
         lagged.m()
     );
-    print!("{}", render_comparison(truth, &learned.masks));
-    if let Some(m) = &metrics {
-        println!(
-            "SHD {}  F1 {:.3}  exact {}",
-            m.shd,
-            m.overall.f1,
-            if m.exact { "✓" } else { "✗" }
-        );
-    }
+    print_comparison(truth, &learned.masks, metrics.as_ref());
     for w in &learned.warnings {
         println!("warning: {w}");
     }
@@ -238,15 +247,7 @@ fn run_masked_mlp(
         lagged.d(),
         lagged.m()
     );
-    print!("{}", render_comparison(truth, &masks));
-    if let Some(m) = &metrics {
-        println!(
-            "SHD {}  F1 {:.3}  exact {}",
-            m.shd,
-            m.overall.f1,
-            if m.exact { "✓" } else { "✗" }
-        );
-    }
+    print_comparison(truth, &masks, metrics.as_ref());
     println!("credit, structural route (g^min of the learned masks): {structural:?}");
     if let Some(t) = &true_gmin {
         println!(

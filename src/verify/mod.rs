@@ -294,7 +294,7 @@ pub fn verify_with(
     out: &mut dyn Write,
 ) -> Result<Report> {
     let lagged = input.dataset.lagged()?;
-    let mut state = stages::State::new(input, lagged);
+    let mut state = stages::State::new(input, lagged)?;
     let mut report = Report {
         input: serde_json::json!({
             "source": input.source,

@@ -70,18 +70,23 @@ fn strings(v: &[Var]) -> Vec<String> {
 pub(super) struct State<'a> {
     input: &'a Input,
     x: LaggedData,
+    /// One Fisher-z engine (one covariance of the lagged view) for FullCI and the Lasso
+    /// confirmation.
+    fisher: FisherZ,
     lasso: Option<Masks>,
     world_model: Option<Masks>,
 }
 
 impl<'a> State<'a> {
-    pub fn new(input: &'a Input, x: LaggedData) -> Self {
-        State {
+    pub fn new(input: &'a Input, x: LaggedData) -> Result<Self> {
+        let fisher = FisherZ::new(&x)?;
+        Ok(State {
             input,
             x,
+            fisher,
             lasso: None,
             world_model: None,
-        }
+        })
     }
 
     /// Runs the stage `key` (one of [`super::STAGES`]).
@@ -243,8 +248,7 @@ impl<'a> State<'a> {
         const GMIN: &str = "g^min of the recovered masks equals the true g^min";
         let x = &self.x;
         let params = FullCiParams::default();
-        let test = FisherZ::new(x)?;
-        let rec = full_ci(&test, x.d(), x.m(), &params)?;
+        let rec = full_ci(&self.fisher, x.d(), x.m(), &params)?;
         let truth = self.truth_masks();
         let m = truth.map(|t| compare_masks(t, &rec.masks)).transpose()?;
         writeln!(
@@ -326,7 +330,7 @@ impl<'a> State<'a> {
         // post-selection confirmation: each selected edge tested given the other learned parents
         let confirmed = confirm_edges(
             &learned.masks,
-            &FisherZ::new(&self.x)?,
+            &self.fisher,
             CONFIRM_ALPHA,
             Correction::Holm,
         )?;
@@ -635,15 +639,15 @@ impl<'a> State<'a> {
     }
 }
 
-/// Prints `name: SHD …, F1 …` and returns the exact-masks finding.
+/// Prints `name: SHD …, F1 …` and returns the exact-masks finding of stage `stage` (its id is
+/// `<stage>_exact`).
 fn learner_finding(
-    id: &str,
+    stage: &'static str,
     name: &str,
     m: Option<&adacred_causal::recover::RecoveryMetrics>,
     out: &mut dyn Write,
 ) -> Result<Finding> {
-    let claim = format!("{name} recovers every mask block exactly");
-    Ok(match m {
+    let (holds, detail) = match m {
         Some(m) => {
             writeln!(
                 out,
@@ -657,37 +661,25 @@ fn learner_finding(
                     "≠ true g^min"
                 }
             )?;
-            Finding {
-                id: format!("{id}_exact"),
-                stage: if id == "lasso" {
-                    "lasso"
-                } else {
-                    "world_model"
-                },
-                claim,
-                holds: Some(m.exact),
-                detail: format!(
-                    "SHD {}, F1 {:.3}, g^min {}",
-                    m.shd,
-                    m.overall.f1,
-                    if m.g_min_exact { "exact" } else { "not exact" }
-                ),
-            }
+            let detail = format!(
+                "SHD {}, F1 {:.3}, g^min {}",
+                m.shd,
+                m.overall.f1,
+                if m.g_min_exact { "exact" } else { "not exact" }
+            );
+            (Some(m.exact), detail)
         }
         None => {
             writeln!(out, "{name}: no truth to compare with")?;
-            Finding {
-                id: format!("{id}_exact"),
-                stage: if id == "lasso" {
-                    "lasso"
-                } else {
-                    "world_model"
-                },
-                claim,
-                holds: None,
-                detail: "no truth".into(),
-            }
+            (None, "no truth".to_string())
         }
+    };
+    Ok(Finding {
+        id: format!("{stage}_exact"),
+        stage,
+        claim: format!("{name} recovers every mask block exactly"),
+        holds,
+        detail,
     })
 }
 
