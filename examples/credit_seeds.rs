@@ -41,159 +41,184 @@ struct Args {
     alpha: f64,
 }
 
-#[derive(Default, Clone, Copy)]
-struct Tally {
-    fullci_exact: u32,
-    fullci_gmin: u32,
-    lasso_exact: u32,
-    lasso_gmin: u32,
-    confirmed_exact: u32,
-    confirmed_gmin: u32,
-    direct_bic_gmin: u32,
-    direct_cv_gmin: u32,
-    horizon_gmin: u32,
-    horizon_ols_gmin: u32,
-    horizon_fp: u32,
-    horizon_fn: u32,
+/// One row of the printed table for one seed: exact masks (where the method learns masks) and
+/// exact g^min; the direct-route rows also record a false positive / negative.
+struct Row {
+    label: String,
+    exact_masks: Option<bool>,
+    exact_gmin: bool,
+    false_positive: bool,
+    false_negative: bool,
+}
+
+impl Row {
+    fn masks(label: String, m: &adacred::causal::recover::RecoveryMetrics) -> Self {
+        Row {
+            label,
+            exact_masks: Some(m.exact),
+            exact_gmin: m.g_min_exact,
+            false_positive: false,
+            false_negative: false,
+        }
+    }
+
+    fn credit(label: String, est: &[usize], truth: &[usize]) -> Self {
+        Row {
+            label,
+            exact_masks: None,
+            exact_gmin: est == truth,
+            false_positive: est.iter().any(|i| !truth.contains(i)),
+            false_negative: truth.iter().any(|i| !est.contains(i)),
+        }
+    }
+}
+
+fn lasso_params(select: &str, seed: u64) -> anyhow::Result<adacred::causal::LassoValidParams> {
+    let selection = match select {
+        "bic" => Selection::Bic,
+        "ebic" => Selection::Ebic { gamma: 0.5 },
+        "cv" => Selection::CrossValidation {
+            folds: 5,
+            seed,
+            one_se: true,
+        },
+        "cv-min" => Selection::CrossValidation {
+            folds: 5,
+            seed,
+            one_se: false,
+        },
+        "stability" => Selection::Stability(adacred::causal::lasso::StabilityParams {
+            seed,
+            ..Default::default()
+        }),
+        other => anyhow::bail!("--select `{other}`: allowed bic, ebic, cv, stability"),
+    };
+    Ok(LassoParams::new().selection(selection).check()?)
+}
+
+fn seed_rows(seed: u64, args: &Args) -> anyhow::Result<Vec<Row>> {
+    let generator = Generator::new(&GeneratorConfig {
+        seed,
+        ..GeneratorConfig::default()
+    })?;
+    let data = generator.generate()?;
+    let x = data.lagged()?;
+    let truth = generator.masks();
+    let gm = g_min(truth);
+    // one Fisher-z engine (one covariance) for FullCI and the Lasso confirmation
+    let fz = FisherZ::new(&x)?;
+    let rec = full_ci(&fz, x.d(), x.m(), &FullCiParams::default())?;
+    let learned = LassoLearner::new(lasso_params(&args.select, seed)?).learn(&x)?;
+    let conf = confirm_edges(&learned.masks, &fz, 0.05, Correction::Holm)?;
+    let rtg = data.lagged_returns_to_go(args.gamma)?;
+    let (bic, cv, cvmin) = (
+        lasso_params("bic", seed)?,
+        lasso_params("cv", seed)?,
+        lasso_params("cv-min", seed)?,
+    );
+    let (h, a) = (args.horizons, args.alpha);
+    let joint = if h == x.d() && a == 0.01 {
+        direct_credit_default(&x, seed)? // exactly what `verify` runs
+    } else {
+        direct_credit_horizons(&x, h, &cvmin, HorizonScreen::JointCluster { alpha: a })?
+    };
+    let per_test = |p, screen| direct_credit_horizons(&x, h, p, screen);
+    let s = &args.select;
+    Ok(vec![
+        Row::masks(
+            "FullCI Fisher-z, Holm α = 0.05 (structural credit)".into(),
+            &compare_masks(truth, &rec.masks)?,
+        ),
+        Row::masks(
+            format!("Lasso, {s}, raw masks (structural credit)"),
+            &compare_masks(truth, &learned.masks)?,
+        ),
+        Row::masks(
+            format!(
+                "Lasso, {s}, edges confirmed by Fisher-z given the learned parents, Holm α = 0.05 (structural credit)"
+            ),
+            &compare_masks(truth, &conf.masks)?,
+        ),
+        Row::credit(
+            format!(
+                "direct route, single RTG regression γ = {}, BIC",
+                args.gamma
+            ),
+            &direct_credit(&x, &rtg, &bic)?.latents,
+            &gm,
+        ),
+        Row::credit(
+            format!(
+                "direct route, single RTG regression γ = {}, CV one-SE",
+                args.gamma
+            ),
+            &direct_credit(&x, &rtg, &cv)?.latents,
+            &gm,
+        ),
+        Row::credit(
+            format!(
+                "direct route, {h} horizons, union of the per-horizon BIC Lasso supports, no test"
+            ),
+            &per_test(&bic, HorizonScreen::None)?.latents,
+            &gm,
+        ),
+        Row::credit(
+            format!(
+                "direct route, {h} horizons, BIC Lasso screen, one clustered Wald test per (horizon, latent), Holm α = {a}"
+            ),
+            &per_test(&bic, HorizonScreen::LassoThenCluster { alpha: a })?.latents,
+            &gm,
+        ),
+        Row::credit(
+            format!(
+                "direct route, {h} horizons, CV-min Lasso screen, one clustered Wald test per (horizon, latent), Holm α = {a}"
+            ),
+            &per_test(&cvmin, HorizonScreen::LassoThenCluster { alpha: a })?.latents,
+            &gm,
+        ),
+        Row::credit(
+            format!(
+                "direct route (default = verify at H = d, α = 0.01): {h} horizons, CV-min Lasso screen, joint clustered Wald test per latent, Holm α = {a}"
+            ),
+            &joint.latents,
+            &gm,
+        ),
+    ])
 }
 
 fn main() -> anyhow::Result<()> {
     let args = Args::parse();
-    let per_seed: Vec<anyhow::Result<Tally>> = (args.first..args.first + args.seeds)
+    anyhow::ensure!(args.seeds >= 1, "--seeds {}: at least 1", args.seeds);
+    let per_seed: Vec<Vec<Row>> = (args.first..args.first + args.seeds)
         .into_par_iter()
-        .map(|seed| {
-            let generator = Generator::new(&GeneratorConfig {
-                seed,
-                ..GeneratorConfig::default()
-            })?;
-            let data = generator.generate()?;
-            let x = data.lagged()?;
-            let truth = generator.masks();
-            let gm = g_min(truth);
-            let rec = full_ci(&FisherZ::new(&x)?, x.d(), x.m(), &FullCiParams::default())?;
-            let mf = compare_masks(truth, &rec.masks)?;
-            let cv = LassoParams::new()
-                .selection(Selection::CrossValidation {
-                    folds: 5,
-                    seed,
-                    one_se: true,
-                })
-                .check()?;
-            let sel = match args.select.as_str() {
-                "bic" => LassoParams::new().check()?,
-                "ebic" => LassoParams::new()
-                    .selection(Selection::Ebic { gamma: 0.5 })
-                    .check()?,
-                "stability" => LassoParams::new()
-                    .selection(Selection::Stability(
-                        adacred::causal::lasso::StabilityParams {
-                            seed,
-                            ..Default::default()
-                        },
-                    ))
-                    .check()?,
-                "cv" => cv.clone(),
-                other => anyhow::bail!("--select `{other}`: allowed bic, ebic, cv, stability"),
-            };
-            let learned = LassoLearner::new(sel.clone()).learn(&x)?;
-            let ml = compare_masks(truth, &learned.masks)?;
-            let fz = FisherZ::new(&x)?;
-            let conf = confirm_edges(&learned.masks, &fz, 0.05, Correction::Holm)?;
-            let mc = compare_masks(truth, &conf.masks)?;
-            let rtg = data.lagged_returns_to_go(args.gamma)?;
-            let bic = LassoParams::new().check()?;
-            let d_bic = direct_credit(&x, &rtg, &bic)?;
-            let d_cv = direct_credit(&x, &rtg, &cv)?;
-            let cvmin = LassoParams::new()
-                .selection(Selection::CrossValidation {
-                    folds: 5,
-                    seed,
-                    one_se: false,
-                })
-                .check()?;
-            let h_lasso = direct_credit_horizons(
-                &x,
-                args.horizons,
-                &cvmin,
-                HorizonScreen::LassoThenCluster { alpha: args.alpha },
-            )?;
-            let h_ols = if args.horizons == x.d() && args.alpha == 0.01 {
-                direct_credit_default(&x, seed)?
-            } else {
-                direct_credit_horizons(
-                    &x,
-                    args.horizons,
-                    &cvmin,
-                    HorizonScreen::JointCluster { alpha: args.alpha },
-                )?
-            };
-            let hm = h_ols.metrics(truth);
-            Ok(Tally {
-                fullci_exact: mf.exact as u32,
-                fullci_gmin: mf.g_min_exact as u32,
-                lasso_exact: ml.exact as u32,
-                lasso_gmin: ml.g_min_exact as u32,
-                confirmed_exact: mc.exact as u32,
-                confirmed_gmin: mc.g_min_exact as u32,
-                direct_bic_gmin: (d_bic.latents == gm) as u32,
-                direct_cv_gmin: (d_cv.latents == gm) as u32,
-                horizon_gmin: (h_lasso.latents == gm) as u32,
-                horizon_ols_gmin: (h_ols.latents == gm) as u32,
-                horizon_fp: (hm.precision < 1.0) as u32,
-                horizon_fn: (hm.recall < 1.0) as u32,
-            })
-        })
-        .collect();
-    let mut t = Tally::default();
-    for r in per_seed {
-        let r = r?;
-        t.fullci_exact += r.fullci_exact;
-        t.fullci_gmin += r.fullci_gmin;
-        t.lasso_exact += r.lasso_exact;
-        t.lasso_gmin += r.lasso_gmin;
-        t.confirmed_exact += r.confirmed_exact;
-        t.confirmed_gmin += r.confirmed_gmin;
-        t.direct_bic_gmin += r.direct_bic_gmin;
-        t.direct_cv_gmin += r.direct_cv_gmin;
-        t.horizon_gmin += r.horizon_gmin;
-        t.horizon_ols_gmin += r.horizon_ols_gmin;
-        t.horizon_fp += r.horizon_fp;
-        t.horizon_fn += r.horizon_fn;
-    }
+        .map(|seed| seed_rows(seed, &args))
+        .collect::<anyhow::Result<_>>()?;
     let n = args.seeds;
     println!(
         "seeds: {n} from {} (embedded default: linear-Gaussian, d = 10, m = 2, 20k transitions)",
         args.first
     );
-    println!("| method | exact masks | exact g^min |");
-    println!("|---|---|---|");
-    println!(
-        "| FullCI Fisher-z, Holm α = 0.05 (structural credit) | {}/{n} | {}/{n} |",
-        t.fullci_exact, t.fullci_gmin
-    );
-    println!(
-        "| Lasso, {} (structural credit) | {}/{n} | {}/{n} |",
-        args.select, t.lasso_exact, t.lasso_gmin
-    );
-    println!(
-        "| Lasso, {}, edges confirmed by Fisher-z given the learned parents, Holm α = 0.05 (structural credit) | {}/{n} | {}/{n} |",
-        args.select, t.confirmed_exact, t.confirmed_gmin
-    );
-    println!(
-        "| direct route, RTG γ = {}, BIC | — | {}/{n} |",
-        args.gamma, t.direct_bic_gmin
-    );
-    println!(
-        "| direct route, RTG γ = {}, CV one-SE | — | {}/{n} |",
-        args.gamma, t.direct_cv_gmin
-    );
-    println!(
-        "| direct route, {} horizons r_(t+1+k), L1 with CV-min λ, one clustered Wald test per (horizon, latent) + Holm α = {} | — | {}/{n} |",
-        args.horizons, args.alpha, t.horizon_gmin
-    );
-    println!(
-        "| direct route (default = verify at H = d, α = 0.01): {} horizons, L1 CV-min, joint clustered Wald per latent + Holm α = {} (seeds with a false positive: {}, a false negative: {}) | — | {}/{n} |",
-        args.horizons, args.alpha, t.horizon_fp, t.horizon_fn, t.horizon_ols_gmin
-    );
+    println!("| method | exact masks | exact g^min | seeds with a false positive / negative |");
+    println!("|---|---|---|---|");
+    for (r, row) in per_seed[0].iter().enumerate() {
+        let count = |f: fn(&Row) -> bool| per_seed.iter().filter(|rows| f(&rows[r])).count();
+        let masks = match row.exact_masks {
+            Some(_) => format!("{}/{n}", count(|x| x.exact_masks == Some(true))),
+            None => "—".into(),
+        };
+        let errors = match row.exact_masks {
+            Some(_) => "—".into(),
+            None => format!(
+                "{} / {}",
+                count(|x| x.false_positive),
+                count(|x| x.false_negative)
+            ),
+        };
+        println!(
+            "| {} | {masks} | {}/{n} | {errors} |",
+            row.label,
+            count(|x| x.exact_gmin)
+        );
+    }
     Ok(())
 }

@@ -288,9 +288,8 @@ pub fn direct_credit_horizons(
             allowed: "1 <= horizons <= 1000".into(),
         });
     }
-    if let HorizonScreen::LassoThenCluster { alpha }
-    | HorizonScreen::OlsCluster { alpha }
-    | HorizonScreen::JointCluster { alpha } = screen
+    if let HorizonScreen::LassoThenCluster { alpha } | HorizonScreen::JointCluster { alpha } =
+        screen
         && !(alpha > 0.0 && alpha < 1.0)
     {
         return Err(CausalError::InvalidParam {
@@ -342,7 +341,6 @@ pub fn direct_credit_horizons(
             HorizonScreen::LassoThenCluster { .. } => {
                 (0..tags.len()).filter(|&j| fit.fit.selected[j]).collect()
             }
-            HorizonScreen::OlsCluster { .. } => (0..tags.len()).collect(),
             HorizonScreen::JointCluster { .. } => {
                 for (j, sel) in fit.fit.selected.iter().enumerate() {
                     joint_support[j] |= *sel;
@@ -406,9 +404,8 @@ pub fn direct_credit_horizons(
             }
         }
     }
-    if let HorizonScreen::LassoThenCluster { alpha }
-    | HorizonScreen::OlsCluster { alpha }
-    | HorizonScreen::JointCluster { alpha } = screen
+    if let HorizonScreen::LassoThenCluster { alpha } | HorizonScreen::JointCluster { alpha } =
+        screen
     {
         let p: Vec<f64> = tests.iter().map(|t| t.p).collect();
         if !p.is_empty() {
@@ -455,11 +452,6 @@ pub enum HorizonScreen {
     /// Lasso support, then episode-clustered Wald tests on its OLS refit, Holm over all
     /// (horizon, latent) tests at level `alpha`.
     LassoThenCluster {
-        /// Family-wise level.
-        alpha: f64,
-    },
-    /// Full OLS per horizon, episode-clustered Wald tests, Holm at `alpha` (no L1 stage).
-    OlsCluster {
         /// Family-wise level.
         alpha: f64,
     },

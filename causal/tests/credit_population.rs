@@ -7,8 +7,8 @@
 mod common;
 
 use adacred_causal::{
-    HorizonScreen, LaggedData, LassoParams, Selection, Var, direct_credit_horizons, g_min,
-    population_horizon_coefficients, population_rtg_coefficients,
+    HorizonScreen, LaggedData, LassoParams, Selection, Var, direct_credit_default,
+    direct_credit_horizons, g_min, population_horizon_coefficients, population_rtg_coefficients,
     population_rtg_coefficients_feedback,
 };
 use nalgebra::{DMatrix, DVector};
@@ -183,5 +183,24 @@ fn multi_horizon_route_finds_the_far_end_of_a_chain() {
         .unwrap();
         assert_eq!(hc.latents, vec![0, 1, 2, 3], "seed {seed}: {:?}", hc.tests);
         assert_eq!(hc.first_horizon(6)[3], Some(3), "seed {seed}");
+        // the default's joint test (one χ²_6 per latent, Holm over the ≤ 6 latents): the same
+        // set; its signal is the per-horizon one summed, so it is at least as strong
+        let joint = direct_credit_default(&data, seed).unwrap();
+        assert_eq!(
+            joint.latents,
+            vec![0, 1, 2, 3],
+            "seed {seed}: {:?}",
+            joint.tests
+        );
+        assert!(joint.tests.iter().all(|t| t.horizon.is_none()));
+        // without a test the union of the Lasso supports can only add latents (it is the
+        // screen the tests start from): it contains g^min
+        let union = direct_credit_horizons(&data, 6, &params, HorizonScreen::None).unwrap();
+        assert!(
+            [0, 1, 2, 3].iter().all(|i| union.latents.contains(i)),
+            "seed {seed}: {:?}",
+            union.latents
+        );
+        assert!(union.tests.is_empty());
     }
 }
