@@ -3,45 +3,15 @@
 //!
 //! Run: `cargo bench -p adacred-causal --bench ci`. Figures: docs/BENCHMARKS-stats.md.
 
+mod common;
+
+use common::{Densities, sparse_sem};
 use std::hint::black_box;
 
 use adacred_causal::ci::covariance::sample_covariance;
-use adacred_causal::{CiTest, FisherZ, LaggedData, LinearGaussianSem, LinearGaussianSemData};
+use adacred_causal::{CiTest, FisherZ, LaggedData};
 use adacred_causal::{Rcit, RcitParams, Var};
 use criterion::{Criterion, criterion_group, criterion_main};
-use rand::rngs::ChaCha8Rng;
-use rand::{RngExt, SeedableRng};
-
-/// A sparse generic SEM (each edge with probability `density`, |w| in [0.3, 0.9]),
-/// transition block rescaled to spectral radius ≤ 0.8.
-fn sparse_sem(d: usize, m: usize, density: f64, seed: u64) -> LinearGaussianSem {
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let w = |rng: &mut ChaCha8Rng| -> f64 {
-        if rng.random_bool(density) {
-            let s = if rng.random_bool(0.5) { 1.0 } else { -1.0 };
-            s * rng.random_range(0.3..0.9)
-        } else {
-            0.0
-        }
-    };
-    let mut data = LinearGaussianSemData {
-        g_to_g: (0..d)
-            .map(|_| (0..d).map(|_| w(&mut rng)).collect())
-            .collect(),
-        a_to_g: (0..d)
-            .map(|_| (0..m).map(|_| w(&mut rng)).collect())
-            .collect(),
-        r_to_g: (0..d).map(|_| w(&mut rng)).collect(),
-        g_to_r: (0..d).map(|_| w(&mut rng)).collect(),
-        a_to_r: (0..m).map(|_| w(&mut rng)).collect(),
-        noise_g: vec![1.0; d],
-        noise_r: 1.0,
-        action_cov: None,
-    };
-    data.rescale_to_spectral_radius(0.8)
-        .expect("spectral radius");
-    LinearGaussianSem::new(data).expect("stable SEM")
-}
 
 fn full_ci(data: &LaggedData) -> usize {
     let fz = FisherZ::new(data).expect("fisher-z");
@@ -68,7 +38,7 @@ fn full_ci_per_test(fz: &FisherZ, data: &LaggedData) -> usize {
 }
 
 fn bench_fisher_z(c: &mut Criterion) {
-    let sem = sparse_sem(50, 2, 0.04, 1);
+    let sem = sparse_sem(50, 2, &Densities::uniform(0.04), 1);
     let data = sem.sample_lagged(100_000, 2).expect("sample");
     let mut g = c.benchmark_group("fisher_z_d50_m2_n100k");
     g.sample_size(10);
@@ -99,7 +69,7 @@ fn bench_fisher_z(c: &mut Criterion) {
 fn bench_rcit(c: &mut Criterion) {
     let mut g = c.benchmark_group("rcit_query");
     g.sample_size(10);
-    let sem = sparse_sem(6, 1, 0.4, 3);
+    let sem = sparse_sem(6, 1, &Densities::uniform(0.4), 3);
     for n in [1_000usize, 10_000, 100_000] {
         let data = sem.sample_lagged(n, 4).expect("sample");
         let rcit = Rcit::new(&data, RcitParams::default()).expect("rcit");

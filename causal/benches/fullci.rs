@@ -12,49 +12,18 @@
 //!
 //! Run: `cargo bench -p adacred-causal --bench fullci`. Figures: docs/BENCHMARKS-recover.md.
 
+mod common;
+
+use common::{Densities, sparse_sem};
 use std::hint::black_box;
 
 use adacred_causal::recover::{FullCiParams, Recovery, compare_masks, full_ci};
-use adacred_causal::{FisherZ, LaggedData, LinearGaussianSem, LinearGaussianSemData, Masks, Var};
+use adacred_causal::{FisherZ, LaggedData, Masks, Var};
 use criterion::{Criterion, criterion_group, criterion_main};
-use rand::rngs::ChaCha8Rng;
-use rand::{RngExt, SeedableRng};
 
 const D: usize = 50;
 const M: usize = 2;
 const N: usize = 100_000;
-
-/// A sparse generic SEM: each g→g / r→g / g→r entry an edge with probability `density`, every
-/// a→g / a→r entry with probability 0.2, |w| ∈ [0.3, 0.9] with a random sign; the transition
-/// block (g, r) rescaled to spectral radius ≤ 0.8 so the chain is stable.
-fn sparse_sem(d: usize, m: usize, density: f64, seed: u64) -> LinearGaussianSem {
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let w = |rng: &mut ChaCha8Rng, p: f64| -> f64 {
-        if rng.random_bool(p) {
-            let s = if rng.random_bool(0.5) { 1.0 } else { -1.0 };
-            s * rng.random_range(0.3..0.9)
-        } else {
-            0.0
-        }
-    };
-    let mut data = LinearGaussianSemData {
-        g_to_g: (0..d)
-            .map(|_| (0..d).map(|_| w(&mut rng, density)).collect())
-            .collect(),
-        a_to_g: (0..d)
-            .map(|_| (0..m).map(|_| w(&mut rng, 0.2)).collect())
-            .collect(),
-        r_to_g: (0..d).map(|_| w(&mut rng, density)).collect(),
-        g_to_r: (0..d).map(|_| w(&mut rng, density)).collect(),
-        a_to_r: (0..m).map(|_| w(&mut rng, 0.5)).collect(),
-        noise_g: vec![1.0; d],
-        noise_r: 1.0,
-        action_cov: None,
-    };
-    data.rescale_to_spectral_radius(0.8)
-        .expect("spectral radius");
-    LinearGaussianSem::new(data).expect("stable SEM")
-}
 
 /// What `adacred recover --test fisher-z` runs after loading: covariance + FullCI + Holm.
 fn recover(data: &LaggedData) -> Recovery {
@@ -127,7 +96,16 @@ fn report(label: &str, data: &LaggedData, truth: Option<&Masks>) {
 }
 
 fn bench_fullci(c: &mut Criterion) {
-    let sem = sparse_sem(D, M, 0.06, 7);
+    let sem = sparse_sem(
+        D,
+        M,
+        &Densities {
+            state: 0.06,
+            a_to_g: 0.2,
+            a_to_r: 0.5,
+        },
+        7,
+    );
     let data = sem.sample_lagged(N, 11).expect("sample");
     report("sem", &data, Some(&sem.masks()));
     let mut g = c.benchmark_group("fullci_fisher_z_d50_m2_n100k");
