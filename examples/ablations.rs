@@ -21,13 +21,13 @@
 
 use adacred::causal::g_min;
 use adacred::model::{
-    ModelKind, RolloutConfig, RunConfig, TrajectoryData, credit_analysis, evaluate_run,
+    ModelKind, RolloutConfig, RunConfig, TrajectoryData, auroc, credit_analysis, evaluate_run,
     latent_auroc, load_run, patch_latents, train,
 };
 use adacred::synthetic::Generator;
 use clap::Parser;
 use rayon::prelude::*;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 #[derive(Parser)]
 struct Args {
@@ -53,6 +53,10 @@ struct Args {
     /// Run only the cell with this index (0-based, in table order).
     #[arg(long)]
     only: Option<usize>,
+    /// Do not train: print the tables from a JSONL an earlier run wrote (e.g.
+    /// docs/figures/ablations.jsonl).
+    #[arg(long)]
+    summarize: Option<std::path::PathBuf>,
     /// Append one JSON line per (cell, seed) here.
     #[arg(long)]
     jsonl: Option<std::path::PathBuf>,
@@ -69,7 +73,7 @@ struct Cell {
     state_emb: bool,
 }
 
-#[derive(Serialize, Clone)]
+#[derive(Serialize, Deserialize, Clone)]
 struct Outcome {
     cell: String,
     seed: u64,
@@ -244,8 +248,98 @@ fn mean_std(x: &[f64]) -> (f64, f64) {
     (m, v.sqrt())
 }
 
+fn fmt_mean_std(v: &[f64]) -> String {
+    if v.is_empty() {
+        "—".to_string()
+    } else {
+        let (m, s) = mean_std(v);
+        format!("{m:.2} ± {s:.2}")
+    }
+}
+
+/// The results table, one row per cell in `labels` order.
+fn print_results(labels: &[String], outcomes: &[Outcome]) {
+    println!(
+        "| model | K | normalized score (mean ± std over seeds) | AUROC g^min | AUROC expert-read | seeds where the expert reads all of g^min | train s/run |"
+    );
+    println!("|---|---|---|---|---|---|---|");
+    for label in labels {
+        let os: Vec<&Outcome> = outcomes.iter().filter(|o| &o.cell == label).collect();
+        let scores: Vec<f64> = os.iter().map(|o| o.score_mean).collect();
+        let (m, s) = mean_std(&scores);
+        println!(
+            "| {label} | {} | {m:.1} ± {s:.1} | {} | {} | {}/{} | {:.0} |",
+            os.first().map_or(0, |o| o.k),
+            fmt_mean_std(&os.iter().filter_map(|o| o.auroc_gmin).collect::<Vec<_>>()),
+            fmt_mean_std(&os.iter().filter_map(|o| o.auroc_policy).collect::<Vec<_>>()),
+            os.iter().filter(|o| o.expert_reads_all_gmin).count(),
+            os.len(),
+            mean_std(&os.iter().map(|o| o.train_seconds).collect::<Vec<_>>()).0
+        );
+    }
+}
+
+/// What the keep probabilities do separate, for the crediting cells: their spread, latent
+/// patches vs the pure-noise patches, and action-driven latents vs the other latents. The
+/// patch layout is regenerated from each outcome's data seed.
+fn print_credit_readout(labels: &[String], outcomes: &[Outcome]) -> anyhow::Result<()> {
+    println!(
+        "\n| model | keep-prob range over patches (mean over seeds) | AUROC latent patches vs noise patches | AUROC action-driven vs other latents |"
+    );
+    println!("|---|---|---|---|");
+    for label in labels {
+        let os: Vec<&Outcome> = outcomes
+            .iter()
+            .filter(|o| &o.cell == label && !o.spatial_keep_prob.is_empty())
+            .collect();
+        if os.is_empty() {
+            continue;
+        }
+        let (mut lo, mut hi, mut noise, mut driven) = (vec![], vec![], vec![], vec![]);
+        for o in &os {
+            let ds = Generator::new(&adacred::verify::model_dataset_config(o.seed))?.generate()?;
+            let latents = patch_latents(&ds)?;
+            let p = &o.spatial_keep_prob;
+            lo.push(p.iter().copied().fold(f64::INFINITY, f64::min));
+            hi.push(p.iter().copied().fold(f64::NEG_INFINITY, f64::max));
+            let is_latent: Vec<bool> = latents.iter().map(Option::is_some).collect();
+            noise.extend(auroc(p, &is_latent));
+            driven.extend(latent_auroc(p, &latents, &o.action_driven));
+        }
+        println!(
+            "| {label} | {:.2}–{:.2} | {} | {} |",
+            mean_std(&lo).0,
+            mean_std(&hi).0,
+            fmt_mean_std(&noise),
+            fmt_mean_std(&driven)
+        );
+    }
+    Ok(())
+}
+
 fn main() -> anyhow::Result<()> {
     let args = Args::parse();
+    if let Some(p) = &args.summarize {
+        let text =
+            std::fs::read_to_string(p).map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?;
+        let outcomes: Vec<Outcome> = text
+            .lines()
+            .enumerate()
+            .filter(|(_, l)| !l.trim().is_empty())
+            .map(|(i, l)| {
+                serde_json::from_str(l)
+                    .map_err(|e| anyhow::anyhow!("{} line {}: {e}", p.display(), i + 1))
+            })
+            .collect::<anyhow::Result<_>>()?;
+        let mut labels: Vec<String> = Vec::new();
+        for o in &outcomes {
+            if !labels.contains(&o.cell) {
+                labels.push(o.cell.clone());
+            }
+        }
+        print_results(&labels, &outcomes);
+        return print_credit_readout(&labels, &outcomes);
+    }
     let mut cells = cells(&args.cells)?;
     if let Some(i) = args.only {
         anyhow::ensure!(i < cells.len(), "--only {i}: {} cells", cells.len());
@@ -268,32 +362,7 @@ fn main() -> anyhow::Result<()> {
         }
         adacred::atomic_write(p, text.as_bytes())?;
     }
-    println!(
-        "| model | K | normalized score (mean ± std over seeds) | AUROC g^min | AUROC expert-read | seeds where the expert reads all of g^min | train s/run |"
-    );
-    println!("|---|---|---|---|---|---|---|");
-    let fmt = |v: Vec<f64>| {
-        if v.is_empty() {
-            "—".to_string()
-        } else {
-            let (m, s) = mean_std(&v);
-            format!("{m:.2} ± {s:.2}")
-        }
-    };
-    for c in &cells {
-        let os: Vec<&Outcome> = outcomes.iter().filter(|o| o.cell == c.label).collect();
-        let scores: Vec<f64> = os.iter().map(|o| o.score_mean).collect();
-        let (m, s) = mean_std(&scores);
-        println!(
-            "| {} | {} | {m:.1} ± {s:.1} | {} | {} | {}/{} | {:.0} |",
-            c.label,
-            c.k,
-            fmt(os.iter().filter_map(|o| o.auroc_gmin).collect()),
-            fmt(os.iter().filter_map(|o| o.auroc_policy).collect()),
-            os.iter().filter(|o| o.expert_reads_all_gmin).count(),
-            os.len(),
-            mean_std(&os.iter().map(|o| o.train_seconds).collect::<Vec<_>>()).0
-        );
-    }
-    Ok(())
+    let labels: Vec<String> = cells.iter().map(|c| c.label.to_string()).collect();
+    print_results(&labels, &outcomes);
+    print_credit_readout(&labels, &outcomes)
 }
