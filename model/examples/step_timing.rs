@@ -21,6 +21,9 @@ struct Args {
     /// Seed of the toy data and the model.
     #[arg(long, default_value_t = 0)]
     seed: u64,
+    /// Also split the stage-2 step into forward + losses, backward and optimizer (wall).
+    #[arg(long)]
+    breakdown: bool,
 }
 
 /// utime + stime of this process in seconds (clock ticks of 10 ms).
@@ -48,6 +51,31 @@ fn main() -> anyhow::Result<()> {
     let w = data.sample_windows(64, 10, &mut rng)?;
     let batch = data.batch(&w, 10, 1.0, 0.01, &Device::Cpu)?;
     let mut opt = AdamW::new(ps.trainable(&[]), AdamWConfig::default())?;
+    if args.breakdown {
+        let (mut f, mut b, mut o) = (0.0, 0.0, 0.0);
+        for it in 0..=args.iters {
+            let t0 = Instant::now();
+            let out = model.forward(&batch, CreditMode::Gumbel { tau: 1.0 }, Some(&mut rng))?;
+            let l = losses(&out, &batch, &cfg)?;
+            let t1 = Instant::now();
+            let grads = l.total.backward()?;
+            let t2 = Instant::now();
+            opt.step(&grads, 1e-4)?;
+            let t3 = Instant::now();
+            if it > 0 {
+                f += (t1 - t0).as_secs_f64();
+                b += (t2 - t1).as_secs_f64();
+                o += (t3 - t2).as_secs_f64();
+            }
+        }
+        let n = args.iters as f64 / 1e3;
+        println!(
+            "stage 2 breakdown (wall ms): forward+losses {:.1}, backward {:.1}, optimizer {:.1}",
+            f / n,
+            b / n,
+            o / n
+        );
+    }
     for case in [
         "train_step_stage2",
         "train_step_stage1",

@@ -24,7 +24,7 @@
 use candle_core::{D, DType, Device, Tensor};
 use rand::rngs::ChaCha8Rng;
 
-use crate::attention::{Block, causal_bias, causal_bias_from_positions};
+use crate::attention::Block;
 use crate::config::ModelConfig;
 use crate::data::{ActionSpace, WindowBatch};
 use crate::error::{ModelError, Result};
@@ -304,7 +304,6 @@ impl AdaCred {
         };
         let ks = ((self.cfg.credit.spatial_keep * n as f64).ceil() as usize).clamp(1, n);
         let kt = ((self.cfg.credit.temporal_keep * k as f64).ceil() as usize).clamp(1, k);
-        let causal = causal_bias(2 * k, &dev)?;
         let ones_fixed = Tensor::ones((bk, nf), DType::F32, &dev)?;
         let mut policy: Option<Tensor> = None; // [BK, n] cumulative (mask modes)
         let mut kept_idx: Vec<Vec<usize>> = (0..bk).map(|_| (0..n).collect()).collect(); // drop
@@ -380,7 +379,7 @@ impl AdaCred {
             }
             // ---- spatial block over [fixed, patches] ----
             let s = Tensor::cat(&[&s_fixed, &s_patch], 1)?;
-            let s = self.spatial[l].forward(&s, None, key_policy.as_ref(), rng.as_deref_mut())?;
+            let s = self.spatial[l].forward(&s, false, key_policy.as_ref(), rng.as_deref_mut())?;
             s_fixed = s.narrow(1, 0, nf)?;
             s_patch = s.narrow(1, nf, s.dim(1)? - nf)?;
             // ---- pooling with zero-filled pruned slots ----
@@ -410,9 +409,7 @@ impl AdaCred {
             // ---- temporal crediting + block ----
             let y = interleave(&g, &h)?; // [B, 2K, Dt]
             let y_out = match mode {
-                CreditMode::Off => {
-                    self.temporal[l].forward(&y, Some(&causal), None, rng.as_deref_mut())?
-                }
+                CreditMode::Off => self.temporal[l].forward(&y, true, None, rng.as_deref_mut())?,
                 CreditMode::Gumbel { tau } => {
                     let logits = credit_logits(&self.t_pred[l], &g)?; // [B, K]
                     let r = rng.as_deref_mut().ok_or_else(|| {
@@ -426,7 +423,7 @@ impl AdaCred {
                         &Tensor::ones((b, k, 1), DType::F32, &dev)?,
                     )?
                     .squeeze(2)?;
-                    self.temporal[l].forward(&y, Some(&causal), Some(&kp), rng.as_deref_mut())?
+                    self.temporal[l].forward(&y, true, Some(&kp), rng.as_deref_mut())?
                 }
                 CreditMode::TopK { drop } => {
                     let logits = credit_logits(&self.t_pred[l], &g)?;
@@ -441,7 +438,7 @@ impl AdaCred {
                             &Tensor::ones((b, k, 1), DType::F32, &dev)?,
                         )?
                         .squeeze(2)?;
-                        self.temporal[l].forward(&y, Some(&causal), Some(&kp), None)?
+                        self.temporal[l].forward(&y, true, Some(&kp), None)?
                     } else {
                         // keep kt g tokens + all K h tokens, in original order
                         let len = kt + k;
@@ -462,9 +459,9 @@ impl AdaCred {
                         let pos = Tensor::from_vec(idx, (b, len), &dev)?;
                         let gi = pos.unsqueeze(2)?.broadcast_as((b, len, dt))?.contiguous()?;
                         let y_small = y.gather(&gi, 1)?;
-                        let bias = causal_bias_from_positions(&pos)?;
-                        let y_small =
-                            self.temporal[l].forward(&y_small, Some(&bias), None, None)?;
+                        // kept tokens stay in their original order, so the causal mask over
+                        // the compacted sequence is the plain lower triangle
+                        let y_small = self.temporal[l].forward(&y_small, true, None, None)?;
                         // scatter the h outputs back to a [B, 2K, Dt]-compatible form
                         let hp = Tensor::from_vec(hpos, (b, k, 1), &dev)?
                             .broadcast_as((b, k, dt))?

@@ -13,6 +13,7 @@ use candle_core::{D, DType, Device, Tensor};
 use rand::rngs::ChaCha8Rng;
 
 use crate::error::Result;
+use crate::fused;
 use crate::nn::{LayerNorm, Linear, Mlp, dropout};
 use crate::params::ParamStore;
 
@@ -85,7 +86,6 @@ pub struct Attention {
     qkv: Linear,
     proj: Linear,
     heads: usize,
-    dim: usize,
 }
 
 impl Attention {
@@ -98,35 +98,55 @@ impl Attention {
             qkv: Linear::new(ps, &format!("{name}.qkv"), dim, 3 * dim, true)?,
             proj: Linear::new(ps, &format!("{name}.proj"), dim, dim, true)?,
             heads,
-            dim,
         })
     }
 
-    /// Attention over `x` `[b, n, dim]`; all heads and batch entries in one batched matmul.
+    /// Attention over `x` `[b, n, dim]`, causal over the token order if `causal`, with key-keep
+    /// `policy` `[b, n]`: the fused kernel on the CPU ([`fused::attention`]), the composed ops
+    /// ([`attention_composed`]) elsewhere.
     ///
     /// # Errors
     /// On a shape mismatch.
-    pub fn forward(
-        &self,
-        x: &Tensor,
-        bias: Option<&Tensor>,
-        policy: Option<&Tensor>,
-    ) -> Result<Tensor> {
-        let (b, n, _) = x.dims3()?;
-        let dh = self.dim / self.heads;
-        let qkv = self
-            .qkv
-            .forward(x)?
-            .reshape((b, n, 3, self.heads, dh))?
-            .permute((2, 0, 3, 1, 4))?; // [3, b, h, n, dh]
-        let q = qkv.get(0)?.contiguous()?;
-        let k = qkv.get(1)?.contiguous()?;
-        let v = qkv.get(2)?.contiguous()?;
-        let scores = (q.matmul(&k.t()?)? * (1.0 / (dh as f64).sqrt()))?;
-        let att = softmax_with_policy(&scores, bias, policy)?;
-        let y = att.matmul(&v)?.transpose(1, 2)?.reshape((b, n, self.dim))?;
+    pub fn forward(&self, x: &Tensor, causal: bool, policy: Option<&Tensor>) -> Result<Tensor> {
+        let qkv = self.qkv.forward(x)?; // [b, n, 3·dim]
+        let y = if fused::fusable(&qkv) {
+            fused::attention(&qkv, self.heads, causal, policy)?
+        } else {
+            attention_composed(&qkv, self.heads, causal, policy)?
+        };
         self.proj.forward(&y)
     }
+}
+
+/// The attention core from composed candle ops (the reference of [`fused::attention`]):
+/// `qkv` `[b, n, 3·dim]` → `[b, n, dim]`, all heads and batch entries in one batched matmul,
+/// then [`softmax_with_policy`] with the additive [`causal_bias`] if `causal`.
+///
+/// # Errors
+/// On a shape mismatch.
+pub fn attention_composed(
+    qkv: &Tensor,
+    heads: usize,
+    causal: bool,
+    policy: Option<&Tensor>,
+) -> Result<Tensor> {
+    let (b, n, d3) = qkv.dims3()?;
+    let dim = d3 / 3;
+    let dh = dim / heads;
+    let qkv = qkv
+        .reshape((b, n, 3, heads, dh))?
+        .permute((2, 0, 3, 1, 4))?; // [3, b, h, n, dh]
+    let q = qkv.get(0)?.contiguous()?;
+    let k = qkv.get(1)?.contiguous()?;
+    let v = qkv.get(2)?.contiguous()?;
+    let scores = (q.matmul(&k.t()?)? * (1.0 / (dh as f64).sqrt()))?;
+    let bias = if causal {
+        Some(causal_bias(n, qkv.device())?)
+    } else {
+        None
+    };
+    let att = softmax_with_policy(&scores, bias.as_ref(), policy)?;
+    Ok(att.matmul(&v)?.transpose(1, 2)?.reshape((b, n, dim))?)
 }
 
 /// Pre-LN transformer block: `x + Attn(LN(x))`, then `x + MLP(LN(x))` (GPT-2 / minGPT layout).
@@ -168,11 +188,11 @@ impl Block {
     pub fn forward(
         &self,
         x: &Tensor,
-        bias: Option<&Tensor>,
+        causal: bool,
         policy: Option<&Tensor>,
         mut rng: Option<&mut ChaCha8Rng>,
     ) -> Result<Tensor> {
-        let a = self.attn.forward(&self.ln1.forward(x)?, bias, policy)?;
+        let a = self.attn.forward(&self.ln1.forward(x)?, causal, policy)?;
         let a = dropout(&a, self.dropout, rng.as_deref_mut())?;
         let x = (x + a)?;
         let m = self.mlp.forward(&self.ln2.forward(&x)?)?;

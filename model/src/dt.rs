@@ -8,7 +8,7 @@ use candle_core::{DType, Tensor};
 use rand::rngs::ChaCha8Rng;
 
 use crate::adacred::{DataShape, ForwardOut};
-use crate::attention::{Block, causal_bias};
+use crate::attention::Block;
 use crate::config::ModelConfig;
 use crate::data::{ActionTarget, WindowBatch};
 use crate::error::{ModelError, Result};
@@ -114,11 +114,10 @@ impl DecisionTransformer {
         toks.push(a);
         let per = toks.len();
         let x = Tensor::stack(&toks, 2)?.reshape((b, per * k, d))?;
-        let bias = causal_bias(per * k, dev)?;
         let mut x = x;
         let mut rng = rng;
         for blk in &self.blocks {
-            x = blk.forward(&x, Some(&bias), None, rng.as_deref_mut())?;
+            x = blk.forward(&x, true, None, rng.as_deref_mut())?;
         }
         let s_out = x
             .reshape((b, k, per, d))?

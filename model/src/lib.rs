@@ -23,6 +23,7 @@ pub mod data;
 pub mod device;
 pub mod dt;
 pub mod error;
+pub mod fused;
 pub mod gumbel;
 pub mod metrics;
 pub mod model;

@@ -1,5 +1,6 @@
-//! Basic layers built only from candle ops that record a backward pass (DESIGN §6): a linear
-//! layer, layer norm (`ops::layer_norm_slow`, never the fused `ops::layer_norm` /
+//! Basic layers built only from ops that record a backward pass (DESIGN §6): a linear layer,
+//! layer norm (on the CPU the fused kernel of [`crate::fused`], elsewhere
+//! `ops::layer_norm_slow`; never candle's gradient-less `ops::layer_norm` /
 //! `candle_nn::LayerNorm`), a GELU MLP, and dropout whose masks come from the seeded Rust RNG.
 //!
 //! Initialization follows minGPT (`karpathy/minGPT`, `_init_weights`): weights N(0, 0.02²),
@@ -10,6 +11,7 @@ use rand::RngExt;
 use rand::rngs::ChaCha8Rng;
 
 use crate::error::Result;
+use crate::fused;
 use crate::params::{ParamGroup, ParamStore};
 
 /// Standard deviation of the initial weights (minGPT).
@@ -49,11 +51,15 @@ impl Linear {
         Ok(Linear { w, b, out })
     }
 
-    /// Applies the layer to `x` of shape `[.., in]`: one gemm over all leading dimensions.
+    /// Applies the layer to `x` of shape `[.., in]`: one gemm over all leading dimensions (on the
+    /// CPU with a bias, the fused op [`fused::linear`]).
     ///
     /// # Errors
     /// On a shape mismatch.
     pub fn forward(&self, x: &Tensor) -> Result<Tensor> {
+        if let (Some(b), true) = (&self.b, fused::fusable(x)) {
+            return Ok(fused::linear(x, &self.w, b)?);
+        }
         let dims = x.dims().to_vec();
         let inp = *dims.last().unwrap_or(&0);
         let rows = x.elem_count() / inp.max(1);
@@ -94,6 +100,9 @@ impl LayerNorm {
     /// # Errors
     /// On a shape mismatch.
     pub fn forward(&self, x: &Tensor) -> Result<Tensor> {
+        if fused::fusable(x) {
+            return Ok(fused::layer_norm(x, &self.g, &self.b, 1e-5)?);
+        }
         Ok(candle_nn::ops::layer_norm_slow(x, &self.g, &self.b, 1e-5)?)
     }
 }
@@ -128,7 +137,19 @@ impl Mlp {
     /// # Errors
     /// On a shape mismatch.
     pub fn forward(&self, x: &Tensor) -> Result<Tensor> {
-        self.fc2.forward(&self.fc1.forward(x)?.gelu_erf()?)
+        self.fc2.forward(&gelu(&self.fc1.forward(x)?)?)
+    }
+}
+
+/// GELU-erf: the fused kernel on the CPU ([`fused::gelu_erf`]), `Tensor::gelu_erf` elsewhere.
+///
+/// # Errors
+/// On a tensor error.
+pub fn gelu(x: &Tensor) -> Result<Tensor> {
+    if fused::fusable(x) {
+        Ok(fused::gelu_erf(x)?)
+    } else {
+        Ok(x.gelu_erf()?)
     }
 }
 

@@ -30,14 +30,7 @@ fn every_parameter_of_a_block_stack_gets_a_nonzero_gradient() {
     let y = randn(&[3, 6, 2], 3);
     let policy = Tensor::new(&[[1f32, 1., 0., 1., 1., 1.]; 3], &dev).unwrap();
     let h = inp.forward(&x).unwrap();
-    let h = b1
-        .forward(
-            &h,
-            Some(&causal_bias(6, &dev).unwrap()),
-            Some(&policy),
-            None,
-        )
-        .unwrap();
+    let h = b1.forward(&h, true, Some(&policy), None).unwrap();
     let out = head.forward(&ln.forward(&h).unwrap()).unwrap();
     let loss = mse(&out, &y).unwrap();
     let grads = loss.backward().unwrap();

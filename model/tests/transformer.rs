@@ -150,9 +150,8 @@ fn masked_blocks_stay_finite_when_every_prunable_token_is_masked() {
     )
     .unwrap();
     let zero = Tensor::zeros((3, 5), adacred_model::candle_core::DType::F32, &Device::Cpu).unwrap();
-    let causal = adacred_model::causal_bias(5, &Device::Cpu).unwrap();
-    for bias in [None, Some(&causal)] {
-        let y = blk.forward(&x, bias, Some(&zero), None).unwrap();
+    for causal in [false, true] {
+        let y = blk.forward(&x, causal, Some(&zero), None).unwrap();
         let v: Vec<f32> = y.flatten_all().unwrap().to_vec1().unwrap();
         assert!(v.iter().all(|x| x.is_finite()));
     }

@@ -1,0 +1,813 @@
+//! Fused CPU kernels with their own backward pass, as candle custom ops: layer norm, GELU-erf
+//! and the whole multi-head attention core (QKᵀ, DynamicViT policy softmax, ·V).
+//!
+//! Why: candle's CPU backend runs every elementwise op as its own pass with a fresh buffer, and
+//! its autograd builds the backward of a composed op out of many more (layer norm ≈ 10 ops
+//! forward, ≈ 25 backward; the policy softmax ≈ 15 forward over `[B, h, n, n]`; the per-head
+//! matmuls are thousands of 12 × 16 gemm calls). Each kernel here is one pass forward and one
+//! backward, parallel over rows (rayon) with partial sums reduced in a fixed order, so results
+//! do not depend on the thread count.
+//!
+//! The math is exactly that of the composed reference ops (`candle_nn::ops::layer_norm_slow`,
+//! `Tensor::gelu_erf`, [`crate::attention::attention_composed`]); `model/tests/fused.rs` checks
+//! values and gradients against them. The kernels serve f32 tensors on the CPU
+//! ([`fusable`]); every other device runs the composed ops (DESIGN §6: only ops that record a
+//! backward pass).
+
+// the kernels index several arrays with one loop counter
+#![allow(clippy::needless_range_loop)]
+
+use candle_core::backend::BackendStorage;
+use candle_core::{
+    CpuStorage, CustomOp1, CustomOp2, CustomOp3, DType, Layout, Shape, Tensor, bail,
+};
+use rayon::prelude::*;
+
+type CResult<T> = candle_core::Result<T>;
+
+/// Rows per parallel work item (fixed, so the reduction order never depends on threads).
+const ROW_CHUNK: usize = 64;
+/// Elements per parallel work item of the elementwise kernels.
+const ELEM_CHUNK: usize = 16 * 1024;
+
+/// Whether the fused kernels serve `t`: f32 on the CPU.
+pub fn fusable(t: &Tensor) -> bool {
+    t.device().is_cpu() && t.dtype() == DType::F32
+}
+
+fn f32_slice<'a>(s: &'a CpuStorage, l: &Layout, what: &str) -> CResult<&'a [f32]> {
+    let CpuStorage::F32(v) = s else {
+        bail!("{what}: the fused kernel takes f32 tensors")
+    };
+    match l.contiguous_offsets() {
+        Some((a, b)) => Ok(&v[a..b]),
+        None => bail!("{what}: the fused kernel takes contiguous tensors"),
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// vectorizable elementwise math
+// ---------------------------------------------------------------------------------------------
+
+/// e^x in f32, branch-free so loops over slices vectorize: x = n·ln2 + r with |r| ≤ ln2/2, e^r by
+/// its degree-7 Taylor polynomial (relative error < 1e-8 from truncation, ≈ 1 ulp in all), 2ⁿ by
+/// the exponent bits. Inputs below −87 give 0 (no subnormals), above 88 saturate at e^88.
+#[inline(always)]
+fn exp_f32(x: f32) -> f32 {
+    const LOG2E: f32 = std::f32::consts::LOG2_E;
+    const LN2_HI: f32 = 0.693_145_75;
+    const LN2_LO: f32 = 1.428_606_8e-6;
+    let xc = x.clamp(-87.0, 88.0);
+    // round to nearest by the 1.5·2²³ trick (exact for |v| < 2²²)
+    let n = (xc * LOG2E + 12_582_912.0) - 12_582_912.0;
+    let r = (xc - n * LN2_HI) - n * LN2_LO;
+    let p = 1.0
+        + r * (1.0
+            + r * (0.5
+                + r * (1.0 / 6.0
+                    + r * (1.0 / 24.0 + r * (1.0 / 120.0 + r * (1.0 / 720.0 + r / 5040.0))))));
+    let scale = f32::from_bits(((n as i32 + 127) as u32) << 23);
+    if x < -87.0 { 0.0 } else { p * scale }
+}
+
+/// erf(x) by Abramowitz & Stegun 7.1.26, odd-extended: absolute error ≤ 1.5e-7 in exact
+/// arithmetic, < 5e-7 evaluated in f32 (the unit test checks it on a 0.001 grid over [−6, 6]).
+#[inline(always)]
+fn erf_f32(x: f32) -> f32 {
+    let a = x.abs();
+    let t = 1.0 / (1.0 + 0.327_591_1 * a);
+    let poly = t
+        * (0.254_829_6
+            + t * (-0.284_496_74 + t * (1.421_413_7 + t * (-1.453_152 + t * 1.061_405_4))));
+    let y = 1.0 - poly * exp_f32(-a * a);
+    y.copysign(x)
+}
+
+const FRAC_1_SQRT_2: f32 = std::f32::consts::FRAC_1_SQRT_2;
+/// 1/√(2π).
+const INV_SQRT_2PI: f32 = 0.398_942_3;
+
+// ---------------------------------------------------------------------------------------------
+// GELU-erf
+// ---------------------------------------------------------------------------------------------
+
+struct Gelu;
+struct GeluBwd;
+
+impl CustomOp1 for Gelu {
+    fn name(&self) -> &'static str {
+        "adacred-gelu-erf"
+    }
+
+    fn cpu_fwd(&self, s: &CpuStorage, l: &Layout) -> CResult<(CpuStorage, Shape)> {
+        let x = f32_slice(s, l, "gelu")?;
+        let mut y = vec![0f32; x.len()];
+        y.par_chunks_mut(ELEM_CHUNK)
+            .zip(x.par_chunks(ELEM_CHUNK))
+            .for_each(|(yc, xc)| {
+                for (y, &x) in yc.iter_mut().zip(xc) {
+                    *y = 0.5 * x * (1.0 + erf_f32(x * FRAC_1_SQRT_2));
+                }
+            });
+        Ok((CpuStorage::F32(y), l.shape().clone()))
+    }
+
+    fn bwd(&self, x: &Tensor, _res: &Tensor, dy: &Tensor) -> CResult<Option<Tensor>> {
+        let dx = x
+            .contiguous()?
+            .apply_op2_no_bwd(&dy.contiguous()?, &GeluBwd)?;
+        Ok(Some(dx))
+    }
+}
+
+impl CustomOp2 for GeluBwd {
+    fn name(&self) -> &'static str {
+        "adacred-gelu-erf-bwd"
+    }
+
+    fn cpu_fwd(
+        &self,
+        s1: &CpuStorage,
+        l1: &Layout,
+        s2: &CpuStorage,
+        l2: &Layout,
+    ) -> CResult<(CpuStorage, Shape)> {
+        let x = f32_slice(s1, l1, "gelu bwd")?;
+        let dy = f32_slice(s2, l2, "gelu bwd")?;
+        if x.len() != dy.len() {
+            bail!("gelu bwd: {} values vs {} gradients", x.len(), dy.len())
+        }
+        let mut dx = vec![0f32; x.len()];
+        dx.par_chunks_mut(ELEM_CHUNK)
+            .zip(x.par_chunks(ELEM_CHUNK).zip(dy.par_chunks(ELEM_CHUNK)))
+            .for_each(|(dc, (xc, gc))| {
+                for ((d, &x), &g) in dc.iter_mut().zip(xc).zip(gc) {
+                    let cdf = 0.5 * (1.0 + erf_f32(x * FRAC_1_SQRT_2));
+                    let pdf = INV_SQRT_2PI * exp_f32(-0.5 * x * x);
+                    *d = g * (cdf + x * pdf);
+                }
+            });
+        Ok((CpuStorage::F32(dx), l1.shape().clone()))
+    }
+}
+
+/// GELU with the exact (erf) form, 0.5·x·(1 + erf(x/√2)), as one fused op forward and backward.
+///
+/// # Errors
+/// If `x` is not f32 on the CPU.
+pub fn gelu_erf(x: &Tensor) -> candle_core::Result<Tensor> {
+    x.contiguous()?.apply_op1(Gelu)
+}
+
+// ---------------------------------------------------------------------------------------------
+// layer norm
+// ---------------------------------------------------------------------------------------------
+
+struct LayerNormOp {
+    eps: f32,
+}
+struct LayerNormBwd {
+    eps: f32,
+}
+
+/// (mean, 1/√(var + eps)) of one row, two-pass.
+#[inline]
+fn row_moments(x: &[f32], eps: f32) -> (f32, f32) {
+    let d = x.len() as f32;
+    let mean = x.iter().sum::<f32>() / d;
+    let var = x.iter().map(|&v| (v - mean) * (v - mean)).sum::<f32>() / d;
+    (mean, 1.0 / (var + eps).sqrt())
+}
+
+impl CustomOp3 for LayerNormOp {
+    fn name(&self) -> &'static str {
+        "adacred-layer-norm"
+    }
+
+    fn cpu_fwd(
+        &self,
+        s1: &CpuStorage,
+        l1: &Layout,
+        s2: &CpuStorage,
+        l2: &Layout,
+        s3: &CpuStorage,
+        l3: &Layout,
+    ) -> CResult<(CpuStorage, Shape)> {
+        let x = f32_slice(s1, l1, "layer norm")?;
+        let g = f32_slice(s2, l2, "layer norm")?;
+        let b = f32_slice(s3, l3, "layer norm")?;
+        let d = g.len();
+        if d == 0 || b.len() != d || x.len() % d != 0 {
+            bail!(
+                "layer norm: gain {d}, offset {}, input {}",
+                b.len(),
+                x.len()
+            )
+        }
+        let eps = self.eps;
+        let mut y = vec![0f32; x.len()];
+        y.par_chunks_mut(d * ROW_CHUNK)
+            .zip(x.par_chunks(d * ROW_CHUNK))
+            .for_each(|(yc, xc)| {
+                for (yr, xr) in yc.chunks_mut(d).zip(xc.chunks(d)) {
+                    let (mean, rstd) = row_moments(xr, eps);
+                    for j in 0..d {
+                        yr[j] = (xr[j] - mean) * rstd * g[j] + b[j];
+                    }
+                }
+            });
+        Ok((CpuStorage::F32(y), l1.shape().clone()))
+    }
+
+    fn bwd(
+        &self,
+        x: &Tensor,
+        g: &Tensor,
+        _b: &Tensor,
+        _res: &Tensor,
+        dy: &Tensor,
+    ) -> CResult<(Option<Tensor>, Option<Tensor>, Option<Tensor>)> {
+        let d = g.elem_count();
+        let rows = x.elem_count() / d;
+        let out = x.contiguous()?.apply_op3_no_bwd(
+            &g.contiguous()?,
+            &dy.contiguous()?,
+            &LayerNormBwd { eps: self.eps },
+        )?; // [rows + 2, d]: dx, then dg, then db
+        let dx = out.narrow(0, 0, rows)?.reshape(x.shape())?;
+        let dg = out.narrow(0, rows, 1)?.reshape(g.shape())?;
+        let db = out.narrow(0, rows + 1, 1)?.reshape(g.shape())?;
+        Ok((Some(dx), Some(dg), Some(db)))
+    }
+}
+
+impl CustomOp3 for LayerNormBwd {
+    fn name(&self) -> &'static str {
+        "adacred-layer-norm-bwd"
+    }
+
+    fn cpu_fwd(
+        &self,
+        s1: &CpuStorage,
+        l1: &Layout,
+        s2: &CpuStorage,
+        l2: &Layout,
+        s3: &CpuStorage,
+        l3: &Layout,
+    ) -> CResult<(CpuStorage, Shape)> {
+        let x = f32_slice(s1, l1, "layer norm bwd")?;
+        let g = f32_slice(s2, l2, "layer norm bwd")?;
+        let dy = f32_slice(s3, l3, "layer norm bwd")?;
+        let d = g.len();
+        if d == 0 || x.len() % d != 0 || dy.len() != x.len() {
+            bail!(
+                "layer norm bwd: gain {d}, input {}, grad {}",
+                x.len(),
+                dy.len()
+            )
+        }
+        let rows = x.len() / d;
+        let eps = self.eps;
+        let inv_d = 1.0 / d as f32;
+        let mut out = vec![0f32; (rows + 2) * d];
+        let (dx, tail) = out.split_at_mut(rows * d);
+        // per chunk: dx rows, and partial (dg, db)
+        let partials: Vec<Vec<f32>> = dx
+            .par_chunks_mut(d * ROW_CHUNK)
+            .zip(
+                x.par_chunks(d * ROW_CHUNK)
+                    .zip(dy.par_chunks(d * ROW_CHUNK)),
+            )
+            .map(|(dxc, (xc, gc))| {
+                let mut part = vec![0f32; 2 * d];
+                let mut xhat = vec![0f32; d];
+                for ((dxr, xr), gr) in dxc.chunks_mut(d).zip(xc.chunks(d)).zip(gc.chunks(d)) {
+                    let (mean, rstd) = row_moments(xr, eps);
+                    let (mut s1, mut s2) = (0f32, 0f32);
+                    for j in 0..d {
+                        xhat[j] = (xr[j] - mean) * rstd;
+                        let gy = gr[j] * g[j];
+                        s1 += gy;
+                        s2 += gy * xhat[j];
+                        part[j] += gr[j] * xhat[j];
+                        part[d + j] += gr[j];
+                    }
+                    let (m1, m2) = (s1 * inv_d, s2 * inv_d);
+                    for j in 0..d {
+                        dxr[j] = rstd * (gr[j] * g[j] - m1 - xhat[j] * m2);
+                    }
+                }
+                part
+            })
+            .collect();
+        for part in &partials {
+            for (t, p) in tail.iter_mut().zip(part) {
+                *t += p;
+            }
+        }
+        Ok((CpuStorage::F32(out), Shape::from((rows + 2, d))))
+    }
+}
+
+/// Layer norm over the last dimension, `(x − mean)/√(var + eps)·g + b` (biased variance, as
+/// PyTorch), as one fused op forward and backward (gradients for `x`, `g` and `b`).
+///
+/// # Errors
+/// If the tensors are not f32 on the CPU or `g`/`b` do not match the last dimension.
+pub fn layer_norm(x: &Tensor, g: &Tensor, b: &Tensor, eps: f64) -> candle_core::Result<Tensor> {
+    x.contiguous()?.apply_op3(
+        &g.contiguous()?,
+        &b.contiguous()?,
+        LayerNormOp { eps: eps as f32 },
+    )
+}
+
+// ---------------------------------------------------------------------------------------------
+// linear layer
+// ---------------------------------------------------------------------------------------------
+
+struct LinearOp;
+struct ColSum;
+
+/// (rows, in, out) of `x` `[.., in]` times `w` `[in, out]`.
+fn linear_dims(xl: &Layout, wl: &Layout) -> CResult<(usize, usize, usize)> {
+    let (inp, out) = wl.shape().dims2()?;
+    let n = xl.shape().elem_count();
+    if xl.shape().dims().last() != Some(&inp) {
+        bail!("linear: input {:?} does not end in {inp}", xl.shape())
+    }
+    Ok((n / inp.max(1), inp, out))
+}
+
+impl CustomOp3 for LinearOp {
+    fn name(&self) -> &'static str {
+        "adacred-linear"
+    }
+
+    fn cpu_fwd(
+        &self,
+        s1: &CpuStorage,
+        l1: &Layout,
+        s2: &CpuStorage,
+        l2: &Layout,
+        s3: &CpuStorage,
+        l3: &Layout,
+    ) -> CResult<(CpuStorage, Shape)> {
+        let (rows, inp, out) = linear_dims(l1, l2)?;
+        let b = f32_slice(s3, l3, "linear bias")?;
+        if b.len() != out || !l1.is_contiguous() || !l2.is_contiguous() {
+            bail!(
+                "linear: bias {} for {out} outputs, or non-contiguous inputs",
+                b.len()
+            )
+        }
+        // one gemm over all leading dimensions: x viewed as [rows, in]
+        let x2 = Layout::contiguous_with_offset((rows, inp), l1.start_offset());
+        let y = s1.matmul(s2, (1, rows, out, inp), &x2, l2)?;
+        let CpuStorage::F32(mut y) = y else {
+            bail!("linear: the fused kernel takes f32 tensors")
+        };
+        y.par_chunks_mut(out * ROW_CHUNK).for_each(|yc| {
+            for row in yc.chunks_mut(out) {
+                for (v, &bb) in row.iter_mut().zip(b) {
+                    *v += bb;
+                }
+            }
+        });
+        let mut dims = l1.shape().dims().to_vec();
+        if let Some(last) = dims.last_mut() {
+            *last = out;
+        }
+        Ok((CpuStorage::F32(y), Shape::from(dims)))
+    }
+
+    fn bwd(
+        &self,
+        x: &Tensor,
+        w: &Tensor,
+        _b: &Tensor,
+        _res: &Tensor,
+        dy: &Tensor,
+    ) -> CResult<(Option<Tensor>, Option<Tensor>, Option<Tensor>)> {
+        let (inp, out) = w.dims2()?;
+        let rows = x.elem_count() / inp.max(1);
+        let x2 = x.detach().reshape((rows, inp))?;
+        let dy2 = dy.detach().contiguous()?.reshape((rows, out))?;
+        let dx = dy2.matmul(&w.detach().t()?)?.reshape(x.shape())?;
+        let dw = x2.t()?.matmul(&dy2)?;
+        let db = dy2.apply_op1_no_bwd(&ColSum)?;
+        Ok((Some(dx), Some(dw), Some(db)))
+    }
+}
+
+impl CustomOp1 for ColSum {
+    fn name(&self) -> &'static str {
+        "adacred-column-sum"
+    }
+
+    fn cpu_fwd(&self, s: &CpuStorage, l: &Layout) -> CResult<(CpuStorage, Shape)> {
+        let (_, c) = l.shape().dims2()?;
+        let v = f32_slice(s, l, "column sum")?;
+        let partials: Vec<Vec<f32>> = v
+            .par_chunks(c * ROW_CHUNK * 4)
+            .map(|chunk| {
+                let mut acc = vec![0f32; c];
+                for row in chunk.chunks(c) {
+                    for (a, &x) in acc.iter_mut().zip(row) {
+                        *a += x;
+                    }
+                }
+                acc
+            })
+            .collect();
+        let mut sum = vec![0f32; c];
+        for p in &partials {
+            for (a, &x) in sum.iter_mut().zip(p) {
+                *a += x;
+            }
+        }
+        Ok((CpuStorage::F32(sum), Shape::from(c)))
+    }
+}
+
+/// `x W + b` over the last dimension of `x` `[.., in]` (`W` `[in, out]`, `b` `[out]`) as one op:
+/// one gemm over all leading dimensions with the bias added in place; backward: `dy Wᵀ`,
+/// `xᵀ dy` and the column sums of `dy`.
+///
+/// # Errors
+/// If the tensors are not f32 on the CPU or the shapes do not match.
+pub fn linear(x: &Tensor, w: &Tensor, b: &Tensor) -> candle_core::Result<Tensor> {
+    x.contiguous()?
+        .apply_op3(&w.contiguous()?, &b.contiguous()?, LinearOp)
+}
+
+// ---------------------------------------------------------------------------------------------
+// attention core
+// ---------------------------------------------------------------------------------------------
+
+/// Static description of one attention call.
+#[derive(Clone, Copy)]
+struct AttnShape {
+    b: usize,
+    n: usize,
+    dim: usize,
+    heads: usize,
+    causal: bool,
+}
+
+impl AttnShape {
+    fn dh(&self) -> usize {
+        self.dim / self.heads
+    }
+    fn scale(&self) -> f32 {
+        1.0 / (self.dh() as f32).sqrt()
+    }
+}
+
+/// Per (batch row, head): scores, exponentials, weights and denominators of the policy softmax.
+struct Probs {
+    e: Vec<f32>,
+    w: Vec<f32>,
+    a: Vec<f32>,
+    den: Vec<f32>,
+}
+
+impl Probs {
+    fn new(n: usize) -> Self {
+        Probs {
+            e: vec![0.0; n * n],
+            w: vec![0.0; n * n],
+            a: vec![0.0; n * n],
+            den: vec![0.0; n],
+        }
+    }
+
+    /// Fills the softmax of head `h` for one batch row: `qkv` `[n, 3·dim]`, `keep` `[n]`.
+    /// Entries j > i under the causal mask stay 0 (the reference's −1e9 bias gives exactly 0).
+    fn fill(&mut self, sh: &AttnShape, qkv: &[f32], keep: Option<&[f32]>, h: usize) {
+        let (n, dim, dh) = (sh.n, sh.dim, sh.dh());
+        let scale = sh.scale();
+        let stride = 3 * dim;
+        let mut s = [0f32; 64];
+        let mut s_vec;
+        let s: &mut [f32] = if n <= 64 {
+            &mut s[..n]
+        } else {
+            s_vec = vec![0f32; n];
+            &mut s_vec
+        };
+        for i in 0..n {
+            let q = &qkv[i * stride + h * dh..i * stride + (h + 1) * dh];
+            let jmax = if sh.causal { i + 1 } else { n };
+            let mut m = f32::NEG_INFINITY;
+            for j in 0..jmax {
+                let k = &qkv[j * stride + dim + h * dh..j * stride + dim + (h + 1) * dh];
+                let dot: f32 = q.iter().zip(k).map(|(a, b)| a * b).sum();
+                s[j] = dot * scale;
+                let w = if j == i {
+                    1.0
+                } else {
+                    keep.map_or(1.0, |kp| kp[j])
+                };
+                self.w[i * n + j] = w;
+                if w > 0.0 && s[j] > m {
+                    m = s[j];
+                }
+            }
+            let mut den = 0f32;
+            for j in 0..jmax {
+                let e = (s[j] - m).min(80.0).exp();
+                self.e[i * n + j] = e;
+                den += e * self.w[i * n + j];
+            }
+            let den = den + 1e-20;
+            self.den[i] = den;
+            for j in 0..jmax {
+                self.a[i * n + j] = self.e[i * n + j] * self.w[i * n + j] / den;
+            }
+            for j in jmax..n {
+                self.e[i * n + j] = 0.0;
+                self.w[i * n + j] = 0.0;
+                self.a[i * n + j] = 0.0;
+            }
+        }
+    }
+}
+
+fn attn_forward(sh: &AttnShape, qkv: &[f32], keep: Option<&[f32]>) -> Vec<f32> {
+    let (n, dim, dh) = (sh.n, sh.dim, sh.dh());
+    let mut y = vec![0f32; sh.b * n * dim];
+    y.par_chunks_mut(n * dim).enumerate().for_each(|(bi, yb)| {
+        let q3 = &qkv[bi * n * 3 * dim..(bi + 1) * n * 3 * dim];
+        let kp = keep.map(|k| &k[bi * n..(bi + 1) * n]);
+        let mut p = Probs::new(n);
+        for h in 0..sh.heads {
+            p.fill(sh, q3, kp, h);
+            for i in 0..n {
+                let yi = &mut yb[i * dim + h * dh..i * dim + (h + 1) * dh];
+                for j in 0..n {
+                    let a = p.a[i * n + j];
+                    if a == 0.0 {
+                        continue;
+                    }
+                    let v =
+                        &q3[j * 3 * dim + 2 * dim + h * dh..j * 3 * dim + 2 * dim + (h + 1) * dh];
+                    for (o, &vv) in yi.iter_mut().zip(v) {
+                        *o += a * vv;
+                    }
+                }
+            }
+        }
+    });
+    y
+}
+
+/// Gradients per token `[dq, dk, dv (3·dim), dkeep (1)]`, batch-row by batch-row.
+fn attn_backward(sh: &AttnShape, qkv: &[f32], keep: Option<&[f32]>, dy: &[f32]) -> Vec<f32> {
+    let (n, dim, dh) = (sh.n, sh.dim, sh.dh());
+    let scale = sh.scale();
+    let st = 3 * dim + 1; // output stride per token
+    let mut out = vec![0f32; sh.b * n * st];
+    out.par_chunks_mut(n * st).enumerate().for_each(|(bi, ob)| {
+        let q3 = &qkv[bi * n * 3 * dim..(bi + 1) * n * 3 * dim];
+        let dyb = &dy[bi * n * dim..(bi + 1) * n * dim];
+        let kp = keep.map(|k| &k[bi * n..(bi + 1) * n]);
+        let mut p = Probs::new(n);
+        let mut da = vec![0f32; n];
+        for h in 0..sh.heads {
+            p.fill(sh, q3, kp, h);
+            let col = |t: usize, which: usize| t * 3 * dim + which * dim + h * dh;
+            for i in 0..n {
+                let jmax = if sh.causal { i + 1 } else { n };
+                let dyi = &dyb[i * dim + h * dh..i * dim + (h + 1) * dh];
+                // dA_ij = dy_i · v_j, and the row's Σ_j dA_ij a_ij
+                let mut rowdot = 0f32;
+                for j in 0..jmax {
+                    let v = &q3[col(j, 2)..col(j, 2) + dh];
+                    let d: f32 = dyi.iter().zip(v).map(|(a, b)| a * b).sum();
+                    da[j] = d;
+                    rowdot += d * p.a[i * n + j];
+                }
+                let den = p.den[i];
+                for j in 0..jmax {
+                    let a = p.a[i * n + j];
+                    let e = p.e[i * n + j];
+                    let w = p.w[i * n + j];
+                    // a = e·w/den: ∂/∂num = (dA − Σ dA·a)/den
+                    let dnum = (da[j] - rowdot) / den;
+                    if j != i && kp.is_some() {
+                        ob[j * st + 3 * dim] += dnum * e;
+                    }
+                    let ds = dnum * w * e * scale;
+                    if a != 0.0 {
+                        for c in 0..dh {
+                            ob[j * st + 2 * dim + h * dh + c] += a * dyi[c];
+                        }
+                    }
+                    if ds != 0.0 {
+                        for c in 0..dh {
+                            let kc = q3[col(j, 1) + c];
+                            let qc = q3[col(i, 0) + c];
+                            ob[i * st + h * dh + c] += ds * kc;
+                            ob[j * st + dim + h * dh + c] += ds * qc;
+                        }
+                    }
+                }
+            }
+        }
+    });
+    out
+}
+
+fn attn_shape_of(l: &Layout, heads: usize, causal: bool) -> CResult<AttnShape> {
+    let (b, n, d3) = l.shape().dims3()?;
+    if d3 % 3 != 0 || heads == 0 || (d3 / 3) % heads != 0 {
+        bail!("attention: qkv width {d3} is not 3 × heads ({heads}) × head width")
+    }
+    Ok(AttnShape {
+        b,
+        n,
+        dim: d3 / 3,
+        heads,
+        causal,
+    })
+}
+
+struct AttnOp {
+    heads: usize,
+    causal: bool,
+}
+struct AttnPolicyOp {
+    heads: usize,
+    causal: bool,
+}
+struct AttnBwd {
+    heads: usize,
+    causal: bool,
+    policy: bool,
+}
+
+impl CustomOp1 for AttnOp {
+    fn name(&self) -> &'static str {
+        "adacred-attention"
+    }
+
+    fn cpu_fwd(&self, s: &CpuStorage, l: &Layout) -> CResult<(CpuStorage, Shape)> {
+        let sh = attn_shape_of(l, self.heads, self.causal)?;
+        let y = attn_forward(&sh, f32_slice(s, l, "attention")?, None);
+        Ok((CpuStorage::F32(y), Shape::from((sh.b, sh.n, sh.dim))))
+    }
+
+    fn bwd(&self, qkv: &Tensor, _res: &Tensor, dy: &Tensor) -> CResult<Option<Tensor>> {
+        let (b, n, d3) = qkv.dims3()?;
+        let ones = Tensor::ones((b, n), DType::F32, qkv.device())?;
+        let out = qkv.apply_op3_no_bwd(
+            &ones,
+            &dy.contiguous()?,
+            &AttnBwd {
+                heads: self.heads,
+                causal: self.causal,
+                policy: false,
+            },
+        )?;
+        Ok(Some(out.narrow(2, 0, d3)?))
+    }
+}
+
+impl CustomOp2 for AttnPolicyOp {
+    fn name(&self) -> &'static str {
+        "adacred-attention-policy"
+    }
+
+    fn cpu_fwd(
+        &self,
+        s1: &CpuStorage,
+        l1: &Layout,
+        s2: &CpuStorage,
+        l2: &Layout,
+    ) -> CResult<(CpuStorage, Shape)> {
+        let sh = attn_shape_of(l1, self.heads, self.causal)?;
+        let keep = f32_slice(s2, l2, "attention policy")?;
+        if keep.len() != sh.b * sh.n {
+            bail!(
+                "attention: policy has {} entries for {} × {} tokens",
+                keep.len(),
+                sh.b,
+                sh.n
+            )
+        }
+        let y = attn_forward(&sh, f32_slice(s1, l1, "attention")?, Some(keep));
+        Ok((CpuStorage::F32(y), Shape::from((sh.b, sh.n, sh.dim))))
+    }
+
+    fn bwd(
+        &self,
+        qkv: &Tensor,
+        keep: &Tensor,
+        _res: &Tensor,
+        dy: &Tensor,
+    ) -> CResult<(Option<Tensor>, Option<Tensor>)> {
+        let (_, _, d3) = qkv.dims3()?;
+        let out = qkv.apply_op3_no_bwd(
+            keep,
+            &dy.contiguous()?,
+            &AttnBwd {
+                heads: self.heads,
+                causal: self.causal,
+                policy: true,
+            },
+        )?;
+        let dqkv = out.narrow(2, 0, d3)?;
+        let dkeep = out.narrow(2, d3, 1)?.squeeze(2)?.reshape(keep.shape())?;
+        Ok((Some(dqkv), Some(dkeep)))
+    }
+}
+
+impl CustomOp3 for AttnBwd {
+    fn name(&self) -> &'static str {
+        "adacred-attention-bwd"
+    }
+
+    fn cpu_fwd(
+        &self,
+        s1: &CpuStorage,
+        l1: &Layout,
+        s2: &CpuStorage,
+        l2: &Layout,
+        s3: &CpuStorage,
+        l3: &Layout,
+    ) -> CResult<(CpuStorage, Shape)> {
+        let sh = attn_shape_of(l1, self.heads, self.causal)?;
+        let qkv = f32_slice(s1, l1, "attention bwd")?;
+        let keep = f32_slice(s2, l2, "attention bwd")?;
+        let dy = f32_slice(s3, l3, "attention bwd")?;
+        if keep.len() != sh.b * sh.n || dy.len() != sh.b * sh.n * sh.dim {
+            bail!(
+                "attention bwd: policy {} / grad {} do not match qkv",
+                keep.len(),
+                dy.len()
+            )
+        }
+        let out = attn_backward(&sh, qkv, self.policy.then_some(keep), dy);
+        Ok((
+            CpuStorage::F32(out),
+            Shape::from((sh.b, sh.n, 3 * sh.dim + 1)),
+        ))
+    }
+}
+
+/// Multi-head attention core over a fused projection `qkv` `[b, n, 3·dim]` (per token
+/// `[q_heads…, k_heads…, v_heads…]`), returning `[b, n, dim]` with heads side by side: scores
+/// q·k/√d_h, an optional causal mask, the DynamicViT policy softmax with key-keep `policy`
+/// `[b, n]` (see [`crate::attention`]), then the weighted sum of values. One op forward, one
+/// backward (gradients for `qkv` and `policy`).
+///
+/// # Errors
+/// If the tensors are not f32 on the CPU or the shapes do not match.
+pub fn attention(
+    qkv: &Tensor,
+    heads: usize,
+    causal: bool,
+    policy: Option<&Tensor>,
+) -> candle_core::Result<Tensor> {
+    let qkv = qkv.contiguous()?;
+    match policy {
+        None => qkv.apply_op1(AttnOp { heads, causal }),
+        Some(p) => qkv.apply_op2(&p.contiguous()?, AttnPolicyOp { heads, causal }),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn exp_matches_std_to_a_few_ulp() {
+        let mut worst = 0f32;
+        let mut x = -87.0f32;
+        while x < 88.0 {
+            let (a, b) = (exp_f32(x), x.exp());
+            worst = worst.max(((a - b) / b).abs());
+            x += 0.0137;
+        }
+        // 4 ulp of f32 (2⁻²³ ≈ 1.19e-7 each)
+        assert!(worst < 4.8e-7, "worst relative error {worst}");
+        assert_eq!(exp_f32(-200.0), 0.0);
+        assert_eq!(exp_f32(0.0), 1.0);
+    }
+
+    #[test]
+    fn erf_matches_reference_within_the_stated_bound() {
+        let mut worst = 0f64;
+        let mut x = -6.0f64;
+        while x < 6.0 {
+            let e = (erf_f32(x as f32) as f64 - candle_core::cpu::erf::erf_f64(x)).abs();
+            worst = worst.max(e);
+            x += 0.001;
+        }
+        // A&S 7.1.26: 1.5e-7, plus the f32 rounding of t, the polynomial and 1 − p·e^(−x²)
+        // (a few ulp of values ≤ 1, each ≤ 6e-8): measured 4.7e-7
+        assert!(worst < 5e-7, "worst absolute error {worst}");
+        assert!(erf_f32(0.0).abs() < 1e-7);
+    }
+}

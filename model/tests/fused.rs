@@ -1,0 +1,229 @@
+//! The fused CPU kernels (`adacred_model::fused`) against the composed candle ops they replace:
+//! same values and same gradients (for every input), on random data.
+//!
+//! Tolerances: f32 kernels that sum in a different order than the reference differ by a few
+//! ulp of the largest partial sum; the inputs are O(1) with sums of ≤ 256 terms, so 1e-5
+//! relative to the largest entry leaves ~2 orders of margin while any formula error (a missing
+//! term, a wrong sign, a transposed index) shows up at O(1e-2) or more.
+
+use adacred_model::candle_core::{D, DType, Device, Tensor, Var};
+use adacred_model::{attention::attention_composed, fused};
+use rand::SeedableRng;
+use rand::rngs::ChaCha8Rng;
+use rand_distr::{Distribution, StandardNormal};
+
+fn randn(shape: &[usize], seed: u64) -> Tensor {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let n: usize = shape.iter().product();
+    let v: Vec<f32> = (0..n).map(|_| StandardNormal.sample(&mut rng)).collect();
+    Tensor::from_vec(v, shape, &Device::Cpu).unwrap()
+}
+
+fn max_abs(t: &Tensor) -> f32 {
+    t.abs()
+        .unwrap()
+        .flatten_all()
+        .unwrap()
+        .max(0)
+        .unwrap()
+        .to_scalar()
+        .unwrap()
+}
+
+/// Asserts `a ≈ b` to `tol` relative to the larger magnitude in `b` (at least 1).
+fn close(a: &Tensor, b: &Tensor, tol: f32, what: &str) {
+    assert_eq!(a.dims(), b.dims(), "{what}: shapes");
+    let diff = max_abs(&(a - b).unwrap());
+    let scale = max_abs(b).max(1.0);
+    assert!(
+        diff <= tol * scale,
+        "{what}: max |diff| {diff} (scale {scale})"
+    );
+}
+
+/// Values of `f` and gradients of Σ f(inputs)·r for every input, one list per call.
+fn value_and_grads(
+    inputs: &[Tensor],
+    r_seed: u64,
+    f: impl Fn(&[Tensor]) -> Tensor,
+) -> (Tensor, Vec<Tensor>) {
+    let vars: Vec<Var> = inputs
+        .iter()
+        .map(|t| Var::from_tensor(t).unwrap())
+        .collect();
+    let ts: Vec<Tensor> = vars.iter().map(|v| v.as_tensor().clone()).collect();
+    let y = f(&ts);
+    let r = randn(y.dims(), r_seed);
+    let loss = (&y * &r).unwrap().sum_all().unwrap();
+    let g = loss.backward().unwrap();
+    let grads = ts
+        .iter()
+        .map(|t| g.get(t).expect("every input gets a gradient").clone())
+        .collect();
+    (y.detach(), grads)
+}
+
+fn compare(
+    inputs: &[Tensor],
+    what: &str,
+    fused_f: impl Fn(&[Tensor]) -> Tensor,
+    reference: impl Fn(&[Tensor]) -> Tensor,
+) {
+    let (y1, g1) = value_and_grads(inputs, 99, fused_f);
+    let (y2, g2) = value_and_grads(inputs, 99, reference);
+    close(&y1, &y2, 1e-5, &format!("{what}: values"));
+    for (k, (a, b)) in g1.iter().zip(&g2).enumerate() {
+        close(a, b, 1e-5, &format!("{what}: gradient of input {k}"));
+    }
+}
+
+#[test]
+fn layer_norm_matches_layer_norm_slow_in_values_and_all_three_gradients() {
+    // 3·70 rows: more than one parallel chunk of 64 rows, and a ragged last chunk
+    let x = (randn(&[3, 70, 24], 1) * 3.0)
+        .unwrap()
+        .affine(1.0, 0.5)
+        .unwrap();
+    let g = randn(&[24], 2).affine(0.3, 1.0).unwrap();
+    let b = randn(&[24], 3);
+    compare(
+        &[x, g, b],
+        "layer norm",
+        |t| fused::layer_norm(&t[0], &t[1], &t[2], 1e-5).unwrap(),
+        |t| adacred_model::candle_nn::ops::layer_norm_slow(&t[0], &t[1], &t[2], 1e-5).unwrap(),
+    );
+}
+
+#[test]
+fn gelu_matches_gelu_erf_in_value_and_gradient() {
+    let x = (randn(&[5, 4000], 4) * 2.5).unwrap(); // 20 000 values: two parallel chunks
+    compare(
+        &[x],
+        "gelu",
+        |t| fused::gelu_erf(&t[0]).unwrap(),
+        |t| t[0].gelu_erf().unwrap(),
+    );
+}
+
+#[test]
+fn linear_matches_matmul_plus_bias_for_every_input() {
+    let x = randn(&[4, 37, 16], 5);
+    let w = (randn(&[16, 9], 6) * 0.3).unwrap();
+    let b = randn(&[9], 7);
+    compare(
+        &[x, w, b],
+        "linear",
+        |t| fused::linear(&t[0], &t[1], &t[2]).unwrap(),
+        |t| {
+            t[0].reshape((4 * 37, 16))
+                .unwrap()
+                .matmul(&t[1])
+                .unwrap()
+                .broadcast_add(&t[2])
+                .unwrap()
+                .reshape((4, 37, 9))
+                .unwrap()
+        },
+    );
+}
+
+fn hard_policy(b: usize, n: usize, seed: u64) -> Tensor {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let v: Vec<f32> = (0..b * n)
+        .map(|_| {
+            let u: f64 = rand::RngExt::random(&mut rng);
+            if u < 0.4 { 0.0 } else { 1.0 }
+        })
+        .collect();
+    Tensor::from_vec(v, (b, n), &Device::Cpu).unwrap()
+}
+
+#[test]
+fn attention_matches_the_composed_ops_without_and_with_a_causal_mask() {
+    for causal in [false, true] {
+        let qkv = (randn(&[6, 11, 3 * 16], 8) * 1.5).unwrap();
+        compare(
+            &[qkv],
+            &format!("attention causal={causal}"),
+            |t| fused::attention(&t[0], 4, causal, None).unwrap(),
+            |t| attention_composed(&t[0], 4, causal, None).unwrap(),
+        );
+    }
+}
+
+#[test]
+fn attention_with_a_policy_matches_including_the_gradient_of_the_keep_values() {
+    // hard 0/1 policies (what training and top-k produce) and soft ones (the gradient formula
+    // holds for any weight); the keep gradient is what the straight-through estimator carries
+    for (k, policy) in [
+        hard_policy(6, 11, 9),
+        randn(&[6, 11], 10)
+            .affine(0.2, 0.5)
+            .unwrap()
+            .clamp(0.05, 1.0)
+            .unwrap(),
+        Tensor::zeros((6, 11), DType::F32, &Device::Cpu).unwrap(),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        for causal in [false, true] {
+            // large scores: pruned keys far above the row max exercise the exponent clamp
+            let qkv = (randn(&[6, 11, 3 * 16], 11 + k as u64) * 4.0).unwrap();
+            compare(
+                &[qkv, policy.clone()],
+                &format!("attention policy #{k} causal={causal}"),
+                |t| fused::attention(&t[0], 4, causal, Some(&t[1])).unwrap(),
+                |t| attention_composed(&t[0], 4, causal, Some(&t[1])).unwrap(),
+            );
+        }
+    }
+}
+
+#[test]
+fn fully_pruned_attention_is_finite_and_each_token_reads_only_itself() {
+    let qkv = (randn(&[2, 7, 3 * 8], 12) * 50.0).unwrap();
+    let zero = Tensor::zeros((2, 7), DType::F32, &Device::Cpu).unwrap();
+    let y = fused::attention(&qkv, 2, false, Some(&zero)).unwrap();
+    // attending only to itself, the output is the token's own value vector
+    let v = qkv.narrow(D::Minus1, 16, 8).unwrap();
+    close(&y, &v, 1e-6, "self-only attention");
+}
+
+#[test]
+fn fused_kernels_are_bit_identical_across_thread_counts() {
+    let x = randn(&[3, 200, 32], 13);
+    let g = randn(&[32], 14);
+    let b = randn(&[32], 15);
+    let qkv = randn(&[40, 9, 3 * 32], 16);
+    let pol = hard_policy(40, 9, 17);
+    let run = || {
+        let (_, g1) = value_and_grads(&[x.clone(), g.clone(), b.clone()], 1, |t| {
+            fused::gelu_erf(&fused::layer_norm(&t[0], &t[1], &t[2], 1e-5).unwrap()).unwrap()
+        });
+        let (y, g2) = value_and_grads(&[qkv.clone(), pol.clone()], 2, |t| {
+            fused::attention(&t[0], 4, true, Some(&t[1])).unwrap()
+        });
+        let mut all: Vec<f32> = y.flatten_all().unwrap().to_vec1().unwrap();
+        for t in g1.iter().chain(&g2) {
+            all.extend(t.flatten_all().unwrap().to_vec1::<f32>().unwrap());
+        }
+        all
+    };
+    let one = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap()
+        .install(run);
+    let three = rayon::ThreadPoolBuilder::new()
+        .num_threads(3)
+        .build()
+        .unwrap()
+        .install(run);
+    assert_eq!(one.len(), three.len());
+    assert!(
+        one.iter()
+            .zip(&three)
+            .all(|(a, b)| a.to_bits() == b.to_bits())
+    );
+}
