@@ -105,13 +105,19 @@ fn main() -> anyhow::Result<()> {
         };
         run()?; // warm-up
         let (t, c) = (Instant::now(), cpu_seconds());
+        let mut each = Vec::with_capacity(args.iters);
         for _ in 0..args.iters {
+            let t0 = Instant::now();
             run()?;
+            each.push(t0.elapsed().as_secs_f64());
         }
+        each.sort_by(f64::total_cmp);
         let n = args.iters as f64;
         println!(
-            "{case}: wall {:.1} ms, cpu {:.1} ms per iteration",
+            "{case}: wall {:.1} ms mean, {:.1} ms median, {:.1} ms min; cpu {:.1} ms per iteration",
             1e3 * t.elapsed().as_secs_f64() / n,
+            1e3 * each[each.len() / 2],
+            1e3 * each[0],
             1e3 * (cpu_seconds() - c) / n
         );
     }

@@ -28,6 +28,7 @@ use crate::attention::Block;
 use crate::config::ModelConfig;
 use crate::data::{ActionSpace, WindowBatch};
 use crate::error::{ModelError, Result};
+use crate::fused;
 use crate::gumbel::gumbel_sigmoid;
 use crate::nn::{INIT_STD, LayerNorm, Linear, Mlp};
 use crate::params::{ParamGroup, ParamStore};
@@ -133,6 +134,35 @@ fn rows_to_tensor(rows: &[Vec<f32>], dev: &Device) -> Result<Tensor> {
     let c = rows.first().map_or(0, Vec::len);
     let flat: Vec<f32> = rows.iter().flatten().copied().collect();
     Ok(Tensor::from_vec(flat, (r, c), dev)?)
+}
+
+/// Records one spatial block's keep probabilities (`prob` on the tokens still alive, 0 for
+/// pruned ones) and its cumulative keep mask `pol`; returns the key policy over all tokens
+/// (the fixed action / reward tokens are always kept).
+fn record_spatial(
+    out: &mut ForwardOut,
+    policy: &mut Option<Tensor>,
+    prob: Tensor,
+    pol: Tensor,
+    ones_fixed: &Tensor,
+) -> Result<Tensor> {
+    out.spatial_prob.push(match policy.as_ref() {
+        Some(prev) => prob.mul(prev)?,
+        None => prob,
+    });
+    out.spatial_keep.push(pol.clone());
+    let key_policy = Tensor::cat(&[ones_fixed, &pol], 1)?;
+    *policy = Some(pol);
+    Ok(key_policy)
+}
+
+/// Tokens `x` `[R, T, D]` scaled by `m` `[R, T]` (the fused op on the CPU).
+fn scale_tokens(x: &Tensor, m: &Tensor) -> Result<Tensor> {
+    if fused::fusable(x) {
+        Ok(fused::scale_tokens(x, m)?)
+    } else {
+        Ok(x.broadcast_mul(&m.unsqueeze(2)?)?)
+    }
 }
 
 /// Interleaves `[B, K, D]` tensors a, b into `[B, 2K, D]` (a_1, b_1, a_2, b_2, …).
@@ -307,104 +337,110 @@ impl AdaCred {
         let ones_fixed = Tensor::ones((bk, nf), DType::F32, &dev)?;
         let mut policy: Option<Tensor> = None; // [BK, n] cumulative (mask modes)
         let mut kept_idx: Vec<Vec<usize>> = (0..bk).map(|_| (0..n).collect()).collect(); // drop
+        let drop = matches!(mode, CreditMode::TopK { drop: true });
+        // Masking modes keep all spatial tokens in one tensor [BK, nf + n, Ds] across layers
+        // (pruned ones masked); the drop mode removes pruned patch tokens, so it keeps the
+        // fixed and the patch tokens apart.
+        let mut s_all = if drop {
+            None
+        } else {
+            Some(Tensor::cat(&[&s_fixed, &s_patch], 1)?)
+        };
         for l in 0..self.cfg.layers {
-            // ---- spatial crediting ----
-            let mut key_policy = None;
-            match mode {
-                CreditMode::Off => {}
-                CreditMode::Gumbel { tau } => {
-                    let logits = credit_logits(&self.s_pred[l], &s_patch)?;
-                    let r = rng.as_deref_mut().ok_or_else(|| {
-                        ModelError::config("credit mode", "gumbel", "needs an RNG")
-                    })?;
-                    let m = gumbel_sigmoid(&logits, tau, true, r)?;
-                    let pol = match &policy {
-                        Some(prev) => prev.mul(&m)?,
-                        None => m,
-                    };
-                    let prob = candle_nn::ops::sigmoid(&logits)?;
-                    out.spatial_prob.push(match &policy {
-                        Some(prev) => prob.mul(prev)?,
-                        None => prob,
-                    });
-                    out.spatial_keep.push(pol.clone());
-                    key_policy = Some(Tensor::cat(&[&ones_fixed, &pol], 1)?);
-                    policy = Some(pol);
-                }
-                CreditMode::TopK { drop: false } => {
-                    let logits = credit_logits(&self.s_pred[l], &s_patch)?;
-                    let prob = candle_nn::ops::sigmoid(&logits)?.detach();
-                    let prob_v = prob.to_vec2::<f32>()?;
-                    let alive = policy.as_ref().map(|t| t.to_vec2::<f32>()).transpose()?;
-                    let mask = topk_mask(&prob_v, alive.as_deref(), ks);
-                    let pol = rows_to_tensor(&mask, &dev)?;
-                    out.spatial_prob.push(match &policy {
-                        Some(prev) => prob.mul(prev)?,
-                        None => prob,
-                    });
-                    out.spatial_keep.push(pol.clone());
-                    key_policy = Some(Tensor::cat(&[&ones_fixed, &pol], 1)?);
-                    policy = Some(pol);
-                }
-                CreditMode::TopK { drop: true } => {
-                    let logits = credit_logits(&self.s_pred[l], &s_patch)?; // [BK, c]
-                    let prob_v = candle_nn::ops::sigmoid(&logits)?.to_vec2::<f32>()?;
-                    let c = prob_v.first().map_or(0, Vec::len);
-                    let keep_n = ks.min(c);
-                    let sel = topk_mask(&prob_v, None, keep_n);
-                    let mut gather = Vec::with_capacity(bk * keep_n);
-                    let mut full_prob = vec![vec![0f32; n]; bk];
-                    let mut full_keep = vec![vec![0f32; n]; bk];
-                    for r in 0..bk {
-                        let mut new_idx = Vec::with_capacity(keep_n);
-                        for j in 0..c {
-                            full_prob[r][kept_idx[r][j]] = prob_v[r][j];
-                            if sel[r][j] > 0.5 {
-                                gather.push(j as u32);
-                                new_idx.push(kept_idx[r][j]);
-                                full_keep[r][kept_idx[r][j]] = 1.0;
-                            }
-                        }
-                        kept_idx[r] = new_idx;
+            let flat = if let Some(s) = s_all.take() {
+                // ---- spatial crediting (masking modes) ----
+                let key_policy = match mode {
+                    CreditMode::Off | CreditMode::TopK { drop: true } => None,
+                    CreditMode::Gumbel { tau } => {
+                        let logits = credit_logits(&self.s_pred[l], &s)?.narrow(1, nf, n)?;
+                        let r = rng.as_deref_mut().ok_or_else(|| {
+                            ModelError::config("credit mode", "gumbel", "needs an RNG")
+                        })?;
+                        let m = gumbel_sigmoid(&logits, tau, true, r)?;
+                        let pol = match &policy {
+                            Some(prev) => prev.mul(&m)?,
+                            None => m,
+                        };
+                        let prob = candle_nn::ops::sigmoid(&logits)?;
+                        Some(record_spatial(
+                            &mut out,
+                            &mut policy,
+                            prob,
+                            pol,
+                            &ones_fixed,
+                        )?)
                     }
-                    if keep_n < c {
-                        let gi = Tensor::from_vec(gather, (bk, keep_n, 1), &dev)?
-                            .broadcast_as((bk, keep_n, ds))?
-                            .contiguous()?;
-                        s_patch = s_patch.contiguous()?.gather(&gi, 1)?;
+                    CreditMode::TopK { drop: false } => {
+                        let logits = credit_logits(&self.s_pred[l], &s)?.narrow(1, nf, n)?;
+                        let prob = candle_nn::ops::sigmoid(&logits)?.detach();
+                        let alive = policy.as_ref().map(|t| t.to_vec2::<f32>()).transpose()?;
+                        let mask = topk_mask(&prob.to_vec2::<f32>()?, alive.as_deref(), ks);
+                        let pol = rows_to_tensor(&mask, &dev)?;
+                        Some(record_spatial(
+                            &mut out,
+                            &mut policy,
+                            prob,
+                            pol,
+                            &ones_fixed,
+                        )?)
                     }
-                    out.spatial_prob.push(rows_to_tensor(&full_prob, &dev)?);
-                    out.spatial_keep.push(rows_to_tensor(&full_keep, &dev)?);
-                }
-            }
-            // ---- spatial block over [fixed, patches] ----
-            let s = Tensor::cat(&[&s_fixed, &s_patch], 1)?;
-            let s = self.spatial[l].forward(&s, false, key_policy.as_ref(), rng.as_deref_mut())?;
-            s_fixed = s.narrow(1, 0, nf)?;
-            s_patch = s.narrow(1, nf, s.dim(1)? - nf)?;
-            // ---- pooling with zero-filled pruned slots ----
-            let full_patch = match (mode, &policy) {
-                (CreditMode::TopK { drop: true }, _) => {
-                    let c = s_patch.dim(1)?;
-                    if c == n {
-                        // nothing dropped yet: slots are in original order
-                        let mut same = true;
-                        for row in &kept_idx {
-                            same &= row.iter().enumerate().all(|(j, &x)| j == x);
+                };
+                // ---- spatial block; pooling with zero-filled pruned slots ----
+                let s =
+                    self.spatial[l].forward(&s, false, key_policy.as_ref(), rng.as_deref_mut())?;
+                let pooled = match &key_policy {
+                    Some(kp) => scale_tokens(&s, kp)?,
+                    None => s.clone(),
+                };
+                s_all = Some(s);
+                pooled.reshape((b, k, (nf + n) * ds))?
+            } else {
+                // ---- spatial crediting (drop mode): keep the top ⌈ρ_S·n⌉ of the live tokens
+                let logits = credit_logits(&self.s_pred[l], &s_patch)?; // [BK, c]
+                let prob_v = candle_nn::ops::sigmoid(&logits)?.to_vec2::<f32>()?;
+                let c = prob_v.first().map_or(0, Vec::len);
+                let keep_n = ks.min(c);
+                let sel = topk_mask(&prob_v, None, keep_n);
+                let mut gather = Vec::with_capacity(bk * keep_n);
+                let mut full_prob = vec![vec![0f32; n]; bk];
+                let mut full_keep = vec![vec![0f32; n]; bk];
+                for r in 0..bk {
+                    let mut new_idx = Vec::with_capacity(keep_n);
+                    for j in 0..c {
+                        full_prob[r][kept_idx[r][j]] = prob_v[r][j];
+                        if sel[r][j] > 0.5 {
+                            gather.push(j as u32);
+                            new_idx.push(kept_idx[r][j]);
+                            full_keep[r][kept_idx[r][j]] = 1.0;
                         }
-                        if same {
-                            s_patch.clone()
-                        } else {
-                            scatter_rows(&s_patch, &kept_idx, n, &dev)?
-                        }
-                    } else {
-                        scatter_rows(&s_patch, &kept_idx, n, &dev)?
                     }
+                    kept_idx[r] = new_idx;
                 }
-                (_, Some(pol)) => s_patch.broadcast_mul(&pol.unsqueeze(2)?)?,
-                (_, None) => s_patch.clone(),
+                if keep_n < c {
+                    let gi = Tensor::from_vec(gather, (bk, keep_n, 1), &dev)?
+                        .broadcast_as((bk, keep_n, ds))?
+                        .contiguous()?;
+                    s_patch = s_patch.contiguous()?.gather(&gi, 1)?;
+                }
+                out.spatial_prob.push(rows_to_tensor(&full_prob, &dev)?);
+                out.spatial_keep.push(rows_to_tensor(&full_keep, &dev)?);
+                // ---- spatial block over [fixed, kept patches] ----
+                let s = Tensor::cat(&[&s_fixed, &s_patch], 1)?;
+                let s = self.spatial[l].forward(&s, false, None, rng.as_deref_mut())?;
+                s_fixed = s.narrow(1, 0, nf)?;
+                s_patch = s.narrow(1, nf, s.dim(1)? - nf)?;
+                // ---- pooling: dropped slots zero-filled at their original positions ----
+                let in_order = s_patch.dim(1)? == n
+                    && kept_idx
+                        .iter()
+                        .all(|row| row.iter().enumerate().all(|(j, &x)| j == x));
+                let full_patch = if in_order {
+                    s_patch.clone()
+                } else {
+                    scatter_rows(&s_patch, &kept_idx, n, &dev)?
+                };
+                Tensor::cat(&[&s_fixed, &full_patch], 1)?.reshape((b, k, (nf + n) * ds))?
             };
-            let flat = Tensor::cat(&[&s_fixed, &full_patch], 1)?.reshape((b, k, (nf + n) * ds))?;
             let g = self.pool[l].forward(&flat)?.broadcast_add(&t_pos)?; // [B, K, Dt]
             // ---- temporal crediting + block ----
             let y = interleave(&g, &h)?; // [B, 2K, Dt]

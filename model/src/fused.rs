@@ -22,6 +22,7 @@ use candle_core::{
     CpuStorage, CustomOp1, CustomOp2, CustomOp3, DType, Layout, Shape, Tensor, bail,
 };
 use rayon::prelude::*;
+use std::sync::{Arc, Mutex};
 
 type CResult<T> = candle_core::Result<T>;
 
@@ -93,6 +94,46 @@ const INV_SQRT_2PI: f32 = 0.398_942_3;
 
 struct Gelu;
 struct GeluBwd;
+/// The GELU gradient at pre-activations kept by the forward pass (the fused linear + GELU).
+struct GeluGradAt {
+    z: Arc<Vec<f32>>,
+}
+
+#[inline(always)]
+fn gelu_scalar(x: f32) -> f32 {
+    0.5 * x * (1.0 + erf_f32(x * FRAC_1_SQRT_2))
+}
+
+/// dy · GELU'(z) elementwise, in parallel.
+fn gelu_grad(z: &[f32], dy: &[f32]) -> CResult<Vec<f32>> {
+    if z.len() != dy.len() {
+        bail!("gelu bwd: {} values vs {} gradients", z.len(), dy.len())
+    }
+    let mut dx = vec![0f32; z.len()];
+    dx.par_chunks_mut(ELEM_CHUNK)
+        .zip(z.par_chunks(ELEM_CHUNK).zip(dy.par_chunks(ELEM_CHUNK)))
+        .for_each(|(dc, (zc, gc))| {
+            for ((d, &x), &g) in dc.iter_mut().zip(zc).zip(gc) {
+                let cdf = 0.5 * (1.0 + erf_f32(x * FRAC_1_SQRT_2));
+                let pdf = INV_SQRT_2PI * exp_f32(-0.5 * x * x);
+                *d = g * (cdf + x * pdf);
+            }
+        });
+    Ok(dx)
+}
+
+/// GELU of every element, in parallel.
+fn gelu_all(z: &[f32]) -> Vec<f32> {
+    let mut y = vec![0f32; z.len()];
+    y.par_chunks_mut(ELEM_CHUNK)
+        .zip(z.par_chunks(ELEM_CHUNK))
+        .for_each(|(yc, zc)| {
+            for (y, &x) in yc.iter_mut().zip(zc) {
+                *y = gelu_scalar(x);
+            }
+        });
+    y
+}
 
 impl CustomOp1 for Gelu {
     fn name(&self) -> &'static str {
@@ -100,15 +141,7 @@ impl CustomOp1 for Gelu {
     }
 
     fn cpu_fwd(&self, s: &CpuStorage, l: &Layout) -> CResult<(CpuStorage, Shape)> {
-        let x = f32_slice(s, l, "gelu")?;
-        let mut y = vec![0f32; x.len()];
-        y.par_chunks_mut(ELEM_CHUNK)
-            .zip(x.par_chunks(ELEM_CHUNK))
-            .for_each(|(yc, xc)| {
-                for (y, &x) in yc.iter_mut().zip(xc) {
-                    *y = 0.5 * x * (1.0 + erf_f32(x * FRAC_1_SQRT_2));
-                }
-            });
+        let y = gelu_all(f32_slice(s, l, "gelu")?);
         Ok((CpuStorage::F32(y), l.shape().clone()))
     }
 
@@ -132,22 +165,22 @@ impl CustomOp2 for GeluBwd {
         s2: &CpuStorage,
         l2: &Layout,
     ) -> CResult<(CpuStorage, Shape)> {
-        let x = f32_slice(s1, l1, "gelu bwd")?;
-        let dy = f32_slice(s2, l2, "gelu bwd")?;
-        if x.len() != dy.len() {
-            bail!("gelu bwd: {} values vs {} gradients", x.len(), dy.len())
-        }
-        let mut dx = vec![0f32; x.len()];
-        dx.par_chunks_mut(ELEM_CHUNK)
-            .zip(x.par_chunks(ELEM_CHUNK).zip(dy.par_chunks(ELEM_CHUNK)))
-            .for_each(|(dc, (xc, gc))| {
-                for ((d, &x), &g) in dc.iter_mut().zip(xc).zip(gc) {
-                    let cdf = 0.5 * (1.0 + erf_f32(x * FRAC_1_SQRT_2));
-                    let pdf = INV_SQRT_2PI * exp_f32(-0.5 * x * x);
-                    *d = g * (cdf + x * pdf);
-                }
-            });
+        let dx = gelu_grad(
+            f32_slice(s1, l1, "gelu bwd")?,
+            f32_slice(s2, l2, "gelu bwd")?,
+        )?;
         Ok((CpuStorage::F32(dx), l1.shape().clone()))
+    }
+}
+
+impl CustomOp1 for GeluGradAt {
+    fn name(&self) -> &'static str {
+        "adacred-gelu-erf-grad"
+    }
+
+    fn cpu_fwd(&self, s: &CpuStorage, l: &Layout) -> CResult<(CpuStorage, Shape)> {
+        let dx = gelu_grad(&self.z, f32_slice(s, l, "gelu bwd")?)?;
+        Ok((CpuStorage::F32(dx), l.shape().clone()))
     }
 }
 
@@ -326,7 +359,12 @@ pub fn layer_norm(x: &Tensor, g: &Tensor, b: &Tensor, eps: f64) -> candle_core::
 // linear layer
 // ---------------------------------------------------------------------------------------------
 
-struct LinearOp;
+/// `x W + b`, optionally followed by GELU; with GELU the pre-activations are kept for the
+/// backward pass (what the separate GELU node would have kept).
+struct LinearOp {
+    gelu: bool,
+    pre: Mutex<Option<Arc<Vec<f32>>>>,
+}
 struct ColSum;
 
 /// (rows, in, out) of `x` `[.., in]` times `w` `[in, out]`.
@@ -341,7 +379,11 @@ fn linear_dims(xl: &Layout, wl: &Layout) -> CResult<(usize, usize, usize)> {
 
 impl CustomOp3 for LinearOp {
     fn name(&self) -> &'static str {
-        "adacred-linear"
+        if self.gelu {
+            "adacred-linear-gelu"
+        } else {
+            "adacred-linear"
+        }
     }
 
     fn cpu_fwd(
@@ -374,6 +416,13 @@ impl CustomOp3 for LinearOp {
                 }
             }
         });
+        if self.gelu {
+            let h = gelu_all(&y);
+            if let Ok(mut pre) = self.pre.lock() {
+                *pre = Some(Arc::new(y));
+            }
+            y = h;
+        }
         let mut dims = l1.shape().dims().to_vec();
         if let Some(last) = dims.last_mut() {
             *last = out;
@@ -385,14 +434,25 @@ impl CustomOp3 for LinearOp {
         &self,
         x: &Tensor,
         w: &Tensor,
-        _b: &Tensor,
+        b: &Tensor,
         _res: &Tensor,
         dy: &Tensor,
     ) -> CResult<(Option<Tensor>, Option<Tensor>, Option<Tensor>)> {
         let (inp, out) = w.dims2()?;
         let rows = x.elem_count() / inp.max(1);
         let x2 = x.detach().reshape((rows, inp))?;
-        let dy2 = dy.detach().contiguous()?.reshape((rows, out))?;
+        let mut dy2 = dy.detach().contiguous()?.reshape((rows, out))?;
+        if self.gelu {
+            let kept = self.pre.lock().ok().and_then(|p| p.clone());
+            dy2 = match kept {
+                Some(z) => dy2.apply_op1_no_bwd(&GeluGradAt { z })?,
+                None => {
+                    // the forward's pre-activations are gone: recompute them
+                    let z = x2.matmul(&w.detach())?.broadcast_add(&b.detach())?;
+                    z.apply_op2_no_bwd(&dy2, &GeluBwd)?
+                }
+            };
+        }
         let dx = dy2.matmul(&w.detach().t()?)?.reshape(x.shape())?;
         let dw = x2.t()?.matmul(&dy2)?;
         let db = dy2.apply_op1_no_bwd(&ColSum)?;
@@ -437,8 +497,147 @@ impl CustomOp1 for ColSum {
 /// # Errors
 /// If the tensors are not f32 on the CPU or the shapes do not match.
 pub fn linear(x: &Tensor, w: &Tensor, b: &Tensor) -> candle_core::Result<Tensor> {
+    linear_op(x, w, b, false)
+}
+
+/// `GELU(x W + b)` as one op (see [`linear`] and [`gelu_erf`]): the pre-activations are kept
+/// for the backward pass instead of a separate GELU node and its gradient buffers.
+///
+/// # Errors
+/// If the tensors are not f32 on the CPU or the shapes do not match.
+pub fn linear_gelu(x: &Tensor, w: &Tensor, b: &Tensor) -> candle_core::Result<Tensor> {
+    linear_op(x, w, b, true)
+}
+
+fn linear_op(x: &Tensor, w: &Tensor, b: &Tensor, gelu: bool) -> candle_core::Result<Tensor> {
+    let op = LinearOp {
+        gelu,
+        pre: Mutex::new(None),
+    };
     x.contiguous()?
-        .apply_op3(&w.contiguous()?, &b.contiguous()?, LinearOp)
+        .apply_op3(&w.contiguous()?, &b.contiguous()?, op)
+}
+
+// ---------------------------------------------------------------------------------------------
+// token scaling
+// ---------------------------------------------------------------------------------------------
+
+struct ScaleTokens;
+struct ScaleTokensBwd;
+
+/// (tokens, width) of `x` `[.., T, D]` scaled by `m` `[.., T]`.
+fn scale_dims(xl: &Layout, ml: &Layout) -> CResult<(usize, usize)> {
+    let t = ml.shape().elem_count();
+    let n = xl.shape().elem_count();
+    if t == 0 || n % t != 0 || xl.shape().rank() != ml.shape().rank() + 1 {
+        bail!("scale tokens: {:?} by {:?}", xl.shape(), ml.shape())
+    }
+    Ok((t, n / t))
+}
+
+impl CustomOp2 for ScaleTokens {
+    fn name(&self) -> &'static str {
+        "adacred-scale-tokens"
+    }
+
+    fn cpu_fwd(
+        &self,
+        s1: &CpuStorage,
+        l1: &Layout,
+        s2: &CpuStorage,
+        l2: &Layout,
+    ) -> CResult<(CpuStorage, Shape)> {
+        let (_, d) = scale_dims(l1, l2)?;
+        let x = f32_slice(s1, l1, "scale tokens")?;
+        let m = f32_slice(s2, l2, "scale tokens")?;
+        let mut y = vec![0f32; x.len()];
+        y.par_chunks_mut(d * ROW_CHUNK)
+            .zip(x.par_chunks(d * ROW_CHUNK).zip(m.par_chunks(ROW_CHUNK)))
+            .for_each(|(yc, (xc, mc))| {
+                for ((yr, xr), &mm) in yc.chunks_mut(d).zip(xc.chunks(d)).zip(mc) {
+                    for (o, &v) in yr.iter_mut().zip(xr) {
+                        *o = v * mm;
+                    }
+                }
+            });
+        Ok((CpuStorage::F32(y), l1.shape().clone()))
+    }
+
+    fn bwd(
+        &self,
+        x: &Tensor,
+        m: &Tensor,
+        _res: &Tensor,
+        dy: &Tensor,
+    ) -> CResult<(Option<Tensor>, Option<Tensor>)> {
+        let t = m.elem_count();
+        let d = x.elem_count() / t.max(1);
+        // [t, d + 1]: per token dx (d values) and dm (1)
+        let out = x.contiguous()?.apply_op3_no_bwd(
+            &m.contiguous()?,
+            &dy.contiguous()?,
+            &ScaleTokensBwd,
+        )?;
+        let dx = out.narrow(1, 0, d)?.reshape(x.shape())?;
+        let dm = out.narrow(1, d, 1)?.reshape(m.shape())?;
+        Ok((Some(dx), Some(dm)))
+    }
+}
+
+impl CustomOp3 for ScaleTokensBwd {
+    fn name(&self) -> &'static str {
+        "adacred-scale-tokens-bwd"
+    }
+
+    fn cpu_fwd(
+        &self,
+        s1: &CpuStorage,
+        l1: &Layout,
+        s2: &CpuStorage,
+        l2: &Layout,
+        s3: &CpuStorage,
+        l3: &Layout,
+    ) -> CResult<(CpuStorage, Shape)> {
+        let (t, d) = scale_dims(l1, l2)?;
+        let x = f32_slice(s1, l1, "scale tokens bwd")?;
+        let m = f32_slice(s2, l2, "scale tokens bwd")?;
+        let dy = f32_slice(s3, l3, "scale tokens bwd")?;
+        if dy.len() != x.len() {
+            bail!("scale tokens bwd: grad {} for {} values", dy.len(), x.len())
+        }
+        let mut out = vec![0f32; t * (d + 1)];
+        out.par_chunks_mut((d + 1) * ROW_CHUNK)
+            .zip(
+                x.par_chunks(d * ROW_CHUNK)
+                    .zip(dy.par_chunks(d * ROW_CHUNK)),
+            )
+            .zip(m.par_chunks(ROW_CHUNK))
+            .for_each(|((oc, (xc, gc)), mc)| {
+                for (((or, xr), gr), &mm) in oc
+                    .chunks_mut(d + 1)
+                    .zip(xc.chunks(d))
+                    .zip(gc.chunks(d))
+                    .zip(mc)
+                {
+                    let mut dm = 0f32;
+                    for j in 0..d {
+                        or[j] = gr[j] * mm;
+                        dm += gr[j] * xr[j];
+                    }
+                    or[d] = dm;
+                }
+            });
+        Ok((CpuStorage::F32(out), Shape::from((t, d + 1))))
+    }
+}
+
+/// Tokens `x` `[.., T, D]` each scaled by its weight in `m` `[.., T]` (pooling with zero-filled
+/// pruned slots): one op forward and backward (gradients for `x` and `m`).
+///
+/// # Errors
+/// If the tensors are not f32 on the CPU or the shapes do not match.
+pub fn scale_tokens(x: &Tensor, m: &Tensor) -> candle_core::Result<Tensor> {
+    x.contiguous()?.apply_op2(&m.contiguous()?, ScaleTokens)
 }
 
 // ---------------------------------------------------------------------------------------------

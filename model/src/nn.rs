@@ -137,6 +137,9 @@ impl Mlp {
     /// # Errors
     /// On a shape mismatch.
     pub fn forward(&self, x: &Tensor) -> Result<Tensor> {
+        if let (Some(b1), true) = (&self.fc1.b, fused::fusable(x)) {
+            return self.fc2.forward(&fused::linear_gelu(x, &self.fc1.w, b1)?);
+        }
         self.fc2.forward(&gelu(&self.fc1.forward(x)?)?)
     }
 }

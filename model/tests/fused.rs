@@ -127,6 +127,42 @@ fn linear_matches_matmul_plus_bias_for_every_input() {
     );
 }
 
+#[test]
+fn linear_gelu_matches_linear_then_gelu_erf_for_every_input() {
+    let x = randn(&[3, 50, 16], 18);
+    let w = (randn(&[16, 40], 19) * 0.4).unwrap();
+    let b = randn(&[40], 20);
+    compare(
+        &[x, w, b],
+        "linear + gelu",
+        |t| fused::linear_gelu(&t[0], &t[1], &t[2]).unwrap(),
+        |t| {
+            t[0].reshape((150, 16))
+                .unwrap()
+                .matmul(&t[1])
+                .unwrap()
+                .broadcast_add(&t[2])
+                .unwrap()
+                .gelu_erf()
+                .unwrap()
+                .reshape((3, 50, 40))
+                .unwrap()
+        },
+    );
+}
+
+#[test]
+fn scale_tokens_matches_broadcast_mul_for_both_inputs() {
+    let x = randn(&[9, 13, 24], 21); // 117 tokens: two parallel chunks of 64
+    let m = randn(&[9, 13], 22);
+    compare(
+        &[x, m],
+        "scale tokens",
+        |t| fused::scale_tokens(&t[0], &t[1]).unwrap(),
+        |t| t[0].broadcast_mul(&t[1].unsqueeze(2).unwrap()).unwrap(),
+    );
+}
+
 fn hard_policy(b: usize, n: usize, seed: u64) -> Tensor {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let v: Vec<f32> = (0..b * n)
