@@ -529,7 +529,7 @@ struct ScaleTokensBwd;
 fn scale_dims(xl: &Layout, ml: &Layout) -> CResult<(usize, usize)> {
     let t = ml.shape().elem_count();
     let n = xl.shape().elem_count();
-    if t == 0 || n % t != 0 || xl.shape().rank() != ml.shape().rank() + 1 {
+    if t == 0 || !n.is_multiple_of(t) || xl.shape().rank() != ml.shape().rank() + 1 {
         bail!("scale tokens: {:?} by {:?}", xl.shape(), ml.shape())
     }
     Ok((t, n / t))
