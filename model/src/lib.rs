@@ -8,7 +8,7 @@
 //! from ops with a backward pass ([`Linear`], [`LayerNorm`], [`Mlp`]), AdamW with two parameter
 //! groups and global-norm clipping ([`AdamW`]), warm-up + cosine schedule ([`lr_at`]), atomic
 //! safetensors checkpoints ([`save_tensors`]), a JSONL metrics log and a progress bar.
-#![forbid(unsafe_code)]
+#![deny(unsafe_code)]
 #![warn(missing_docs)]
 
 pub mod adacred;

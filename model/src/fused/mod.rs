@@ -14,15 +14,15 @@
 //! ([`fusable`]); every other device runs the composed ops (DESIGN §6: only ops that record a
 //! backward pass).
 
-// the kernels index several arrays with one loop counter
-#![allow(clippy::needless_range_loop)]
-
 use candle_core::backend::BackendStorage;
 use candle_core::{
     CpuStorage, CustomOp1, CustomOp2, CustomOp3, DType, Layout, Shape, Tensor, bail,
 };
 use rayon::prelude::*;
 use std::sync::{Arc, Mutex};
+
+mod kernels;
+use kernels::AttnShape;
 
 type CResult<T> = candle_core::Result<T>;
 
@@ -47,48 +47,6 @@ fn f32_slice<'a>(s: &'a CpuStorage, l: &Layout, what: &str) -> CResult<&'a [f32]
 }
 
 // ---------------------------------------------------------------------------------------------
-// vectorizable elementwise math
-// ---------------------------------------------------------------------------------------------
-
-/// e^x in f32, branch-free so loops over slices vectorize: x = n·ln2 + r with |r| ≤ ln2/2, e^r by
-/// its degree-7 Taylor polynomial (relative error < 1e-8 from truncation, ≈ 1 ulp in all), 2ⁿ by
-/// the exponent bits. Inputs below −87 give 0 (no subnormals), above 88 saturate at e^88.
-#[inline(always)]
-fn exp_f32(x: f32) -> f32 {
-    const LOG2E: f32 = std::f32::consts::LOG2_E;
-    const LN2_HI: f32 = 0.693_145_75;
-    const LN2_LO: f32 = 1.428_606_8e-6;
-    let xc = x.clamp(-87.0, 88.0);
-    // round to nearest by the 1.5·2²³ trick (exact for |v| < 2²²)
-    let n = (xc * LOG2E + 12_582_912.0) - 12_582_912.0;
-    let r = (xc - n * LN2_HI) - n * LN2_LO;
-    let p = 1.0
-        + r * (1.0
-            + r * (0.5
-                + r * (1.0 / 6.0
-                    + r * (1.0 / 24.0 + r * (1.0 / 120.0 + r * (1.0 / 720.0 + r / 5040.0))))));
-    let scale = f32::from_bits(((n as i32 + 127) as u32) << 23);
-    if x < -87.0 { 0.0 } else { p * scale }
-}
-
-/// erf(x) by Abramowitz & Stegun 7.1.26, odd-extended: absolute error ≤ 1.5e-7 in exact
-/// arithmetic, < 5e-7 evaluated in f32 (the unit test checks it on a 0.001 grid over [−6, 6]).
-#[inline(always)]
-fn erf_f32(x: f32) -> f32 {
-    let a = x.abs();
-    let t = 1.0 / (1.0 + 0.327_591_1 * a);
-    let poly = t
-        * (0.254_829_6
-            + t * (-0.284_496_74 + t * (1.421_413_7 + t * (-1.453_152 + t * 1.061_405_4))));
-    let y = 1.0 - poly * exp_f32(-a * a);
-    y.copysign(x)
-}
-
-const FRAC_1_SQRT_2: f32 = std::f32::consts::FRAC_1_SQRT_2;
-/// 1/√(2π).
-const INV_SQRT_2PI: f32 = 0.398_942_3;
-
-// ---------------------------------------------------------------------------------------------
 // GELU-erf
 // ---------------------------------------------------------------------------------------------
 
@@ -99,11 +57,6 @@ struct GeluGradAt {
     z: Arc<Vec<f32>>,
 }
 
-#[inline(always)]
-fn gelu_scalar(x: f32) -> f32 {
-    0.5 * x * (1.0 + erf_f32(x * FRAC_1_SQRT_2))
-}
-
 /// dy · GELU'(z) elementwise, in parallel.
 fn gelu_grad(z: &[f32], dy: &[f32]) -> CResult<Vec<f32>> {
     if z.len() != dy.len() {
@@ -112,13 +65,7 @@ fn gelu_grad(z: &[f32], dy: &[f32]) -> CResult<Vec<f32>> {
     let mut dx = vec![0f32; z.len()];
     dx.par_chunks_mut(ELEM_CHUNK)
         .zip(z.par_chunks(ELEM_CHUNK).zip(dy.par_chunks(ELEM_CHUNK)))
-        .for_each(|(dc, (zc, gc))| {
-            for ((d, &x), &g) in dc.iter_mut().zip(zc).zip(gc) {
-                let cdf = 0.5 * (1.0 + erf_f32(x * FRAC_1_SQRT_2));
-                let pdf = INV_SQRT_2PI * exp_f32(-0.5 * x * x);
-                *d = g * (cdf + x * pdf);
-            }
-        });
+        .for_each(|(dc, (zc, gc))| kernels::gelu_grad(zc, gc, dc));
     Ok(dx)
 }
 
@@ -127,11 +74,7 @@ fn gelu_all(z: &[f32]) -> Vec<f32> {
     let mut y = vec![0f32; z.len()];
     y.par_chunks_mut(ELEM_CHUNK)
         .zip(z.par_chunks(ELEM_CHUNK))
-        .for_each(|(yc, zc)| {
-            for (y, &x) in yc.iter_mut().zip(zc) {
-                *y = gelu_scalar(x);
-            }
-        });
+        .for_each(|(yc, zc)| kernels::gelu(zc, yc));
     y
 }
 
@@ -203,15 +146,6 @@ struct LayerNormBwd {
     eps: f32,
 }
 
-/// (mean, 1/√(var + eps)) of one row, two-pass.
-#[inline]
-fn row_moments(x: &[f32], eps: f32) -> (f32, f32) {
-    let d = x.len() as f32;
-    let mean = x.iter().sum::<f32>() / d;
-    let var = x.iter().map(|&v| (v - mean) * (v - mean)).sum::<f32>() / d;
-    (mean, 1.0 / (var + eps).sqrt())
-}
-
 impl CustomOp3 for LayerNormOp {
     fn name(&self) -> &'static str {
         "adacred-layer-norm"
@@ -241,14 +175,7 @@ impl CustomOp3 for LayerNormOp {
         let mut y = vec![0f32; x.len()];
         y.par_chunks_mut(d * ROW_CHUNK)
             .zip(x.par_chunks(d * ROW_CHUNK))
-            .for_each(|(yc, xc)| {
-                for (yr, xr) in yc.chunks_mut(d).zip(xc.chunks(d)) {
-                    let (mean, rstd) = row_moments(xr, eps);
-                    for j in 0..d {
-                        yr[j] = (xr[j] - mean) * rstd * g[j] + b[j];
-                    }
-                }
-            });
+            .for_each(|(yc, xc)| kernels::layer_norm_rows(xc, g, b, eps, yc));
         Ok((CpuStorage::F32(y), l1.shape().clone()))
     }
 
@@ -301,7 +228,6 @@ impl CustomOp3 for LayerNormBwd {
         }
         let rows = x.len() / d;
         let eps = self.eps;
-        let inv_d = 1.0 / d as f32;
         let mut out = vec![0f32; (rows + 2) * d];
         let (dx, tail) = out.split_at_mut(rows * d);
         // per chunk: dx rows, and partial (dg, db)
@@ -313,23 +239,7 @@ impl CustomOp3 for LayerNormBwd {
             )
             .map(|(dxc, (xc, gc))| {
                 let mut part = vec![0f32; 2 * d];
-                let mut xhat = vec![0f32; d];
-                for ((dxr, xr), gr) in dxc.chunks_mut(d).zip(xc.chunks(d)).zip(gc.chunks(d)) {
-                    let (mean, rstd) = row_moments(xr, eps);
-                    let (mut s1, mut s2) = (0f32, 0f32);
-                    for j in 0..d {
-                        xhat[j] = (xr[j] - mean) * rstd;
-                        let gy = gr[j] * g[j];
-                        s1 += gy;
-                        s2 += gy * xhat[j];
-                        part[j] += gr[j] * xhat[j];
-                        part[d + j] += gr[j];
-                    }
-                    let (m1, m2) = (s1 * inv_d, s2 * inv_d);
-                    for j in 0..d {
-                        dxr[j] = rstd * (gr[j] * g[j] - m1 - xhat[j] * m2);
-                    }
-                }
+                kernels::layer_norm_bwd_rows(xc, gc, g, eps, dxc, &mut part);
                 part
             })
             .collect();
@@ -644,176 +554,27 @@ pub fn scale_tokens(x: &Tensor, m: &Tensor) -> candle_core::Result<Tensor> {
 // attention core
 // ---------------------------------------------------------------------------------------------
 
-/// Static description of one attention call.
-#[derive(Clone, Copy)]
-struct AttnShape {
-    b: usize,
-    n: usize,
-    dim: usize,
-    heads: usize,
-    causal: bool,
-}
-
-impl AttnShape {
-    fn dh(&self) -> usize {
-        self.dim / self.heads
-    }
-    fn scale(&self) -> f32 {
-        1.0 / (self.dh() as f32).sqrt()
-    }
-}
-
-/// Per (batch row, head): scores, exponentials, weights and denominators of the policy softmax.
-struct Probs {
-    e: Vec<f32>,
-    w: Vec<f32>,
-    a: Vec<f32>,
-    den: Vec<f32>,
-}
-
-impl Probs {
-    fn new(n: usize) -> Self {
-        Probs {
-            e: vec![0.0; n * n],
-            w: vec![0.0; n * n],
-            a: vec![0.0; n * n],
-            den: vec![0.0; n],
-        }
-    }
-
-    /// Fills the softmax of head `h` for one batch row: `qkv` `[n, 3·dim]`, `keep` `[n]`.
-    /// Entries j > i under the causal mask stay 0 (the reference's −1e9 bias gives exactly 0).
-    fn fill(&mut self, sh: &AttnShape, qkv: &[f32], keep: Option<&[f32]>, h: usize) {
-        let (n, dim, dh) = (sh.n, sh.dim, sh.dh());
-        let scale = sh.scale();
-        let stride = 3 * dim;
-        let mut s = [0f32; 64];
-        let mut s_vec;
-        let s: &mut [f32] = if n <= 64 {
-            &mut s[..n]
-        } else {
-            s_vec = vec![0f32; n];
-            &mut s_vec
-        };
-        for i in 0..n {
-            let q = &qkv[i * stride + h * dh..i * stride + (h + 1) * dh];
-            let jmax = if sh.causal { i + 1 } else { n };
-            let mut m = f32::NEG_INFINITY;
-            for j in 0..jmax {
-                let k = &qkv[j * stride + dim + h * dh..j * stride + dim + (h + 1) * dh];
-                let dot: f32 = q.iter().zip(k).map(|(a, b)| a * b).sum();
-                s[j] = dot * scale;
-                let w = if j == i {
-                    1.0
-                } else {
-                    keep.map_or(1.0, |kp| kp[j])
-                };
-                self.w[i * n + j] = w;
-                if w > 0.0 && s[j] > m {
-                    m = s[j];
-                }
-            }
-            let mut den = 0f32;
-            for j in 0..jmax {
-                let e = (s[j] - m).min(80.0).exp();
-                self.e[i * n + j] = e;
-                den += e * self.w[i * n + j];
-            }
-            let den = den + 1e-20;
-            self.den[i] = den;
-            for j in 0..jmax {
-                self.a[i * n + j] = self.e[i * n + j] * self.w[i * n + j] / den;
-            }
-            for j in jmax..n {
-                self.e[i * n + j] = 0.0;
-                self.w[i * n + j] = 0.0;
-                self.a[i * n + j] = 0.0;
-            }
-        }
-    }
-}
-
 fn attn_forward(sh: &AttnShape, qkv: &[f32], keep: Option<&[f32]>) -> Vec<f32> {
-    let (n, dim, dh) = (sh.n, sh.dim, sh.dh());
+    let (n, dim) = (sh.n, sh.dim);
     let mut y = vec![0f32; sh.b * n * dim];
     y.par_chunks_mut(n * dim).enumerate().for_each(|(bi, yb)| {
         let q3 = &qkv[bi * n * 3 * dim..(bi + 1) * n * 3 * dim];
         let kp = keep.map(|k| &k[bi * n..(bi + 1) * n]);
-        let mut p = Probs::new(n);
-        for h in 0..sh.heads {
-            p.fill(sh, q3, kp, h);
-            for i in 0..n {
-                let yi = &mut yb[i * dim + h * dh..i * dim + (h + 1) * dh];
-                for j in 0..n {
-                    let a = p.a[i * n + j];
-                    if a == 0.0 {
-                        continue;
-                    }
-                    let v =
-                        &q3[j * 3 * dim + 2 * dim + h * dh..j * 3 * dim + 2 * dim + (h + 1) * dh];
-                    for (o, &vv) in yi.iter_mut().zip(v) {
-                        *o += a * vv;
-                    }
-                }
-            }
-        }
+        kernels::attention_row(sh, q3, kp, yb);
     });
     y
 }
 
 /// Gradients per token `[dq, dk, dv (3·dim), dkeep (1)]`, batch-row by batch-row.
 fn attn_backward(sh: &AttnShape, qkv: &[f32], keep: Option<&[f32]>, dy: &[f32]) -> Vec<f32> {
-    let (n, dim, dh) = (sh.n, sh.dim, sh.dh());
-    let scale = sh.scale();
+    let (n, dim) = (sh.n, sh.dim);
     let st = 3 * dim + 1; // output stride per token
     let mut out = vec![0f32; sh.b * n * st];
     out.par_chunks_mut(n * st).enumerate().for_each(|(bi, ob)| {
         let q3 = &qkv[bi * n * 3 * dim..(bi + 1) * n * 3 * dim];
         let dyb = &dy[bi * n * dim..(bi + 1) * n * dim];
         let kp = keep.map(|k| &k[bi * n..(bi + 1) * n]);
-        let mut p = Probs::new(n);
-        let mut da = vec![0f32; n];
-        for h in 0..sh.heads {
-            p.fill(sh, q3, kp, h);
-            let col = |t: usize, which: usize| t * 3 * dim + which * dim + h * dh;
-            for i in 0..n {
-                let jmax = if sh.causal { i + 1 } else { n };
-                let dyi = &dyb[i * dim + h * dh..i * dim + (h + 1) * dh];
-                // dA_ij = dy_i · v_j, and the row's Σ_j dA_ij a_ij
-                let mut rowdot = 0f32;
-                for j in 0..jmax {
-                    let v = &q3[col(j, 2)..col(j, 2) + dh];
-                    let d: f32 = dyi.iter().zip(v).map(|(a, b)| a * b).sum();
-                    da[j] = d;
-                    rowdot += d * p.a[i * n + j];
-                }
-                let den = p.den[i];
-                for j in 0..jmax {
-                    let a = p.a[i * n + j];
-                    let e = p.e[i * n + j];
-                    let w = p.w[i * n + j];
-                    // a = e·w/den: ∂/∂num = (dA − Σ dA·a)/den
-                    let dnum = (da[j] - rowdot) / den;
-                    if j != i && kp.is_some() {
-                        ob[j * st + 3 * dim] += dnum * e;
-                    }
-                    let ds = dnum * w * e * scale;
-                    if a != 0.0 {
-                        for c in 0..dh {
-                            ob[j * st + 2 * dim + h * dh + c] += a * dyi[c];
-                        }
-                    }
-                    if ds != 0.0 {
-                        for c in 0..dh {
-                            let kc = q3[col(j, 1) + c];
-                            let qc = q3[col(i, 0) + c];
-                            ob[i * st + h * dh + c] += ds * kc;
-                            ob[j * st + dim + h * dh + c] += ds * qc;
-                        }
-                    }
-                }
-            }
-        }
+        kernels::attention_row_bwd(sh, q3, kp, dyb, ob);
     });
     out
 }
@@ -973,40 +734,5 @@ pub fn attention(
     match policy {
         None => qkv.apply_op1(AttnOp { heads, causal }),
         Some(p) => qkv.apply_op2(&p.contiguous()?, AttnPolicyOp { heads, causal }),
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn exp_matches_std_to_a_few_ulp() {
-        let mut worst = 0f32;
-        let mut x = -87.0f32;
-        while x < 88.0 {
-            let (a, b) = (exp_f32(x), x.exp());
-            worst = worst.max(((a - b) / b).abs());
-            x += 0.0137;
-        }
-        // 4 ulp of f32 (2⁻²³ ≈ 1.19e-7 each)
-        assert!(worst < 4.8e-7, "worst relative error {worst}");
-        assert_eq!(exp_f32(-200.0), 0.0);
-        assert_eq!(exp_f32(0.0), 1.0);
-    }
-
-    #[test]
-    fn erf_matches_reference_within_the_stated_bound() {
-        let mut worst = 0f64;
-        let mut x = -6.0f64;
-        while x < 6.0 {
-            let e = (erf_f32(x as f32) as f64 - candle_core::cpu::erf::erf_f64(x)).abs();
-            worst = worst.max(e);
-            x += 0.001;
-        }
-        // A&S 7.1.26: 1.5e-7, plus the f32 rounding of t, the polynomial and 1 − p·e^(−x²)
-        // (a few ulp of values ≤ 1, each ≤ 6e-8): measured 4.7e-7
-        assert!(worst < 5e-7, "worst absolute error {worst}");
-        assert!(erf_f32(0.0).abs() < 1e-7);
     }
 }
