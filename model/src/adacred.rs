@@ -417,10 +417,7 @@ impl AdaCred {
                     kept_idx[r] = new_idx;
                 }
                 if keep_n < c {
-                    let gi = Tensor::from_vec(gather, (bk, keep_n, 1), &dev)?
-                        .broadcast_as((bk, keep_n, ds))?
-                        .contiguous()?;
-                    s_patch = s_patch.contiguous()?.gather(&gi, 1)?;
+                    s_patch = take_tokens(&s_patch, gather, keep_n)?;
                 }
                 out.spatial_prob.push(rows_to_tensor(&full_prob, &dev)?);
                 out.spatial_keep.push(rows_to_tensor(&full_keep, &dev)?);
@@ -437,7 +434,7 @@ impl AdaCred {
                 let full_patch = if in_order {
                     s_patch.clone()
                 } else {
-                    scatter_rows(&s_patch, &kept_idx, n, &dev)?
+                    scatter_rows(&s_patch, &kept_idx, n)?
                 };
                 Tensor::cat(&[&s_fixed, &full_patch], 1)?.reshape((b, k, (nf + n) * ds))?
             };
@@ -492,17 +489,12 @@ impl AdaCred {
                                 pos_in += 1;
                             }
                         }
-                        let pos = Tensor::from_vec(idx, (b, len), &dev)?;
-                        let gi = pos.unsqueeze(2)?.broadcast_as((b, len, dt))?.contiguous()?;
-                        let y_small = y.gather(&gi, 1)?;
+                        let y_small = take_tokens(&y, idx, len)?;
                         // kept tokens stay in their original order, so the causal mask over
                         // the compacted sequence is the plain lower triangle
                         let y_small = self.temporal[l].forward(&y_small, true, None, None)?;
                         // scatter the h outputs back to a [B, 2K, Dt]-compatible form
-                        let hp = Tensor::from_vec(hpos, (b, k, 1), &dev)?
-                            .broadcast_as((b, k, dt))?
-                            .contiguous()?;
-                        let h_new = y_small.gather(&hp, 1)?;
+                        let h_new = take_tokens(&y_small, hpos, k)?;
                         // rebuild only the h positions (g outputs are never read)
                         interleave(&h_new, &h_new)?
                     }
@@ -516,19 +508,32 @@ impl AdaCred {
 }
 
 /// Places rows' kept tokens `x` `[R, c, D]` back at their original slots `idx[r]` of a
-/// zero-filled `[R, n, D]`: one gather from `x` padded with a zero token (dropped slots point
-/// at the padding), so values are copied exactly.
-fn scatter_rows(x: &Tensor, idx: &[Vec<usize>], n: usize, dev: &Device) -> Result<Tensor> {
-    let (r, c, d) = x.dims3()?;
-    let mut src = vec![c as u32; r * n];
+/// zero-filled `[R, n, D]` (values copied exactly).
+fn scatter_rows(x: &Tensor, idx: &[Vec<usize>], n: usize) -> Result<Tensor> {
+    let (r, _, _) = x.dims3()?;
+    let mut src = vec![fused::NO_TOKEN; r * n];
     for (row, ids) in idx.iter().enumerate() {
         for (j, &slot) in ids.iter().enumerate() {
             src[row * n + slot] = j as u32;
         }
     }
-    let padded = Tensor::cat(&[x, &Tensor::zeros((r, 1, d), x.dtype(), dev)?], 1)?;
-    let gi = Tensor::from_vec(src, (r, n, 1), dev)?
-        .broadcast_as((r, n, d))?
+    take_tokens(x, src, n)
+}
+
+/// Tokens of `x` `[R, c, D]` picked by `src` `[R·m]` ([`fused::NO_TOKEN`] = a zero token):
+/// the fused op on the CPU, a gather from `x` padded with a zero token elsewhere.
+fn take_tokens(x: &Tensor, src: Vec<u32>, m: usize) -> Result<Tensor> {
+    if fused::fusable(x) {
+        return Ok(fused::take_tokens(x, src, m)?);
+    }
+    let (r, c, d) = x.dims3()?;
+    let src: Vec<u32> = src
+        .into_iter()
+        .map(|j| if j == fused::NO_TOKEN { c as u32 } else { j })
+        .collect();
+    let padded = Tensor::cat(&[x, &Tensor::zeros((r, 1, d), x.dtype(), x.device())?], 1)?;
+    let gi = Tensor::from_vec(src, (r, m, 1), x.device())?
+        .broadcast_as((r, m, d))?
         .contiguous()?;
     Ok(padded.gather(&gi, 1)?)
 }

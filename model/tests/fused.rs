@@ -163,6 +163,45 @@ fn scale_tokens_matches_broadcast_mul_for_both_inputs() {
     );
 }
 
+#[test]
+fn take_tokens_copies_picked_tokens_zero_fills_the_rest_and_rejects_bad_indices() {
+    let x = randn(&[3, 4, 5], 23);
+    let src = vec![
+        2,
+        fused::NO_TOKEN,
+        0,
+        3,
+        1,
+        1,
+        fused::NO_TOKEN,
+        fused::NO_TOKEN,
+        0,
+    ];
+    let y = fused::take_tokens(&x, src.clone(), 3).unwrap();
+    assert_eq!(y.dims(), &[3, 3, 5]);
+    let xv: Vec<Vec<Vec<f32>>> = x.to_vec3().unwrap();
+    let yv: Vec<Vec<Vec<f32>>> = y.to_vec3().unwrap();
+    for r in 0..3 {
+        for s in 0..3 {
+            let j = src[r * 3 + s];
+            let want = if j == fused::NO_TOKEN {
+                vec![0.0; 5]
+            } else {
+                xv[r][j as usize].clone()
+            };
+            assert_eq!(yv[r][s], want, "row {r} slot {s}");
+        }
+    }
+    assert!(
+        fused::take_tokens(&x, vec![4; 9], 3).is_err(),
+        "index 4 of 4 tokens"
+    );
+    assert!(
+        fused::take_tokens(&x, vec![0; 8], 3).is_err(),
+        "8 indices for 3 × 3"
+    );
+}
+
 fn hard_policy(b: usize, n: usize, seed: u64) -> Tensor {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let v: Vec<f32> = (0..b * n)

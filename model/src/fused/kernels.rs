@@ -218,20 +218,39 @@ impl AttnShape {
     }
 }
 
-/// Per (batch row, head): exponentials, weights, probabilities and denominators of the
-/// policy softmax, reused across heads.
-struct Probs {
-    s: Vec<f32>,
+/// y += a·x over equal-length slices (vectorizable).
+#[inline(always)]
+fn axpy(a: f32, x: &[f32], y: &mut [f32]) {
+    for (o, &v) in y.iter_mut().zip(x) {
+        *o += a * v;
+    }
+}
+
+/// Work space of one batch row, reused across heads: the head's q, k, v copied contiguous
+/// `[n, dh]`, and the policy softmax (exponentials, weights, probabilities, denominators).
+struct Head {
+    n: usize,
+    dh: usize,
+    q: Vec<f32>,
+    k: Vec<f32>,
+    /// k transposed `[dh, n]`: scores of one query are `dh` axpys over the keys
+    kt: Vec<f32>,
+    v: Vec<f32>,
     e: Vec<f32>,
     w: Vec<f32>,
     a: Vec<f32>,
     den: Vec<f32>,
 }
 
-impl Probs {
-    fn new(n: usize) -> Self {
-        Probs {
-            s: vec![0.0; n],
+impl Head {
+    fn new(n: usize, dh: usize) -> Self {
+        Head {
+            n,
+            dh,
+            q: vec![0.0; n * dh],
+            k: vec![0.0; n * dh],
+            kt: vec![0.0; n * dh],
+            v: vec![0.0; n * dh],
             e: vec![0.0; n * n],
             w: vec![0.0; n * n],
             a: vec![0.0; n * n],
@@ -239,47 +258,71 @@ impl Probs {
         }
     }
 
-    /// Fills the softmax of head `h` for one batch row: `qkv` `[n, 3·dim]`, `keep` `[n]`.
-    /// Entries j > i under the causal mask stay 0 (the reference's −1e9 bias gives exactly 0).
+    /// Copies head `h` of `q3` `[n, 3·dim]` and fills the policy softmax with key-keep
+    /// `keep` `[n]`. Entries j > i under the causal mask stay 0 (the reference's −1e9 bias gives
+    /// exactly 0).
     #[inline(always)]
-    fn fill(&mut self, sh: &AttnShape, qkv: &[f32], keep: Option<&[f32]>, h: usize) {
-        let (n, dim, dh) = (sh.n, sh.dim, sh.dh());
+    fn fill(&mut self, sh: &AttnShape, q3: &[f32], keep: Option<&[f32]>, h: usize) {
+        let (n, dh, dim) = (self.n, self.dh, sh.dim);
+        for t in 0..n {
+            let base = t * 3 * dim + h * dh;
+            self.q[t * dh..(t + 1) * dh].copy_from_slice(&q3[base..base + dh]);
+            self.k[t * dh..(t + 1) * dh].copy_from_slice(&q3[base + dim..base + dim + dh]);
+            self.v[t * dh..(t + 1) * dh].copy_from_slice(&q3[base + 2 * dim..base + 2 * dim + dh]);
+        }
+        for t in 0..n {
+            for c in 0..dh {
+                self.kt[c * n + t] = self.k[t * dh + c];
+            }
+        }
         let scale = sh.scale();
-        let stride = 3 * dim;
+        // scores of all pairs, vectorized over the keys: s_i = Σ_c q_ic k_c (order of c fixed)
         for i in 0..n {
-            let q = &qkv[i * stride + h * dh..i * stride + (h + 1) * dh];
-            let jmax = if sh.causal { i + 1 } else { n };
+            let srow = &mut self.e[i * n..(i + 1) * n];
+            srow.fill(0.0);
+            for c in 0..dh {
+                axpy(self.q[i * dh + c], &self.kt[c * n..(c + 1) * n], srow);
+            }
+        }
+        // weights (keep[j], 1 on the diagonal, 0 above it when causal), the row max over the
+        // entries that carry weight, and the shifted, clamped exponent
+        for i in 0..n {
             let row = i * n;
             let mut m = f32::NEG_INFINITY;
-            for j in 0..jmax {
-                let k = &qkv[j * stride + dim + h * dh..j * stride + dim + (h + 1) * dh];
-                self.s[j] = dot(q, k) * scale;
-                let w = if j == i {
+            for j in 0..n {
+                let w = if sh.causal && j > i {
+                    0.0
+                } else if j == i {
                     1.0
                 } else {
                     keep.map_or(1.0, |kp| kp[j])
                 };
                 self.w[row + j] = w;
-                if w > 0.0 && self.s[j] > m {
-                    m = self.s[j];
+                let sc = self.e[row + j] * scale;
+                self.e[row + j] = sc;
+                if w > 0.0 && sc > m {
+                    m = sc;
                 }
             }
-            for j in 0..jmax {
-                self.e[row + j] = exp_f32((self.s[j] - m).min(80.0));
+            for j in 0..n {
+                let x = &mut self.e[row + j];
+                *x = if sh.causal && j > i {
+                    f32::NEG_INFINITY
+                } else {
+                    (*x - m).min(80.0)
+                };
             }
-            let mut den = 0f32;
-            for j in 0..jmax {
-                den += self.e[row + j] * self.w[row + j];
-            }
-            let den = den + 1e-20;
+        }
+        // one long exponent pass over all n² entries (masked ones give exactly 0)
+        for x in self.e.iter_mut() {
+            *x = exp_f32(*x);
+        }
+        for i in 0..n {
+            let row = i * n;
+            let den = dot(&self.e[row..row + n], &self.w[row..row + n]) + 1e-20;
             self.den[i] = den;
-            for j in 0..jmax {
+            for j in 0..n {
                 self.a[row + j] = self.e[row + j] * self.w[row + j] / den;
-            }
-            for j in jmax..n {
-                self.e[row + j] = 0.0;
-                self.w[row + j] = 0.0;
-                self.a[row + j] = 0.0;
             }
         }
     }
@@ -289,19 +332,14 @@ impl Probs {
 #[multiversion(targets("x86_64+avx512f+avx512vl+avx2+fma", "x86_64+avx2+fma"))]
 pub(super) fn attention_row(sh: &AttnShape, q3: &[f32], keep: Option<&[f32]>, yb: &mut [f32]) {
     let (n, dim, dh) = (sh.n, sh.dim, sh.dh());
-    let mut p = Probs::new(n);
+    let mut hd = Head::new(n, dh);
     for h in 0..sh.heads {
-        p.fill(sh, q3, keep, h);
+        hd.fill(sh, q3, keep, h);
         for i in 0..n {
             let yi = &mut yb[i * dim + h * dh..i * dim + (h + 1) * dh];
-            for j in 0..n {
-                let a = p.a[i * n + j];
-                if a == 0.0 {
-                    continue;
-                }
-                let v = &q3[j * 3 * dim + 2 * dim + h * dh..j * 3 * dim + 2 * dim + (h + 1) * dh];
-                for (o, &vv) in yi.iter_mut().zip(v) {
-                    *o += a * vv;
+            for (j, &a) in hd.a[i * n..(i + 1) * n].iter().enumerate() {
+                if a != 0.0 {
+                    axpy(a, &hd.v[j * dh..(j + 1) * dh], yi);
                 }
             }
         }
@@ -321,49 +359,52 @@ pub(super) fn attention_row_bwd(
     let (n, dim, dh) = (sh.n, sh.dim, sh.dh());
     let scale = sh.scale();
     let st = 3 * dim + 1;
-    let mut p = Probs::new(n);
+    let mut hd = Head::new(n, dh);
     let mut da = vec![0f32; n];
+    let mut dq = vec![0f32; n * dh];
+    let mut dk = vec![0f32; n * dh];
+    let mut dv = vec![0f32; n * dh];
     for h in 0..sh.heads {
-        p.fill(sh, q3, keep, h);
-        let col = |t: usize, which: usize| t * 3 * dim + which * dim + h * dh;
+        hd.fill(sh, q3, keep, h);
+        dq.fill(0.0);
+        dk.fill(0.0);
+        dv.fill(0.0);
         for i in 0..n {
             let jmax = if sh.causal { i + 1 } else { n };
             let dyi = &dyb[i * dim + h * dh..i * dim + (h + 1) * dh];
+            let row = i * n;
             // dA_ij = dy_i · v_j, and the row's Σ_j dA_ij a_ij
             let mut rowdot = 0f32;
             for j in 0..jmax {
-                let d = dot(dyi, &q3[col(j, 2)..col(j, 2) + dh]);
+                let d = dot(dyi, &hd.v[j * dh..(j + 1) * dh]);
                 da[j] = d;
-                rowdot += d * p.a[i * n + j];
+                rowdot += d * hd.a[row + j];
             }
-            let den = p.den[i];
-            let qi = col(i, 0);
+            let den = hd.den[i];
+            let qi = &hd.q[i * dh..(i + 1) * dh];
+            let dqi = &mut dq[i * dh..(i + 1) * dh];
             for j in 0..jmax {
-                let a = p.a[i * n + j];
-                let e = p.e[i * n + j];
-                let w = p.w[i * n + j];
+                let (a, e, w) = (hd.a[row + j], hd.e[row + j], hd.w[row + j]);
                 // a = e·w/den: ∂/∂num = (dA − Σ dA·a)/den
                 let dnum = (da[j] - rowdot) / den;
                 if j != i && keep.is_some() {
                     ob[j * st + 3 * dim] += dnum * e;
                 }
-                let ds = dnum * w * e * scale;
                 if a != 0.0 {
-                    let dv = &mut ob[j * st + 2 * dim + h * dh..j * st + 2 * dim + (h + 1) * dh];
-                    for (o, &g) in dv.iter_mut().zip(dyi) {
-                        *o += a * g;
-                    }
+                    axpy(a, dyi, &mut dv[j * dh..(j + 1) * dh]);
                 }
+                let ds = dnum * w * e * scale;
                 if ds != 0.0 {
-                    let kj = col(j, 1);
-                    for c in 0..dh {
-                        ob[i * st + h * dh + c] += ds * q3[kj + c];
-                    }
-                    for c in 0..dh {
-                        ob[j * st + dim + h * dh + c] += ds * q3[qi + c];
-                    }
+                    axpy(ds, &hd.k[j * dh..(j + 1) * dh], dqi);
+                    axpy(ds, qi, &mut dk[j * dh..(j + 1) * dh]);
                 }
             }
+        }
+        for t in 0..n {
+            let base = t * st + h * dh;
+            ob[base..base + dh].copy_from_slice(&dq[t * dh..(t + 1) * dh]);
+            ob[base + dim..base + dim + dh].copy_from_slice(&dk[t * dh..(t + 1) * dh]);
+            ob[base + 2 * dim..base + 2 * dim + dh].copy_from_slice(&dv[t * dh..(t + 1) * dh]);
         }
     }
 }

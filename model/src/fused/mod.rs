@@ -551,6 +551,59 @@ pub fn scale_tokens(x: &Tensor, m: &Tensor) -> candle_core::Result<Tensor> {
 }
 
 // ---------------------------------------------------------------------------------------------
+// token gather / scatter (inference: dropped tokens)
+// ---------------------------------------------------------------------------------------------
+
+/// Index of "no token": the output slot is zero-filled.
+pub const NO_TOKEN: u32 = u32::MAX;
+
+struct TakeTokens {
+    src: Vec<u32>,
+    m: usize,
+}
+
+impl CustomOp1 for TakeTokens {
+    fn name(&self) -> &'static str {
+        "adacred-take-tokens"
+    }
+
+    fn cpu_fwd(&self, s: &CpuStorage, l: &Layout) -> CResult<(CpuStorage, Shape)> {
+        let (r, c, d) = l.shape().dims3()?;
+        let x = f32_slice(s, l, "take tokens")?;
+        let m = self.m;
+        if self.src.len() != r * m {
+            bail!("take tokens: {} indices for {r} rows × {m}", self.src.len())
+        }
+        if let Some(&bad) = self.src.iter().find(|&&j| j != NO_TOKEN && j as usize >= c) {
+            bail!("take tokens: index {bad} out of {c} tokens")
+        }
+        let mut y = vec![0f32; r * m * d];
+        y.par_chunks_mut(m * d)
+            .zip(x.par_chunks(c * d))
+            .zip(self.src.par_chunks(m))
+            .for_each(|((yr, xr), idx)| {
+                for (slot, &j) in yr.chunks_mut(d).zip(idx) {
+                    if j != NO_TOKEN {
+                        let j = j as usize;
+                        slot.copy_from_slice(&xr[j * d..(j + 1) * d]);
+                    }
+                }
+            });
+        Ok((CpuStorage::F32(y), Shape::from((r, m, d))))
+    }
+}
+
+/// Rows of tokens picked by index: `x` `[R, c, D]`, `src` `[R·m]` (row-major; [`NO_TOKEN`]
+/// leaves the slot zero) → `[R, m, D]`, values copied exactly. Gathers kept tokens and puts
+/// them back at their original slots at inference; no backward pass.
+///
+/// # Errors
+/// If `x` is not f32 on the CPU, or an index is out of range.
+pub fn take_tokens(x: &Tensor, src: Vec<u32>, m: usize) -> candle_core::Result<Tensor> {
+    x.contiguous()?.apply_op1_no_bwd(&TakeTokens { src, m })
+}
+
+// ---------------------------------------------------------------------------------------------
 // attention core
 // ---------------------------------------------------------------------------------------------
 
