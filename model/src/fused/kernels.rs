@@ -218,193 +218,249 @@ impl AttnShape {
     }
 }
 
-/// y += a·x over equal-length slices (vectorizable).
-#[inline(always)]
-fn axpy(a: f32, x: &[f32], y: &mut [f32]) {
-    for (o, &v) in y.iter_mut().zip(x) {
-        *o += a * v;
-    }
-}
+/// Batch rows processed together, one per SIMD lane: with n ≤ 20 tokens and 16-wide heads the
+/// per-row loops are too short to vectorize, so the kernels work on a transposed block
+/// (structure of arrays) and every inner loop runs across the rows of the block.
+pub(super) const LANES: usize = 16;
+type V = [f32; LANES];
+const ZERO: V = [0.0; LANES];
 
-/// Work space of one batch row, reused across heads: the head's q, k, v copied contiguous
-/// `[n, dh]`, and the policy softmax (exponentials, weights, probabilities, denominators).
-struct Head {
+/// Transposed work space of one block of batch rows.
+struct LaneBlock {
     n: usize,
+    dim: usize,
     dh: usize,
-    q: Vec<f32>,
-    k: Vec<f32>,
-    /// k transposed `[dh, n]`: scores of one query are `dh` axpys over the keys
-    kt: Vec<f32>,
-    v: Vec<f32>,
-    e: Vec<f32>,
-    w: Vec<f32>,
-    a: Vec<f32>,
-    den: Vec<f32>,
+    causal: bool,
+    /// qkv `[n·3·dim]` lanes
+    x: Vec<V>,
+    /// per head: exponentials, weights (head-independent), probabilities `[n·n]`; denominators
+    e: Vec<V>,
+    w: Vec<V>,
+    a: Vec<V>,
+    den: Vec<V>,
 }
 
-impl Head {
-    fn new(n: usize, dh: usize) -> Self {
-        Head {
-            n,
-            dh,
-            q: vec![0.0; n * dh],
-            k: vec![0.0; n * dh],
-            kt: vec![0.0; n * dh],
-            v: vec![0.0; n * dh],
-            e: vec![0.0; n * n],
-            w: vec![0.0; n * n],
-            a: vec![0.0; n * n],
-            den: vec![0.0; n],
-        }
-    }
-
-    /// Copies head `h` of `q3` `[n, 3·dim]` and fills the policy softmax with key-keep
-    /// `keep` `[n]`. Entries j > i under the causal mask stay 0 (the reference's −1e9 bias gives
-    /// exactly 0).
+impl LaneBlock {
+    /// Loads `lanes` rows of `qkv` (`[lanes, n, 3·dim]`) and their key-keep weights; padding
+    /// lanes hold zeros (finite, never written back).
     #[inline(always)]
-    fn fill(&mut self, sh: &AttnShape, q3: &[f32], keep: Option<&[f32]>, h: usize) {
-        let (n, dh, dim) = (self.n, self.dh, sh.dim);
-        for t in 0..n {
-            let base = t * 3 * dim + h * dh;
-            self.q[t * dh..(t + 1) * dh].copy_from_slice(&q3[base..base + dh]);
-            self.k[t * dh..(t + 1) * dh].copy_from_slice(&q3[base + dim..base + dim + dh]);
-            self.v[t * dh..(t + 1) * dh].copy_from_slice(&q3[base + 2 * dim..base + 2 * dim + dh]);
-        }
-        for t in 0..n {
-            for c in 0..dh {
-                self.kt[c * n + t] = self.k[t * dh + c];
+    fn new(sh: &AttnShape, qkv: &[f32], keep: Option<&[f32]>, lanes: usize) -> Self {
+        let (n, dim) = (sh.n, sh.dim);
+        let width = n * 3 * dim;
+        let mut x = vec![ZERO; width];
+        for l in 0..lanes {
+            for (f, &v) in qkv[l * width..(l + 1) * width].iter().enumerate() {
+                x[f][l] = v;
             }
         }
-        let scale = sh.scale();
-        // scores of all pairs, vectorized over the keys: s_i = Σ_c q_ic k_c (order of c fixed)
+        // w[i, j] = keep[j] off the diagonal, 1 on it, 0 above it when causal
+        let mut w = vec![[1.0; LANES]; n * n];
         for i in 0..n {
-            let srow = &mut self.e[i * n..(i + 1) * n];
-            srow.fill(0.0);
-            for c in 0..dh {
-                axpy(self.q[i * dh + c], &self.kt[c * n..(c + 1) * n], srow);
-            }
-        }
-        // weights (keep[j], 1 on the diagonal, 0 above it when causal), the row max over the
-        // entries that carry weight, and the shifted, clamped exponent
-        for i in 0..n {
-            let row = i * n;
-            let mut m = f32::NEG_INFINITY;
             for j in 0..n {
-                let w = if sh.causal && j > i {
-                    0.0
-                } else if j == i {
-                    1.0
-                } else {
-                    keep.map_or(1.0, |kp| kp[j])
-                };
-                self.w[row + j] = w;
-                let sc = self.e[row + j] * scale;
-                self.e[row + j] = sc;
-                if w > 0.0 && sc > m {
-                    m = sc;
+                let wij = &mut w[i * n + j];
+                if sh.causal && j > i {
+                    *wij = ZERO;
+                } else if j != i {
+                    if let Some(kp) = keep {
+                        for l in 0..lanes {
+                            wij[l] = kp[l * n + j];
+                        }
+                    }
                 }
             }
-            for j in 0..n {
-                let x = &mut self.e[row + j];
-                *x = if sh.causal && j > i {
-                    f32::NEG_INFINITY
-                } else {
-                    (*x - m).min(80.0)
-                };
-            }
         }
-        // one long exponent pass over all n² entries (masked ones give exactly 0)
-        for x in self.e.iter_mut() {
-            *x = exp_f32(*x);
+        LaneBlock {
+            n,
+            dim,
+            dh: sh.dh(),
+            causal: sh.causal,
+            x,
+            e: vec![ZERO; n * n],
+            w,
+            a: vec![ZERO; n * n],
+            den: vec![ZERO; n],
         }
+    }
+
+    fn q(&self, t: usize, h: usize, c: usize) -> &V {
+        &self.x[t * 3 * self.dim + h * self.dh + c]
+    }
+    fn k(&self, t: usize, h: usize, c: usize) -> &V {
+        &self.x[t * 3 * self.dim + self.dim + h * self.dh + c]
+    }
+    fn v(&self, t: usize, h: usize, c: usize) -> &V {
+        &self.x[t * 3 * self.dim + 2 * self.dim + h * self.dh + c]
+    }
+    fn jmax(&self, i: usize) -> usize {
+        if self.causal { i + 1 } else { self.n }
+    }
+
+    /// The policy softmax of head `h`: scores q·k/√d_h, the row max over the entries that
+    /// carry weight, exponentials clamped at 80 above it, weights, denominators (+1e-20).
+    #[inline(always)]
+    fn probs(&mut self, h: usize, scale: f32) {
+        let (n, dh) = (self.n, self.dh);
         for i in 0..n {
-            let row = i * n;
-            let den = dot(&self.e[row..row + n], &self.w[row..row + n]) + 1e-20;
+            let jmax = self.jmax(i);
+            let mut m = [f32::NEG_INFINITY; LANES];
+            for j in 0..jmax {
+                let mut s = ZERO;
+                for c in 0..dh {
+                    let (q, k) = (self.q(i, h, c), self.k(j, h, c));
+                    for l in 0..LANES {
+                        s[l] += q[l] * k[l];
+                    }
+                }
+                let w = &self.w[i * n + j];
+                for l in 0..LANES {
+                    s[l] *= scale;
+                    if w[l] > 0.0 && s[l] > m[l] {
+                        m[l] = s[l];
+                    }
+                }
+                self.e[i * n + j] = s;
+            }
+            let mut den = ZERO;
+            for j in 0..jmax {
+                let (e, w) = (&mut self.e[i * n + j], &self.w[i * n + j]);
+                for l in 0..LANES {
+                    e[l] = exp_f32((e[l] - m[l]).min(80.0));
+                    den[l] += e[l] * w[l];
+                }
+            }
+            for l in 0..LANES {
+                den[l] += 1e-20;
+            }
+            for j in 0..jmax {
+                let (e, w, a) = (
+                    &self.e[i * n + j],
+                    &self.w[i * n + j],
+                    &mut self.a[i * n + j],
+                );
+                for l in 0..LANES {
+                    a[l] = e[l] * w[l] / den[l];
+                }
+            }
             self.den[i] = den;
-            for j in 0..n {
-                self.a[row + j] = self.e[row + j] * self.w[row + j] / den;
-            }
         }
     }
 }
 
-/// Attention output `yb` `[n, dim]` of one batch row from its `q3` `[n, 3·dim]`.
+/// Attention output `y` `[lanes, n, dim]` of a block of batch rows from their `qkv`
+/// `[lanes, n, 3·dim]` and key-keep weights `keep` `[lanes, n]`.
 #[multiversion(targets("x86_64+avx512f+avx512vl+avx2+fma", "x86_64+avx2+fma"))]
-pub(super) fn attention_row(sh: &AttnShape, q3: &[f32], keep: Option<&[f32]>, yb: &mut [f32]) {
+pub(super) fn attention_block(
+    sh: &AttnShape,
+    qkv: &[f32],
+    keep: Option<&[f32]>,
+    lanes: usize,
+    y: &mut [f32],
+) {
     let (n, dim, dh) = (sh.n, sh.dim, sh.dh());
-    let mut hd = Head::new(n, dh);
+    let mut blk = LaneBlock::new(sh, qkv, keep, lanes);
+    let mut out = vec![ZERO; n * dim];
     for h in 0..sh.heads {
-        hd.fill(sh, q3, keep, h);
+        blk.probs(h, sh.scale());
         for i in 0..n {
-            let yi = &mut yb[i * dim + h * dh..i * dim + (h + 1) * dh];
-            for (j, &a) in hd.a[i * n..(i + 1) * n].iter().enumerate() {
-                if a != 0.0 {
-                    axpy(a, &hd.v[j * dh..(j + 1) * dh], yi);
+            for j in 0..blk.jmax(i) {
+                let a = blk.a[i * n + j];
+                for c in 0..dh {
+                    let (v, o) = (blk.v(j, h, c), &mut out[i * dim + h * dh + c]);
+                    for l in 0..LANES {
+                        o[l] += a[l] * v[l];
+                    }
                 }
             }
         }
     }
+    for l in 0..lanes {
+        for (f, o) in y[l * n * dim..(l + 1) * n * dim].iter_mut().enumerate() {
+            *o = out[f][l];
+        }
+    }
 }
 
-/// Gradients of one batch row into `ob` `[n, 3·dim + 1]` (per token dq, dk, dv, dkeep) from
-/// the upstream `dyb` `[n, dim]`.
+/// Gradients of a block of batch rows into `ob` `[lanes, n, 3·dim + 1]` (per token dq, dk,
+/// dv, dkeep) from the upstream `dy` `[lanes, n, dim]`.
 #[multiversion(targets("x86_64+avx512f+avx512vl+avx2+fma", "x86_64+avx2+fma"))]
-pub(super) fn attention_row_bwd(
+pub(super) fn attention_block_bwd(
     sh: &AttnShape,
-    q3: &[f32],
+    qkv: &[f32],
     keep: Option<&[f32]>,
-    dyb: &[f32],
+    dy: &[f32],
+    lanes: usize,
     ob: &mut [f32],
 ) {
     let (n, dim, dh) = (sh.n, sh.dim, sh.dh());
-    let scale = sh.scale();
     let st = 3 * dim + 1;
-    let mut hd = Head::new(n, dh);
-    let mut da = vec![0f32; n];
-    let mut dq = vec![0f32; n * dh];
-    let mut dk = vec![0f32; n * dh];
-    let mut dv = vec![0f32; n * dh];
+    let scale = sh.scale();
+    let mut blk = LaneBlock::new(sh, qkv, keep, lanes);
+    let mut g = vec![ZERO; n * dim];
+    for l in 0..lanes {
+        for (f, &v) in dy[l * n * dim..(l + 1) * n * dim].iter().enumerate() {
+            g[f][l] = v;
+        }
+    }
+    let mut d = vec![ZERO; n * st];
+    let mut da = vec![ZERO; n];
     for h in 0..sh.heads {
-        hd.fill(sh, q3, keep, h);
-        dq.fill(0.0);
-        dk.fill(0.0);
-        dv.fill(0.0);
+        blk.probs(h, scale);
         for i in 0..n {
-            let jmax = if sh.causal { i + 1 } else { n };
-            let dyi = &dyb[i * dim + h * dh..i * dim + (h + 1) * dh];
-            let row = i * n;
+            let jmax = blk.jmax(i);
             // dA_ij = dy_i · v_j, and the row's Σ_j dA_ij a_ij
-            let mut rowdot = 0f32;
+            let mut rowdot = ZERO;
             for j in 0..jmax {
-                let d = dot(dyi, &hd.v[j * dh..(j + 1) * dh]);
-                da[j] = d;
-                rowdot += d * hd.a[row + j];
+                let mut acc = ZERO;
+                for c in 0..dh {
+                    let (gy, v) = (&g[i * dim + h * dh + c], blk.v(j, h, c));
+                    for l in 0..LANES {
+                        acc[l] += gy[l] * v[l];
+                    }
+                }
+                let a = &blk.a[i * n + j];
+                for l in 0..LANES {
+                    rowdot[l] += acc[l] * a[l];
+                }
+                da[j] = acc;
             }
-            let den = hd.den[i];
-            let qi = &hd.q[i * dh..(i + 1) * dh];
-            let dqi = &mut dq[i * dh..(i + 1) * dh];
+            let den = blk.den[i];
             for j in 0..jmax {
-                let (a, e, w) = (hd.a[row + j], hd.e[row + j], hd.w[row + j]);
+                let (a, e, w) = (blk.a[i * n + j], blk.e[i * n + j], blk.w[i * n + j]);
                 // a = e·w/den: ∂/∂num = (dA − Σ dA·a)/den
-                let dnum = (da[j] - rowdot) / den;
+                let mut dnum = ZERO;
+                let mut ds = ZERO;
+                for l in 0..LANES {
+                    dnum[l] = (da[j][l] - rowdot[l]) / den[l];
+                    ds[l] = dnum[l] * w[l] * e[l] * scale;
+                }
                 if j != i && keep.is_some() {
-                    ob[j * st + 3 * dim] += dnum * e;
+                    let dk = &mut d[j * st + 3 * dim];
+                    for l in 0..LANES {
+                        dk[l] += dnum[l] * e[l];
+                    }
                 }
-                if a != 0.0 {
-                    axpy(a, dyi, &mut dv[j * dh..(j + 1) * dh]);
-                }
-                let ds = dnum * w * e * scale;
-                if ds != 0.0 {
-                    axpy(ds, &hd.k[j * dh..(j + 1) * dh], dqi);
-                    axpy(ds, qi, &mut dk[j * dh..(j + 1) * dh]);
+                for c in 0..dh {
+                    let f = h * dh + c;
+                    let (gy, q, k) = (g[i * dim + f], *blk.q(i, h, c), *blk.k(j, h, c));
+                    let dv = &mut d[j * st + 2 * dim + f];
+                    for l in 0..LANES {
+                        dv[l] += a[l] * gy[l];
+                    }
+                    let dq = &mut d[i * st + f];
+                    for l in 0..LANES {
+                        dq[l] += ds[l] * k[l];
+                    }
+                    let dk = &mut d[j * st + dim + f];
+                    for l in 0..LANES {
+                        dk[l] += ds[l] * q[l];
+                    }
                 }
             }
         }
-        for t in 0..n {
-            let base = t * st + h * dh;
-            ob[base..base + dh].copy_from_slice(&dq[t * dh..(t + 1) * dh]);
-            ob[base + dim..base + dim + dh].copy_from_slice(&dk[t * dh..(t + 1) * dh]);
-            ob[base + 2 * dim..base + 2 * dim + dh].copy_from_slice(&dv[t * dh..(t + 1) * dh]);
+    }
+    for l in 0..lanes {
+        for (f, o) in ob[l * n * st..(l + 1) * n * st].iter_mut().enumerate() {
+            *o = d[f][l];
         }
     }
 }

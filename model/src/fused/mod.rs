@@ -608,27 +608,35 @@ pub fn take_tokens(x: &Tensor, src: Vec<u32>, m: usize) -> candle_core::Result<T
 // ---------------------------------------------------------------------------------------------
 
 fn attn_forward(sh: &AttnShape, qkv: &[f32], keep: Option<&[f32]>) -> Vec<f32> {
-    let (n, dim) = (sh.n, sh.dim);
+    let (n, dim, lanes) = (sh.n, sh.dim, kernels::LANES);
     let mut y = vec![0f32; sh.b * n * dim];
-    y.par_chunks_mut(n * dim).enumerate().for_each(|(bi, yb)| {
-        let q3 = &qkv[bi * n * 3 * dim..(bi + 1) * n * 3 * dim];
-        let kp = keep.map(|k| &k[bi * n..(bi + 1) * n]);
-        kernels::attention_row(sh, q3, kp, yb);
-    });
+    y.par_chunks_mut(lanes * n * dim)
+        .enumerate()
+        .for_each(|(blk, yb)| {
+            let r0 = blk * lanes;
+            let rows = yb.len() / (n * dim);
+            let q3 = &qkv[r0 * n * 3 * dim..(r0 + rows) * n * 3 * dim];
+            let kp = keep.map(|k| &k[r0 * n..(r0 + rows) * n]);
+            kernels::attention_block(sh, q3, kp, rows, yb);
+        });
     y
 }
 
-/// Gradients per token `[dq, dk, dv (3·dim), dkeep (1)]`, batch-row by batch-row.
+/// Gradients per token `[dq, dk, dv (3·dim), dkeep (1)]`, block of batch rows by block.
 fn attn_backward(sh: &AttnShape, qkv: &[f32], keep: Option<&[f32]>, dy: &[f32]) -> Vec<f32> {
-    let (n, dim) = (sh.n, sh.dim);
+    let (n, dim, lanes) = (sh.n, sh.dim, kernels::LANES);
     let st = 3 * dim + 1; // output stride per token
     let mut out = vec![0f32; sh.b * n * st];
-    out.par_chunks_mut(n * st).enumerate().for_each(|(bi, ob)| {
-        let q3 = &qkv[bi * n * 3 * dim..(bi + 1) * n * 3 * dim];
-        let dyb = &dy[bi * n * dim..(bi + 1) * n * dim];
-        let kp = keep.map(|k| &k[bi * n..(bi + 1) * n]);
-        kernels::attention_row_bwd(sh, q3, kp, dyb, ob);
-    });
+    out.par_chunks_mut(lanes * n * st)
+        .enumerate()
+        .for_each(|(blk, ob)| {
+            let r0 = blk * lanes;
+            let rows = ob.len() / (n * st);
+            let q3 = &qkv[r0 * n * 3 * dim..(r0 + rows) * n * 3 * dim];
+            let dyb = &dy[r0 * n * dim..(r0 + rows) * n * dim];
+            let kp = keep.map(|k| &k[r0 * n..(r0 + rows) * n]);
+            kernels::attention_block_bwd(sh, q3, kp, dyb, rows, ob);
+        });
     out
 }
 
