@@ -260,11 +260,9 @@ impl LaneBlock {
                 let wij = &mut w[i * n + j];
                 if sh.causal && j > i {
                     *wij = ZERO;
-                } else if j != i {
-                    if let Some(kp) = keep {
-                        for l in 0..lanes {
-                            wij[l] = kp[l * n + j];
-                        }
+                } else if let (true, Some(kp)) = (j != i, keep) {
+                    for l in 0..lanes {
+                        wij[l] = kp[l * n + j];
                     }
                 }
             }
