@@ -107,7 +107,8 @@ fn gelu_matches_gelu_erf_in_value_and_gradient() {
 
 #[test]
 fn linear_matches_matmul_plus_bias_for_every_input() {
-    let x = randn(&[4, 37, 16], 5);
+    // 4·370 rows: more than one gemm block (1024 rows) and a ragged last one
+    let x = randn(&[4, 370, 16], 5);
     let w = (randn(&[16, 9], 6) * 0.3).unwrap();
     let b = randn(&[9], 7);
     compare(
@@ -115,13 +116,13 @@ fn linear_matches_matmul_plus_bias_for_every_input() {
         "linear",
         |t| fused::linear(&t[0], &t[1], &t[2]).unwrap(),
         |t| {
-            t[0].reshape((4 * 37, 16))
+            t[0].reshape((4 * 370, 16))
                 .unwrap()
                 .matmul(&t[1])
                 .unwrap()
                 .broadcast_add(&t[2])
                 .unwrap()
-                .reshape((4, 37, 9))
+                .reshape((4, 370, 9))
                 .unwrap()
         },
     );
@@ -272,6 +273,10 @@ fn fused_kernels_are_bit_identical_across_thread_counts() {
     let b = randn(&[32], 15);
     let qkv = randn(&[40, 9, 3 * 32], 16);
     let pol = hard_policy(40, 9, 17);
+    // 2100 rows: several gemm blocks and weight-gradient partial sums
+    let xl = randn(&[3, 700, 24], 24);
+    let wl = randn(&[24, 40], 25);
+    let bl = randn(&[40], 26);
     let run = || {
         let (_, g1) = value_and_grads(&[x.clone(), g.clone(), b.clone()], 1, |t| {
             fused::gelu_erf(&fused::layer_norm(&t[0], &t[1], &t[2], 1e-5).unwrap()).unwrap()
@@ -279,8 +284,11 @@ fn fused_kernels_are_bit_identical_across_thread_counts() {
         let (y, g2) = value_and_grads(&[qkv.clone(), pol.clone()], 2, |t| {
             fused::attention(&t[0], 4, true, Some(&t[1])).unwrap()
         });
+        let (_, g3) = value_and_grads(&[xl.clone(), wl.clone(), bl.clone()], 3, |t| {
+            fused::linear_gelu(&t[0], &t[1], &t[2]).unwrap()
+        });
         let mut all: Vec<f32> = y.flatten_all().unwrap().to_vec1().unwrap();
-        for t in g1.iter().chain(&g2) {
+        for t in g1.iter().chain(&g2).chain(&g3) {
             all.extend(t.flatten_all().unwrap().to_vec1::<f32>().unwrap());
         }
         all

@@ -7,7 +7,7 @@
 //! machines and thread counts.
 
 // `multiversion` expands to `unsafe` calls of the feature-specific clones after its runtime
-// CPU check; this module writes no unsafe code itself.
+// CPU check; the only unsafe code written here is the one gemm call in `gemm_into`.
 #![allow(unsafe_code)]
 // the kernels index several arrays with one loop counter
 #![allow(clippy::needless_range_loop)]
@@ -110,6 +110,74 @@ fn sum_sq_dev(a: &[f32], c: f32) -> f32 {
         s += (x - c) * (x - c);
     }
     s
+}
+
+// ---------------------------------------------------------------------------------------------
+// gemm
+// ---------------------------------------------------------------------------------------------
+
+/// A strided read-only matrix view: element (i, j) at `data[i·rs + j·cs]`.
+#[derive(Clone, Copy)]
+pub(super) struct Mat<'a> {
+    pub data: &'a [f32],
+    pub rows: usize,
+    pub cols: usize,
+    pub rs: usize,
+    pub cs: usize,
+}
+
+impl Mat<'_> {
+    fn covers(&self) -> bool {
+        self.rows == 0
+            || self.cols == 0
+            || (self.rows - 1) * self.rs + (self.cols - 1) * self.cs < self.data.len()
+    }
+}
+
+/// `dst` (row-major `lhs.rows × rhs.cols`, contiguous) `= dst·[acc] + lhs·rhs`, on the calling
+/// thread (callers split rows across threads). The gemm crate's kernel, as candle uses it.
+///
+/// # Panics
+/// If the views do not fit their slices or the shapes do not chain (a caller bug, checked
+/// before the unsafe call).
+pub(super) fn gemm_into(dst: &mut [f32], lhs: Mat<'_>, rhs: Mat<'_>, acc: bool) {
+    let (m, k, n) = (lhs.rows, lhs.cols, rhs.cols);
+    assert!(rhs.rows == k && dst.len() == m * n && lhs.covers() && rhs.covers());
+    if m == 0 || n == 0 {
+        return;
+    }
+    if k == 0 {
+        if !acc {
+            dst.fill(0.0);
+        }
+        return;
+    }
+    // SAFETY: every index the kernel reads, (i·rs + j·cs) for i < rows, j < cols, lies inside
+    // the slice (checked by `covers`), and it writes exactly the m·n contiguous entries of `dst`
+    // (checked length), which is borrowed mutably, so nothing aliases it.
+    unsafe {
+        gemm::gemm(
+            m,
+            n,
+            k,
+            dst.as_mut_ptr(),
+            1,
+            n as isize,
+            acc,
+            lhs.data.as_ptr(),
+            lhs.cs as isize,
+            lhs.rs as isize,
+            rhs.data.as_ptr(),
+            rhs.cs as isize,
+            rhs.rs as isize,
+            if acc { 1.0 } else { 0.0 },
+            1.0,
+            false,
+            false,
+            false,
+            gemm::Parallelism::None,
+        );
+    }
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -14,7 +14,6 @@
 //! ([`fusable`]); every other device runs the composed ops (DESIGN §6: only ops that record a
 //! backward pass).
 
-use candle_core::backend::BackendStorage;
 use candle_core::{
     CpuStorage, CustomOp1, CustomOp2, CustomOp3, DType, Layout, Shape, Tensor, bail,
 };
@@ -52,10 +51,6 @@ fn f32_slice<'a>(s: &'a CpuStorage, l: &Layout, what: &str) -> CResult<&'a [f32]
 
 struct Gelu;
 struct GeluBwd;
-/// The GELU gradient at pre-activations kept by the forward pass (the fused linear + GELU).
-struct GeluGradAt {
-    z: Arc<Vec<f32>>,
-}
 
 /// dy · GELU'(z) elementwise, in parallel.
 fn gelu_grad(z: &[f32], dy: &[f32]) -> CResult<Vec<f32>> {
@@ -113,17 +108,6 @@ impl CustomOp2 for GeluBwd {
             f32_slice(s2, l2, "gelu bwd")?,
         )?;
         Ok((CpuStorage::F32(dx), l1.shape().clone()))
-    }
-}
-
-impl CustomOp1 for GeluGradAt {
-    fn name(&self) -> &'static str {
-        "adacred-gelu-erf-grad"
-    }
-
-    fn cpu_fwd(&self, s: &CpuStorage, l: &Layout) -> CResult<(CpuStorage, Shape)> {
-        let dx = gelu_grad(&self.z, f32_slice(s, l, "gelu bwd")?)?;
-        Ok((CpuStorage::F32(dx), l.shape().clone()))
     }
 }
 
@@ -275,7 +259,6 @@ struct LinearOp {
     gelu: bool,
     pre: Mutex<Option<Arc<Vec<f32>>>>,
 }
-struct ColSum;
 
 /// (rows, in, out) of `x` `[.., in]` times `w` `[in, out]`.
 fn linear_dims(xl: &Layout, wl: &Layout) -> CResult<(usize, usize, usize)> {
@@ -285,6 +268,21 @@ fn linear_dims(xl: &Layout, wl: &Layout) -> CResult<(usize, usize, usize)> {
         bail!("linear: input {:?} does not end in {inp}", xl.shape())
     }
     Ok((n / inp.max(1), inp, out))
+}
+
+/// Rows per parallel gemm block (forward and dx).
+const GEMM_ROWS: usize = 1024;
+/// Rows per partial sum of the weight gradient xᵀ·dz.
+const WGRAD_ROWS: usize = 1024;
+
+fn row_major(data: &[f32], rows: usize, cols: usize) -> kernels::Mat<'_> {
+    kernels::Mat {
+        data,
+        rows,
+        cols,
+        rs: cols,
+        cs: 1,
+    }
 }
 
 impl CustomOp3 for LinearOp {
@@ -306,26 +304,24 @@ impl CustomOp3 for LinearOp {
         l3: &Layout,
     ) -> CResult<(CpuStorage, Shape)> {
         let (rows, inp, out) = linear_dims(l1, l2)?;
+        let x = f32_slice(s1, l1, "linear")?;
+        let w = f32_slice(s2, l2, "linear weight")?;
         let b = f32_slice(s3, l3, "linear bias")?;
-        if b.len() != out || !l1.is_contiguous() || !l2.is_contiguous() {
-            bail!(
-                "linear: bias {} for {out} outputs, or non-contiguous inputs",
-                b.len()
-            )
+        if b.len() != out || inp == 0 || out == 0 {
+            bail!("linear: bias {} for {out} outputs, {inp} inputs", b.len())
         }
-        // one gemm over all leading dimensions: x viewed as [rows, in]
-        let x2 = Layout::contiguous_with_offset((rows, inp), l1.start_offset());
-        let y = s1.matmul(s2, (1, rows, out, inp), &x2, l2)?;
-        let CpuStorage::F32(mut y) = y else {
-            bail!("linear: the fused kernel takes f32 tensors")
-        };
-        y.par_chunks_mut(out * ROW_CHUNK).for_each(|yc| {
-            for row in yc.chunks_mut(out) {
-                for (v, &bb) in row.iter_mut().zip(b) {
-                    *v += bb;
+        // y = b + x W, one gemm per block of rows (rows are independent: parallel, and the
+        // result does not depend on the thread count)
+        let mut y = vec![0f32; rows * out];
+        y.par_chunks_mut(out * GEMM_ROWS)
+            .zip(x.par_chunks(inp * GEMM_ROWS))
+            .for_each(|(yc, xc)| {
+                for row in yc.chunks_mut(out) {
+                    row.copy_from_slice(b);
                 }
-            }
-        });
+                let r = xc.len() / inp;
+                kernels::gemm_into(yc, row_major(xc, r, inp), row_major(w, inp, out), true);
+            });
         if self.gelu {
             let h = gelu_all(&y);
             if let Ok(mut pre) = self.pre.lock() {
@@ -350,53 +346,114 @@ impl CustomOp3 for LinearOp {
     ) -> CResult<(Option<Tensor>, Option<Tensor>, Option<Tensor>)> {
         let (inp, out) = w.dims2()?;
         let rows = x.elem_count() / inp.max(1);
-        let x2 = x.detach().reshape((rows, inp))?;
-        let mut dy2 = dy.detach().contiguous()?.reshape((rows, out))?;
-        if self.gelu {
-            let kept = self.pre.lock().ok().and_then(|p| p.clone());
-            dy2 = match kept {
-                Some(z) => dy2.apply_op1_no_bwd(&GeluGradAt { z })?,
-                None => {
-                    // the forward's pre-activations are gone: recompute them
-                    let z = x2.matmul(&w.detach())?.broadcast_add(&b.detach())?;
-                    z.apply_op2_no_bwd(&dy2, &GeluBwd)?
-                }
-            };
-        }
-        let dx = dy2.matmul(&w.detach().t()?)?.reshape(x.shape())?;
-        let dw = x2.t()?.matmul(&dy2)?;
-        let db = dy2.apply_op1_no_bwd(&ColSum)?;
+        let pre = if self.gelu {
+            match self.pre.lock().ok().and_then(|p| p.clone()) {
+                Some(z) => Some(z),
+                None => bail!("linear + gelu: the forward pre-activations are missing"),
+            }
+        } else {
+            None
+        };
+        // packed [dx (rows·in), dW (in·out), db (out)]
+        let packed = x.contiguous()?.apply_op3_no_bwd(
+            &w.contiguous()?,
+            &dy.contiguous()?,
+            &LinearBwd { pre },
+        )?;
+        let dx = packed.narrow(0, 0, rows * inp)?.reshape(x.shape())?;
+        let dw = packed
+            .narrow(0, rows * inp, inp * out)?
+            .reshape((inp, out))?;
+        let db = packed
+            .narrow(0, rows * inp + inp * out, out)?
+            .reshape(b.shape())?;
         Ok((Some(dx), Some(dw), Some(db)))
     }
 }
 
-impl CustomOp1 for ColSum {
+/// Backward of [`LinearOp`]: dz = dy (· GELU'(z) with kept pre-activations), dx = dz Wᵀ,
+/// dW = xᵀ dz, db = Σ_rows dz.
+struct LinearBwd {
+    pre: Option<Arc<Vec<f32>>>,
+}
+
+impl CustomOp3 for LinearBwd {
     fn name(&self) -> &'static str {
-        "adacred-column-sum"
+        "adacred-linear-bwd"
     }
 
-    fn cpu_fwd(&self, s: &CpuStorage, l: &Layout) -> CResult<(CpuStorage, Shape)> {
-        let (_, c) = l.shape().dims2()?;
-        let v = f32_slice(s, l, "column sum")?;
-        let partials: Vec<Vec<f32>> = v
-            .par_chunks(c * ROW_CHUNK * 4)
-            .map(|chunk| {
-                let mut acc = vec![0f32; c];
-                for row in chunk.chunks(c) {
-                    for (a, &x) in acc.iter_mut().zip(row) {
-                        *a += x;
+    fn cpu_fwd(
+        &self,
+        s1: &CpuStorage,
+        l1: &Layout,
+        s2: &CpuStorage,
+        l2: &Layout,
+        s3: &CpuStorage,
+        l3: &Layout,
+    ) -> CResult<(CpuStorage, Shape)> {
+        let (rows, inp, out) = linear_dims(l1, l2)?;
+        let x = f32_slice(s1, l1, "linear bwd")?;
+        let w = f32_slice(s2, l2, "linear bwd")?;
+        let dy = f32_slice(s3, l3, "linear bwd")?;
+        if dy.len() != rows * out || inp == 0 || out == 0 {
+            bail!("linear bwd: grad {} for {rows} × {out}", dy.len())
+        }
+        let dz_owned;
+        let dz: &[f32] = match &self.pre {
+            Some(z) => {
+                dz_owned = gelu_grad(z, dy)?;
+                &dz_owned
+            }
+            None => dy,
+        };
+        let mut packed = vec![0f32; rows * inp + inp * out + out];
+        let (dx, rest) = packed.split_at_mut(rows * inp);
+        let (dw, db) = rest.split_at_mut(inp * out);
+        // dx = dz Wᵀ (W is [in, out] row-major, so Wᵀ has strides (1, out))
+        let wt = kernels::Mat {
+            data: w,
+            rows: out,
+            cols: inp,
+            rs: 1,
+            cs: out,
+        };
+        dx.par_chunks_mut(inp * GEMM_ROWS)
+            .zip(dz.par_chunks(out * GEMM_ROWS))
+            .for_each(|(dxc, dzc)| {
+                let r = dzc.len() / out;
+                kernels::gemm_into(dxc, row_major(dzc, r, out), wt, false);
+            });
+        // dW and db: partial sums over fixed blocks of rows, added in block order
+        let partials: Vec<Vec<f32>> = x
+            .par_chunks(inp * WGRAD_ROWS)
+            .zip(dz.par_chunks(out * WGRAD_ROWS))
+            .map(|(xc, dzc)| {
+                let r = xc.len() / inp;
+                let mut part = vec![0f32; inp * out + out];
+                let (pw, pb) = part.split_at_mut(inp * out);
+                let xt = kernels::Mat {
+                    data: xc,
+                    rows: inp,
+                    cols: r,
+                    rs: 1,
+                    cs: inp,
+                };
+                kernels::gemm_into(pw, xt, row_major(dzc, r, out), false);
+                for row in dzc.chunks(out) {
+                    for (a, &v) in pb.iter_mut().zip(row) {
+                        *a += v;
                     }
                 }
-                acc
+                part
             })
             .collect();
-        let mut sum = vec![0f32; c];
-        for p in &partials {
-            for (a, &x) in sum.iter_mut().zip(p) {
-                *a += x;
+        for part in &partials {
+            for (a, &v) in dw.iter_mut().chain(db.iter_mut()).zip(part) {
+                *a += v;
             }
         }
-        Ok((CpuStorage::F32(sum), Shape::from(c)))
+        let n = packed.len();
+        Ok((CpuStorage::F32(packed), Shape::from(n)))
     }
 }
 
