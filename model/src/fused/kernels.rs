@@ -293,15 +293,82 @@ pub(super) const LANES: usize = 16;
 type V = [f32; LANES];
 const ZERO: V = [0.0; LANES];
 
-/// Transposed work space of one block of batch rows.
+/// `dst[t·dh + c][l] = src[l][t·width + off + c]`: one head's `[n, dh]` slice of `lanes` rows of
+/// width `width`, transposed into lanes (padding lanes keep their zeros).
+#[inline(always)]
+fn load_head(dst: &mut [V], src: &[f32], lanes: usize, n: usize, width: usize, off: usize) {
+    let dh = dst.len() / n;
+    for l in 0..lanes {
+        let row = &src[l * n * width..(l + 1) * n * width];
+        for t in 0..n {
+            for (c, &v) in row[t * width + off..t * width + off + dh]
+                .iter()
+                .enumerate()
+            {
+                dst[t * dh + c][l] = v;
+            }
+        }
+    }
+}
+
+/// The inverse of [`load_head`]: writes lane `l` of `src` `[n·dh]` into row `l` of `dst`.
+#[inline(always)]
+fn store_head(dst: &mut [f32], src: &[V], lanes: usize, n: usize, width: usize, off: usize) {
+    let dh = src.len() / n;
+    for l in 0..lanes {
+        let row = &mut dst[l * n * width..(l + 1) * n * width];
+        for t in 0..n {
+            for (c, o) in row[t * width + off..t * width + off + dh]
+                .iter_mut()
+                .enumerate()
+            {
+                *o = src[t * dh + c][l];
+            }
+        }
+    }
+}
+
+/// s += x ⊙ y over one lane vector. Written over runtime-length slices: with the constant
+/// 16 LLVM unrolls this loop fully and then vectorizes the loop *around* it across the lanes'
+/// stride with gathers; a loop it cannot unroll stays the innermost one and becomes one vector
+/// operation.
+#[inline(always)]
+fn lane_fma(s: &mut V, x: &V, y: &V, lanes: usize) {
+    for ((o, a), b) in s[..lanes].iter_mut().zip(&x[..lanes]).zip(&y[..lanes]) {
+        *o += a * b;
+    }
+}
+
+/// Σ_c a_c ⊙ b_c over two `[dh]` lane slices.
+#[inline(always)]
+fn lane_dot(a: &[V], b: &[V]) -> V {
+    let lanes = std::hint::black_box(LANES);
+    let mut s = ZERO;
+    for (x, y) in a.iter().zip(b) {
+        lane_fma(&mut s, x, y, lanes);
+    }
+    s
+}
+
+/// y_c += a ⊙ x_c over `[dh]` lane slices.
+#[inline(always)]
+fn lane_axpy(a: &V, x: &[V], y: &mut [V]) {
+    let lanes = std::hint::black_box(LANES);
+    for (o, v) in y.iter_mut().zip(x) {
+        lane_fma(o, a, v, lanes);
+    }
+}
+
+/// Transposed work space of one block of batch rows, one head at a time.
 struct LaneBlock {
     n: usize,
-    dim: usize,
     dh: usize,
     causal: bool,
-    /// qkv `[n·3·dim]` lanes
-    x: Vec<V>,
-    /// per head: exponentials, weights (head-independent), probabilities `[n·n]`; denominators
+    /// the head's q, k, v `[n·dh]` lanes
+    q: Vec<V>,
+    k: Vec<V>,
+    v: Vec<V>,
+    /// exponentials, weights (head-independent), probabilities `[n·n]`; denominators `[n]`
     e: Vec<V>,
     w: Vec<V>,
     a: Vec<V>,
@@ -309,19 +376,11 @@ struct LaneBlock {
 }
 
 impl LaneBlock {
-    /// Loads `lanes` rows of `qkv` (`[lanes, n, 3·dim]`) and their key-keep weights; padding
-    /// lanes hold zeros (finite, never written back).
+    /// The key-keep weights of `lanes` rows (`keep` `[lanes, n]`): w[i, j] = keep[j] off the
+    /// diagonal, 1 on it, 0 above it when causal; padding lanes get weight 1 (finite, unused).
     #[inline(always)]
-    fn new(sh: &AttnShape, qkv: &[f32], keep: Option<&[f32]>, lanes: usize) -> Self {
-        let (n, dim) = (sh.n, sh.dim);
-        let width = n * 3 * dim;
-        let mut x = vec![ZERO; width];
-        for l in 0..lanes {
-            for (f, &v) in qkv[l * width..(l + 1) * width].iter().enumerate() {
-                x[f][l] = v;
-            }
-        }
-        // w[i, j] = keep[j] off the diagonal, 1 on it, 0 above it when causal
+    fn new(sh: &AttnShape, keep: Option<&[f32]>, lanes: usize) -> Self {
+        let (n, dh) = (sh.n, sh.dh());
         let mut w = vec![[1.0; LANES]; n * n];
         for i in 0..n {
             for j in 0..n {
@@ -337,10 +396,11 @@ impl LaneBlock {
         }
         LaneBlock {
             n,
-            dim,
-            dh: sh.dh(),
+            dh,
             causal: sh.causal,
-            x,
+            q: vec![ZERO; n * dh],
+            k: vec![ZERO; n * dh],
+            v: vec![ZERO; n * dh],
             e: vec![ZERO; n * n],
             w,
             a: vec![ZERO; n * n],
@@ -348,35 +408,26 @@ impl LaneBlock {
         }
     }
 
-    fn q(&self, t: usize, h: usize, c: usize) -> &V {
-        &self.x[t * 3 * self.dim + h * self.dh + c]
-    }
-    fn k(&self, t: usize, h: usize, c: usize) -> &V {
-        &self.x[t * 3 * self.dim + self.dim + h * self.dh + c]
-    }
-    fn v(&self, t: usize, h: usize, c: usize) -> &V {
-        &self.x[t * 3 * self.dim + 2 * self.dim + h * self.dh + c]
-    }
     fn jmax(&self, i: usize) -> usize {
         if self.causal { i + 1 } else { self.n }
     }
 
-    /// The policy softmax of head `h`: scores q·k/√d_h, the row max over the entries that
-    /// carry weight, exponentials clamped at 80 above it, weights, denominators (+1e-20).
+    /// Loads head `h` of `qkv` (`[lanes, n, 3·dim]`) and computes its policy softmax: scores
+    /// q·k/√d_h, the row max over the entries that carry weight, exponentials clamped at 80
+    /// above it, probabilities, denominators (+1e-20).
     #[inline(always)]
-    fn probs(&mut self, h: usize, scale: f32) {
-        let (n, dh) = (self.n, self.dh);
+    fn head(&mut self, sh: &AttnShape, qkv: &[f32], lanes: usize, h: usize) {
+        let (n, dh, dim) = (self.n, self.dh, sh.dim);
+        load_head(&mut self.q, qkv, lanes, n, 3 * dim, h * dh);
+        load_head(&mut self.k, qkv, lanes, n, 3 * dim, dim + h * dh);
+        load_head(&mut self.v, qkv, lanes, n, 3 * dim, 2 * dim + h * dh);
+        let scale = sh.scale();
         for i in 0..n {
             let jmax = self.jmax(i);
+            let qi = &self.q[i * dh..(i + 1) * dh];
             let mut m = [f32::NEG_INFINITY; LANES];
             for j in 0..jmax {
-                let mut s = ZERO;
-                for c in 0..dh {
-                    let (q, k) = (self.q(i, h, c), self.k(j, h, c));
-                    for l in 0..LANES {
-                        s[l] += q[l] * k[l];
-                    }
-                }
+                let mut s = lane_dot(qi, &self.k[j * dh..(j + 1) * dh]);
                 let w = &self.w[i * n + j];
                 for l in 0..LANES {
                     s[l] *= scale;
@@ -387,22 +438,23 @@ impl LaneBlock {
                 self.e[i * n + j] = s;
             }
             let mut den = ZERO;
-            for j in 0..jmax {
-                let (e, w) = (&mut self.e[i * n + j], &self.w[i * n + j]);
+            for (e, w) in self.e[i * n..i * n + jmax]
+                .iter_mut()
+                .zip(&self.w[i * n..i * n + jmax])
+            {
                 for l in 0..LANES {
                     e[l] = exp_f32((e[l] - m[l]).min(80.0));
                     den[l] += e[l] * w[l];
                 }
             }
-            for l in 0..LANES {
-                den[l] += 1e-20;
+            for d in den.iter_mut() {
+                *d += 1e-20;
             }
-            for j in 0..jmax {
-                let (e, w, a) = (
-                    &self.e[i * n + j],
-                    &self.w[i * n + j],
-                    &mut self.a[i * n + j],
-                );
+            for ((a, e), w) in self.a[i * n..i * n + jmax]
+                .iter_mut()
+                .zip(&self.e[i * n..i * n + jmax])
+                .zip(&self.w[i * n..i * n + jmax])
+            {
                 for l in 0..LANES {
                     a[l] = e[l] * w[l] / den[l];
                 }
@@ -423,26 +475,18 @@ pub(super) fn attention_block(
     y: &mut [f32],
 ) {
     let (n, dim, dh) = (sh.n, sh.dim, sh.dh());
-    let mut blk = LaneBlock::new(sh, qkv, keep, lanes);
-    let mut out = vec![ZERO; n * dim];
+    let mut blk = LaneBlock::new(sh, keep, lanes);
+    let mut out = vec![ZERO; n * dh];
     for h in 0..sh.heads {
-        blk.probs(h, sh.scale());
+        blk.head(sh, qkv, lanes, h);
+        out.fill(ZERO);
         for i in 0..n {
+            let oi = &mut out[i * dh..(i + 1) * dh];
             for j in 0..blk.jmax(i) {
-                let a = blk.a[i * n + j];
-                for c in 0..dh {
-                    let (v, o) = (blk.v(j, h, c), &mut out[i * dim + h * dh + c]);
-                    for l in 0..LANES {
-                        o[l] += a[l] * v[l];
-                    }
-                }
+                lane_axpy(&blk.a[i * n + j], &blk.v[j * dh..(j + 1) * dh], oi);
             }
         }
-    }
-    for l in 0..lanes {
-        for (f, o) in y[l * n * dim..(l + 1) * n * dim].iter_mut().enumerate() {
-            *o = out[f][l];
-        }
+        store_head(y, &out, lanes, n, dim, h * dh);
     }
 }
 
@@ -460,29 +504,24 @@ pub(super) fn attention_block_bwd(
     let (n, dim, dh) = (sh.n, sh.dim, sh.dh());
     let st = 3 * dim + 1;
     let scale = sh.scale();
-    let mut blk = LaneBlock::new(sh, qkv, keep, lanes);
-    let mut g = vec![ZERO; n * dim];
-    for l in 0..lanes {
-        for (f, &v) in dy[l * n * dim..(l + 1) * n * dim].iter().enumerate() {
-            g[f][l] = v;
-        }
-    }
-    let mut d = vec![ZERO; n * st];
+    let mut blk = LaneBlock::new(sh, keep, lanes);
+    let mut g = vec![ZERO; n * dh];
+    let (mut dq, mut dk, mut dv) = (vec![ZERO; n * dh], vec![ZERO; n * dh], vec![ZERO; n * dh]);
+    let mut dkeep = vec![ZERO; n];
     let mut da = vec![ZERO; n];
     for h in 0..sh.heads {
-        blk.probs(h, scale);
+        blk.head(sh, qkv, lanes, h);
+        load_head(&mut g, dy, lanes, n, dim, h * dh);
+        dq.fill(ZERO);
+        dk.fill(ZERO);
+        dv.fill(ZERO);
         for i in 0..n {
             let jmax = blk.jmax(i);
+            let gi = &g[i * dh..(i + 1) * dh];
             // dA_ij = dy_i · v_j, and the row's Σ_j dA_ij a_ij
             let mut rowdot = ZERO;
             for j in 0..jmax {
-                let mut acc = ZERO;
-                for c in 0..dh {
-                    let (gy, v) = (&g[i * dim + h * dh + c], blk.v(j, h, c));
-                    for l in 0..LANES {
-                        acc[l] += gy[l] * v[l];
-                    }
-                }
+                let acc = lane_dot(gi, &blk.v[j * dh..(j + 1) * dh]);
                 let a = &blk.a[i * n + j];
                 for l in 0..LANES {
                     rowdot[l] += acc[l] * a[l];
@@ -491,7 +530,7 @@ pub(super) fn attention_block_bwd(
             }
             let den = blk.den[i];
             for j in 0..jmax {
-                let (a, e, w) = (blk.a[i * n + j], blk.e[i * n + j], blk.w[i * n + j]);
+                let (a, e, w) = (&blk.a[i * n + j], &blk.e[i * n + j], &blk.w[i * n + j]);
                 // a = e·w/den: ∂/∂num = (dA − Σ dA·a)/den
                 let mut dnum = ZERO;
                 let mut ds = ZERO;
@@ -500,35 +539,28 @@ pub(super) fn attention_block_bwd(
                     ds[l] = dnum[l] * w[l] * e[l] * scale;
                 }
                 if j != i && keep.is_some() {
-                    let dk = &mut d[j * st + 3 * dim];
                     for l in 0..LANES {
-                        dk[l] += dnum[l] * e[l];
+                        dkeep[j][l] += dnum[l] * e[l];
                     }
                 }
-                for c in 0..dh {
-                    let f = h * dh + c;
-                    let (gy, q, k) = (g[i * dim + f], *blk.q(i, h, c), *blk.k(j, h, c));
-                    let dv = &mut d[j * st + 2 * dim + f];
-                    for l in 0..LANES {
-                        dv[l] += a[l] * gy[l];
-                    }
-                    let dq = &mut d[i * st + f];
-                    for l in 0..LANES {
-                        dq[l] += ds[l] * k[l];
-                    }
-                    let dk = &mut d[j * st + dim + f];
-                    for l in 0..LANES {
-                        dk[l] += ds[l] * q[l];
-                    }
-                }
+                lane_axpy(a, gi, &mut dv[j * dh..(j + 1) * dh]);
+                lane_axpy(
+                    &ds,
+                    &blk.k[j * dh..(j + 1) * dh],
+                    &mut dq[i * dh..(i + 1) * dh],
+                );
+                lane_axpy(
+                    &ds,
+                    &blk.q[i * dh..(i + 1) * dh],
+                    &mut dk[j * dh..(j + 1) * dh],
+                );
             }
         }
+        store_head(ob, &dq, lanes, n, st, h * dh);
+        store_head(ob, &dk, lanes, n, st, dim + h * dh);
+        store_head(ob, &dv, lanes, n, st, 2 * dim + h * dh);
     }
-    for l in 0..lanes {
-        for (f, o) in ob[l * n * st..(l + 1) * n * st].iter_mut().enumerate() {
-            *o = d[f][l];
-        }
-    }
+    store_head(ob, &dkeep, lanes, n, st, 3 * dim);
 }
 
 #[cfg(test)]
