@@ -8,6 +8,14 @@
 //! from ops with a backward pass ([`Linear`], [`LayerNorm`], [`Mlp`]), AdamW with two parameter
 //! groups and global-norm clipping ([`AdamW`]), warm-up + cosine schedule ([`lr_at`]), atomic
 //! safetensors checkpoints ([`save_tensors`]), a JSONL metrics log and a progress bar.
+//!
+//! On the CPU the hot layers run as fused custom ops with their own backward pass ([`fused`]:
+//! linear, linear + GELU, layer norm, the policy-attention core, token scaling); the composed
+//! candle ops they replace stay as the reference (and as the path on other devices), and
+//! `tests/fused.rs` checks values and every gradient against them.
+//!
+//! Unsafe code is denied crate-wide; the one exception is `fused/kernels.rs` (runtime CPU-feature
+//! dispatch and one bounds-checked gemm call).
 #![deny(unsafe_code)]
 #![warn(missing_docs)]
 

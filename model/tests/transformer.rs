@@ -248,6 +248,27 @@ fn training_is_deterministic_and_resumes_exactly_and_reloads_identically() {
 }
 
 #[test]
+fn training_is_bit_identical_across_thread_counts() {
+    // The fused CPU kernels split work into fixed blocks of rows and reduce partial sums in
+    // block order, and the remaining candle ops are elementwise, so the thread count must not
+    // change a single bit of the trained weights (AdaCred with crediting, and the DT).
+    let d = data(false, 4);
+    for kind in [ModelKind::AdaCred, ModelKind::DecisionTransformer] {
+        let cfg = run_cfg(kind, 3, 3);
+        let weights = |threads: usize| {
+            let dir = tempfile::tempdir().unwrap();
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap()
+                .install(|| train(&cfg, &d, dir.path()).unwrap());
+            std::fs::read(dir.path().join("model.safetensors")).unwrap()
+        };
+        assert_eq!(weights(1), weights(3), "{kind:?}: 1 vs 3 threads");
+    }
+}
+
+#[test]
 fn tiny_models_overfit_four_episodes() {
     // Toy actions are tanh(g0 + g1) + 0.1 ε clipped to [-1, 1]: noise floor 0.01, action
     // variance ≈ 0.4. Bound 0.05 = 5× the floor, ≈ 8× below predicting the mean.

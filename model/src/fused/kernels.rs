@@ -2,9 +2,11 @@
 //! AVX2 + FMA, baseline) with runtime dispatch by `multiversion`.
 //!
 //! Every reduction accumulates in 8 fixed lanes combined in a fixed order, and no product is
-//! contracted into an FMA (Rust never does that on its own), so each kernel computes the same
-//! IEEE operations in the same order on every feature level: results are bit-identical across
-//! machines and thread counts.
+//! contracted into an FMA (Rust never does that on its own), so each elementwise, layer-norm and
+//! attention kernel computes the same IEEE operations in the same order on every feature level:
+//! bit-identical across machines and thread counts. The exception is [`gemm_into`]: the gemm
+//! crate picks an FMA microkernel where the CPU has one (as candle's own matmul does), so matrix
+//! products agree across thread counts but not bit-for-bit across CPU generations.
 
 // `multiversion` expands to `unsafe` calls of the feature-specific clones after its runtime
 // CPU check; the only unsafe code written here is the one gemm call in `gemm_into`.

@@ -1,18 +1,22 @@
-//! Fused CPU kernels with their own backward pass, as candle custom ops: layer norm, GELU-erf
-//! and the whole multi-head attention core (QKᵀ, DynamicViT policy softmax, ·V).
+//! Fused CPU kernels with their own backward pass, as candle custom ops: the linear layer (and
+//! linear + GELU-erf), layer norm, GELU-erf, the whole multi-head attention core (QKᵀ,
+//! DynamicViT policy softmax, ·V), token scaling for pooling, and an inference-only token
+//! gather/scatter.
 //!
 //! Why: candle's CPU backend runs every elementwise op as its own pass with a fresh buffer, and
-//! its autograd builds the backward of a composed op out of many more (layer norm ≈ 10 ops
-//! forward, ≈ 25 backward; the policy softmax ≈ 15 forward over `[B, h, n, n]`; the per-head
-//! matmuls are thousands of 12 × 16 gemm calls). Each kernel here is one pass forward and one
-//! backward, parallel over rows (rayon) with partial sums reduced in a fixed order, so results
-//! do not depend on the thread count.
+//! its autograd builds the backward of a composed op out of many more, each gradient
+//! contribution costing a zero-filled buffer plus an add (layer norm ≈ 10 ops forward, ≈ 25
+//! backward; the policy softmax ≈ 15 forward over `[B, h, n, n]`; the per-head matmuls are
+//! thousands of 12 × 16 gemm calls). Each kernel here is one op forward and one backward,
+//! parallel over fixed blocks of rows (rayon) with partial sums reduced in block order, so
+//! results are bit-identical for any thread count. The inner loops live in `kernels.rs`,
+//! compiled for AVX-512 / AVX2 + FMA / baseline with runtime dispatch.
 //!
 //! The math is exactly that of the composed reference ops (`candle_nn::ops::layer_norm_slow`,
-//! `Tensor::gelu_erf`, [`crate::attention::attention_composed`]); `model/tests/fused.rs` checks
-//! values and gradients against them. The kernels serve f32 tensors on the CPU
-//! ([`fusable`]); every other device runs the composed ops (DESIGN §6: only ops that record a
-//! backward pass).
+//! `Tensor::gelu_erf` (here with a < 5e-7 erf), [`crate::attention::attention_composed`],
+//! matmul + bias, `broadcast_mul`); `model/tests/fused.rs` checks values and every input's
+//! gradient against them. The kernels serve f32 tensors on the CPU ([`fusable`]); every other
+//! device runs the composed ops (DESIGN §6: only ops that record a backward pass).
 
 use candle_core::{
     CpuStorage, CustomOp1, CustomOp2, CustomOp3, DType, Layout, Shape, Tensor, bail,
