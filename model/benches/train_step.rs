@@ -5,6 +5,7 @@
 //! (peer: `scripts/torch_reference.py`, same shapes, `torch.set_num_threads(2)`).
 
 use adacred_model::candle_core::Device;
+use adacred_model::fused::on_pool;
 use adacred_model::toy::toy_trajectories;
 use adacred_model::{
     AdamW, AdamWConfig, CREDIT_PREFIX, CreditMode, DataShape, Model, ModelConfig, losses,
@@ -55,11 +56,14 @@ fn bench(c: &mut Criterion) {
         let mut opt = AdamW::new(ps.trainable(&frozen), AdamWConfig::default()).unwrap();
         let mut rng = ChaCha8Rng::seed_from_u64(1);
         g.bench_function(name, |b| {
+            // on a rayon worker, as `train` runs the step (see `fused::on_pool`)
             b.iter(|| {
-                let out = model.forward(&batch, mode, Some(&mut rng)).unwrap();
-                let l = losses(&out, &batch, &cfg).unwrap();
-                let grads = l.total.backward().unwrap();
-                opt.step(&grads, 1e-4).unwrap();
+                on_pool(|| {
+                    let out = model.forward(&batch, mode, Some(&mut rng)).unwrap();
+                    let l = losses(&out, &batch, &cfg).unwrap();
+                    let grads = l.total.backward().unwrap();
+                    opt.step(&grads, 1e-4).unwrap();
+                })
             })
         });
     }

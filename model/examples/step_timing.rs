@@ -37,6 +37,11 @@ fn cpu_seconds() -> f64 {
 
 fn main() -> anyhow::Result<()> {
     let args = Args::parse();
+    // on a rayon worker, as `train` runs (see `fused::on_pool`)
+    adacred_model::fused::on_pool(|| run_all(args))
+}
+
+fn run_all(args: Args) -> anyhow::Result<()> {
     let data = toy_trajectories(6, 4, 8, 3, false, 20, 60, args.seed)?;
     let mut cfg = ModelConfig::default();
     cfg.credit.spatial_keep = 0.5;

@@ -54,10 +54,11 @@ impl Model {
         mode: CreditMode,
         rng: Option<&mut ChaCha8Rng>,
     ) -> Result<ForwardOut> {
-        match self {
+        // on a rayon worker, so the fused ops fork inside the pool (see `fused::on_pool`)
+        crate::fused::on_pool(|| match self {
             Model::AdaCred(m) => m.forward(batch, mode, rng),
             Model::DecisionTransformer(m) => m.forward(batch, rng),
-        }
+        })
     }
 
     /// Whether the model has crediting functions.

@@ -290,7 +290,9 @@ pub fn evaluate_run(
         action_space: run.shape.action_space,
     };
     let dev = run.params.device().clone();
-    rollout(sim_config, shape, cfg, &dev, |b| {
-        Ok(run.predict(b, true)?.pred)
+    crate::fused::on_pool(|| {
+        rollout(sim_config, shape, cfg, &dev, |b| {
+            Ok(run.predict(b, true)?.pred)
+        })
     })
 }

@@ -144,6 +144,12 @@ fn mean_keep(ts: &[candle_core::Tensor]) -> Result<f64> {
 /// the step if the loss or gradient becomes NaN/Inf (the last good checkpoint is kept);
 /// [`ModelError::Io`] on file errors.
 pub fn train(cfg: &RunConfig, data: &TrajectoryData, out_dir: &Path) -> Result<RunSummary> {
+    // the whole loop on a rayon worker: forward, backward and optimizer ops then fork inside
+    // the pool instead of handing each parallel loop over from this thread
+    crate::fused::on_pool(|| train_on_pool(cfg, data, out_dir))
+}
+
+fn train_on_pool(cfg: &RunConfig, data: &TrajectoryData, out_dir: &Path) -> Result<RunSummary> {
     cfg.check()?;
     let t0 = Instant::now();
     let device: Device = cfg.train.device.device()?;

@@ -34,6 +34,19 @@ const ROW_CHUNK: usize = 64;
 /// Elements per parallel work item of the elementwise kernels.
 const ELEM_CHUNK: usize = 16 * 1024;
 
+/// Runs `f` on a worker thread of the current rayon pool (inline if already on one).
+///
+/// A parallel loop started from a thread outside the pool is injected into it while the caller
+/// sleeps until it is done: two thread hand-offs for every fused op. Running a whole forward
+/// pass or training step on a worker makes each op's parallel loop an in-pool fork instead
+/// (at 2 threads: inference 56–62 → 38–40 ms per batch in `step_timing`).
+pub fn on_pool<R: Send>(f: impl FnOnce() -> R + Send) -> R {
+    if rayon::current_thread_index().is_some() {
+        return f();
+    }
+    rayon::join(f, || ()).0
+}
+
 /// Whether the fused kernels serve `t`: f32 on the CPU.
 pub fn fusable(t: &Tensor) -> bool {
     t.device().is_cpu() && t.dtype() == DType::F32
