@@ -313,8 +313,6 @@ impl AdaCred {
             fixed.push(re.forward(&batch.reward.reshape((bk, 1, 1))?)?);
         }
         let fixed = Tensor::cat(&fixed, 1)?; // [BK, nf, Ds]
-        let mut s_patch = patches; // [BK, n or kept, Ds]
-        let mut s_fixed = fixed;
         let t_pos = self.t_pos.narrow(0, 0, k)?;
         let mut h = match &self.state_emb {
             Some(se) => se
@@ -337,107 +335,88 @@ impl AdaCred {
         let ones_fixed = Tensor::ones((bk, nf), DType::F32, &dev)?;
         let mut policy: Option<Tensor> = None; // [BK, n] cumulative (mask modes)
         let mut kept_idx: Vec<Vec<usize>> = (0..bk).map(|_| (0..n).collect()).collect(); // drop
-        let drop = matches!(mode, CreditMode::TopK { drop: true });
-        // Masking modes keep all spatial tokens in one tensor [BK, nf + n, Ds] across layers
-        // (pruned ones masked); the drop mode removes pruned patch tokens, so it keeps the
-        // fixed and the patch tokens apart.
-        let mut s_all = if drop {
-            None
-        } else {
-            Some(Tensor::cat(&[&s_fixed, &s_patch], 1)?)
-        };
+        // All spatial tokens in one tensor [BK, nf + live patches, Ds] across layers: the masking
+        // modes keep every patch (pruned ones masked), the drop mode removes pruned patches.
+        let mut s = Tensor::cat(&[&fixed, &patches], 1)?;
         for l in 0..self.cfg.layers {
-            let flat = if let Some(s) = s_all.take() {
-                // ---- spatial crediting (masking modes) ----
-                let key_policy = match mode {
-                    CreditMode::Off | CreditMode::TopK { drop: true } => None,
-                    CreditMode::Gumbel { tau } => {
-                        let logits = credit_logits(&self.s_pred[l], &s)?.narrow(1, nf, n)?;
-                        let r = rng.as_deref_mut().ok_or_else(|| {
-                            ModelError::config("credit mode", "gumbel", "needs an RNG")
-                        })?;
-                        let m = gumbel_sigmoid(&logits, tau, true, r)?;
-                        let pol = match &policy {
-                            Some(prev) => prev.mul(&m)?,
-                            None => m,
-                        };
-                        let prob = candle_nn::ops::sigmoid(&logits)?;
-                        Some(record_spatial(
-                            &mut out,
-                            &mut policy,
-                            prob,
-                            pol,
-                            &ones_fixed,
-                        )?)
-                    }
-                    CreditMode::TopK { drop: false } => {
-                        let logits = credit_logits(&self.s_pred[l], &s)?.narrow(1, nf, n)?;
-                        let prob = candle_nn::ops::sigmoid(&logits)?.detach();
-                        let alive = policy.as_ref().map(|t| t.to_vec2::<f32>()).transpose()?;
-                        let mask = topk_mask(&prob.to_vec2::<f32>()?, alive.as_deref(), ks);
-                        let pol = rows_to_tensor(&mask, &dev)?;
-                        Some(record_spatial(
-                            &mut out,
-                            &mut policy,
-                            prob,
-                            pol,
-                            &ones_fixed,
-                        )?)
-                    }
-                };
-                // ---- spatial block; pooling with zero-filled pruned slots ----
-                let s =
-                    self.spatial[l].forward(&s, false, key_policy.as_ref(), rng.as_deref_mut())?;
-                let pooled = match &key_policy {
-                    Some(kp) => scale_tokens(&s, kp)?,
-                    None => s.clone(),
-                };
-                s_all = Some(s);
-                pooled.reshape((b, k, (nf + n) * ds))?
-            } else {
-                // ---- spatial crediting (drop mode): keep the top ⌈ρ_S·n⌉ of the live tokens
-                let logits = credit_logits(&self.s_pred[l], &s_patch)?; // [BK, c]
-                let prob_v = candle_nn::ops::sigmoid(&logits)?.to_vec2::<f32>()?;
-                let c = prob_v.first().map_or(0, Vec::len);
-                let keep_n = ks.min(c);
-                let sel = topk_mask(&prob_v, None, keep_n);
-                let mut gather = Vec::with_capacity(bk * keep_n);
-                let mut full_prob = vec![vec![0f32; n]; bk];
-                let mut full_keep = vec![vec![0f32; n]; bk];
-                for r in 0..bk {
-                    let mut new_idx = Vec::with_capacity(keep_n);
-                    for j in 0..c {
-                        full_prob[r][kept_idx[r][j]] = prob_v[r][j];
-                        if sel[r][j] > 0.5 {
-                            gather.push(j as u32);
-                            new_idx.push(kept_idx[r][j]);
-                            full_keep[r][kept_idx[r][j]] = 1.0;
+            // ---- spatial crediting (the fixed tokens' logits are computed and ignored) ----
+            let mut key_policy = None;
+            match mode {
+                CreditMode::Off => {}
+                CreditMode::Gumbel { tau } => {
+                    let logits = credit_logits(&self.s_pred[l], &s)?.narrow(1, nf, n)?;
+                    let r = rng.as_deref_mut().ok_or_else(|| {
+                        ModelError::config("credit mode", "gumbel", "needs an RNG")
+                    })?;
+                    let m = gumbel_sigmoid(&logits, tau, true, r)?;
+                    let pol = match &policy {
+                        Some(prev) => prev.mul(&m)?,
+                        None => m,
+                    };
+                    let prob = candle_nn::ops::sigmoid(&logits)?;
+                    key_policy = Some(record_spatial(
+                        &mut out,
+                        &mut policy,
+                        prob,
+                        pol,
+                        &ones_fixed,
+                    )?);
+                }
+                CreditMode::TopK { drop: false } => {
+                    let logits = credit_logits(&self.s_pred[l], &s)?.narrow(1, nf, n)?;
+                    let prob = candle_nn::ops::sigmoid(&logits)?.detach();
+                    let alive = policy.as_ref().map(|t| t.to_vec2::<f32>()).transpose()?;
+                    let mask = topk_mask(&prob.to_vec2::<f32>()?, alive.as_deref(), ks);
+                    let pol = rows_to_tensor(&mask, &dev)?;
+                    key_policy = Some(record_spatial(
+                        &mut out,
+                        &mut policy,
+                        prob,
+                        pol,
+                        &ones_fixed,
+                    )?);
+                }
+                CreditMode::TopK { drop: true } => {
+                    // keep the top ⌈ρ_S·n⌉ of the live patches; gather [fixed, kept] in one op
+                    let c = s.dim(1)? - nf;
+                    let logits = credit_logits(&self.s_pred[l], &s)?.narrow(1, nf, c)?;
+                    let prob_v = candle_nn::ops::sigmoid(&logits)?.to_vec2::<f32>()?;
+                    let keep_n = ks.min(c);
+                    let sel = topk_mask(&prob_v, None, keep_n);
+                    let mut gather = Vec::with_capacity(bk * (nf + keep_n));
+                    let mut full_prob = vec![vec![0f32; n]; bk];
+                    let mut full_keep = vec![vec![0f32; n]; bk];
+                    for r in 0..bk {
+                        gather.extend(0..nf as u32);
+                        let mut new_idx = Vec::with_capacity(keep_n);
+                        for j in 0..c {
+                            full_prob[r][kept_idx[r][j]] = prob_v[r][j];
+                            if sel[r][j] > 0.5 {
+                                gather.push((nf + j) as u32);
+                                new_idx.push(kept_idx[r][j]);
+                                full_keep[r][kept_idx[r][j]] = 1.0;
+                            }
                         }
+                        kept_idx[r] = new_idx;
                     }
-                    kept_idx[r] = new_idx;
+                    if keep_n < c {
+                        s = take_tokens(&s, gather, nf + keep_n)?;
+                    }
+                    out.spatial_prob.push(rows_to_tensor(&full_prob, &dev)?);
+                    out.spatial_keep.push(rows_to_tensor(&full_keep, &dev)?);
                 }
-                if keep_n < c {
-                    s_patch = take_tokens(&s_patch, gather, keep_n)?;
-                }
-                out.spatial_prob.push(rows_to_tensor(&full_prob, &dev)?);
-                out.spatial_keep.push(rows_to_tensor(&full_keep, &dev)?);
-                // ---- spatial block over [fixed, kept patches] ----
-                let s = Tensor::cat(&[&s_fixed, &s_patch], 1)?;
-                let s = self.spatial[l].forward(&s, false, None, rng.as_deref_mut())?;
-                s_fixed = s.narrow(1, 0, nf)?;
-                s_patch = s.narrow(1, nf, s.dim(1)? - nf)?;
-                // ---- pooling: dropped slots zero-filled at their original positions ----
-                let in_order = s_patch.dim(1)? == n
-                    && kept_idx
-                        .iter()
-                        .all(|row| row.iter().enumerate().all(|(j, &x)| j == x));
-                let full_patch = if in_order {
-                    s_patch.clone()
-                } else {
-                    scatter_rows(&s_patch, &kept_idx, n)?
-                };
-                Tensor::cat(&[&s_fixed, &full_patch], 1)?.reshape((b, k, (nf + n) * ds))?
+            }
+            // ---- spatial block; pooling with zero-filled pruned slots ----
+            s = self.spatial[l].forward(&s, false, key_policy.as_ref(), rng.as_deref_mut())?;
+            let pooled = if let Some(kp) = &key_policy {
+                scale_tokens(&s, kp)?
+            } else if s.dim(1)? < nf + n {
+                // drop mode: put the kept patches back at their original slots
+                place_tokens(&s, nf, &kept_idx, n)?
+            } else {
+                s.clone()
             };
+            let flat = pooled.reshape((b, k, (nf + n) * ds))?;
             let g = self.pool[l].forward(&flat)?.broadcast_add(&t_pos)?; // [B, K, Dt]
             // ---- temporal crediting + block ----
             let y = interleave(&g, &h)?; // [B, 2K, Dt]
@@ -507,17 +486,22 @@ impl AdaCred {
     }
 }
 
-/// Places rows' kept tokens `x` `[R, c, D]` back at their original slots `idx[r]` of a
-/// zero-filled `[R, n, D]` (values copied exactly).
-fn scatter_rows(x: &Tensor, idx: &[Vec<usize>], n: usize) -> Result<Tensor> {
+/// Rows of `[nf fixed, kept patches]` tokens `x` `[R, nf + c, D]` laid out as `[R, nf + n, D]`:
+/// the fixed tokens first, each kept patch at its original slot `idx[r]`, dropped slots zero
+/// (values copied exactly).
+fn place_tokens(x: &Tensor, nf: usize, idx: &[Vec<usize>], n: usize) -> Result<Tensor> {
     let (r, _, _) = x.dims3()?;
-    let mut src = vec![fused::NO_TOKEN; r * n];
+    let width = nf + n;
+    let mut src = vec![fused::NO_TOKEN; r * width];
     for (row, ids) in idx.iter().enumerate() {
+        for f in 0..nf {
+            src[row * width + f] = f as u32;
+        }
         for (j, &slot) in ids.iter().enumerate() {
-            src[row * n + slot] = j as u32;
+            src[row * width + nf + slot] = (nf + j) as u32;
         }
     }
-    take_tokens(x, src, n)
+    take_tokens(x, src, width)
 }
 
 /// Tokens of `x` `[R, c, D]` picked by `src` `[R·m]` ([`fused::NO_TOKEN`] = a zero token):
