@@ -28,21 +28,6 @@ pub fn causal_bias(n: usize, device: &Device) -> Result<Tensor> {
     Ok(Tensor::from_vec(v, (n, n), device)?)
 }
 
-/// The additive causal bias for tokens at original positions `pos` (`[b, n]`, u32 or f32):
-/// key j is visible to query i iff `pos[j] ≤ pos[i]`. Used when dropped tokens are removed.
-///
-/// # Errors
-/// On a tensor error.
-pub fn causal_bias_from_positions(pos: &Tensor) -> Result<Tensor> {
-    let p = pos.to_dtype(DType::F32)?;
-    let qi = p.unsqueeze(2)?; // [b, n, 1]
-    let kj = p.unsqueeze(1)?; // [b, 1, n]
-    let allowed = kj.broadcast_le(&qi)?; // [b, n, n]
-    let zeros = Tensor::zeros(allowed.shape(), DType::F32, pos.device())?;
-    let neg = (Tensor::ones(allowed.shape(), DType::F32, pos.device())? * -1e9)?;
-    Ok(allowed.where_cond(&zeros, &neg)?.unsqueeze(1)?) // [b, 1, n, n]
-}
-
 /// Softmax over the last axis of `scores` `[b, h, n, n]` with an optional additive `bias`
 /// (broadcastable to the scores) and an optional key-keep `policy` `[b, n]`
 /// (DynamicViT `softmax_with_policy`, see the module docs). Without a policy this is

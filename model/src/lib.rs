@@ -46,9 +46,7 @@ pub mod world_model;
 
 pub use adacred::{AdaCred, CreditMode, DataShape, ForwardOut};
 pub use adapter::patch_latents;
-pub use attention::{
-    Attention, Block, causal_bias, causal_bias_from_positions, softmax_with_policy,
-};
+pub use attention::{Attention, Block, attention_composed, causal_bias, softmax_with_policy};
 pub use candle_core;
 pub use candle_nn;
 pub use checkpoint::{load_tensors, save_tensors, write_atomic, write_json_atomic};
