@@ -340,9 +340,9 @@ impl AdaCred {
         let mut s = Tensor::cat(&[&fixed, &patches], 1)?;
         for l in 0..self.cfg.layers {
             // ---- spatial crediting (the fixed tokens' logits are computed and ignored) ----
-            let mut key_policy = None;
-            match mode {
-                CreditMode::Off => {}
+            // masking modes: (keep probabilities, cumulative keep mask) of this block
+            let masked = match mode {
+                CreditMode::Off | CreditMode::TopK { drop: true } => None,
                 CreditMode::Gumbel { tau } => {
                     let logits = credit_logits(&self.s_pred[l], &s)?.narrow(1, nf, n)?;
                     let r = rng.as_deref_mut().ok_or_else(|| {
@@ -353,58 +353,54 @@ impl AdaCred {
                         Some(prev) => prev.mul(&m)?,
                         None => m,
                     };
-                    let prob = candle_nn::ops::sigmoid(&logits)?;
-                    key_policy = Some(record_spatial(
-                        &mut out,
-                        &mut policy,
-                        prob,
-                        pol,
-                        &ones_fixed,
-                    )?);
+                    Some((candle_nn::ops::sigmoid(&logits)?, pol))
                 }
                 CreditMode::TopK { drop: false } => {
                     let logits = credit_logits(&self.s_pred[l], &s)?.narrow(1, nf, n)?;
                     let prob = candle_nn::ops::sigmoid(&logits)?.detach();
                     let alive = policy.as_ref().map(|t| t.to_vec2::<f32>()).transpose()?;
                     let mask = topk_mask(&prob.to_vec2::<f32>()?, alive.as_deref(), ks);
-                    let pol = rows_to_tensor(&mask, &dev)?;
-                    key_policy = Some(record_spatial(
-                        &mut out,
-                        &mut policy,
-                        prob,
-                        pol,
-                        &ones_fixed,
-                    )?);
+                    Some((prob, rows_to_tensor(&mask, &dev)?))
                 }
-                CreditMode::TopK { drop: true } => {
-                    // keep the top ⌈ρ_S·n⌉ of the live patches; gather [fixed, kept] in one op
-                    let c = s.dim(1)? - nf;
-                    let logits = credit_logits(&self.s_pred[l], &s)?.narrow(1, nf, c)?;
-                    let prob_v = candle_nn::ops::sigmoid(&logits)?.to_vec2::<f32>()?;
-                    let keep_n = ks.min(c);
-                    let sel = topk_mask(&prob_v, None, keep_n);
-                    let mut gather = Vec::with_capacity(bk * (nf + keep_n));
-                    let mut full_prob = vec![vec![0f32; n]; bk];
-                    let mut full_keep = vec![vec![0f32; n]; bk];
-                    for r in 0..bk {
-                        gather.extend(0..nf as u32);
-                        let mut new_idx = Vec::with_capacity(keep_n);
-                        for j in 0..c {
-                            full_prob[r][kept_idx[r][j]] = prob_v[r][j];
-                            if sel[r][j] > 0.5 {
-                                gather.push((nf + j) as u32);
-                                new_idx.push(kept_idx[r][j]);
-                                full_keep[r][kept_idx[r][j]] = 1.0;
-                            }
+            };
+            let key_policy = match masked {
+                Some((prob, pol)) => Some(record_spatial(
+                    &mut out,
+                    &mut policy,
+                    prob,
+                    pol,
+                    &ones_fixed,
+                )?),
+                None => None,
+            };
+            if matches!(mode, CreditMode::TopK { drop: true }) {
+                // keep the top ⌈ρ_S·n⌉ of the live patches; gather [fixed, kept] in one op
+                let c = s.dim(1)? - nf;
+                let logits = credit_logits(&self.s_pred[l], &s)?.narrow(1, nf, c)?;
+                let prob_v = candle_nn::ops::sigmoid(&logits)?.to_vec2::<f32>()?;
+                let keep_n = ks.min(c);
+                let sel = topk_mask(&prob_v, None, keep_n);
+                let mut gather = Vec::with_capacity(bk * (nf + keep_n));
+                let mut full_prob = vec![vec![0f32; n]; bk];
+                let mut full_keep = vec![vec![0f32; n]; bk];
+                for r in 0..bk {
+                    gather.extend(0..nf as u32);
+                    let mut new_idx = Vec::with_capacity(keep_n);
+                    for j in 0..c {
+                        full_prob[r][kept_idx[r][j]] = prob_v[r][j];
+                        if sel[r][j] > 0.5 {
+                            gather.push((nf + j) as u32);
+                            new_idx.push(kept_idx[r][j]);
+                            full_keep[r][kept_idx[r][j]] = 1.0;
                         }
-                        kept_idx[r] = new_idx;
                     }
-                    if keep_n < c {
-                        s = take_tokens(&s, gather, nf + keep_n)?;
-                    }
-                    out.spatial_prob.push(rows_to_tensor(&full_prob, &dev)?);
-                    out.spatial_keep.push(rows_to_tensor(&full_keep, &dev)?);
+                    kept_idx[r] = new_idx;
                 }
+                if keep_n < c {
+                    s = take_tokens(&s, gather, nf + keep_n)?;
+                }
+                out.spatial_prob.push(rows_to_tensor(&full_prob, &dev)?);
+                out.spatial_keep.push(rows_to_tensor(&full_keep, &dev)?);
             }
             // ---- spatial block; pooling with zero-filled pruned slots ----
             s = self.spatial[l].forward(&s, false, key_policy.as_ref(), rng.as_deref_mut())?;
