@@ -4,7 +4,8 @@
 //! Every reduction accumulates in 8 fixed lanes combined in a fixed order, and no product is
 //! contracted into an FMA (Rust never does that on its own), so each elementwise, layer-norm and
 //! attention kernel computes the same IEEE operations in the same order on every feature level:
-//! bit-identical across machines and thread counts. The exception is [`gemm_into`]: the gemm
+//! bit-identical across thread counts (tested) and, by construction, across feature levels (not
+//! tested: one machine runs one level). The exception is [`gemm_into`]: the gemm
 //! crate picks an FMA microkernel where the CPU has one (as candle's own matmul does), so matrix
 //! products agree across thread counts but not bit-for-bit across CPU generations.
 
