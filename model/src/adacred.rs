@@ -165,6 +165,19 @@ fn scale_tokens(x: &Tensor, m: &Tensor) -> Result<Tensor> {
     }
 }
 
+/// Key-keep weights of the interleaved temporal sequence from the g-token mask `m` `[B, K]`:
+/// `[m_1, 1, m_2, 1, …]` (the h readout tokens are never pruned).
+fn temporal_key_policy(m: &Tensor) -> Result<Tensor> {
+    let ones = Tensor::ones(m.shape(), m.dtype(), m.device())?;
+    Ok(interleave(&m.unsqueeze(2)?, &ones.unsqueeze(2)?)?.squeeze(2)?)
+}
+
+/// The outputs at the h positions (odd indices) of an interleaved `[B, 2K, D]` sequence.
+fn h_positions(y: &Tensor) -> Result<Tensor> {
+    let (b, k2, d) = y.dims3()?;
+    Ok(y.reshape((b, k2 / 2, 2, d))?.narrow(2, 1, 1)?.squeeze(2)?)
+}
+
 /// Interleaves `[B, K, D]` tensors a, b into `[B, 2K, D]` (a_1, b_1, a_2, b_2, …).
 fn interleave(a: &Tensor, b: &Tensor) -> Result<Tensor> {
     let (bs, k, d) = a.dims3()?;
@@ -416,8 +429,10 @@ impl AdaCred {
             let g = self.pool[l].forward(&flat)?.broadcast_add(&t_pos)?; // [B, K, Dt]
             // ---- temporal crediting + block ----
             let y = interleave(&g, &h)?; // [B, 2K, Dt]
-            let y_out = match mode {
-                CreditMode::Off => self.temporal[l].forward(&y, true, None, rng.as_deref_mut())?,
+            h = match mode {
+                CreditMode::Off => {
+                    h_positions(&self.temporal[l].forward(&y, true, None, rng.as_deref_mut())?)?
+                }
                 CreditMode::Gumbel { tau } => {
                     let logits = credit_logits(&self.t_pred[l], &g)?; // [B, K]
                     let r = rng.as_deref_mut().ok_or_else(|| {
@@ -426,12 +441,13 @@ impl AdaCred {
                     let m = gumbel_sigmoid(&logits, tau, true, r)?;
                     out.temporal_prob.push(candle_nn::ops::sigmoid(&logits)?);
                     out.temporal_keep.push(m.clone());
-                    let kp = interleave(
-                        &m.unsqueeze(2)?,
-                        &Tensor::ones((b, k, 1), DType::F32, &dev)?,
-                    )?
-                    .squeeze(2)?;
-                    self.temporal[l].forward(&y, true, Some(&kp), rng.as_deref_mut())?
+                    let kp = temporal_key_policy(&m)?;
+                    h_positions(&self.temporal[l].forward(
+                        &y,
+                        true,
+                        Some(&kp),
+                        rng.as_deref_mut(),
+                    )?)?
                 }
                 CreditMode::TopK { drop } => {
                     let logits = credit_logits(&self.t_pred[l], &g)?;
@@ -441,12 +457,8 @@ impl AdaCred {
                     out.temporal_prob.push(prob);
                     out.temporal_keep.push(m.clone());
                     if !drop {
-                        let kp = interleave(
-                            &m.unsqueeze(2)?,
-                            &Tensor::ones((b, k, 1), DType::F32, &dev)?,
-                        )?
-                        .squeeze(2)?;
-                        self.temporal[l].forward(&y, true, Some(&kp), None)?
+                        let kp = temporal_key_policy(&m)?;
+                        h_positions(&self.temporal[l].forward(&y, true, Some(&kp), None)?)?
                     } else {
                         // keep kt g tokens + all K h tokens, in original order
                         let len = kt + k;
@@ -468,14 +480,11 @@ impl AdaCred {
                         // kept tokens stay in their original order, so the causal mask over
                         // the compacted sequence is the plain lower triangle
                         let y_small = self.temporal[l].forward(&y_small, true, None, None)?;
-                        // scatter the h outputs back to a [B, 2K, Dt]-compatible form
-                        let h_new = take_tokens(&y_small, hpos, k)?;
-                        // rebuild only the h positions (g outputs are never read)
-                        interleave(&h_new, &h_new)?
+                        // the h outputs are the next layer's h (g outputs are never read)
+                        take_tokens(&y_small, hpos, k)?
                     }
                 }
             };
-            h = y_out.reshape((b, k, 2, dt))?.narrow(2, 1, 1)?.squeeze(2)?;
         }
         out.pred = self.head.forward(&self.ln_f.forward(&h)?)?;
         Ok(out)

@@ -132,7 +132,8 @@ impl Mlp {
         })
     }
 
-    /// Applies the MLP over the last dimension.
+    /// Applies the MLP over the last dimension (on the CPU, fc1 and GELU run as one fused op,
+    /// [`fused::linear_gelu`]).
     ///
     /// # Errors
     /// On a shape mismatch.
@@ -140,19 +141,7 @@ impl Mlp {
         if let (Some(b1), true) = (&self.fc1.b, fused::fusable(x)) {
             return self.fc2.forward(&fused::linear_gelu(x, &self.fc1.w, b1)?);
         }
-        self.fc2.forward(&gelu(&self.fc1.forward(x)?)?)
-    }
-}
-
-/// GELU-erf: the fused kernel on the CPU ([`fused::gelu_erf`]), `Tensor::gelu_erf` elsewhere.
-///
-/// # Errors
-/// On a tensor error.
-pub fn gelu(x: &Tensor) -> Result<Tensor> {
-    if fused::fusable(x) {
-        Ok(fused::gelu_erf(x)?)
-    } else {
-        Ok(x.gelu_erf()?)
+        self.fc2.forward(&self.fc1.forward(x)?.gelu_erf()?)
     }
 }
 
