@@ -2,7 +2,8 @@
 //! batch 64, K = 10, 12 spatial tokens (10 patches + action + reward), D = 64,
 //! 2 spatial + 2 temporal layers. Run with 2 threads, as the PyTorch reference:
 //! `RAYON_NUM_THREADS=2 cargo bench -p adacred-model --bench train_step`
-//! (peer: `scripts/torch_reference.py`, same shapes, `torch.set_num_threads(2)`).
+//! (peer: `scripts/torch_reference.py`, same shapes, `torch.set_num_threads(2)`), and the fused
+//! ops one at a time against the composed candle ops (`-- fused_ops`).
 
 use adacred_model::candle_core::Device;
 use adacred_model::fused::on_pool;
@@ -91,5 +92,82 @@ fn bench(c: &mut Criterion) {
     }
 }
 
-criterion_group!(benches, bench);
+/// The fused ops one at a time at the spatial-block shapes of the step above (B·K = 640 steps ×
+/// 12 tokens, D = 64, 4 heads, MLP 256), next to the composed candle ops they replace.
+fn bench_ops(c: &mut Criterion) {
+    use adacred_model::attention::attention_composed;
+    use adacred_model::candle_core::{DType, Tensor, Var};
+    use adacred_model::fused;
+    let dev = Device::Cpu;
+    let randn = |shape: &[usize]| Tensor::randn(0f32, 1.0, shape, &dev).unwrap();
+    let x = randn(&[640, 12, 64]);
+    let qkv = Var::from_tensor(&randn(&[640, 12, 192])).unwrap();
+    let keep = Tensor::ones((640, 12), DType::F32, &dev).unwrap();
+    let w1 = (randn(&[64, 256]) * 0.05).unwrap();
+    let b1 = Tensor::zeros(256, DType::F32, &dev).unwrap();
+    let g = Tensor::ones(64, DType::F32, &dev).unwrap();
+    let b = Tensor::zeros(64, DType::F32, &dev).unwrap();
+    let h = randn(&[640, 12, 256]);
+    let mut grp = c.benchmark_group("fused_ops_spatial");
+    grp.sample_size(20);
+    grp.bench_function("attention_fused", |bn| {
+        bn.iter(|| on_pool(|| fused::attention(&qkv, 4, false, Some(&keep)).unwrap()))
+    });
+    grp.bench_function("attention_composed", |bn| {
+        bn.iter(|| on_pool(|| attention_composed(&qkv, 4, false, Some(&keep)).unwrap()))
+    });
+    grp.bench_function("attention_fused_fwd_bwd", |bn| {
+        bn.iter(|| {
+            on_pool(|| {
+                let y = fused::attention(&qkv, 4, false, Some(&keep)).unwrap();
+                y.sum_all().unwrap().backward().unwrap()
+            })
+        })
+    });
+    grp.bench_function("attention_composed_fwd_bwd", |bn| {
+        bn.iter(|| {
+            on_pool(|| {
+                let y = attention_composed(&qkv, 4, false, Some(&keep)).unwrap();
+                y.sum_all().unwrap().backward().unwrap()
+            })
+        })
+    });
+    grp.bench_function("linear_gelu_fused", |bn| {
+        bn.iter(|| on_pool(|| fused::linear_gelu(&x, &w1, &b1).unwrap()))
+    });
+    grp.bench_function("gelu_fused", |bn| {
+        bn.iter(|| on_pool(|| fused::gelu_erf(&h).unwrap()))
+    });
+    grp.bench_function("gelu_composed", |bn| {
+        bn.iter(|| on_pool(|| h.gelu_erf().unwrap()))
+    });
+    let xv = Var::from_tensor(&x).unwrap();
+    grp.bench_function("layer_norm_fused_fwd_bwd", |bn| {
+        bn.iter(|| {
+            on_pool(|| {
+                let y = fused::layer_norm(&xv, &g, &b, 1e-5).unwrap();
+                y.sum_all().unwrap().backward().unwrap()
+            })
+        })
+    });
+    grp.bench_function("layer_norm_composed_fwd_bwd", |bn| {
+        bn.iter(|| {
+            on_pool(|| {
+                let y = adacred_model::candle_nn::ops::layer_norm_slow(&xv, &g, &b, 1e-5).unwrap();
+                y.sum_all().unwrap().backward().unwrap()
+            })
+        })
+    });
+    grp.bench_function("layer_norm_fused", |bn| {
+        bn.iter(|| on_pool(|| fused::layer_norm(&x, &g, &b, 1e-5).unwrap()))
+    });
+    grp.bench_function("layer_norm_composed", |bn| {
+        bn.iter(|| {
+            on_pool(|| adacred_model::candle_nn::ops::layer_norm_slow(&x, &g, &b, 1e-5).unwrap())
+        })
+    });
+    grp.finish();
+}
+
+criterion_group!(benches, bench, bench_ops);
 criterion_main!(benches);
