@@ -135,6 +135,31 @@ fn bench_ops(c: &mut Criterion) {
     grp.bench_function("linear_gelu_fused", |bn| {
         bn.iter(|| on_pool(|| fused::linear_gelu(&x, &w1, &b1).unwrap()))
     });
+    // x·W + b with its backward (dx, dW, db): the AVX-512 tile gemm where the CPU has it
+    // against candle's matmul (the gemm crate's AVX2 kernel)
+    let w1v = Var::from_tensor(&w1).unwrap();
+    let b1v = Var::from_tensor(&b1).unwrap();
+    let xg = Var::from_tensor(&x).unwrap();
+    grp.bench_function("linear_fused_fwd_bwd", |bn| {
+        bn.iter(|| {
+            on_pool(|| {
+                let y = fused::linear(&xg, &w1v, &b1v).unwrap();
+                y.sum_all().unwrap().backward().unwrap()
+            })
+        })
+    });
+    grp.bench_function("linear_composed_fwd_bwd", |bn| {
+        bn.iter(|| {
+            on_pool(|| {
+                let y = xg
+                    .broadcast_matmul(&w1v)
+                    .unwrap()
+                    .broadcast_add(&b1v)
+                    .unwrap();
+                y.sum_all().unwrap().backward().unwrap()
+            })
+        })
+    });
     grp.bench_function("gelu_fused", |bn| {
         bn.iter(|| on_pool(|| fused::gelu_erf(&h).unwrap()))
     });

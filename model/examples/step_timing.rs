@@ -24,6 +24,9 @@ struct Args {
     /// Also split the stage-2 step into forward + losses, backward and optimizer (wall).
     #[arg(long)]
     breakdown: bool,
+    /// Time only the cases whose name contains this (e.g. `stage2`, `inference`), for perf.
+    #[arg(long)]
+    only: Option<String>,
 }
 
 /// utime + stime of this process in seconds (clock ticks of 10 ms).
@@ -87,6 +90,9 @@ fn run_all(args: Args) -> anyhow::Result<()> {
         "inference_keep100",
         "inference_keep50_drop",
     ] {
+        if args.only.as_deref().is_some_and(|o| !case.contains(o)) {
+            continue;
+        }
         let mut run = || -> anyhow::Result<()> {
             match case {
                 "inference_keep100" => {

@@ -8,5 +8,49 @@
 //! (`--no-default-features`) to get the system allocator back, for example to link a
 //! different global allocator.
 
+use std::sync::Once;
+
 #[global_allocator]
 static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
+/// `mi_option_purge_delay` in mimalloc's `mi_option_e` (`include/mimalloc.h`, both v2 and v3;
+/// `libmimalloc-sys` does not name it).
+const MI_OPTION_PURGE_DELAY: libmimalloc_sys::mi_option_t = 15;
+
+/// Tells mimalloc to keep freed pages instead of purging them back to the OS (sets the
+/// default of its purge delay to −1 = never; `MIMALLOC_PURGE_DELAY` in the environment still
+/// wins). Called once by [`crate::fused::on_pool`], the entry of every forward pass, training
+/// run and rollout.
+///
+/// Why: by default mimalloc v3 returns pages idle for 1 s, and a training step's buffers
+/// (≈ 2 MB each, transparent huge pages) come back page-faulted and kernel-zeroed: 27.9 k page
+/// faults and 11% of the CPU time of `step_timing --iters 20` at 2 threads, 351 faults without
+/// purging. Peak RSS is unchanged (the pages are the ones the peak step needs anyway).
+pub(crate) fn keep_freed_pages() {
+    static ONCE: Once = Once::new();
+    ONCE.call_once(|| {
+        #[allow(unsafe_code)]
+        // SAFETY: `mi_option_set_default` only stores an integer option value; any option
+        // index and value are accepted by mimalloc.
+        unsafe {
+            libmimalloc_sys::mi_option_set_default(MI_OPTION_PURGE_DELAY, -1)
+        }
+    });
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn purge_delay_is_never_after_keep_freed_pages() {
+        keep_freed_pages();
+        #[allow(unsafe_code)]
+        // SAFETY: reading an option value has no preconditions.
+        let v = unsafe { libmimalloc_sys::mi_option_get(MI_OPTION_PURGE_DELAY) };
+        // Unless the environment overrides it, the option reads back as never (−1).
+        if std::env::var_os("MIMALLOC_PURGE_DELAY").is_none() {
+            assert_eq!(v, -1);
+        }
+    }
+}

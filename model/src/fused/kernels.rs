@@ -155,6 +155,20 @@ pub(super) fn gemm_into(dst: &mut [f32], lhs: Mat<'_>, rhs: Mat<'_>, acc: bool) 
         }
         return;
     }
+    #[cfg(target_arch = "x86_64")]
+    if avx512::available() {
+        // SAFETY: the CPU has AVX-512F (checked at run time just above); the shapes and views
+        // are checked by the assert above.
+        unsafe { avx512::gemm(dst, lhs, rhs, acc) };
+        return;
+    }
+    gemm_crate(dst, lhs, rhs, acc);
+}
+
+/// [`gemm_into`] by the gemm crate (shapes checked by the caller).
+fn gemm_crate(dst: &mut [f32], lhs: Mat<'_>, rhs: Mat<'_>, acc: bool) {
+    let (m, k, n) = (lhs.rows, lhs.cols, rhs.cols);
+    assert!(rhs.rows == k && dst.len() == m * n && lhs.covers() && rhs.covers());
     // SAFETY: every index the kernel reads, (i·rs + j·cs) for i < rows, j < cols, lies inside
     // the slice (checked by `covers`), and it writes exactly the m·n contiguous entries of `dst`
     // (checked length), which is borrowed mutably, so nothing aliases it.
@@ -180,6 +194,179 @@ pub(super) fn gemm_into(dst: &mut [f32], lhs: Mat<'_>, rhs: Mat<'_>, acc: bool) 
             false,
             gemm::Parallelism::None,
         );
+    }
+}
+
+/// AVX-512 register-tile gemm (x86_64 only; [`gemm_into`] uses it when the CPU has AVX-512F).
+///
+/// Why not the gemm crate here: on stable Rust its f32 microkernel is AVX2 (8 lanes), which
+/// caps it at half the FMA throughput of an AVX-512 core; at our shapes (k, n ≤ 256, blocks of
+/// 1024 rows) 8 × 32 register tiles run the linear layers' three products ≈ 1.6× faster
+/// (criterion `fused_ops_spatial/linear_*`, docs/BENCHMARKS.md).
+#[cfg(target_arch = "x86_64")]
+mod avx512 {
+    use super::Mat;
+    use std::arch::x86_64::*;
+
+    /// Rows of a tile: 8 × 2 accumulators are 16 of the 32 zmm registers.
+    const MR: usize = 8;
+    /// Columns of a tile: two zmm registers of 16 f32.
+    const NR: usize = 32;
+    /// Inner indices per block: a 256 × 32 panel of B is 32 KiB, inside L1.
+    const KC: usize = 256;
+
+    /// Whether the CPU runs this kernel (cached by the standard library's detection).
+    pub(super) fn available() -> bool {
+        std::arch::is_x86_feature_detected!("avx512f")
+    }
+
+    /// Lane masks of the two column vectors of a tile `width` ≤ 32 columns wide.
+    fn masks(width: usize) -> [u16; 2] {
+        let m = |w: usize| if w >= 16 { u16::MAX } else { (1u16 << w) - 1 };
+        [m(width), m(width.saturating_sub(16))]
+    }
+
+    /// One R × (16·W) tile of C `=`/`+=` A·B: the accumulators stay in registers for the whole
+    /// k loop, A's entries are broadcast from where they lie, B is a packed panel (row stride
+    /// 32, zero-padded). Each entry sums its k products in order p = 0, 1, … with FMA, so the
+    /// result depends neither on the tiling nor on the thread count.
+    ///
+    /// # Safety
+    /// AVX-512F; `a + i·ars + p·acs` readable for i < R, p < k; `panel` holds k·32 floats;
+    /// `c + i·ldc + lane` writable for i < R and the lanes set in `mask`.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    unsafe fn tile<const R: usize, const W: usize>(
+        a: *const f32,
+        ars: usize,
+        acs: usize,
+        panel: *const f32,
+        k: usize,
+        c: *mut f32,
+        ldc: usize,
+        mask: [u16; 2],
+        acc: bool,
+    ) {
+        unsafe {
+            let mut t = [[_mm512_setzero_ps(); W]; R];
+            let mut rows = [a; R];
+            for (i, r) in rows.iter_mut().enumerate() {
+                *r = a.add(i * ars);
+            }
+            for p in 0..k {
+                let mut bv = [_mm512_setzero_ps(); W];
+                for (w, v) in bv.iter_mut().enumerate() {
+                    *v = _mm512_loadu_ps(panel.add(p * NR + 16 * w));
+                }
+                for i in 0..R {
+                    let av = _mm512_set1_ps(*rows[i].add(p * acs));
+                    for w in 0..W {
+                        t[i][w] = _mm512_fmadd_ps(av, bv[w], t[i][w]);
+                    }
+                }
+            }
+            for i in 0..R {
+                for w in 0..W {
+                    let out = c.add(i * ldc + 16 * w);
+                    let v = if acc {
+                        _mm512_add_ps(_mm512_maskz_loadu_ps(mask[w], out), t[i][w])
+                    } else {
+                        t[i][w]
+                    };
+                    _mm512_mask_storeu_ps(out, mask[w], v);
+                }
+            }
+        }
+    }
+
+    /// Dispatches a tile of `rows` ≤ 8 rows (a const generic per row count).
+    ///
+    /// # Safety
+    /// As [`tile`], for R = `rows`.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    unsafe fn tile_rows<const W: usize>(
+        rows: usize,
+        a: *const f32,
+        ars: usize,
+        acs: usize,
+        panel: *const f32,
+        k: usize,
+        c: *mut f32,
+        ldc: usize,
+        mask: [u16; 2],
+        acc: bool,
+    ) {
+        unsafe {
+            match rows {
+                8 => tile::<8, W>(a, ars, acs, panel, k, c, ldc, mask, acc),
+                7 => tile::<7, W>(a, ars, acs, panel, k, c, ldc, mask, acc),
+                6 => tile::<6, W>(a, ars, acs, panel, k, c, ldc, mask, acc),
+                5 => tile::<5, W>(a, ars, acs, panel, k, c, ldc, mask, acc),
+                4 => tile::<4, W>(a, ars, acs, panel, k, c, ldc, mask, acc),
+                3 => tile::<3, W>(a, ars, acs, panel, k, c, ldc, mask, acc),
+                2 => tile::<2, W>(a, ars, acs, panel, k, c, ldc, mask, acc),
+                _ => tile::<1, W>(a, ars, acs, panel, k, c, ldc, mask, acc),
+            }
+        }
+    }
+
+    /// C (`dst`, row-major m × n) `=`/`+=` A·B: for each block of ≤ 256 inner indices and
+    /// each panel of 32 columns of B (copied contiguous and zero-padded: ≤ 32 KiB, it stays in
+    /// L1, and strided or transposed B and 1 KiB row strides cost nothing in the loop), 8-row
+    /// tiles down A; the last columns by lane masks. Inner blocks after the first accumulate
+    /// into C (a fixed order, so still independent of the thread count).
+    ///
+    /// # Safety
+    /// The CPU has AVX-512F; `dst.len() == m·n`, `lhs`/`rhs` cover their views and chain (the
+    /// checks of [`super::gemm_into`]).
+    #[target_feature(enable = "avx512f")]
+    pub(super) unsafe fn gemm(dst: &mut [f32], lhs: Mat<'_>, rhs: Mat<'_>, acc: bool) {
+        let (m, k, n) = (lhs.rows, lhs.cols, rhs.cols);
+        let mut panel = vec![0f32; k.min(KC) * NR];
+        let mut p0 = 0;
+        while p0 < k {
+            let kc = (k - p0).min(KC);
+            let acc = acc || p0 > 0;
+            let mut j0 = 0;
+            while j0 < n {
+                let width = (n - j0).min(NR);
+                for (p, row) in panel.chunks_exact_mut(NR).take(kc).enumerate() {
+                    let (used, pad) = row.split_at_mut(width);
+                    let start = (p0 + p) * rhs.rs + j0 * rhs.cs;
+                    if rhs.cs == 1 {
+                        used.copy_from_slice(&rhs.data[start..start + width]);
+                    } else {
+                        for (j, v) in used.iter_mut().enumerate() {
+                            *v = rhs.data[start + j * rhs.cs];
+                        }
+                    }
+                    pad.fill(0.0);
+                }
+                let mask = masks(width);
+                let mut i0 = 0;
+                while i0 < m {
+                    let rows = (m - i0).min(MR);
+                    // SAFETY: rows i0..i0+rows < m and inner indices p0..p0+kc ≤ k lie in `lhs`
+                    // (it covers its view); the panel holds ≥ kc·32 floats; the written lanes
+                    // j0..j0+width ≤ n of rows < m lie in `dst` (length m·n).
+                    unsafe {
+                        let a = lhs.data.as_ptr().add(i0 * lhs.rs + p0 * lhs.cs);
+                        let c = dst.as_mut_ptr().add(i0 * n + j0);
+                        let b = panel.as_ptr();
+                        let (rs, cs) = (lhs.rs, lhs.cs);
+                        if width > 16 {
+                            tile_rows::<2>(rows, a, rs, cs, b, kc, c, n, mask, acc);
+                        } else {
+                            tile_rows::<1>(rows, a, rs, cs, b, kc, c, n, mask, acc);
+                        }
+                    }
+                    i0 += rows;
+                }
+                j0 += NR;
+            }
+            p0 += kc;
+        }
     }
 }
 
@@ -569,6 +756,86 @@ pub(super) fn attention_block_bwd(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn lcg(seed: u64, n: usize) -> Vec<f32> {
+        let mut x = seed;
+        (0..n)
+            .map(|_| {
+                x = x
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                ((x >> 40) as f32 / (1u64 << 24) as f32) - 0.5
+            })
+            .collect()
+    }
+
+    #[test]
+    fn gemm_into_matches_the_gemm_crate_on_every_tile_edge() {
+        // m, k, n straddle the 8-row and 16/32-column tiles; A plain and transposed, B plain
+        // and transposed (the three products of the linear op), with and without accumulation
+        for &(m, k, n) in &[
+            (8, 64, 32),
+            (13, 7, 50),
+            (1, 3, 16),
+            (1030, 64, 192),
+            (9, 1, 17),
+        ] {
+            for &(ta, tb, acc) in &[
+                (false, false, true),
+                (false, true, false),
+                (true, false, false),
+            ] {
+                let a = lcg(1 + m as u64, m * k);
+                let b = lcg(7 + n as u64, k * n);
+                let lhs = if ta {
+                    Mat {
+                        data: &a,
+                        rows: m,
+                        cols: k,
+                        rs: 1,
+                        cs: m,
+                    }
+                } else {
+                    Mat {
+                        data: &a,
+                        rows: m,
+                        cols: k,
+                        rs: k,
+                        cs: 1,
+                    }
+                };
+                let rhs = if tb {
+                    Mat {
+                        data: &b,
+                        rows: k,
+                        cols: n,
+                        rs: 1,
+                        cs: k,
+                    }
+                } else {
+                    Mat {
+                        data: &b,
+                        rows: k,
+                        cols: n,
+                        rs: n,
+                        cs: 1,
+                    }
+                };
+                let init = lcg(99, m * n);
+                let (mut ours, mut reference) = (init.clone(), init);
+                gemm_into(&mut ours, lhs, rhs, acc);
+                gemm_crate(&mut reference, lhs, rhs, acc);
+                // both sum k products of |·| ≤ 0.25 in f32 (different orders): ≤ k·2⁻²⁴ relative
+                // to Σ|a||b| ≤ k/4, so 1e-5 absolute covers k ≤ 64 with margin
+                let worst = ours
+                    .iter()
+                    .zip(&reference)
+                    .map(|(x, y)| (x - y).abs())
+                    .fold(0f32, f32::max);
+                assert!(worst < 1e-5, "m {m} k {k} n {n} ta {ta} tb {tb}: {worst}");
+            }
+        }
+    }
 
     #[test]
     fn exp_matches_std_to_a_few_ulp() {

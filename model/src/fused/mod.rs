@@ -40,7 +40,12 @@ const ELEM_CHUNK: usize = 16 * 1024;
 /// sleeps until it is done: two thread hand-offs for every fused op. Running a whole forward
 /// pass or training step on a worker makes each op's parallel loop an in-pool fork instead
 /// (at 2 threads: inference 56–62 → 38–40 ms per batch in `step_timing`).
+///
+/// With the default `mimalloc` feature it also tells the allocator, once, to keep freed pages
+/// (see `alloc.rs`): otherwise every step's buffers come back page-faulted and kernel-zeroed.
 pub fn on_pool<R: Send>(f: impl FnOnce() -> R + Send) -> R {
+    #[cfg(feature = "mimalloc")]
+    crate::alloc::keep_freed_pages();
     if rayon::current_thread_index().is_some() {
         return f();
     }
