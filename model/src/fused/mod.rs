@@ -334,13 +334,14 @@ impl CustomOp3 for LinearOp {
         }
         // y = b + x W, one gemm per block of rows (rows are independent: parallel, and the
         // result does not depend on the thread count)
-        let mut y = vec![0f32; rows * out];
+        // the bias rows are the output's first write (no zero fill by the allocator)
+        let mut y = Vec::with_capacity(rows * out);
+        for _ in 0..rows {
+            y.extend_from_slice(b);
+        }
         y.par_chunks_mut(out * GEMM_ROWS)
             .zip(x.par_chunks(inp * GEMM_ROWS))
             .for_each(|(yc, xc)| {
-                for row in yc.chunks_mut(out) {
-                    row.copy_from_slice(b);
-                }
                 let r = xc.len() / inp;
                 kernels::gemm_into(yc, row_major(xc, r, inp), row_major(w, inp, out), true);
             });
