@@ -152,6 +152,58 @@ struct LayerNormBwd {
     eps: f32,
 }
 
+/// Layer norm of rows of width `g.len()`, in parallel.
+fn layer_norm_fwd(x: &[f32], g: &[f32], b: &[f32], eps: f32) -> CResult<Vec<f32>> {
+    let d = g.len();
+    if d == 0 || b.len() != d || x.len() % d != 0 {
+        bail!(
+            "layer norm: gain {d}, offset {}, input {}",
+            b.len(),
+            x.len()
+        )
+    }
+    let mut y = vec![0f32; x.len()];
+    y.par_chunks_mut(d * ROW_CHUNK)
+        .zip(x.par_chunks(d * ROW_CHUNK))
+        .for_each(|(yc, xc)| kernels::layer_norm_rows(xc, g, b, eps, yc));
+    Ok(y)
+}
+
+/// Layer-norm backward: `[dx (rows·d), dg (d), db (d)]`, the parameter sums over fixed row
+/// blocks added in block order.
+fn layer_norm_bwd(x: &[f32], g: &[f32], dy: &[f32], eps: f32) -> CResult<Vec<f32>> {
+    let d = g.len();
+    if d == 0 || x.len() % d != 0 || dy.len() != x.len() {
+        bail!(
+            "layer norm bwd: gain {d}, input {}, grad {}",
+            x.len(),
+            dy.len()
+        )
+    }
+    let rows = x.len() / d;
+    let mut out = vec![0f32; (rows + 2) * d];
+    let (dx, tail) = out.split_at_mut(rows * d);
+    // per chunk: dx rows, and partial (dg, db)
+    let partials: Vec<Vec<f32>> = dx
+        .par_chunks_mut(d * ROW_CHUNK)
+        .zip(
+            x.par_chunks(d * ROW_CHUNK)
+                .zip(dy.par_chunks(d * ROW_CHUNK)),
+        )
+        .map(|(dxc, (xc, gc))| {
+            let mut part = vec![0f32; 2 * d];
+            kernels::layer_norm_bwd_rows(xc, gc, g, eps, dxc, &mut part);
+            part
+        })
+        .collect();
+    for part in &partials {
+        for (t, p) in tail.iter_mut().zip(part) {
+            *t += p;
+        }
+    }
+    Ok(out)
+}
+
 impl CustomOp3 for LayerNormOp {
     fn name(&self) -> &'static str {
         "adacred-layer-norm"
@@ -169,19 +221,7 @@ impl CustomOp3 for LayerNormOp {
         let x = f32_slice(s1, l1, "layer norm")?;
         let g = f32_slice(s2, l2, "layer norm")?;
         let b = f32_slice(s3, l3, "layer norm")?;
-        let d = g.len();
-        if d == 0 || b.len() != d || x.len() % d != 0 {
-            bail!(
-                "layer norm: gain {d}, offset {}, input {}",
-                b.len(),
-                x.len()
-            )
-        }
-        let eps = self.eps;
-        let mut y = vec![0f32; x.len()];
-        y.par_chunks_mut(d * ROW_CHUNK)
-            .zip(x.par_chunks(d * ROW_CHUNK))
-            .for_each(|(yc, xc)| kernels::layer_norm_rows(xc, g, b, eps, yc));
+        let y = layer_norm_fwd(x, g, b, self.eps)?;
         Ok((CpuStorage::F32(y), l1.shape().clone()))
     }
 
@@ -224,36 +264,9 @@ impl CustomOp3 for LayerNormBwd {
         let x = f32_slice(s1, l1, "layer norm bwd")?;
         let g = f32_slice(s2, l2, "layer norm bwd")?;
         let dy = f32_slice(s3, l3, "layer norm bwd")?;
+        let out = layer_norm_bwd(x, g, dy, self.eps)?;
         let d = g.len();
-        if d == 0 || x.len() % d != 0 || dy.len() != x.len() {
-            bail!(
-                "layer norm bwd: gain {d}, input {}, grad {}",
-                x.len(),
-                dy.len()
-            )
-        }
         let rows = x.len() / d;
-        let eps = self.eps;
-        let mut out = vec![0f32; (rows + 2) * d];
-        let (dx, tail) = out.split_at_mut(rows * d);
-        // per chunk: dx rows, and partial (dg, db)
-        let partials: Vec<Vec<f32>> = dx
-            .par_chunks_mut(d * ROW_CHUNK)
-            .zip(
-                x.par_chunks(d * ROW_CHUNK)
-                    .zip(dy.par_chunks(d * ROW_CHUNK)),
-            )
-            .map(|(dxc, (xc, gc))| {
-                let mut part = vec![0f32; 2 * d];
-                kernels::layer_norm_bwd_rows(xc, gc, g, eps, dxc, &mut part);
-                part
-            })
-            .collect();
-        for part in &partials {
-            for (t, p) in tail.iter_mut().zip(part) {
-                *t += p;
-            }
-        }
         Ok((CpuStorage::F32(out), Shape::from((rows + 2, d))))
     }
 }
@@ -307,6 +320,126 @@ fn row_major(data: &[f32], rows: usize, cols: usize) -> kernels::Mat<'_> {
     }
 }
 
+/// `x W + b` (+ `residual`) for row-major `x` `[rows, inp]`, `w` `[inp, out]`: one gemm per
+/// fixed block of rows, into rows that start as `b` (+ the residual row), so the allocator's
+/// zero fill is never needed.
+fn linear_fwd(
+    x: &[f32],
+    w: &[f32],
+    b: &[f32],
+    inp: usize,
+    out: usize,
+    residual: Option<&[f32]>,
+) -> CResult<Vec<f32>> {
+    if b.len() != out || inp == 0 || out == 0 || w.len() != inp * out || x.len() % inp != 0 {
+        bail!(
+            "linear: bias {}, weight {} for {inp} → {out}, input {}",
+            b.len(),
+            w.len(),
+            x.len()
+        )
+    }
+    let rows = x.len() / inp;
+    let mut y = Vec::with_capacity(rows * out);
+    match residual {
+        Some(r) if r.len() == rows * out => {
+            for rr in r.chunks_exact(out) {
+                y.extend(rr.iter().zip(b).map(|(a, c)| a + c));
+            }
+        }
+        Some(r) => bail!("linear: residual {} for {rows} × {out}", r.len()),
+        None => {
+            for _ in 0..rows {
+                y.extend_from_slice(b);
+            }
+        }
+    }
+    y.par_chunks_mut(out * GEMM_ROWS)
+        .zip(x.par_chunks(inp * GEMM_ROWS))
+        .for_each(|(yc, xc)| {
+            let r = xc.len() / inp;
+            kernels::gemm_into(yc, row_major(xc, r, inp), row_major(w, inp, out), true);
+        });
+    Ok(y)
+}
+
+/// Linear backward for `dz` `[rows, out]` with row stride `ldz` ≥ `out` (a column block of a
+/// wider gradient): `[dx (rows·inp), dW (inp·out), db (out)]`, dW and db as partial sums over
+/// fixed blocks of rows added in block order.
+fn linear_bwd(
+    x: &[f32],
+    w: &[f32],
+    dz: &[f32],
+    ldz: usize,
+    inp: usize,
+    out: usize,
+) -> CResult<Vec<f32>> {
+    let rows = x.len() / inp.max(1);
+    if inp == 0 || out == 0 || ldz < out || w.len() != inp * out || dz.len() != rows * ldz {
+        bail!(
+            "linear bwd: grad {} (stride {ldz}) for {rows} × {out}, weight {}",
+            dz.len(),
+            w.len()
+        )
+    }
+    let mut packed = vec![0f32; rows * inp + inp * out + out];
+    let (dx, rest) = packed.split_at_mut(rows * inp);
+    let (dw, db) = rest.split_at_mut(inp * out);
+    fn dz_rows(data: &[f32], r: usize, out: usize, ldz: usize) -> kernels::Mat<'_> {
+        kernels::Mat {
+            data,
+            rows: r,
+            cols: out,
+            rs: ldz,
+            cs: 1,
+        }
+    }
+    // dx = dz Wᵀ (W is [in, out] row-major, so Wᵀ has strides (1, out))
+    let wt = kernels::Mat {
+        data: w,
+        rows: out,
+        cols: inp,
+        rs: 1,
+        cs: out,
+    };
+    dx.par_chunks_mut(inp * GEMM_ROWS)
+        .zip(dz.par_chunks(ldz * GEMM_ROWS))
+        .for_each(|(dxc, dzc)| {
+            let r = dzc.len() / ldz;
+            kernels::gemm_into(dxc, dz_rows(dzc, r, out, ldz), wt, false);
+        });
+    // dW and db: partial sums over fixed blocks of rows, added in block order
+    let partials: Vec<Vec<f32>> = x
+        .par_chunks(inp * WGRAD_ROWS)
+        .zip(dz.par_chunks(ldz * WGRAD_ROWS))
+        .map(|(xc, dzc)| {
+            let r = xc.len() / inp;
+            let mut part = vec![0f32; inp * out + out];
+            let (pw, pb) = part.split_at_mut(inp * out);
+            let xt = kernels::Mat {
+                data: xc,
+                rows: inp,
+                cols: r,
+                rs: 1,
+                cs: inp,
+            };
+            kernels::gemm_into(pw, xt, dz_rows(dzc, r, out, ldz), false);
+            for row in dzc.chunks(ldz) {
+                for (a, &v) in pb.iter_mut().zip(&row[..out]) {
+                    *a += v;
+                }
+            }
+            part
+        })
+        .collect();
+    for part in &partials {
+        for (a, &v) in dw.iter_mut().chain(db.iter_mut()).zip(part) {
+            *a += v;
+        }
+    }
+    Ok(packed)
+}
+
 impl CustomOp3 for LinearOp {
     fn name(&self) -> &'static str {
         if self.gelu {
@@ -325,26 +458,11 @@ impl CustomOp3 for LinearOp {
         s3: &CpuStorage,
         l3: &Layout,
     ) -> CResult<(CpuStorage, Shape)> {
-        let (rows, inp, out) = linear_dims(l1, l2)?;
+        let (_, inp, out) = linear_dims(l1, l2)?;
         let x = f32_slice(s1, l1, "linear")?;
         let w = f32_slice(s2, l2, "linear weight")?;
         let b = f32_slice(s3, l3, "linear bias")?;
-        if b.len() != out || inp == 0 || out == 0 {
-            bail!("linear: bias {} for {out} outputs, {inp} inputs", b.len())
-        }
-        // y = b + x W, one gemm per block of rows (rows are independent: parallel, and the
-        // result does not depend on the thread count)
-        // the bias rows are the output's first write (no zero fill by the allocator)
-        let mut y = Vec::with_capacity(rows * out);
-        for _ in 0..rows {
-            y.extend_from_slice(b);
-        }
-        y.par_chunks_mut(out * GEMM_ROWS)
-            .zip(x.par_chunks(inp * GEMM_ROWS))
-            .for_each(|(yc, xc)| {
-                let r = xc.len() / inp;
-                kernels::gemm_into(yc, row_major(xc, r, inp), row_major(w, inp, out), true);
-            });
+        let mut y = linear_fwd(x, w, b, inp, out, None)?;
         if self.gelu {
             let h = gelu_all(&y);
             if let Ok(mut pre) = self.pre.lock() {
@@ -429,52 +547,7 @@ impl CustomOp3 for LinearBwd {
             }
             None => dy,
         };
-        let mut packed = vec![0f32; rows * inp + inp * out + out];
-        let (dx, rest) = packed.split_at_mut(rows * inp);
-        let (dw, db) = rest.split_at_mut(inp * out);
-        // dx = dz Wᵀ (W is [in, out] row-major, so Wᵀ has strides (1, out))
-        let wt = kernels::Mat {
-            data: w,
-            rows: out,
-            cols: inp,
-            rs: 1,
-            cs: out,
-        };
-        dx.par_chunks_mut(inp * GEMM_ROWS)
-            .zip(dz.par_chunks(out * GEMM_ROWS))
-            .for_each(|(dxc, dzc)| {
-                let r = dzc.len() / out;
-                kernels::gemm_into(dxc, row_major(dzc, r, out), wt, false);
-            });
-        // dW and db: partial sums over fixed blocks of rows, added in block order
-        let partials: Vec<Vec<f32>> = x
-            .par_chunks(inp * WGRAD_ROWS)
-            .zip(dz.par_chunks(out * WGRAD_ROWS))
-            .map(|(xc, dzc)| {
-                let r = xc.len() / inp;
-                let mut part = vec![0f32; inp * out + out];
-                let (pw, pb) = part.split_at_mut(inp * out);
-                let xt = kernels::Mat {
-                    data: xc,
-                    rows: inp,
-                    cols: r,
-                    rs: 1,
-                    cs: inp,
-                };
-                kernels::gemm_into(pw, xt, row_major(dzc, r, out), false);
-                for row in dzc.chunks(out) {
-                    for (a, &v) in pb.iter_mut().zip(row) {
-                        *a += v;
-                    }
-                }
-                part
-            })
-            .collect();
-        for part in &partials {
-            for (a, &v) in dw.iter_mut().chain(db.iter_mut()).zip(part) {
-                *a += v;
-            }
-        }
+        let packed = linear_bwd(x, w, dz, out, inp, out)?;
         let n = packed.len();
         Ok((CpuStorage::F32(packed), Shape::from(n)))
     }
