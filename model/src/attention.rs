@@ -166,11 +166,31 @@ impl Block {
         })
     }
 
-    /// Applies the block; `rng = Some` enables residual dropout (training).
+    /// The parameters for [`fused::block`] (`None` if a layer has no bias: never, as built).
+    fn weights(&self) -> Option<fused::BlockWeights<'_>> {
+        fn lin(l: &Linear) -> Option<(&Tensor, &Tensor)> {
+            match l.parts() {
+                (w, Some(b)) => Some((w, b)),
+                (_, None) => None,
+            }
+        }
+        let (fc1, fc2) = self.mlp.layers();
+        Some(fused::BlockWeights {
+            ln1: self.ln1.parts(),
+            qkv: lin(&self.attn.qkv)?,
+            proj: lin(&self.attn.proj)?,
+            ln2: self.ln2.parts(),
+            fc1: lin(fc1)?,
+            fc2: lin(fc2)?,
+        })
+    }
+
+    /// The block composed of single (fused or candle) ops: the reference of [`fused::block`]
+    /// and the path with dropout or off the CPU.
     ///
     /// # Errors
     /// On a shape mismatch.
-    pub fn forward(
+    pub fn forward_composed(
         &self,
         x: &Tensor,
         causal: bool,
@@ -183,5 +203,27 @@ impl Block {
         let m = self.mlp.forward(&self.ln2.forward(&x)?)?;
         let m = dropout(&m, self.dropout, rng)?;
         Ok((x + m)?)
+    }
+
+    /// Applies the block; `rng = Some` enables residual dropout (training).
+    ///
+    /// # Errors
+    /// On a shape mismatch.
+    pub fn forward(
+        &self,
+        x: &Tensor,
+        causal: bool,
+        policy: Option<&Tensor>,
+        rng: Option<&mut ChaCha8Rng>,
+    ) -> Result<Tensor> {
+        let no_dropout = self.dropout <= 0.0 || rng.is_none();
+        if no_dropout
+            && fused::fusable(x)
+            && x.rank() == 3
+            && let Some(w) = self.weights()
+        {
+            return Ok(fused::block(x, &w, self.attn.heads, causal, policy)?);
+        }
+        self.forward_composed(x, causal, policy, rng)
     }
 }

@@ -51,6 +51,11 @@ impl Linear {
         Ok(Linear { w, b, out })
     }
 
+    /// The weight `[in, out]` and the bias `[out]` (if any).
+    pub(crate) fn parts(&self) -> (&Tensor, Option<&Tensor>) {
+        (&self.w, self.b.as_ref())
+    }
+
     /// Applies the layer to `x` of shape `[.., in]`: one gemm over all leading dimensions (on the
     /// CPU with a bias, the fused op [`fused::linear`]).
     ///
@@ -95,6 +100,11 @@ impl LayerNorm {
         })
     }
 
+    /// The gain and the offset `[dim]`.
+    pub(crate) fn parts(&self) -> (&Tensor, &Tensor) {
+        (&self.g, &self.b)
+    }
+
     /// Normalizes `x` over its last dimension (eps 1e-5, as PyTorch).
     ///
     /// # Errors
@@ -130,6 +140,11 @@ impl Mlp {
             fc1: Linear::new(ps, &format!("{name}.fc1"), inp, hidden, true)?,
             fc2: Linear::new(ps, &format!("{name}.fc2"), hidden, out, true)?,
         })
+    }
+
+    /// The input and the output layer.
+    pub(crate) fn layers(&self) -> (&Linear, &Linear) {
+        (&self.fc1, &self.fc2)
     }
 
     /// Applies the MLP over the last dimension (on the CPU, fc1 and GELU run as one fused op,

@@ -7,7 +7,7 @@
 //! term, a wrong sign, a transposed index) shows up at O(1e-2) or more.
 
 use adacred_model::candle_core::{D, DType, Device, Tensor, Var};
-use adacred_model::{attention::attention_composed, fused};
+use adacred_model::{Block, attention::attention_composed, fused};
 use rand::SeedableRng;
 use rand::rngs::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
@@ -309,4 +309,71 @@ fn fused_kernels_are_bit_identical_across_thread_counts() {
             .zip(&three)
             .all(|(a, b)| a.to_bits() == b.to_bits())
     );
+}
+
+/// A block with every parameter random (gains around 1, the rest O(0.3)), so no gradient is
+/// trivially zero.
+fn random_block(dim: usize, heads: usize, seed: u64) -> (adacred_model::ParamStore, Block) {
+    let mut ps = adacred_model::ParamStore::new(seed, &Device::Cpu);
+    let block = Block::new(&mut ps, "blk", dim, heads, 4, 0.0).unwrap();
+    for (k, (name, p)) in ps.iter().enumerate() {
+        let r = (randn(p.var.dims(), seed + 100 + k as u64) * 0.3).unwrap();
+        let v = if name.ends_with(".g") {
+            (r + 1.0).unwrap()
+        } else {
+            r
+        };
+        p.var.set(&v).unwrap();
+    }
+    (ps, block)
+}
+
+#[test]
+fn block_op_matches_the_composed_block_in_values_and_every_gradient() {
+    // x, every one of the 12 parameters and the policy; non-causal (spatial) and causal
+    // (temporal), with and without a policy, including a policy that prunes every token
+    let (b, n, dim) = (5, 9, 16);
+    let policies = [
+        None,
+        Some(hard_policy(b, n, 21)),
+        Some(Tensor::zeros((b, n), DType::F32, &Device::Cpu).unwrap()),
+    ];
+    for causal in [false, true] {
+        for (pk, policy) in policies.iter().enumerate() {
+            let (ps, block) = random_block(dim, 4, 7 + pk as u64);
+            let x = Var::from_tensor(&randn(&[b, n, dim], 30 + pk as u64)).unwrap();
+            let pol = policy.as_ref().map(|p| Var::from_tensor(p).unwrap());
+            let run = |fused_path: bool| {
+                let polt = pol.as_ref().map(|p| p.as_tensor());
+                let y = if fused_path {
+                    block.forward(x.as_tensor(), causal, polt, None).unwrap()
+                } else {
+                    block
+                        .forward_composed(x.as_tensor(), causal, polt, None)
+                        .unwrap()
+                };
+                let r = randn(y.dims(), 99);
+                let g = (&y * &r).unwrap().sum_all().unwrap().backward().unwrap();
+                let mut grads = vec![("x".to_string(), g.get(x.as_tensor()).unwrap().clone())];
+                for (name, p) in ps.iter() {
+                    let gp = g
+                        .get(p.var.as_tensor())
+                        .expect("every parameter gets a gradient");
+                    grads.push((name.to_string(), gp.clone()));
+                }
+                if let Some(p) = &pol {
+                    grads.push(("policy".into(), g.get(p.as_tensor()).unwrap().clone()));
+                }
+                (y, grads)
+            };
+            let (y1, g1) = run(true);
+            let (y2, g2) = run(false);
+            let what = format!("block causal={causal} policy #{pk}");
+            close(&y1, &y2, 1e-5, &format!("{what}: values"));
+            assert_eq!(g1.len(), g2.len());
+            for ((name, a), (_, b)) in g1.iter().zip(&g2) {
+                close(a, b, 1e-5, &format!("{what}: gradient of {name}"));
+            }
+        }
+    }
 }

@@ -1,7 +1,7 @@
 //! Fused CPU kernels with their own backward pass, as candle custom ops: the linear layer (and
 //! linear + GELU-erf), layer norm, GELU-erf, the whole multi-head attention core (QKᵀ,
-//! DynamicViT policy softmax, ·V), token scaling for pooling, and an inference-only token
-//! gather/scatter.
+//! DynamicViT policy softmax, ·V), a whole transformer block built from those ([`block`]),
+//! token scaling for pooling, and an inference-only token gather/scatter.
 //!
 //! Why: candle's CPU backend runs every elementwise op as its own pass with a fresh buffer, and
 //! its autograd builds the backward of a composed op out of many more, each gradient
@@ -24,7 +24,9 @@ use candle_core::{
 use rayon::prelude::*;
 use std::sync::{Arc, Mutex};
 
+mod block;
 mod kernels;
+pub use block::{BlockWeights, block};
 use kernels::AttnShape;
 
 type CResult<T> = candle_core::Result<T>;
@@ -155,7 +157,7 @@ struct LayerNormBwd {
 /// Layer norm of rows of width `g.len()`, in parallel.
 fn layer_norm_fwd(x: &[f32], g: &[f32], b: &[f32], eps: f32) -> CResult<Vec<f32>> {
     let d = g.len();
-    if d == 0 || b.len() != d || x.len() % d != 0 {
+    if d == 0 || b.len() != d || !x.len().is_multiple_of(d) {
         bail!(
             "layer norm: gain {d}, offset {}, input {}",
             b.len(),
@@ -173,7 +175,7 @@ fn layer_norm_fwd(x: &[f32], g: &[f32], b: &[f32], eps: f32) -> CResult<Vec<f32>
 /// blocks added in block order.
 fn layer_norm_bwd(x: &[f32], g: &[f32], dy: &[f32], eps: f32) -> CResult<Vec<f32>> {
     let d = g.len();
-    if d == 0 || x.len() % d != 0 || dy.len() != x.len() {
+    if d == 0 || !x.len().is_multiple_of(d) || dy.len() != x.len() {
         bail!(
             "layer norm bwd: gain {d}, input {}, grad {}",
             x.len(),
@@ -331,7 +333,12 @@ fn linear_fwd(
     out: usize,
     residual: Option<&[f32]>,
 ) -> CResult<Vec<f32>> {
-    if b.len() != out || inp == 0 || out == 0 || w.len() != inp * out || x.len() % inp != 0 {
+    if b.len() != out
+        || inp == 0
+        || out == 0
+        || w.len() != inp * out
+        || !x.len().is_multiple_of(inp)
+    {
         bail!(
             "linear: bias {}, weight {} for {inp} → {out}, input {}",
             b.len(),
