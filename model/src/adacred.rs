@@ -389,31 +389,43 @@ impl AdaCred {
             if matches!(mode, CreditMode::TopK { drop: true }) {
                 // keep the top ⌈ρ_S·n⌉ of the live patches; gather [fixed, kept] in one op
                 let c = s.dim(1)? - nf;
-                let logits = credit_logits(&self.s_pred[l], &s)?.narrow(1, nf, c)?;
-                let prob_v = candle_nn::ops::sigmoid(&logits)?.to_vec2::<f32>()?;
-                let keep_n = ks.min(c);
-                let sel = topk_mask(&prob_v, None, keep_n);
-                let mut gather = Vec::with_capacity(bk * (nf + keep_n));
-                let mut full_prob = vec![vec![0f32; n]; bk];
-                let mut full_keep = vec![vec![0f32; n]; bk];
-                for r in 0..bk {
-                    gather.extend(0..nf as u32);
-                    let mut new_idx = Vec::with_capacity(keep_n);
-                    for j in 0..c {
-                        full_prob[r][kept_idx[r][j]] = prob_v[r][j];
-                        if sel[r][j] > 0.5 {
-                            gather.push((nf + j) as u32);
-                            new_idx.push(kept_idx[r][j]);
-                            full_keep[r][kept_idx[r][j]] = 1.0;
+                if ks >= c {
+                    // nothing to prune: every live patch stays, the crediting function is not
+                    // run (its probabilities could not change any output)
+                    let mut full_keep = vec![vec![0f32; n]; bk];
+                    for (row, idx) in full_keep.iter_mut().zip(&kept_idx) {
+                        for &j in idx {
+                            row[j] = 1.0;
                         }
                     }
-                    kept_idx[r] = new_idx;
+                    out.spatial_keep.push(rows_to_tensor(&full_keep, &dev)?);
+                } else {
+                    let logits = credit_logits(&self.s_pred[l], &s)?.narrow(1, nf, c)?;
+                    let prob_v = candle_nn::ops::sigmoid(&logits)?.to_vec2::<f32>()?;
+                    let keep_n = ks.min(c);
+                    let sel = topk_mask(&prob_v, None, keep_n);
+                    let mut gather = Vec::with_capacity(bk * (nf + keep_n));
+                    let mut full_prob = vec![vec![0f32; n]; bk];
+                    let mut full_keep = vec![vec![0f32; n]; bk];
+                    for r in 0..bk {
+                        gather.extend(0..nf as u32);
+                        let mut new_idx = Vec::with_capacity(keep_n);
+                        for j in 0..c {
+                            full_prob[r][kept_idx[r][j]] = prob_v[r][j];
+                            if sel[r][j] > 0.5 {
+                                gather.push((nf + j) as u32);
+                                new_idx.push(kept_idx[r][j]);
+                                full_keep[r][kept_idx[r][j]] = 1.0;
+                            }
+                        }
+                        kept_idx[r] = new_idx;
+                    }
+                    if keep_n < c {
+                        s = take_tokens(&s, gather, nf + keep_n)?;
+                    }
+                    out.spatial_prob.push(rows_to_tensor(&full_prob, &dev)?);
+                    out.spatial_keep.push(rows_to_tensor(&full_keep, &dev)?);
                 }
-                if keep_n < c {
-                    s = take_tokens(&s, gather, nf + keep_n)?;
-                }
-                out.spatial_prob.push(rows_to_tensor(&full_prob, &dev)?);
-                out.spatial_keep.push(rows_to_tensor(&full_keep, &dev)?);
             }
             // ---- spatial block; pooling with zero-filled pruned slots ----
             s = self.spatial[l].forward(&s, false, key_policy.as_ref(), rng.as_deref_mut())?;
@@ -459,6 +471,9 @@ impl AdaCred {
                     if !drop {
                         let kp = temporal_key_policy(&m)?;
                         h_positions(&self.temporal[l].forward(&y, true, Some(&kp), None)?)?
+                    } else if kt == k {
+                        // every g token kept: the compacted sequence would be y itself
+                        h_positions(&self.temporal[l].forward(&y, true, None, None)?)?
                     } else {
                         // keep kt g tokens + all K h tokens, in original order
                         let len = kt + k;
