@@ -377,3 +377,23 @@ fn block_op_matches_the_composed_block_in_values_and_every_gradient() {
         }
     }
 }
+
+#[test]
+fn a_block_with_dropout_trains_through_the_composed_path_with_seeded_masks() {
+    let mut ps = adacred_model::ParamStore::new(3, &Device::Cpu);
+    let block = Block::new(&mut ps, "blk", 16, 4, 4, 0.5).unwrap();
+    let x = randn(&[3, 5, 16], 40);
+    let bits = |t: &Tensor| t.flatten_all().unwrap().to_vec1::<f32>().unwrap();
+    // without an RNG (evaluation) dropout is off: the fused block, equal to the composed one
+    let eval = block.forward(&x, false, None, None).unwrap();
+    let comp = block.forward_composed(&x, false, None, None).unwrap();
+    close(&eval, &comp, 1e-5, "dropout block at evaluation");
+    // with an RNG the masks come from it: same seed, same output; other seed, other output
+    let train = |seed: u64| {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        bits(&block.forward(&x, false, None, Some(&mut rng)).unwrap())
+    };
+    assert_eq!(train(1), train(1));
+    assert_ne!(train(1), train(2));
+    assert_ne!(train(1), bits(&eval));
+}

@@ -5,12 +5,15 @@
 //! contracted into an FMA (Rust never does that on its own), so each elementwise, layer-norm and
 //! attention kernel computes the same IEEE operations in the same order on every feature level:
 //! bit-identical across thread counts (tested) and, by construction, across feature levels (not
-//! tested: one machine runs one level). The exception is [`gemm_into`]: the gemm
-//! crate picks an FMA microkernel where the CPU has one (as candle's own matmul does), so matrix
-//! products agree across thread counts but not bit-for-bit across CPU generations.
+//! tested: one machine runs one level). The exception is [`gemm_into`]: on AVX-512 CPUs it runs
+//! the register-tile kernel of the `avx512` module (FMA), elsewhere the gemm crate, which picks
+//! an FMA microkernel where the CPU has one (as candle's own matmul does); so matrix products
+//! agree across thread counts but not bit-for-bit across CPU generations.
 
 // `multiversion` expands to `unsafe` calls of the feature-specific clones after its runtime
-// CPU check; the only unsafe code written here is the one gemm call in `gemm_into`.
+// CPU check; the unsafe code written here is the gemm crate call in `gemm_crate` and the
+// AVX-512 intrinsics of the `avx512` module (pointer reads and writes inside bounds checked
+// before the loops).
 #![allow(unsafe_code)]
 // the kernels index several arrays with one loop counter
 #![allow(clippy::needless_range_loop)]
