@@ -11,9 +11,8 @@
 //!
 //! On the CPU the hot layers run as fused custom ops with their own backward pass ([`fused`]:
 //! linear, linear + GELU, layer norm, the policy-attention core, whole transformer blocks, token
-//! scaling); the composed
-//! candle ops they replace stay as the reference (and as the path on other devices), and
-//! `tests/fused.rs` checks values and every gradient against them.
+//! scaling); the composed candle ops they replace stay as the reference (and as the path on
+//! other devices), and `tests/fused.rs` checks values and every gradient against them.
 //!
 //! Unsafe code is denied crate-wide; the exceptions are `fused/kernels.rs` (runtime CPU-feature
 //! dispatch, the gemm crate call and the AVX-512 gemm tiles, all behind shape and bounds checks)
