@@ -162,7 +162,12 @@ pub(super) fn gemm_into(dst: &mut [f32], lhs: Mat<'_>, rhs: Mat<'_>, acc: bool) 
     if avx512::available() {
         // SAFETY: the CPU has AVX-512F (checked at run time just above); the shapes and views
         // are checked by the assert above.
-        unsafe { avx512::gemm(dst, lhs, rhs, acc) };
+        let epi = if acc {
+            avx512::Epi::Acc
+        } else {
+            avx512::Epi::Zero
+        };
+        unsafe { avx512::gemm(dst.as_mut_ptr(), lhs, rhs, epi) };
         return;
     }
     gemm_crate(dst, lhs, rhs, acc);
@@ -229,14 +234,31 @@ mod avx512 {
         [m(width), m(width.saturating_sub(16))]
     }
 
-    /// One R × (16·W) tile of C `=`/`+=` A·B: the accumulators stay in registers for the whole
-    /// k loop, A's entries are broadcast from where they lie, B is a packed panel (row stride
-    /// 32, zero-padded). Each entry sums its k products in order p = 0, 1, … with FMA, so the
-    /// result depends neither on the tiling nor on the thread count.
+    /// What a tile adds to A·B as it stores C: nothing, C's old value, a bias row, or a bias row
+    /// plus a residual matrix laid out as C (`(residual + bias) + A·B`, the order of the
+    /// prefilled rows of the gemm crate path, so both paths add the same way).
+    #[derive(Clone, Copy)]
+    pub(super) enum Epi {
+        /// C = A·B.
+        Zero,
+        /// C += A·B.
+        Acc,
+        /// C = bias + A·B; the pointer is at the tile's first column.
+        Bias(*const f32),
+        /// C = (residual + bias) + A·B; pointers at the tile's first column / entry.
+        BiasRes(*const f32, *const f32),
+    }
+
+    /// One R × (16·W) tile of C = A·B (+ the epilogue `epi`): the accumulators stay in
+    /// registers for the whole k loop, A's entries are broadcast from where they lie, B is a
+    /// packed panel (row stride 32, zero-padded). Each entry sums its k products in order
+    /// p = 0, 1, … with FMA, so the result depends neither on the tiling nor on the thread
+    /// count.
     ///
     /// # Safety
     /// AVX-512F; `a + i·ars + p·acs` readable for i < R, p < k; `panel` holds k·32 floats;
-    /// `c + i·ldc + lane` writable for i < R and the lanes set in `mask`.
+    /// `c + i·ldc + lane` writable (and readable for `Acc`) for i < R and the lanes set in
+    /// `mask`; the epilogue's bias readable at those lanes, its residual at `i·ldc + lane`.
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
     unsafe fn tile<const R: usize, const W: usize>(
@@ -248,7 +270,7 @@ mod avx512 {
         c: *mut f32,
         ldc: usize,
         mask: [u16; 2],
-        acc: bool,
+        epi: Epi,
     ) {
         unsafe {
             let mut t = [[_mm512_setzero_ps(); W]; R];
@@ -270,13 +292,22 @@ mod avx512 {
             }
             for i in 0..R {
                 for w in 0..W {
-                    let out = c.add(i * ldc + 16 * w);
-                    let v = if acc {
-                        _mm512_add_ps(_mm512_maskz_loadu_ps(mask[w], out), t[i][w])
-                    } else {
-                        t[i][w]
+                    let (off, m) = (i * ldc + 16 * w, mask[w]);
+                    let v = match epi {
+                        Epi::Zero => t[i][w],
+                        Epi::Acc => _mm512_add_ps(_mm512_maskz_loadu_ps(m, c.add(off)), t[i][w]),
+                        Epi::Bias(b) => {
+                            _mm512_add_ps(_mm512_maskz_loadu_ps(m, b.add(16 * w)), t[i][w])
+                        }
+                        Epi::BiasRes(b, r) => {
+                            let rb = _mm512_add_ps(
+                                _mm512_maskz_loadu_ps(m, r.add(off)),
+                                _mm512_maskz_loadu_ps(m, b.add(16 * w)),
+                            );
+                            _mm512_add_ps(rb, t[i][w])
+                        }
                     };
-                    _mm512_mask_storeu_ps(out, mask[w], v);
+                    _mm512_mask_storeu_ps(c.add(off), m, v);
                 }
             }
         }
@@ -298,39 +329,42 @@ mod avx512 {
         c: *mut f32,
         ldc: usize,
         mask: [u16; 2],
-        acc: bool,
+        epi: Epi,
     ) {
         unsafe {
             match rows {
-                8 => tile::<8, W>(a, ars, acs, panel, k, c, ldc, mask, acc),
-                7 => tile::<7, W>(a, ars, acs, panel, k, c, ldc, mask, acc),
-                6 => tile::<6, W>(a, ars, acs, panel, k, c, ldc, mask, acc),
-                5 => tile::<5, W>(a, ars, acs, panel, k, c, ldc, mask, acc),
-                4 => tile::<4, W>(a, ars, acs, panel, k, c, ldc, mask, acc),
-                3 => tile::<3, W>(a, ars, acs, panel, k, c, ldc, mask, acc),
-                2 => tile::<2, W>(a, ars, acs, panel, k, c, ldc, mask, acc),
-                _ => tile::<1, W>(a, ars, acs, panel, k, c, ldc, mask, acc),
+                8 => tile::<8, W>(a, ars, acs, panel, k, c, ldc, mask, epi),
+                7 => tile::<7, W>(a, ars, acs, panel, k, c, ldc, mask, epi),
+                6 => tile::<6, W>(a, ars, acs, panel, k, c, ldc, mask, epi),
+                5 => tile::<5, W>(a, ars, acs, panel, k, c, ldc, mask, epi),
+                4 => tile::<4, W>(a, ars, acs, panel, k, c, ldc, mask, epi),
+                3 => tile::<3, W>(a, ars, acs, panel, k, c, ldc, mask, epi),
+                2 => tile::<2, W>(a, ars, acs, panel, k, c, ldc, mask, epi),
+                _ => tile::<1, W>(a, ars, acs, panel, k, c, ldc, mask, epi),
             }
         }
     }
 
-    /// C (`dst`, row-major m × n) `=`/`+=` A·B: for each block of ≤ 256 inner indices and
-    /// each panel of 32 columns of B (copied contiguous and zero-padded: ≤ 32 KiB, it stays in
-    /// L1, and strided or transposed B and 1 KiB row strides cost nothing in the loop), 8-row
-    /// tiles down A; the last columns by lane masks. Inner blocks after the first accumulate
-    /// into C (a fixed order, so still independent of the thread count).
+    /// C (`dst`, row-major m × n) = A·B + the epilogue: for each block of ≤ 256 inner indices
+    /// and each panel of 32 columns of B (copied contiguous and zero-padded: ≤ 32 KiB, it stays
+    /// in L1, and strided or transposed B and 1 KiB row strides cost nothing in the loop),
+    /// 8-row tiles down A; the last columns by lane masks. The first inner block applies
+    /// `epi`, the later ones accumulate into C (a fixed order, so still independent of the
+    /// thread count). Every one of the m·n entries is stored by the first inner block, so `dst`
+    /// may start uninitialized unless `epi` is `Acc`.
     ///
     /// # Safety
-    /// The CPU has AVX-512F; `dst.len() == m·n`, `lhs`/`rhs` cover their views and chain (the
-    /// checks of [`super::gemm_into`]).
+    /// The CPU has AVX-512F; k ≥ 1; `dst` is valid for writes of m·n floats (and reads, for
+    /// `Acc`); `lhs`/`rhs` cover their views and chain (the checks of [`super::gemm_into`]);
+    /// a `Bias` pointer holds n floats, a `BiasRes` residual m·n (row-major like C).
     #[target_feature(enable = "avx512f")]
-    pub(super) unsafe fn gemm(dst: &mut [f32], lhs: Mat<'_>, rhs: Mat<'_>, acc: bool) {
+    pub(super) unsafe fn gemm(dst: *mut f32, lhs: Mat<'_>, rhs: Mat<'_>, epi: Epi) {
         let (m, k, n) = (lhs.rows, lhs.cols, rhs.cols);
         let mut panel = vec![0f32; k.min(KC) * NR];
         let mut p0 = 0;
         while p0 < k {
             let kc = (k - p0).min(KC);
-            let acc = acc || p0 > 0;
+            let epi = if p0 > 0 { Epi::Acc } else { epi };
             let mut j0 = 0;
             while j0 < n {
                 let width = (n - j0).min(NR);
@@ -351,17 +385,23 @@ mod avx512 {
                 while i0 < m {
                     let rows = (m - i0).min(MR);
                     // SAFETY: rows i0..i0+rows < m and inner indices p0..p0+kc ≤ k lie in `lhs`
-                    // (it covers its view); the panel holds ≥ kc·32 floats; the written lanes
-                    // j0..j0+width ≤ n of rows < m lie in `dst` (length m·n).
+                    // (it covers its view); the panel holds ≥ kc·32 floats; the stored lanes
+                    // j0..j0+width ≤ n of rows < m lie in `dst` (m·n floats), and so do the
+                    // bias (n) and residual (m·n) lanes the epilogue reads.
                     unsafe {
                         let a = lhs.data.as_ptr().add(i0 * lhs.rs + p0 * lhs.cs);
-                        let c = dst.as_mut_ptr().add(i0 * n + j0);
+                        let c = dst.add(i0 * n + j0);
+                        let e = match epi {
+                            Epi::Bias(b) => Epi::Bias(b.add(j0)),
+                            Epi::BiasRes(b, r) => Epi::BiasRes(b.add(j0), r.add(i0 * n + j0)),
+                            other => other,
+                        };
                         let b = panel.as_ptr();
                         let (rs, cs) = (lhs.rs, lhs.cs);
                         if width > 16 {
-                            tile_rows::<2>(rows, a, rs, cs, b, kc, c, n, mask, acc);
+                            tile_rows::<2>(rows, a, rs, cs, b, kc, c, n, mask, e);
                         } else {
-                            tile_rows::<1>(rows, a, rs, cs, b, kc, c, n, mask, acc);
+                            tile_rows::<1>(rows, a, rs, cs, b, kc, c, n, mask, e);
                         }
                     }
                     i0 += rows;
@@ -371,6 +411,91 @@ mod avx512 {
             p0 += kc;
         }
     }
+}
+
+/// `x·w + bias (+ residual)` for row-major `x` `[rows, inp]` and `w` `[inp, out]`: a new
+/// row-major `[rows, out]` vector, fixed blocks of `block` rows in parallel. With AVX-512 the
+/// tile kernel stores each output entry once, bias and residual added as the tiles are stored
+/// (no zero fill, no prefill pass: the output is written by the kernel only); elsewhere the
+/// rows start as `residual + bias` and the gemm crate accumulates into them.
+///
+/// # Panics
+/// If the shapes do not chain or `inp == 0` (a caller bug: `linear_fwd` checks them first).
+pub(super) fn linear_rows(
+    x: &[f32],
+    w: &[f32],
+    bias: &[f32],
+    residual: Option<&[f32]>,
+    inp: usize,
+    out: usize,
+    block: usize,
+) -> Vec<f32> {
+    use rayon::prelude::*;
+    assert!(inp > 0 && out > 0 && block > 0);
+    let rows = x.len() / inp;
+    assert!(x.len() == rows * inp && w.len() == inp * out && bias.len() == out);
+    assert!(residual.is_none_or(|r| r.len() == rows * out));
+    let mat = |data, rows, cols| Mat {
+        data,
+        rows,
+        cols,
+        rs: cols,
+        cs: 1,
+    };
+    #[cfg(target_arch = "x86_64")]
+    if avx512::available() {
+        let mut y: Vec<f32> = Vec::with_capacity(rows * out);
+        y.spare_capacity_mut()[..rows * out]
+            .par_chunks_mut(out * block)
+            .zip(x.par_chunks(inp * block))
+            .enumerate()
+            .for_each(|(bi, (yc, xc))| {
+                let r = xc.len() / inp;
+                let epi = match residual {
+                    Some(rr) => {
+                        avx512::Epi::BiasRes(bias.as_ptr(), rr[bi * block * out..].as_ptr())
+                    }
+                    None => avx512::Epi::Bias(bias.as_ptr()),
+                };
+                // SAFETY: the CPU has AVX-512F; k = inp ≥ 1; `yc` holds r·out floats (the
+                // chunk of the spare capacity) and the views are checked above (x's chunk
+                // has r rows of inp, w is inp × out); bias holds out floats and the residual
+                // from this block's first row on at least r·out (its length is rows·out).
+                unsafe {
+                    avx512::gemm(
+                        yc.as_mut_ptr().cast::<f32>(),
+                        mat(xc, r, inp),
+                        mat(w, inp, out),
+                        epi,
+                    )
+                };
+            });
+        // SAFETY: the gemm stored every one of the rows·out entries (each block's first inner
+        // pass stores all of its tiles, see `avx512::gemm`), so the first rows·out floats
+        // of the capacity are initialized.
+        unsafe { y.set_len(rows * out) };
+        return y;
+    }
+    let mut y = Vec::with_capacity(rows * out);
+    match residual {
+        Some(r) => {
+            for rr in r.chunks_exact(out) {
+                y.extend(rr.iter().zip(bias).map(|(a, c)| a + c));
+            }
+        }
+        None => {
+            for _ in 0..rows {
+                y.extend_from_slice(bias);
+            }
+        }
+    }
+    y.par_chunks_mut(out * block)
+        .zip(x.par_chunks(inp * block))
+        .for_each(|(yc, xc)| {
+            let r = xc.len() / inp;
+            gemm_crate(yc, mat(xc, r, inp), mat(w, inp, out), true);
+        });
+    y
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -836,6 +961,53 @@ mod tests {
                     .map(|(x, y)| (x - y).abs())
                     .fold(0f32, f32::max);
                 assert!(worst < 1e-5, "m {m} k {k} n {n} ta {ta} tb {tb}: {worst}");
+            }
+        }
+    }
+
+    #[test]
+    fn linear_rows_writes_every_entry_with_bias_and_residual() {
+        // blocks of 16 rows (so several parallel blocks and a ragged last one), tile edges in
+        // both dimensions; against rows prefilled with residual + bias and the gemm crate
+        for &(rows, inp, out) in &[(37, 64, 50), (16, 7, 32), (5, 300, 17)] {
+            let x = lcg(3, rows * inp);
+            let w = lcg(4, inp * out);
+            let bias: Vec<f32> = lcg(5, out).iter().map(|v| v + 2.0).collect();
+            let res = lcg(6, rows * out);
+            for residual in [None, Some(&res[..])] {
+                let ours = linear_rows(&x, &w, &bias, residual, inp, out, 16);
+                let mut reference: Vec<f32> = match residual {
+                    Some(r) => r
+                        .chunks(out)
+                        .flat_map(|rr| rr.iter().zip(&bias).map(|(a, c)| a + c))
+                        .collect(),
+                    None => bias.iter().cycle().take(rows * out).copied().collect(),
+                };
+                let xm = Mat {
+                    data: &x,
+                    rows,
+                    cols: inp,
+                    rs: inp,
+                    cs: 1,
+                };
+                let wm = Mat {
+                    data: &w,
+                    rows: inp,
+                    cols: out,
+                    rs: out,
+                    cs: 1,
+                };
+                gemm_crate(&mut reference, xm, wm, true);
+                assert_eq!(ours.len(), reference.len());
+                // the bias (≥ 1.5) keeps every expected entry away from zero, so an entry the
+                // kernel never wrote shows up; products of |·| ≤ 0.5 summed over ≤ 300 terms in
+                // another order: ≤ 300·2⁻²⁴·75 ≈ 1.3e-3 in the worst case, typically 1e-5
+                let worst = ours
+                    .iter()
+                    .zip(&reference)
+                    .map(|(a, b)| (a - b).abs())
+                    .fold(0f32, f32::max);
+                assert!(worst < 1e-4, "{rows}×{inp}→{out}: {worst}");
             }
         }
     }

@@ -312,19 +312,9 @@ const GEMM_ROWS: usize = 1024;
 /// Rows per partial sum of the weight gradient xᵀ·dz.
 const WGRAD_ROWS: usize = 1024;
 
-fn row_major(data: &[f32], rows: usize, cols: usize) -> kernels::Mat<'_> {
-    kernels::Mat {
-        data,
-        rows,
-        cols,
-        rs: cols,
-        cs: 1,
-    }
-}
-
 /// `x W + b` (+ `residual`) for row-major `x` `[rows, inp]`, `w` `[inp, out]`: one gemm per
-/// fixed block of rows, into rows that start as `b` (+ the residual row), so the allocator's
-/// zero fill is never needed.
+/// fixed block of rows, bias and residual added by the kernel ([`kernels::linear_rows`]), so
+/// the output is written once (no zero fill by the allocator).
 fn linear_fwd(
     x: &[f32],
     w: &[f32],
@@ -347,27 +337,10 @@ fn linear_fwd(
         )
     }
     let rows = x.len() / inp;
-    let mut y = Vec::with_capacity(rows * out);
-    match residual {
-        Some(r) if r.len() == rows * out => {
-            for rr in r.chunks_exact(out) {
-                y.extend(rr.iter().zip(b).map(|(a, c)| a + c));
-            }
-        }
-        Some(r) => bail!("linear: residual {} for {rows} × {out}", r.len()),
-        None => {
-            for _ in 0..rows {
-                y.extend_from_slice(b);
-            }
-        }
+    if residual.is_some_and(|r| r.len() != rows * out) {
+        bail!("linear: residual for {rows} × {out} has the wrong length")
     }
-    y.par_chunks_mut(out * GEMM_ROWS)
-        .zip(x.par_chunks(inp * GEMM_ROWS))
-        .for_each(|(yc, xc)| {
-            let r = xc.len() / inp;
-            kernels::gemm_into(yc, row_major(xc, r, inp), row_major(w, inp, out), true);
-        });
-    Ok(y)
+    Ok(kernels::linear_rows(x, w, b, residual, inp, out, GEMM_ROWS))
 }
 
 /// Linear backward for `dz` `[rows, out]` with row stride `ldz` ≥ `out` (a column block of a
