@@ -19,6 +19,7 @@
 #![allow(clippy::needless_range_loop)]
 
 use multiversion::multiversion;
+use std::mem::MaybeUninit;
 
 // ---------------------------------------------------------------------------------------------
 // scalar math that vectorizes
@@ -504,19 +505,69 @@ pub(super) fn linear_rows(
 
 /// y = GELU(z) = 0.5·z·(1 + erf(z/√2)), elementwise.
 #[multiversion(targets("x86_64+avx512f+avx512vl+avx2+fma", "x86_64+avx2+fma"))]
-pub(super) fn gelu(z: &[f32], y: &mut [f32]) {
+fn gelu(z: &[f32], y: &mut [MaybeUninit<f32>]) {
+    assert_eq!(z.len(), y.len());
     for (o, &x) in y.iter_mut().zip(z) {
-        *o = 0.5 * x * (1.0 + erf_f32(x * FRAC_1_SQRT_2));
+        o.write(0.5 * x * (1.0 + erf_f32(x * FRAC_1_SQRT_2)));
     }
 }
 
 /// dx = dy · GELU'(z) = dy · (Φ(z) + z·φ(z)), elementwise.
 #[multiversion(targets("x86_64+avx512f+avx512vl+avx2+fma", "x86_64+avx2+fma"))]
-pub(super) fn gelu_grad(z: &[f32], dy: &[f32], dx: &mut [f32]) {
+fn gelu_grad(z: &[f32], dy: &[f32], dx: &mut [MaybeUninit<f32>]) {
+    assert!(z.len() == dx.len() && dy.len() == dx.len());
     for ((d, &x), &g) in dx.iter_mut().zip(z).zip(dy) {
         let cdf = 0.5 * (1.0 + erf_f32(x * FRAC_1_SQRT_2));
         let pdf = INV_SQRT_2PI * exp_f32(-0.5 * x * x);
-        *d = g * (cdf + x * pdf);
+        d.write(g * (cdf + x * pdf));
+    }
+}
+
+/// A new vector of `n` floats, `fill` run on fixed chunks of `chunk` floats of it in parallel
+/// (with the chunk index); no zero fill.
+///
+/// # Safety
+/// `fill` must write every element of the chunk it is given.
+unsafe fn new_par(
+    n: usize,
+    chunk: usize,
+    fill: impl Fn(usize, &mut [MaybeUninit<f32>]) + Sync,
+) -> Vec<f32> {
+    use rayon::prelude::*;
+    let mut y: Vec<f32> = Vec::with_capacity(n);
+    y.spare_capacity_mut()[..n]
+        .par_chunks_mut(chunk.max(1))
+        .enumerate()
+        .for_each(|(i, c)| fill(i, c));
+    // SAFETY: the chunks cover the first n floats of the capacity, and `fill` wrote every
+    // element of each (the caller's contract).
+    unsafe { y.set_len(n) };
+    y
+}
+
+/// GELU of every element of `z`, in parallel chunks of `chunk`, into a new vector.
+pub(super) fn gelu_vec(z: &[f32], chunk: usize) -> Vec<f32> {
+    // SAFETY: chunk i of the output has the length of chunk i of z (same chunk size, same
+    // total), and `gelu` writes every element of its output (it asserts equal lengths).
+    unsafe {
+        new_par(z.len(), chunk, |i, y| {
+            gelu(&z[i * chunk..i * chunk + y.len()], y)
+        })
+    }
+}
+
+/// dy · GELU'(z) elementwise, in parallel chunks of `chunk`, into a new vector.
+///
+/// # Panics
+/// If `z` and `dy` differ in length (a caller bug).
+pub(super) fn gelu_grad_vec(z: &[f32], dy: &[f32], chunk: usize) -> Vec<f32> {
+    assert_eq!(z.len(), dy.len());
+    // SAFETY: as in `gelu_vec`; `gelu_grad` writes every element of its output.
+    unsafe {
+        new_par(z.len(), chunk, |i, dx| {
+            let r = i * chunk..i * chunk + dx.len();
+            gelu_grad(&z[r.clone()], &dy[r], dx)
+        })
     }
 }
 
@@ -535,13 +586,32 @@ fn row_moments(x: &[f32], eps: f32) -> (f32, f32) {
 
 /// Layer norm of the rows of `x` (width `g.len()`) into `y`.
 #[multiversion(targets("x86_64+avx512f+avx512vl+avx2+fma", "x86_64+avx2+fma"))]
-pub(super) fn layer_norm_rows(x: &[f32], g: &[f32], b: &[f32], eps: f32, y: &mut [f32]) {
+fn layer_norm_rows(x: &[f32], g: &[f32], b: &[f32], eps: f32, y: &mut [MaybeUninit<f32>]) {
     let d = g.len();
+    assert!(d > 0 && b.len() == d && x.len() == y.len() && x.len().is_multiple_of(d));
     for (yr, xr) in y.chunks_mut(d).zip(x.chunks(d)) {
         let (mean, rstd) = row_moments(xr, eps);
         for j in 0..d {
-            yr[j] = (xr[j] - mean) * rstd * g[j] + b[j];
+            yr[j].write((xr[j] - mean) * rstd * g[j] + b[j]);
         }
+    }
+}
+
+/// Layer norm of the rows of `x` (width `g.len()`), in parallel blocks of `rows` rows, into a
+/// new vector.
+///
+/// # Panics
+/// If `x` is not whole rows or `b` does not match `g` (a caller bug).
+pub(super) fn layer_norm_vec(x: &[f32], g: &[f32], b: &[f32], eps: f32, rows: usize) -> Vec<f32> {
+    let d = g.len();
+    assert!(d > 0 && b.len() == d && x.len().is_multiple_of(d));
+    let chunk = d * rows.max(1);
+    // SAFETY: output chunk i has the length of input chunk i (whole rows, as chunk is a
+    // multiple of d), and `layer_norm_rows` writes every element of its output.
+    unsafe {
+        new_par(x.len(), chunk, |i, y| {
+            layer_norm_rows(&x[i * chunk..i * chunk + y.len()], g, b, eps, y)
+        })
     }
 }
 

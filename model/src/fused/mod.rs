@@ -81,20 +81,12 @@ fn gelu_grad(z: &[f32], dy: &[f32]) -> CResult<Vec<f32>> {
     if z.len() != dy.len() {
         bail!("gelu bwd: {} values vs {} gradients", z.len(), dy.len())
     }
-    let mut dx = vec![0f32; z.len()];
-    dx.par_chunks_mut(ELEM_CHUNK)
-        .zip(z.par_chunks(ELEM_CHUNK).zip(dy.par_chunks(ELEM_CHUNK)))
-        .for_each(|(dc, (zc, gc))| kernels::gelu_grad(zc, gc, dc));
-    Ok(dx)
+    Ok(kernels::gelu_grad_vec(z, dy, ELEM_CHUNK))
 }
 
 /// GELU of every element, in parallel.
 fn gelu_all(z: &[f32]) -> Vec<f32> {
-    let mut y = vec![0f32; z.len()];
-    y.par_chunks_mut(ELEM_CHUNK)
-        .zip(z.par_chunks(ELEM_CHUNK))
-        .for_each(|(yc, zc)| kernels::gelu(zc, yc));
-    y
+    kernels::gelu_vec(z, ELEM_CHUNK)
 }
 
 impl CustomOp1 for Gelu {
@@ -164,11 +156,7 @@ fn layer_norm_fwd(x: &[f32], g: &[f32], b: &[f32], eps: f32) -> CResult<Vec<f32>
             x.len()
         )
     }
-    let mut y = vec![0f32; x.len()];
-    y.par_chunks_mut(d * ROW_CHUNK)
-        .zip(x.par_chunks(d * ROW_CHUNK))
-        .for_each(|(yc, xc)| kernels::layer_norm_rows(xc, g, b, eps, yc));
-    Ok(y)
+    Ok(kernels::layer_norm_vec(x, g, b, eps, ROW_CHUNK))
 }
 
 /// Layer-norm backward: `[dx (rows·d), dg (d), db (d)]`, the parameter sums over fixed row
