@@ -27,7 +27,9 @@ use std::mem::MaybeUninit;
 
 /// e^x in f32, branch-free so loops over slices vectorize: x = n·ln2 + r with |r| ≤ ln2/2, e^r by
 /// its degree-7 Taylor polynomial (relative error < 1e-8 from truncation, ≈ 1 ulp in all), 2ⁿ by
-/// the exponent bits. Inputs below −87 give 0 (no subnormals), above 88 saturate at e^88.
+/// the exponent bits. Inputs below −87 give 0 (no subnormals), above 88 saturate at e^88. Every
+/// coefficient is a multiplication (a division by a constant is not folded by the compiler and
+/// costs a `vdivps` per element).
 #[inline(always)]
 pub(super) fn exp_f32(x: f32) -> f32 {
     const LOG2E: f32 = std::f32::consts::LOG2_E;
@@ -43,7 +45,8 @@ pub(super) fn exp_f32(x: f32) -> f32 {
         + r * (1.0
             + r * (0.5
                 + r * (1.0 / 6.0
-                    + r * (1.0 / 24.0 + r * (1.0 / 120.0 + r * (1.0 / 720.0 + r / 5040.0))))));
+                    + r * (1.0 / 24.0
+                        + r * (1.0 / 120.0 + r * (1.0 / 720.0 + r * (1.0 / 5040.0)))))));
     let n_bits = t.to_bits().wrapping_sub(0x4B40_0000);
     let scale = f32::from_bits(n_bits.wrapping_add(127) << 23);
     if x < -87.0 { 0.0 } else { p * scale }
@@ -591,8 +594,9 @@ fn layer_norm_rows(x: &[f32], g: &[f32], b: &[f32], eps: f32, y: &mut [MaybeUnin
     assert!(d > 0 && b.len() == d && x.len() == y.len() && x.len().is_multiple_of(d));
     for (yr, xr) in y.chunks_mut(d).zip(x.chunks(d)) {
         let (mean, rstd) = row_moments(xr, eps);
-        for j in 0..d {
-            yr[j].write((xr[j] - mean) * rstd * g[j] + b[j]);
+        // zipped iterators: no bounds checks, so the loop vectorizes
+        for (((o, &xv), &gv), &bv) in yr.iter_mut().zip(xr).zip(g).zip(b) {
+            o.write((xv - mean) * rstd * gv + bv);
         }
     }
 }
@@ -630,18 +634,23 @@ pub(super) fn layer_norm_bwd_rows(
     let inv_d = 1.0 / d as f32;
     let mut xhat = vec![0f32; d];
     let mut gy = vec![0f32; d];
+    let (pg, pb) = part.split_at_mut(d);
+    let (pg, pb) = (&mut pg[..d], &mut pb[..d]);
     for ((dxr, xr), gr) in dx.chunks_mut(d).zip(x.chunks(d)).zip(dy.chunks(d)) {
         let (mean, rstd) = row_moments(xr, eps);
-        for j in 0..d {
-            xhat[j] = (xr[j] - mean) * rstd;
-            gy[j] = gr[j] * g[j];
-            part[j] += gr[j] * xhat[j];
-            part[d + j] += gr[j];
+        // zipped iterators: no bounds checks, so the loops vectorize
+        for ((((xh, gyv), &xv), &dyv), &gv) in xhat.iter_mut().zip(&mut gy).zip(xr).zip(gr).zip(g) {
+            *xh = (xv - mean) * rstd;
+            *gyv = dyv * gv;
+        }
+        for (((a, c), &dyv), &xh) in pg.iter_mut().zip(pb.iter_mut()).zip(gr).zip(&xhat) {
+            *a += dyv * xh;
+            *c += dyv;
         }
         let m1 = sum(&gy) * inv_d;
         let m2 = dot(&gy, &xhat) * inv_d;
-        for j in 0..d {
-            dxr[j] = rstd * (gy[j] - m1 - xhat[j] * m2);
+        for ((o, &gyv), &xh) in dxr.iter_mut().zip(&gy).zip(&xhat) {
+            *o = rstd * (gyv - m1 - xh * m2);
         }
     }
 }
