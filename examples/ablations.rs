@@ -13,8 +13,11 @@
 //!    for g^min vs the other latents, and for the latents the expert (LQR) gain reads vs the
 //!    rest.
 //!
-//! Cells run in parallel (rayon), each seeded. Candle's CPU kernels may reorder float sums
-//! with the thread count, so the numbers are reproducible for a fixed `RAYON_NUM_THREADS`.
+//! Cells run in parallel (rayon), each seeded. Training is bit-identical for any thread count
+//! (`training_is_bit_identical_across_thread_counts` in `model/tests/transformer.rs`), so the
+//! numbers do not depend on `RAYON_NUM_THREADS`. They can differ between CPUs with and without
+//! AVX-512: the matrix kernels round differently, and training amplifies it (see
+//! `adacred_model::fused`).
 //!
 //! Run: `RAYON_NUM_THREADS=2 cargo run --release --example ablations -- --seeds 3`
 //! (`--cells keep|context|dt|all`, `--steps N` per stage, `--jsonl FILE`).

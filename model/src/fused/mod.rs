@@ -295,8 +295,10 @@ fn linear_dims(xl: &Layout, wl: &Layout) -> CResult<(usize, usize, usize)> {
     Ok((n / inp.max(1), inp, out))
 }
 
-/// Rows per parallel gemm block (forward and dx).
-const GEMM_ROWS: usize = 1024;
+/// Rows per parallel gemm block (forward and dx). Fine enough to balance 2 threads on the pruned
+/// inference shapes (640 × 8 token rows: 20 blocks; at 1024 rows it was 5, and 2 threads ran
+/// 3 + 2); results do not depend on it (each output entry sums its products in one fixed order).
+const GEMM_ROWS: usize = 256;
 /// Rows per partial sum of the weight gradient xᵀ·dz.
 const WGRAD_ROWS: usize = 1024;
 
