@@ -1,6 +1,6 @@
 //! Lesson / measurement aid: wall-clock and CPU time of one AdaCred training step and of
-//! inference with 100% vs 50% spatial tokens, at the benchmark shapes (batch 64, K = 10,
-//! 12 spatial tokens, D = 64, 2 + 2 layers). CPU time (from /proc/self/stat) is robust to a
+//! inference with 100% vs 50% spatial tokens (also as alternating pairs, `inference_paired`),
+//! at the benchmark shapes (batch 64, K = 10, 12 spatial tokens, D = 64, 2 + 2 layers). CPU time (from /proc/self/stat) is robust to a
 //! loaded machine; compare it with `scripts/torch_reference.py --cpu-time` at 1 thread.
 //!
 //! `RAYON_NUM_THREADS=1 cargo run --release -p adacred-model --example step_timing -- --iters 10`
@@ -130,6 +130,32 @@ fn run_all(args: Args) -> anyhow::Result<()> {
             1e3 * each[each.len() / 2],
             1e3 * each[0],
             1e3 * (cpu_seconds() - c) / n
+        );
+    }
+    if args
+        .only
+        .as_deref()
+        .is_none_or(|o| "inference_paired".contains(o))
+    {
+        // paired design: the two inference cases alternate, so a slow spell of the machine
+        // hits both; the speed-up is the median of the per-pair ratios
+        let mut ratios = Vec::with_capacity(args.iters);
+        for _ in 0..args.iters {
+            let t0 = Instant::now();
+            model.forward(&batch, CreditMode::Off, None)?;
+            let t1 = Instant::now();
+            model.forward(&batch, CreditMode::TopK { drop: true }, None)?;
+            let t2 = Instant::now();
+            ratios.push((t1 - t0).as_secs_f64() / (t2 - t1).as_secs_f64());
+        }
+        ratios.sort_by(f64::total_cmp);
+        println!(
+            "inference_paired: speed-up 100 % / 50 % drop, median of {} alternating pairs {:.2}x \
+             (quartiles {:.2}–{:.2})",
+            args.iters,
+            ratios[ratios.len() / 2],
+            ratios[ratios.len() / 4],
+            ratios[3 * ratios.len() / 4]
         );
     }
     Ok(())

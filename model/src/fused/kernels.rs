@@ -548,6 +548,37 @@ unsafe fn new_par(
     y
 }
 
+/// Rows of `m` tokens of width `d` picked from rows of `c` tokens of `x` by `src` (`u32::MAX`
+/// = a zero token), one parallel task per row, into a new vector: every slot is written once,
+/// as a copy or as zeros.
+///
+/// # Panics
+/// If the lengths do not match or an index is ≥ `c` (a caller bug: `TakeTokens` checks them).
+pub(super) fn gather_tokens(x: &[f32], src: &[u32], c: usize, m: usize, d: usize) -> Vec<f32> {
+    let r = src.len() / m.max(1);
+    assert!(m > 0 && d > 0 && src.len() == r * m && x.len() == r * c * d);
+    assert!(src.iter().all(|&j| j == u32::MAX || (j as usize) < c));
+    // SAFETY: output chunk i is row i (m·d floats) and every one of its m slots of d floats is
+    // written below, by a copy or a fill.
+    unsafe {
+        new_par(r * m * d, m * d, |row, y| {
+            let xr = &x[row * c * d..(row + 1) * c * d];
+            for (slot, &j) in y.chunks_mut(d).zip(&src[row * m..(row + 1) * m]) {
+                if j == u32::MAX {
+                    for v in slot.iter_mut() {
+                        v.write(0.0);
+                    }
+                } else {
+                    let t = &xr[j as usize * d..(j as usize + 1) * d];
+                    for (v, &a) in slot.iter_mut().zip(t) {
+                        v.write(a);
+                    }
+                }
+            }
+        })
+    }
+}
+
 /// GELU of every element of `z`, in parallel chunks of `chunk`, into a new vector.
 pub(super) fn gelu_vec(z: &[f32], chunk: usize) -> Vec<f32> {
     // SAFETY: chunk i of the output has the length of chunk i of z (same chunk size, same

@@ -700,18 +700,7 @@ impl CustomOp1 for TakeTokens {
         if let Some(&bad) = self.src.iter().find(|&&j| j != NO_TOKEN && j as usize >= c) {
             bail!("take tokens: index {bad} out of {c} tokens")
         }
-        let mut y = vec![0f32; r * m * d];
-        y.par_chunks_mut(m * d)
-            .zip(x.par_chunks(c * d))
-            .zip(self.src.par_chunks(m))
-            .for_each(|((yr, xr), idx)| {
-                for (slot, &j) in yr.chunks_mut(d).zip(idx) {
-                    if j != NO_TOKEN {
-                        let j = j as usize;
-                        slot.copy_from_slice(&xr[j * d..(j + 1) * d]);
-                    }
-                }
-            });
+        let y = kernels::gather_tokens(x, &self.src, c, m, d);
         Ok((CpuStorage::F32(y), Shape::from((r, m, d))))
     }
 }
