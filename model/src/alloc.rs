@@ -17,10 +17,11 @@ static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
 /// `libmimalloc-sys` does not name it).
 const MI_OPTION_PURGE_DELAY: libmimalloc_sys::mi_option_t = 15;
 
-/// Tells mimalloc to keep freed pages instead of purging them back to the OS (sets the
-/// default of its purge delay to −1 = never; `MIMALLOC_PURGE_DELAY` in the environment still
-/// wins). Called once by [`crate::fused::on_pool`], the entry of every forward pass, training
-/// run and rollout.
+/// Tells mimalloc to keep freed pages instead of purging them back to the OS (its purge delay
+/// set to −1 = never), unless `MIMALLOC_PURGE_DELAY` is set in the environment, which then
+/// wins. Called once by [`crate::fused::on_pool`], the entry of every forward pass, training
+/// run and rollout. (`mi_option_set`, not `mi_option_set_default`: the latter is ignored once
+/// mimalloc has read the option, which it may do at the first free.)
 ///
 /// Why: by default mimalloc v3 returns pages idle for 1 s, and a training step's buffers
 /// (≈ 2 MB each, transparent huge pages) come back page-faulted and kernel-zeroed: 27.9 k page
@@ -29,11 +30,14 @@ const MI_OPTION_PURGE_DELAY: libmimalloc_sys::mi_option_t = 15;
 pub(crate) fn keep_freed_pages() {
     static ONCE: Once = Once::new();
     ONCE.call_once(|| {
+        if std::env::var_os("MIMALLOC_PURGE_DELAY").is_some() {
+            return;
+        }
         #[allow(unsafe_code)]
-        // SAFETY: `mi_option_set_default` only stores an integer option value; any option
-        // index and value are accepted by mimalloc.
+        // SAFETY: `mi_option_set` only stores an integer option value; any option index and
+        // value are accepted by mimalloc.
         unsafe {
-            libmimalloc_sys::mi_option_set_default(MI_OPTION_PURGE_DELAY, -1)
+            libmimalloc_sys::mi_option_set(MI_OPTION_PURGE_DELAY, -1)
         }
     });
 }

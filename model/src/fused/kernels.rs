@@ -581,6 +581,7 @@ pub(super) fn gather_tokens(x: &[f32], src: &[u32], c: usize, m: usize, d: usize
 
 /// GELU of every element of `z`, in parallel chunks of `chunk`, into a new vector.
 pub(super) fn gelu_vec(z: &[f32], chunk: usize) -> Vec<f32> {
+    let chunk = chunk.max(1);
     // SAFETY: chunk i of the output has the length of chunk i of z (same chunk size, same
     // total), and `gelu` writes every element of its output (it asserts equal lengths).
     unsafe {
@@ -596,6 +597,7 @@ pub(super) fn gelu_vec(z: &[f32], chunk: usize) -> Vec<f32> {
 /// If `z` and `dy` differ in length (a caller bug).
 pub(super) fn gelu_grad_vec(z: &[f32], dy: &[f32], chunk: usize) -> Vec<f32> {
     assert_eq!(z.len(), dy.len());
+    let chunk = chunk.max(1);
     // SAFETY: as in `gelu_vec`; `gelu_grad` writes every element of its output.
     unsafe {
         new_par(z.len(), chunk, |i, dx| {
