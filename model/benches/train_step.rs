@@ -69,23 +69,17 @@ fn bench(c: &mut Criterion) {
         });
     }
     let (model, _ps, _cfg, batch) = setup(0.5);
-    g.bench_function("inference_keep100", |b| {
-        b.iter(|| model.forward(&batch, CreditMode::Off, None).unwrap())
-    });
-    g.bench_function("inference_keep50_drop", |b| {
-        b.iter(|| {
-            model
-                .forward(&batch, CreditMode::TopK { drop: true }, None)
-                .unwrap()
-        })
-    });
-    g.bench_function("inference_keep50_mask", |b| {
-        b.iter(|| {
-            model
-                .forward(&batch, CreditMode::TopK { drop: false }, None)
-                .unwrap()
-        })
-    });
+    // the whole timing loop on a rayon worker, as rollouts run (`evaluate_run`): started from
+    // the bench thread, every forward pass would also pay a hand-off into the pool
+    for (name, mode) in [
+        ("inference_keep100", CreditMode::Off),
+        ("inference_keep50_drop", CreditMode::TopK { drop: true }),
+        ("inference_keep50_mask", CreditMode::TopK { drop: false }),
+    ] {
+        g.bench_function(name, |b| {
+            on_pool(|| b.iter(|| model.forward(&batch, mode, None).unwrap()))
+        });
+    }
     g.finish();
     if let Some(m) = peak_rss_mib() {
         eprintln!("peak RSS (VmHWM) of the benchmark process: {m:.0} MiB");
