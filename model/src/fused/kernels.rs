@@ -1009,6 +1009,13 @@ mod tests {
             .collect()
     }
 
+    fn max_abs_diff(a: &[f32], b: &[f32]) -> f32 {
+        a.iter()
+            .zip(b)
+            .map(|(x, y)| (x - y).abs())
+            .fold(0f32, f32::max)
+    }
+
     #[test]
     fn gemm_into_matches_the_gemm_crate_on_every_tile_edge() {
         // m, k, n straddle the 8-row and 16/32-column tiles; A plain and transposed, B plain
@@ -1065,14 +1072,12 @@ mod tests {
                 let (mut ours, mut reference) = (init.clone(), init);
                 gemm_into(&mut ours, lhs, rhs, acc);
                 gemm_crate(&mut reference, lhs, rhs, acc);
-                // both sum k products of |·| ≤ 0.25 in f32 (different orders): ≤ k·2⁻²⁴ relative
-                // to Σ|a||b| ≤ k/4, so 1e-5 absolute covers k ≤ 64 with margin
-                let worst = ours
-                    .iter()
-                    .zip(&reference)
-                    .map(|(x, y)| (x - y).abs())
-                    .fold(0f32, f32::max);
-                assert!(worst < 1e-5, "m {m} k {k} n {n} ta {ta} tb {tb}: {worst}");
+                // both sum k ≤ 64 products of |·| ≤ 0.25 (plus |init| ≤ 0.5) in f32, in
+                // different orders: each within (k + 1)·2⁻²⁴·(k/4 + 0.5) ≈ 6.4e-5 of the exact
+                // value in the worst case, so 1.3e-4 apart; a wrong index or a missed entry is
+                // off by O(0.1)
+                let worst = max_abs_diff(&ours, &reference);
+                assert!(worst < 1.3e-4, "m {m} k {k} n {n} ta {ta} tb {tb}: {worst}");
             }
         }
     }
@@ -1112,14 +1117,11 @@ mod tests {
                 gemm_crate(&mut reference, xm, wm, true);
                 assert_eq!(ours.len(), reference.len());
                 // the bias (≥ 1.5) keeps every expected entry away from zero, so an entry the
-                // kernel never wrote shows up; products of |·| ≤ 0.5 summed over ≤ 300 terms in
-                // another order: ≤ 300·2⁻²⁴·75 ≈ 1.3e-3 in the worst case, typically 1e-5
-                let worst = ours
-                    .iter()
-                    .zip(&reference)
-                    .map(|(a, b)| (a - b).abs())
-                    .fold(0f32, f32::max);
-                assert!(worst < 1e-4, "{rows}×{inp}→{out}: {worst}");
+                // kernel never wrote is off by ≥ 1; both sides sum ≤ 300 products of |·| ≤ 0.25
+                // (plus bias and residual, |·| ≤ 3) in different orders: each within
+                // 302·2⁻²⁴·78 ≈ 1.4e-3 of the exact value in the worst case, so 2.8e-3 apart
+                let worst = max_abs_diff(&ours, &reference);
+                assert!(worst < 2.8e-3, "{rows}×{inp}→{out}: {worst}");
             }
         }
     }
