@@ -402,7 +402,7 @@ impl AdaCred {
                 } else {
                     let logits = credit_logits(&self.s_pred[l], &s)?.narrow(1, nf, c)?;
                     let prob_v = candle_nn::ops::sigmoid(&logits)?.to_vec2::<f32>()?;
-                    let keep_n = ks.min(c);
+                    let keep_n = ks; // < c in this branch
                     let sel = topk_mask(&prob_v, None, keep_n);
                     let mut gather = Vec::with_capacity(bk * (nf + keep_n));
                     let mut full_prob = vec![vec![0f32; n]; bk];
@@ -420,9 +420,7 @@ impl AdaCred {
                         }
                         kept_idx[r] = new_idx;
                     }
-                    if keep_n < c {
-                        s = take_tokens(&s, gather, nf + keep_n)?;
-                    }
+                    s = take_tokens(&s, gather, nf + keep_n)?;
                     out.spatial_prob.push(rows_to_tensor(&full_prob, &dev)?);
                     out.spatial_keep.push(rows_to_tensor(&full_keep, &dev)?);
                 }

@@ -548,8 +548,8 @@ unsafe fn new_par(
     y
 }
 
-/// Rows of `m` tokens of width `d` picked from rows of `c` tokens of `x` by `src` (`u32::MAX`
-/// = a zero token), one parallel task per row, into a new vector: every slot is written once,
+/// Rows of `m` tokens of width `d` picked from rows of `c` tokens of `x` by `src`
+/// ([`super::NO_TOKEN`] = a zero token), one parallel task per row, into a new vector: every slot is written once,
 /// as a copy or as zeros.
 ///
 /// # Panics
@@ -557,14 +557,17 @@ unsafe fn new_par(
 pub(super) fn gather_tokens(x: &[f32], src: &[u32], c: usize, m: usize, d: usize) -> Vec<f32> {
     let r = src.len() / m.max(1);
     assert!(m > 0 && d > 0 && src.len() == r * m && x.len() == r * c * d);
-    assert!(src.iter().all(|&j| j == u32::MAX || (j as usize) < c));
+    assert!(
+        src.iter()
+            .all(|&j| j == super::NO_TOKEN || (j as usize) < c)
+    );
     // SAFETY: output chunk i is row i (m·d floats) and every one of its m slots of d floats is
     // written below, by a copy or a fill.
     unsafe {
         new_par(r * m * d, m * d, |row, y| {
             let xr = &x[row * c * d..(row + 1) * c * d];
             for (slot, &j) in y.chunks_mut(d).zip(&src[row * m..(row + 1) * m]) {
-                if j == u32::MAX {
+                if j == super::NO_TOKEN {
                     for v in slot.iter_mut() {
                         v.write(0.0);
                     }

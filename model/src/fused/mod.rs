@@ -364,13 +364,18 @@ fn linear_bwd(
             cs: 1,
         }
     }
-    // dx = dz Wᵀ (W is [in, out] row-major, so Wᵀ has strides (1, out))
+    // dx = dz Wᵀ. Wᵀ is transposed once here: the gemm copies its right operand into
+    // contiguous panels for every block of rows, which for a strided Wᵀ was one scalar load per
+    // weight and block
+    let w_t: Vec<f32> = (0..out)
+        .flat_map(|o| w.iter().skip(o).step_by(out).copied())
+        .collect();
     let wt = kernels::Mat {
-        data: w,
+        data: &w_t,
         rows: out,
         cols: inp,
-        rs: 1,
-        cs: out,
+        rs: inp,
+        cs: 1,
     };
     dx.par_chunks_mut(inp * GEMM_ROWS)
         .zip(dz.par_chunks(ldz * GEMM_ROWS))
