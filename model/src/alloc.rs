@@ -52,9 +52,15 @@ mod tests {
         #[allow(unsafe_code)]
         // SAFETY: reading an option value has no preconditions.
         let v = unsafe { libmimalloc_sys::mi_option_get(MI_OPTION_PURGE_DELAY) };
-        // Unless the environment overrides it, the option reads back as never (−1).
-        if std::env::var_os("MIMALLOC_PURGE_DELAY").is_none() {
-            assert_eq!(v, -1);
+        // Unless the environment overrides it, the option reads back as never (−1); with
+        // MIMALLOC_PURGE_DELAY set to a number, as that number (mimalloc reads the variable).
+        match std::env::var("MIMALLOC_PURGE_DELAY") {
+            Err(_) => assert_eq!(v, -1),
+            Ok(e) => {
+                if let Ok(want) = e.trim().parse::<i64>() {
+                    assert_eq!(v as i64, want);
+                }
+            }
         }
     }
 }
