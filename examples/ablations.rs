@@ -2,7 +2,7 @@
 //!
 //! What it does, per cell and seed:
 //! 1. Generates the companion latent MDP of `verify --with-model`
-//!    (`adacred::verify::model_dataset_config`: d = 6, two of them distractors). It is rendered
+//!    (`adacred::experiments::verify::model_dataset_config`: d = 6, two of them distractors). It is rendered
 //!    as one 4-dim patch per latent plus 2 pure-noise patches, with a mixture of random /
 //!    medium / expert-LQR episodes. The data seed is the cell's seed.
 //! 2. Trains the model of the cell: AdaCred at keep ratios (S, T), the 100% baseline, or the
@@ -148,7 +148,7 @@ fn cells(which: &str) -> anyhow::Result<Vec<Cell>> {
 }
 
 fn run_cell(cell: Cell, seed: u64, args: &Args) -> anyhow::Result<Outcome> {
-    let gcfg = adacred::verify::model_dataset_config(seed);
+    let gcfg = adacred::experiments::verify::model_dataset_config(seed);
     let generator = Generator::new(&gcfg)?;
     let ds = generator.generate()?;
     let gmin = g_min(generator.masks());
@@ -157,7 +157,7 @@ fn run_cell(cell: Cell, seed: u64, args: &Args) -> anyhow::Result<Outcome> {
         .weights()
         .lqr_gain()
         .ok_or_else(|| anyhow::anyhow!("seed {seed}: no LQR gain"))?;
-    let read = adacred::errata::gain_support(&gain);
+    let read = adacred::experiments::errata::gain_support(&gain);
     // latents driven by the actions (a → g): they reveal past actions and so the episode's
     // behavior policy, which makes them useful for imitation although they are not in g^min
     let masks = generator.masks();
@@ -300,7 +300,8 @@ fn print_credit_readout(labels: &[String], outcomes: &[Outcome]) -> anyhow::Resu
         }
         let (mut lo, mut hi, mut noise, mut driven) = (vec![], vec![], vec![], vec![]);
         for o in &os {
-            let ds = Generator::new(&adacred::verify::model_dataset_config(o.seed))?.generate()?;
+            let ds = Generator::new(&adacred::experiments::verify::model_dataset_config(o.seed))?
+                .generate()?;
             let latents = patch_latents(&ds)?;
             let p = &o.spatial_keep_prob;
             lo.push(p.iter().copied().fold(f64::INFINITY, f64::min));
@@ -363,7 +364,7 @@ fn main() -> anyhow::Result<()> {
             text.push_str(&serde_json::to_string(o)?);
             text.push('\n');
         }
-        adacred::atomic_write(p, text.as_bytes())?;
+        adacred::experiments::atomic_write(p, text.as_bytes())?;
     }
     let labels: Vec<String> = cells.iter().map(|c| c.label.to_string()).collect();
     print_results(&labels, &outcomes);

@@ -1,44 +1,17 @@
 //! # adacred
 //!
-//! Facade of the adacred workspace: re-exports the member crates.
+//! Facade of the adacred workspace: re-exports the member crates; the `adacred` binary is the
+//! CLI over them.
 //!
 //! - [`causal`]: vocabulary (variables, masks, lagged data), graphs, d-separation, oracles,
 //!   CI tests, structure recovery, sparse learners;
 //! - [`synthetic`]: the latent-MDP generator with known masks;
 //! - [`model`]: the AdaCred transformer and baselines (candle);
-//! - [`verify`] / [`report`]: the stages of `adacred verify` and its report directory.
+//! - [`experiments`]: `verify`, sweeps, reports, figures and the errata catalogue.
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
 
 pub use adacred_causal as causal;
+pub use adacred_experiments as experiments;
 pub use adacred_model as model;
 pub use adacred_synthetic as synthetic;
-
-pub mod errata;
-pub mod plot;
-pub mod report;
-pub mod sweep;
-pub mod verify;
-
-use std::io::Write;
-use std::path::Path;
-
-/// Writes `bytes` to `path` atomically: a temporary file in the same directory, fsync, rename.
-///
-/// # Errors
-/// I/O errors, naming the path.
-pub fn atomic_write(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
-    use anyhow::Context;
-    let dir = path
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    let mut tmp = tempfile::NamedTempFile::new_in(dir)
-        .with_context(|| format!("creating a temp file in {}", dir.display()))?;
-    tmp.write_all(bytes)
-        .with_context(|| format!("writing {}", path.display()))?;
-    tmp.as_file().sync_all()?;
-    tmp.persist(path)
-        .with_context(|| format!("renaming into {}", path.display()))?;
-    Ok(())
-}

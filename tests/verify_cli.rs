@@ -61,7 +61,7 @@ fn default_passes_writes_every_section_and_saved_data_reproduces_it() {
         .keys()
         .map(String::as_str)
         .collect();
-    let mut expected = adacred::report::REPORT_SECTIONS.to_vec();
+    let mut expected = adacred::experiments::report::REPORT_SECTIONS.to_vec();
     expected.sort_unstable();
     let mut got = keys.clone();
     got.sort_unstable();
@@ -87,7 +87,7 @@ fn default_passes_writes_every_section_and_saved_data_reproduces_it() {
         .iter()
         .map(|s| s["stage"].as_str().unwrap())
         .collect();
-    for (key, _) in adacred::verify::STAGES {
+    for (key, _) in adacred::experiments::verify::STAGES {
         assert!(stages.contains(key), "no timing for {key}");
     }
     let checks = rep["checks"].as_array().unwrap();

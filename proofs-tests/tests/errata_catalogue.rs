@@ -1,9 +1,9 @@
-//! The live errata catalogue (`adacred errata`, `adacred::errata::catalogue`): every entry's
+//! The live errata catalogue (`adacred errata`, `adacred::experiments::errata::catalogue`): every entry's
 //! witness is re-checked here by the independent checkers of `adacred-causal`, from its JSON
 //! form only (masks in the masks.json schema, query and path as `g0@2`-style strings), as
 //! another tool would.
 
-use adacred::errata::catalogue;
+use adacred::experiments::errata::catalogue;
 use adacred_causal::graph::Unrolled;
 use adacred_causal::{Masks, Var, g_min};
 
@@ -23,7 +23,7 @@ fn vars(v: &serde_json::Value) -> Vec<Var> {
 #[test]
 fn every_witness_checks_from_its_json() {
     let c = catalogue().unwrap();
-    let json = adacred::errata::to_json(&c);
+    let json = adacred::experiments::errata::to_json(&c);
     let arr = json.as_array().unwrap();
     assert_eq!(arr.len(), 6);
     for (k, e) in arr.iter().enumerate() {
@@ -59,7 +59,7 @@ fn every_witness_checks_from_its_json() {
     // E1 is the minimal case of DESIGN §4
     let e1 = &c[0];
     assert_eq!(
-        adacred::errata::describe(&e1.masks),
+        adacred::experiments::errata::describe(&e1.masks),
         "d=2 m=0: g0→g1, g0→r, r→g0"
     );
     // E2 holds under do(a)

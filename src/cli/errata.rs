@@ -1,5 +1,5 @@
 //! `adacred errata [--json]`: the live errata catalogue (counterexamples searched and checked at
-//! run time by [`adacred::errata::catalogue`]).
+//! run time by [`adacred::experiments::errata::catalogue`]).
 
 use std::io::{ErrorKind, Write};
 
@@ -15,9 +15,9 @@ pub struct ErrataArgs {
 
 /// Computes the catalogue and prints it (a closed pipe, e.g. `| head`, ends quietly).
 pub fn run(args: &ErrataArgs) -> anyhow::Result<()> {
-    let errata = adacred::errata::catalogue()?;
+    let errata = adacred::experiments::errata::catalogue()?;
     let text = if args.json {
-        serde_json::to_string_pretty(&adacred::errata::to_json(&errata))? + "\n"
+        serde_json::to_string_pretty(&adacred::experiments::errata::to_json(&errata))? + "\n"
     } else {
         let mut s = String::from(
             "AdaCred errata: minimal counterexamples, searched and re-checked at run time\n\n",

@@ -1,9 +1,9 @@
 //! `adacred plot`: figures from a sweep's results file or a training run's metrics log (thin
-//! wrapper over `adacred::plot::plot`).
+//! wrapper over `adacred::experiments::plot::plot`).
 
 use std::path::PathBuf;
 
-use adacred::plot::{PlotKind, PlotReport};
+use adacred::experiments::plot::{PlotKind, PlotReport};
 use anyhow::Result;
 use clap::Args;
 
@@ -90,7 +90,7 @@ fn print_report(r: &PlotReport) {
 
 /// Runs `adacred plot`.
 pub fn run(args: &PlotArgs) -> Result<()> {
-    let report = adacred::plot::plot(&args.results, &args.out, args.kind)?;
+    let report = adacred::experiments::plot::plot(&args.results, &args.out, args.kind)?;
     print_report(&report);
     Ok(())
 }

@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use anyhow::Result;
 use clap::{Args, Subcommand};
 
-use adacred::sweep::{Grid, Shard, check_grid, merge_shards, run_cell, run_sweep};
+use adacred::experiments::sweep::{Grid, Shard, check_grid, merge_shards, run_cell, run_sweep};
 
 /// Run an experiment sweep: every cell of a grid, in parallel, appended to a JSONL file.
 #[derive(Debug, Args)]

@@ -1,6 +1,6 @@
 //! `adacred verify`: the README's main command. Thin: builds the input (embedded default,
-//! `--config FILE` or `--data DIR`), runs [`adacred::verify::verify`] (every stage, printed as
-//! it finishes) and writes the report directory with [`adacred::report::write_report`].
+//! `--config FILE` or `--data DIR`), runs [`adacred::experiments::verify::verify`] (every stage, printed as
+//! it finishes) and writes the report directory with [`adacred::experiments::report::write_report`].
 //!
 //! Exit codes (mapped in `main.rs`): 0 every check holds (skipped checks do not count), 1 a
 //! check fails ([`ChecksFailed`]), 2 bad input (the message names the file and field).
@@ -8,7 +8,7 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
-use adacred::verify::{Input, Options, verify_with};
+use adacred::experiments::verify::{Input, Options, verify_with};
 use clap::Args;
 
 /// Generate the embedded default latent MDP (or use --config / --data) and verify the theory
@@ -70,7 +70,7 @@ pub fn run(args: &VerifyArgs) -> anyhow::Result<()> {
         };
         verify_with(&input, &opts, input_seconds, &mut out)?
     };
-    let files = adacred::report::write_report(&mut report, &args.out)?;
+    let files = adacred::experiments::report::write_report(&mut report, &args.out)?;
     let total: f64 = report.timings.iter().map(|(_, s)| s).sum();
     println!(
         "report: {} ({} files: {}); {total:.2} s in all",
