@@ -17,7 +17,7 @@
 //! (`training_is_bit_identical_across_thread_counts` in `model/tests/transformer.rs`), so the
 //! numbers do not depend on `RAYON_NUM_THREADS`. They can differ between CPUs with and without
 //! AVX-512: the matrix kernels round differently, and training amplifies it (see
-//! `adacred_model::fused`).
+//! `adacred_kernels`).
 //!
 //! Run: `RAYON_NUM_THREADS=2 cargo run --release --example ablations -- --seeds 3`
 //! (`--cells keep|context|dt|all`, `--steps N` per stage, `--jsonl FILE`).

@@ -5,6 +5,14 @@
 
 mod cli;
 
+/// mimalloc as this binary's allocator (the `mimalloc` feature, on by default): candle
+/// allocates a fresh buffer for every op, and glibc's malloc returns large ones to the OS, so
+/// each training step would page-fault and zero them again (≈ 30% of a step, docs/BENCHMARKS.md).
+/// The binary alone chooses the allocator; no library sets one (DESIGN §2).
+#[cfg(feature = "mimalloc")]
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 use clap::{Parser, Subcommand};
 
 /// Executable, checked causal theory of the AdaCred paper.
@@ -57,6 +65,9 @@ fn is_broken_pipe(payload: &(dyn std::any::Any + Send)) -> bool {
 }
 
 fn main() -> std::process::ExitCode {
+    // keep mimalloc's freed pages (purge delay −1) unless MIMALLOC_PURGE_DELAY is set
+    #[cfg(feature = "mimalloc")]
+    adacred_kernels::alloc::keep_freed_pages();
     // `adacred ... | head` closes stdout early: end quietly instead of printing a panic.
     let default_hook = std::panic::take_hook();
     std::panic::set_hook(Box::new(move |info| {

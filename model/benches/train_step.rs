@@ -5,8 +5,8 @@
 //! (peer: `scripts/torch_reference.py`, same shapes, `torch.set_num_threads(2)`), and the fused
 //! ops one at a time against the composed candle ops (`-- fused_ops`).
 
+use adacred_kernels::on_pool;
 use adacred_model::candle_core::Device;
-use adacred_model::fused::on_pool;
 use adacred_model::toy::toy_trajectories;
 use adacred_model::{
     AdamW, AdamWConfig, CREDIT_PREFIX, CreditMode, DataShape, Model, ModelConfig, losses,
@@ -14,6 +14,11 @@ use adacred_model::{
 use criterion::{Criterion, criterion_group, criterion_main};
 use rand::SeedableRng;
 use rand::rngs::ChaCha8Rng;
+
+/// mimalloc, as the `adacred` CLI runs (a bench binary chooses its allocator; no library does),
+/// with freed pages kept (`adacred_kernels::alloc::keep_freed_pages`, called first in `bench`).
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
 fn setup(
     spatial_keep: f64,
@@ -47,6 +52,7 @@ fn peak_rss_mib() -> Option<f64> {
 }
 
 fn bench(c: &mut Criterion) {
+    adacred_kernels::alloc::keep_freed_pages();
     let mut g = c.benchmark_group("adacred_b64_k10_d64");
     g.sample_size(20);
     for (name, mode, frozen) in [
@@ -57,7 +63,7 @@ fn bench(c: &mut Criterion) {
         let mut opt = AdamW::new(ps.trainable(&frozen), AdamWConfig::default()).unwrap();
         let mut rng = ChaCha8Rng::seed_from_u64(1);
         g.bench_function(name, |b| {
-            // on a rayon worker, as `train` runs the step (see `fused::on_pool`)
+            // on a rayon worker, as `train` runs the step (see `adacred_kernels::on_pool`)
             b.iter(|| {
                 on_pool(|| {
                     let out = model.forward(&batch, mode, Some(&mut rng)).unwrap();
@@ -91,7 +97,7 @@ fn bench(c: &mut Criterion) {
 fn bench_ops(c: &mut Criterion) {
     use adacred_model::attention::attention_composed;
     use adacred_model::candle_core::{DType, Tensor, Var};
-    use adacred_model::fused;
+    adacred_kernels::alloc::keep_freed_pages();
     let dev = Device::Cpu;
     let randn = |shape: &[usize]| Tensor::randn(0f32, 1.0, shape, &dev).unwrap();
     let x = randn(&[640, 12, 64]);
@@ -105,7 +111,7 @@ fn bench_ops(c: &mut Criterion) {
     let mut grp = c.benchmark_group("fused_ops_spatial");
     grp.sample_size(20);
     grp.bench_function("attention_fused", |bn| {
-        bn.iter(|| on_pool(|| fused::attention(&qkv, 4, false, Some(&keep)).unwrap()))
+        bn.iter(|| on_pool(|| adacred_kernels::attention(&qkv, 4, false, Some(&keep)).unwrap()))
     });
     grp.bench_function("attention_composed", |bn| {
         bn.iter(|| on_pool(|| attention_composed(&qkv, 4, false, Some(&keep)).unwrap()))
@@ -113,7 +119,7 @@ fn bench_ops(c: &mut Criterion) {
     grp.bench_function("attention_fused_fwd_bwd", |bn| {
         bn.iter(|| {
             on_pool(|| {
-                let y = fused::attention(&qkv, 4, false, Some(&keep)).unwrap();
+                let y = adacred_kernels::attention(&qkv, 4, false, Some(&keep)).unwrap();
                 y.sum_all().unwrap().backward().unwrap()
             })
         })
@@ -127,7 +133,7 @@ fn bench_ops(c: &mut Criterion) {
         })
     });
     grp.bench_function("linear_gelu_fused", |bn| {
-        bn.iter(|| on_pool(|| fused::linear_gelu(&x, &w1, &b1).unwrap()))
+        bn.iter(|| on_pool(|| adacred_kernels::linear_gelu(&x, &w1, &b1).unwrap()))
     });
     // x·W + b with its backward (dx, dW, db): the AVX-512 tile gemm where the CPU has it
     // against candle's matmul (the gemm crate's AVX2 kernel)
@@ -137,7 +143,7 @@ fn bench_ops(c: &mut Criterion) {
     grp.bench_function("linear_fused_fwd_bwd", |bn| {
         bn.iter(|| {
             on_pool(|| {
-                let y = fused::linear(&xg, &w1v, &b1v).unwrap();
+                let y = adacred_kernels::linear(&xg, &w1v, &b1v).unwrap();
                 y.sum_all().unwrap().backward().unwrap()
             })
         })
@@ -155,7 +161,7 @@ fn bench_ops(c: &mut Criterion) {
         })
     });
     grp.bench_function("gelu_fused", |bn| {
-        bn.iter(|| on_pool(|| fused::gelu_erf(&h).unwrap()))
+        bn.iter(|| on_pool(|| adacred_kernels::gelu_erf(&h).unwrap()))
     });
     grp.bench_function("gelu_composed", |bn| {
         bn.iter(|| on_pool(|| h.gelu_erf().unwrap()))
@@ -164,7 +170,7 @@ fn bench_ops(c: &mut Criterion) {
     grp.bench_function("layer_norm_fused_fwd_bwd", |bn| {
         bn.iter(|| {
             on_pool(|| {
-                let y = fused::layer_norm(&xv, &g, &b, 1e-5).unwrap();
+                let y = adacred_kernels::layer_norm(&xv, &g, &b, 1e-5).unwrap();
                 y.sum_all().unwrap().backward().unwrap()
             })
         })
@@ -178,7 +184,7 @@ fn bench_ops(c: &mut Criterion) {
         })
     });
     grp.bench_function("layer_norm_fused", |bn| {
-        bn.iter(|| on_pool(|| fused::layer_norm(&x, &g, &b, 1e-5).unwrap()))
+        bn.iter(|| on_pool(|| adacred_kernels::layer_norm(&x, &g, &b, 1e-5).unwrap()))
     });
     grp.bench_function("layer_norm_composed", |bn| {
         bn.iter(|| {

@@ -13,6 +13,11 @@ use adacred_model::{AdamW, AdamWConfig, CreditMode, DataShape, Model, ModelConfi
 use clap::Parser;
 use rand::SeedableRng;
 
+/// mimalloc, as the `adacred` CLI runs (an example binary chooses its allocator; no library
+/// does), with freed pages kept (`adacred_kernels::alloc::keep_freed_pages`, first in `main`).
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 #[derive(Parser, Debug)]
 struct Args {
     /// Timed iterations per case.
@@ -39,9 +44,10 @@ fn cpu_seconds() -> f64 {
 }
 
 fn main() -> anyhow::Result<()> {
+    adacred_kernels::alloc::keep_freed_pages();
     let args = Args::parse();
-    // on a rayon worker, as `train` runs (see `fused::on_pool`)
-    adacred_model::fused::on_pool(|| run_all(args))
+    // on a rayon worker, as `train` runs (see `adacred_kernels::on_pool`)
+    adacred_kernels::on_pool(|| run_all(args))
 }
 
 fn run_all(args: Args) -> anyhow::Result<()> {

@@ -28,7 +28,6 @@ use crate::attention::Block;
 use crate::config::ModelConfig;
 use crate::data::{ActionSpace, WindowBatch};
 use crate::error::{ModelError, Result};
-use crate::fused;
 use crate::gumbel::gumbel_sigmoid;
 use crate::nn::{INIT_STD, LayerNorm, Linear, Mlp};
 use crate::params::{ParamGroup, ParamStore};
@@ -158,8 +157,8 @@ fn record_spatial(
 
 /// Tokens `x` `[R, T, D]` scaled by `m` `[R, T]` (the fused op on the CPU).
 fn scale_tokens(x: &Tensor, m: &Tensor) -> Result<Tensor> {
-    if fused::fusable(x) {
-        Ok(fused::scale_tokens(x, m)?)
+    if adacred_kernels::fusable(x) {
+        Ok(adacred_kernels::scale_tokens(x, m)?)
     } else {
         Ok(x.broadcast_mul(&m.unsqueeze(2)?)?)
     }
@@ -510,7 +509,7 @@ impl AdaCred {
 fn place_tokens(x: &Tensor, nf: usize, idx: &[Vec<usize>], n: usize) -> Result<Tensor> {
     let (r, _, _) = x.dims3()?;
     let width = nf + n;
-    let mut src = vec![fused::NO_TOKEN; r * width];
+    let mut src = vec![adacred_kernels::NO_TOKEN; r * width];
     for (row, ids) in idx.iter().enumerate() {
         for f in 0..nf {
             src[row * width + f] = f as u32;
@@ -522,16 +521,22 @@ fn place_tokens(x: &Tensor, nf: usize, idx: &[Vec<usize>], n: usize) -> Result<T
     take_tokens(x, src, width)
 }
 
-/// Tokens of `x` `[R, c, D]` picked by `src` `[R·m]` ([`fused::NO_TOKEN`] = a zero token):
+/// Tokens of `x` `[R, c, D]` picked by `src` `[R·m]` ([`adacred_kernels::NO_TOKEN`] = a zero token):
 /// the fused op on the CPU, a gather from `x` padded with a zero token elsewhere.
 fn take_tokens(x: &Tensor, src: Vec<u32>, m: usize) -> Result<Tensor> {
-    if fused::fusable(x) {
-        return Ok(fused::take_tokens(x, src, m)?);
+    if adacred_kernels::fusable(x) {
+        return Ok(adacred_kernels::take_tokens(x, src, m)?);
     }
     let (r, c, d) = x.dims3()?;
     let src: Vec<u32> = src
         .into_iter()
-        .map(|j| if j == fused::NO_TOKEN { c as u32 } else { j })
+        .map(|j| {
+            if j == adacred_kernels::NO_TOKEN {
+                c as u32
+            } else {
+                j
+            }
+        })
         .collect();
     let padded = Tensor::cat(&[x, &Tensor::zeros((r, 1, d), x.dtype(), x.device())?], 1)?;
     let gi = Tensor::from_vec(src, (r, m, 1), x.device())?

@@ -13,7 +13,6 @@ use candle_core::{D, DType, Device, Tensor};
 use rand::rngs::ChaCha8Rng;
 
 use crate::error::Result;
-use crate::fused;
 use crate::nn::{LayerNorm, Linear, Mlp, dropout};
 use crate::params::ParamStore;
 
@@ -87,15 +86,15 @@ impl Attention {
     }
 
     /// Attention over `x` `[b, n, dim]`, causal over the token order if `causal`, with key-keep
-    /// `policy` `[b, n]`: the fused kernel on the CPU ([`fused::attention`]), the composed ops
+    /// `policy` `[b, n]`: the fused kernel on the CPU ([`adacred_kernels::attention`]), the composed ops
     /// ([`attention_composed`]) elsewhere.
     ///
     /// # Errors
     /// On a shape mismatch.
     pub fn forward(&self, x: &Tensor, causal: bool, policy: Option<&Tensor>) -> Result<Tensor> {
         let qkv = self.qkv.forward(x)?; // [b, n, 3·dim]
-        let y = if fused::fusable(&qkv) {
-            fused::attention(&qkv, self.heads, causal, policy)?
+        let y = if adacred_kernels::fusable(&qkv) {
+            adacred_kernels::attention(&qkv, self.heads, causal, policy)?
         } else {
             attention_composed(&qkv, self.heads, causal, policy)?
         };
@@ -103,7 +102,7 @@ impl Attention {
     }
 }
 
-/// The attention core from composed candle ops (the reference of [`fused::attention`]):
+/// The attention core from composed candle ops (the reference of [`adacred_kernels::attention`]):
 /// `qkv` `[b, n, 3·dim]` → `[b, n, dim]`, all heads and batch entries in one batched matmul,
 /// then [`softmax_with_policy`] with the additive [`causal_bias`] if `causal`.
 ///
@@ -166,8 +165,8 @@ impl Block {
         })
     }
 
-    /// The parameters for [`fused::block`] (`None` if a layer has no bias: never, as built).
-    fn weights(&self) -> Option<fused::BlockWeights<'_>> {
+    /// The parameters for [`adacred_kernels::block`] (`None` if a layer has no bias: never, as built).
+    fn weights(&self) -> Option<adacred_kernels::BlockWeights<'_>> {
         fn lin(l: &Linear) -> Option<(&Tensor, &Tensor)> {
             match l.parts() {
                 (w, Some(b)) => Some((w, b)),
@@ -175,7 +174,7 @@ impl Block {
             }
         }
         let (fc1, fc2) = self.mlp.layers();
-        Some(fused::BlockWeights {
+        Some(adacred_kernels::BlockWeights {
             ln1: self.ln1.parts(),
             qkv: lin(&self.attn.qkv)?,
             proj: lin(&self.attn.proj)?,
@@ -185,7 +184,7 @@ impl Block {
         })
     }
 
-    /// The block composed of single (fused or candle) ops: the reference of [`fused::block`]
+    /// The block composed of single (fused or candle) ops: the reference of [`adacred_kernels::block`]
     /// and the path with dropout or off the CPU.
     ///
     /// # Errors
@@ -218,11 +217,17 @@ impl Block {
     ) -> Result<Tensor> {
         let no_dropout = self.dropout <= 0.0 || rng.is_none();
         if no_dropout
-            && fused::fusable(x)
+            && adacred_kernels::fusable(x)
             && x.rank() == 3
             && let Some(w) = self.weights()
         {
-            return Ok(fused::block(x, &w, self.attn.heads, causal, policy)?);
+            return Ok(adacred_kernels::block(
+                x,
+                &w,
+                self.attn.heads,
+                causal,
+                policy,
+            )?);
         }
         self.forward_composed(x, causal, policy, rng)
     }

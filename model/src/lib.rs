@@ -9,21 +9,17 @@
 //! groups and global-norm clipping ([`AdamW`]), warm-up + cosine schedule ([`lr_at`]), atomic
 //! safetensors checkpoints ([`save_tensors`]), a JSONL metrics log and a progress bar.
 //!
-//! On the CPU the hot layers run as fused custom ops with their own backward pass ([`fused`]:
-//! linear, linear + GELU, layer norm, the policy-attention core, whole transformer blocks, token
-//! scaling); the composed candle ops they replace stay as the reference (and as the path on
-//! other devices), and `tests/fused.rs` checks values and every gradient against them.
-//!
-//! Unsafe code is denied crate-wide; the exceptions are `fused/kernels.rs` (runtime CPU-feature
-//! dispatch, the gemm crate call and the AVX-512 gemm tiles, all behind shape and bounds checks)
-//! and one mimalloc option call in `alloc.rs`.
-#![deny(unsafe_code)]
+//! On the CPU the hot layers run as fused custom ops with their own backward pass (the
+//! `adacred-kernels` crate: linear, linear + GELU, layer norm, the policy-attention core, whole
+//! transformer blocks, token scaling); the composed candle ops they replace stay as the
+//! reference (and as the path on other devices), and `tests/fused.rs` checks values and every
+//! gradient against them. All unsafe code lives in that crate; this one forbids it, and sets no
+//! global allocator (the binaries choose theirs).
+#![forbid(unsafe_code)]
 #![warn(missing_docs)]
 
 pub mod adacred;
 pub mod adapter;
-#[cfg(feature = "mimalloc")]
-mod alloc;
 pub mod attention;
 pub mod checkpoint;
 pub mod config;
@@ -32,7 +28,6 @@ pub mod data;
 pub mod device;
 pub mod dt;
 pub mod error;
-pub mod fused;
 pub mod gumbel;
 pub mod metrics;
 pub mod model;

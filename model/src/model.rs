@@ -54,8 +54,8 @@ impl Model {
         mode: CreditMode,
         rng: Option<&mut ChaCha8Rng>,
     ) -> Result<ForwardOut> {
-        // on a rayon worker, so the fused ops fork inside the pool (see `fused::on_pool`)
-        crate::fused::on_pool(|| match self {
+        // on a rayon worker, so the fused ops fork inside the pool (see `adacred_kernels::on_pool`)
+        adacred_kernels::on_pool(|| match self {
             Model::AdaCred(m) => m.forward(batch, mode, rng),
             Model::DecisionTransformer(m) => m.forward(batch, rng),
         })

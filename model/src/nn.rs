@@ -1,5 +1,5 @@
 //! Basic layers built only from ops that record a backward pass (DESIGN §6): a linear layer,
-//! layer norm (on the CPU the fused kernel of [`crate::fused`], elsewhere
+//! layer norm (on the CPU the fused kernel of [`adacred_kernels`], elsewhere
 //! `ops::layer_norm_slow`; never candle's gradient-less `ops::layer_norm` /
 //! `candle_nn::LayerNorm`), a GELU MLP, and dropout whose masks come from the seeded Rust RNG.
 //!
@@ -11,7 +11,6 @@ use rand::RngExt;
 use rand::rngs::ChaCha8Rng;
 
 use crate::error::Result;
-use crate::fused;
 use crate::params::{ParamGroup, ParamStore};
 
 /// Standard deviation of the initial weights (minGPT).
@@ -57,13 +56,13 @@ impl Linear {
     }
 
     /// Applies the layer to `x` of shape `[.., in]`: one gemm over all leading dimensions (on the
-    /// CPU with a bias, the fused op [`fused::linear`]).
+    /// CPU with a bias, the fused op [`adacred_kernels::linear`]).
     ///
     /// # Errors
     /// On a shape mismatch.
     pub fn forward(&self, x: &Tensor) -> Result<Tensor> {
-        if let (Some(b), true) = (&self.b, fused::fusable(x)) {
-            return Ok(fused::linear(x, &self.w, b)?);
+        if let (Some(b), true) = (&self.b, adacred_kernels::fusable(x)) {
+            return Ok(adacred_kernels::linear(x, &self.w, b)?);
         }
         let dims = x.dims().to_vec();
         let inp = *dims.last().unwrap_or(&0);
@@ -110,8 +109,8 @@ impl LayerNorm {
     /// # Errors
     /// On a shape mismatch.
     pub fn forward(&self, x: &Tensor) -> Result<Tensor> {
-        if fused::fusable(x) {
-            return Ok(fused::layer_norm(x, &self.g, &self.b, 1e-5)?);
+        if adacred_kernels::fusable(x) {
+            return Ok(adacred_kernels::layer_norm(x, &self.g, &self.b, 1e-5)?);
         }
         Ok(candle_nn::ops::layer_norm_slow(x, &self.g, &self.b, 1e-5)?)
     }
@@ -148,13 +147,15 @@ impl Mlp {
     }
 
     /// Applies the MLP over the last dimension (on the CPU, fc1 and GELU run as one fused op,
-    /// [`fused::linear_gelu`]).
+    /// [`adacred_kernels::linear_gelu`]).
     ///
     /// # Errors
     /// On a shape mismatch.
     pub fn forward(&self, x: &Tensor) -> Result<Tensor> {
-        if let (Some(b1), true) = (&self.fc1.b, fused::fusable(x)) {
-            return self.fc2.forward(&fused::linear_gelu(x, &self.fc1.w, b1)?);
+        if let (Some(b1), true) = (&self.fc1.b, adacred_kernels::fusable(x)) {
+            return self
+                .fc2
+                .forward(&adacred_kernels::linear_gelu(x, &self.fc1.w, b1)?);
         }
         self.fc2.forward(&self.fc1.forward(x)?.gelu_erf()?)
     }

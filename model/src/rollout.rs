@@ -290,7 +290,7 @@ pub fn evaluate_run(
         action_space: run.shape.action_space,
     };
     let dev = run.params.device().clone();
-    crate::fused::on_pool(|| {
+    adacred_kernels::on_pool(|| {
         rollout(sim_config, shape, cfg, &dev, |b| {
             Ok(run.predict(b, true)?.pred)
         })

@@ -146,7 +146,7 @@ fn mean_keep(ts: &[candle_core::Tensor]) -> Result<f64> {
 pub fn train(cfg: &RunConfig, data: &TrajectoryData, out_dir: &Path) -> Result<RunSummary> {
     // the whole loop on a rayon worker: forward, backward and optimizer ops then fork inside
     // the pool instead of handing each parallel loop over from this thread
-    crate::fused::on_pool(|| train_on_pool(cfg, data, out_dir))
+    adacred_kernels::on_pool(|| train_on_pool(cfg, data, out_dir))
 }
 
 fn train_on_pool(cfg: &RunConfig, data: &TrajectoryData, out_dir: &Path) -> Result<RunSummary> {

@@ -1,4 +1,4 @@
-//! The fused CPU kernels (`adacred_model::fused`) against the composed candle ops they replace:
+//! The fused CPU kernels (`adacred_kernels`) against the composed candle ops they replace:
 //! same values and same gradients (for every input), on random data.
 //!
 //! Tolerances: f32 kernels that sum in a different order than the reference differ by a few
@@ -7,7 +7,7 @@
 //! term, a wrong sign, a transposed index) shows up at O(1e-2) or more.
 
 use adacred_model::candle_core::{D, DType, Device, Tensor, Var};
-use adacred_model::{Block, attention::attention_composed, fused};
+use adacred_model::{Block, attention::attention_composed};
 use rand::SeedableRng;
 use rand::rngs::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
@@ -89,7 +89,7 @@ fn layer_norm_matches_layer_norm_slow_in_values_and_all_three_gradients() {
     compare(
         &[x, g, b],
         "layer norm",
-        |t| fused::layer_norm(&t[0], &t[1], &t[2], 1e-5).unwrap(),
+        |t| adacred_kernels::layer_norm(&t[0], &t[1], &t[2], 1e-5).unwrap(),
         |t| adacred_model::candle_nn::ops::layer_norm_slow(&t[0], &t[1], &t[2], 1e-5).unwrap(),
     );
 }
@@ -100,7 +100,7 @@ fn gelu_matches_gelu_erf_in_value_and_gradient() {
     compare(
         &[x],
         "gelu",
-        |t| fused::gelu_erf(&t[0]).unwrap(),
+        |t| adacred_kernels::gelu_erf(&t[0]).unwrap(),
         |t| t[0].gelu_erf().unwrap(),
     );
 }
@@ -114,7 +114,7 @@ fn linear_matches_matmul_plus_bias_for_every_input() {
     compare(
         &[x, w, b],
         "linear",
-        |t| fused::linear(&t[0], &t[1], &t[2]).unwrap(),
+        |t| adacred_kernels::linear(&t[0], &t[1], &t[2]).unwrap(),
         |t| {
             t[0].reshape((4 * 370, 16))
                 .unwrap()
@@ -136,7 +136,7 @@ fn linear_gelu_matches_linear_then_gelu_erf_for_every_input() {
     compare(
         &[x, w, b],
         "linear + gelu",
-        |t| fused::linear_gelu(&t[0], &t[1], &t[2]).unwrap(),
+        |t| adacred_kernels::linear_gelu(&t[0], &t[1], &t[2]).unwrap(),
         |t| {
             t[0].reshape((150, 16))
                 .unwrap()
@@ -159,7 +159,7 @@ fn scale_tokens_matches_broadcast_mul_for_both_inputs() {
     compare(
         &[x, m],
         "scale tokens",
-        |t| fused::scale_tokens(&t[0], &t[1]).unwrap(),
+        |t| adacred_kernels::scale_tokens(&t[0], &t[1]).unwrap(),
         |t| t[0].broadcast_mul(&t[1].unsqueeze(2).unwrap()).unwrap(),
     );
 }
@@ -169,23 +169,23 @@ fn take_tokens_copies_picked_tokens_zero_fills_the_rest_and_rejects_bad_indices(
     let x = randn(&[3, 4, 5], 23);
     let src = vec![
         2,
-        fused::NO_TOKEN,
+        adacred_kernels::NO_TOKEN,
         0,
         3,
         1,
         1,
-        fused::NO_TOKEN,
-        fused::NO_TOKEN,
+        adacred_kernels::NO_TOKEN,
+        adacred_kernels::NO_TOKEN,
         0,
     ];
-    let y = fused::take_tokens(&x, src.clone(), 3).unwrap();
+    let y = adacred_kernels::take_tokens(&x, src.clone(), 3).unwrap();
     assert_eq!(y.dims(), &[3, 3, 5]);
     let xv: Vec<Vec<Vec<f32>>> = x.to_vec3().unwrap();
     let yv: Vec<Vec<Vec<f32>>> = y.to_vec3().unwrap();
     for r in 0..3 {
         for s in 0..3 {
             let j = src[r * 3 + s];
-            let want = if j == fused::NO_TOKEN {
+            let want = if j == adacred_kernels::NO_TOKEN {
                 vec![0.0; 5]
             } else {
                 xv[r][j as usize].clone()
@@ -194,11 +194,11 @@ fn take_tokens_copies_picked_tokens_zero_fills_the_rest_and_rejects_bad_indices(
         }
     }
     assert!(
-        fused::take_tokens(&x, vec![4; 9], 3).is_err(),
+        adacred_kernels::take_tokens(&x, vec![4; 9], 3).is_err(),
         "index 4 of 4 tokens"
     );
     assert!(
-        fused::take_tokens(&x, vec![0; 8], 3).is_err(),
+        adacred_kernels::take_tokens(&x, vec![0; 8], 3).is_err(),
         "8 indices for 3 × 3"
     );
 }
@@ -221,7 +221,7 @@ fn attention_matches_the_composed_ops_without_and_with_a_causal_mask() {
         compare(
             &[qkv],
             &format!("attention causal={causal}"),
-            |t| fused::attention(&t[0], 4, causal, None).unwrap(),
+            |t| adacred_kernels::attention(&t[0], 4, causal, None).unwrap(),
             |t| attention_composed(&t[0], 4, causal, None).unwrap(),
         );
     }
@@ -249,7 +249,7 @@ fn attention_with_a_policy_matches_including_the_gradient_of_the_keep_values() {
             compare(
                 &[qkv, policy.clone()],
                 &format!("attention policy #{k} causal={causal}"),
-                |t| fused::attention(&t[0], 4, causal, Some(&t[1])).unwrap(),
+                |t| adacred_kernels::attention(&t[0], 4, causal, Some(&t[1])).unwrap(),
                 |t| attention_composed(&t[0], 4, causal, Some(&t[1])).unwrap(),
             );
         }
@@ -260,7 +260,7 @@ fn attention_with_a_policy_matches_including_the_gradient_of_the_keep_values() {
 fn fully_pruned_attention_is_finite_and_each_token_reads_only_itself() {
     let qkv = (randn(&[2, 7, 3 * 8], 12) * 50.0).unwrap();
     let zero = Tensor::zeros((2, 7), DType::F32, &Device::Cpu).unwrap();
-    let y = fused::attention(&qkv, 2, false, Some(&zero)).unwrap();
+    let y = adacred_kernels::attention(&qkv, 2, false, Some(&zero)).unwrap();
     // attending only to itself, the output is the token's own value vector
     let v = qkv.narrow(D::Minus1, 16, 8).unwrap();
     close(&y, &v, 1e-6, "self-only attention");
@@ -279,13 +279,16 @@ fn fused_kernels_are_bit_identical_across_thread_counts() {
     let bl = randn(&[40], 26);
     let run = || {
         let (_, g1) = value_and_grads(&[x.clone(), g.clone(), b.clone()], 1, |t| {
-            fused::gelu_erf(&fused::layer_norm(&t[0], &t[1], &t[2], 1e-5).unwrap()).unwrap()
+            adacred_kernels::gelu_erf(
+                &adacred_kernels::layer_norm(&t[0], &t[1], &t[2], 1e-5).unwrap(),
+            )
+            .unwrap()
         });
         let (y, g2) = value_and_grads(&[qkv.clone(), pol.clone()], 2, |t| {
-            fused::attention(&t[0], 4, true, Some(&t[1])).unwrap()
+            adacred_kernels::attention(&t[0], 4, true, Some(&t[1])).unwrap()
         });
         let (_, g3) = value_and_grads(&[xl.clone(), wl.clone(), bl.clone()], 3, |t| {
-            fused::linear_gelu(&t[0], &t[1], &t[2]).unwrap()
+            adacred_kernels::linear_gelu(&t[0], &t[1], &t[2]).unwrap()
         });
         let mut all: Vec<f32> = y.flatten_all().unwrap().to_vec1().unwrap();
         for t in g1.iter().chain(&g2).chain(&g3) {
