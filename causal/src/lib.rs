@@ -24,6 +24,7 @@ pub mod masks;
 pub mod multitest;
 pub mod population;
 pub mod recover;
+pub mod structures;
 pub mod theorem1;
 pub mod theory;
 pub mod var;
@@ -52,6 +53,7 @@ pub use population::{
     FaithfulnessMargin, LinearGaussianSem, LinearGaussianSemData, PopulationCovariance,
     WindowCovariance, WindowStart,
 };
+pub use structures::{Slot, SlotKinds, Structures, enumerate as enumerate_structures};
 pub use theorem1::{
     ActionConditioning, Form, NecessityCheck, SufficiencyViolation, Theorem1Config, Theorem1Report,
     default_horizon, paper_form_theorem1, reward_path_depth, theorem1, theorem1_do, theorem1_with,
