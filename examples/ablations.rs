@@ -157,7 +157,7 @@ fn run_cell(cell: Cell, seed: u64, args: &Args) -> anyhow::Result<Outcome> {
         .weights()
         .lqr_gain()
         .ok_or_else(|| anyhow::anyhow!("seed {seed}: no LQR gain"))?;
-    let read = adacred::experiments::errata::gain_support(&gain);
+    let read = adacred::synthetic::gain_support(&gain);
     // latents driven by the actions (a → g): they reveal past actions and so the episode's
     // behavior policy, which makes them useful for imitation although they are not in g^min
     let masks = generator.masks();

@@ -19,7 +19,7 @@
 //! **Run.** `cargo run --release --example minimal_vs_compact` (milliseconds).
 
 use adacred::causal::{Masks, Theorem1Config, compact_set, default_horizon, g_min, theorem1_with};
-use adacred::experiments::errata::{E3_DISCOUNT, autonomous, e3_model, gain_support};
+use adacred::synthetic::lq::{E3_DISCOUNT, autonomous, e3_model, gain_support};
 use adacred::synthetic::{Generator, GeneratorConfig};
 
 /// The lesson's structure: d = 4 latents, m = 1 action.

@@ -16,7 +16,9 @@
 //! | `e6_test_choice.rs` | Fisher-z misses a quadratic edge, RCIT finds it |
 //! | `consistency.rs` | Fisher-z FullCI errors shrink with n and vanish at 200k |
 //! | `calibration.rs` | type-I error of every statistical CI test; power → 1 |
-//! | `errata_catalogue.rs` | every live counterexample of `adacred errata` re-checked |
+//!
+//! The live catalogue of `adacred errata` is re-checked in `experiments/tests/errata_catalogue.rs`
+//! (this crate depends on `adacred-causal` and `adacred-synthetic` only).
 //!
 //! The strategies live in [`strategies`]; the case count comes from `PROPTEST_CASES`.
 #![forbid(unsafe_code)]

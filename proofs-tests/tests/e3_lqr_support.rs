@@ -10,12 +10,12 @@
 //!   is block diagonal there, so P and K decouple;
 //! - so the inclusion is strict on generated cases; the shrunk case is printed.
 //!
-//! The gain comes from `adacred::experiments::errata::lqr_gain`, i.e. `adacred_synthetic::solve_dare`
+//! The gain comes from `adacred_synthetic::lq::lqr_gain`, i.e. `adacred_synthetic::solve_dare`
 //! (structure-preserving doubling); "reads" means a column above 1e-9 · max |K|.
 
-use adacred::experiments::errata::{LqModel, gain_support};
 use adacred_causal::g_min;
 use adacred_proofs_tests::strategies::{Feedback, MaskSpace, SemCase, config, describe, sems};
+use adacred_synthetic::lq::{LqModel, gain_support};
 use nalgebra::DMatrix;
 use proptest::prelude::*;
 use proptest::test_runner::{TestError, TestRunner};

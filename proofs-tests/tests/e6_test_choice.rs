@@ -1,6 +1,6 @@
 //! **Erratum E6 — the CI test is part of the claim** (App. B.2: identifiable "by observing
 //! conditional dependencies in the data"). On g_{1,t} = g_{0,t-1}² + 0.5ε, g_0 ~ N(0, 1) i.i.d.
-//! (`adacred::experiments::errata::e6_data`), the edge g0 → g1 has zero population partial correlation
+//! (`adacred_synthetic::e6_data`), the edge g0 → g1 has zero population partial correlation
 //! (E[g_0³] = 0): Fisher-z is not consistent for it, RCIT is.
 //!
 //! Fisher-z's rejection rate does not go to 1: √n·r̂ → N(0, τ²) with
@@ -8,8 +8,8 @@
 //! E[y²] = 2 + 0.25, so τ² = 4.556 and the limiting rejection rate at α = 0.05 is
 //! P(|N(0, 1)| > 1.96/τ) = 0.359 for every n. RCIT's rejection rate → 1.
 
-use adacred::experiments::errata::e6_data;
 use adacred_causal::{CiTest, FisherZ, Rcit, RcitParams, Var};
+use adacred_synthetic::e6_data;
 use statrs::distribution::{ContinuousCDF, Normal};
 
 const TRIALS: u64 = 150;
@@ -55,12 +55,5 @@ fn fisher_z_misses_the_quadratic_edge_and_rcit_finds_it() {
     }
 }
 
-#[test]
-fn the_catalogue_entry_is_a_miss_and_a_find() {
-    let e = adacred::experiments::errata::e6().unwrap();
-    let pf = e.numbers["fisher_z_p"].as_f64().unwrap();
-    let pr = e.numbers["rcit_p"].as_f64().unwrap();
-    assert!(
-        pf > adacred::experiments::errata::E6_ALPHA && pr < adacred::experiments::errata::E6_ALPHA
-    );
-}
+// The catalogue entry itself (`adacred_experiments::errata::e6`) is checked in
+// experiments/tests/errata_catalogue.rs: this crate depends on causal and synthetic only.

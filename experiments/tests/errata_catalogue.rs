@@ -1,11 +1,11 @@
-//! The live errata catalogue (`adacred errata`, `adacred::experiments::errata::catalogue`): every entry's
+//! The live errata catalogue (`adacred errata`, `adacred_experiments::errata::catalogue`): every entry's
 //! witness is re-checked here by the independent checkers of `adacred-causal`, from its JSON
 //! form only (masks in the masks.json schema, query and path as `g0@2`-style strings), as
 //! another tool would.
 
-use adacred::experiments::errata::catalogue;
 use adacred_causal::graph::Unrolled;
 use adacred_causal::{Masks, Var, g_min};
+use adacred_experiments::errata::{E6_ALPHA, catalogue, describe, e6, to_json};
 
 fn vars(v: &serde_json::Value) -> Vec<Var> {
     v.as_array()
@@ -23,7 +23,7 @@ fn vars(v: &serde_json::Value) -> Vec<Var> {
 #[test]
 fn every_witness_checks_from_its_json() {
     let c = catalogue().unwrap();
-    let json = adacred::experiments::errata::to_json(&c);
+    let json = to_json(&c);
     let arr = json.as_array().unwrap();
     assert_eq!(arr.len(), 6);
     for (k, e) in arr.iter().enumerate() {
@@ -58,10 +58,7 @@ fn every_witness_checks_from_its_json() {
     }
     // E1 is the minimal case of DESIGN §4
     let e1 = &c[0];
-    assert_eq!(
-        adacred::experiments::errata::describe(&e1.masks),
-        "d=2 m=0: g0→g1, g0→r, r→g0"
-    );
+    assert_eq!(describe(&e1.masks), "d=2 m=0: g0→g1, g0→r, r→g0");
     // E2 holds under do(a)
     let e2 = &c[1];
     let ui = Unrolled::intervened(&e2.masks, e2.horizon).unwrap();
@@ -74,4 +71,14 @@ fn every_witness_checks_from_its_json() {
     // E5: compact strictly contains g^min
     let e5 = &c[4];
     assert!(adacred_causal::compact_set(&e5.masks).len() > g_min(&e5.masks).len());
+}
+
+/// E6 (proofs-tests/tests/e6_test_choice.rs states the rates): the catalogue entry is a miss
+/// by Fisher-z and a find by RCIT.
+#[test]
+fn the_e6_entry_is_a_miss_and_a_find() {
+    let e = e6().unwrap();
+    let pf = e.numbers["fisher_z_p"].as_f64().unwrap();
+    let pr = e.numbers["rcit_p"].as_f64().unwrap();
+    assert!(pf > E6_ALPHA && pr < E6_ALPHA);
 }
