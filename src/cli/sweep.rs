@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use anyhow::Result;
 use clap::{Args, Subcommand};
 
-use adacred::experiments::sweep::{Grid, Shard, check_grid, merge_shards, run_cell, run_sweep};
+use adacred::experiments::sweep::{Grid, Shard, check_grid, merge_shards, run_sweep};
 
 /// Run an experiment sweep: every cell of a grid, in parallel, appended to a JSONL file.
 #[derive(Debug, Args)]
@@ -70,13 +70,14 @@ pub fn run(args: &SweepArgs) -> Result<()> {
         anyhow::bail!("`adacred sweep` needs --grid FILE and --out FILE");
     };
     let grid = Grid::from_file(grid_path)?;
-    check_grid(&grid)?;
+    // every cell parsed (and checked) once, before anything runs
+    let specs = check_grid(&grid)?;
     let delay = std::time::Duration::from_millis(args.cell_delay_ms);
     let summary = run_sweep(&grid, args.shard, out, !args.no_progress, |cell| {
         if !delay.is_zero() {
             std::thread::sleep(delay);
         }
-        run_cell(&cell.params)
+        specs[cell.index].run()
     })?;
     eprintln!(
         "{} cells{}: {} already done, {} run now → {}",

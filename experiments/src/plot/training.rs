@@ -4,22 +4,23 @@
 //! of stage 2 (crediting) marked.
 //!
 //! ```
-//! use adacred::model::MetricsRecord;
+//! use adacred_model::MetricsRecord;
 //! let rec = |step: usize, stage: u8, keep: f64| MetricsRecord { step, stage, loss: 1.0 / step as f64,
 //!     action_loss: 1.0 / step as f64, eff_loss: 0.0, spatial_keep: keep, temporal_keep: keep,
 //!     lr: 1e-3, grad_norm: 1.0, elapsed_s: 0.0 };
-//! let c = adacred::plot::training_curves(&[rec(10, 1, 1.0), rec(20, 2, 0.8)]).unwrap();
+//! let c = adacred_experiments::plot::training_curves(&[rec(10, 1, 1.0), rec(20, 2, 0.8)]).unwrap();
 //! assert_eq!((c.steps.clone(), c.stage2_start), (vec![10, 20], Some(20)));
-//! assert!(adacred::plot::training_curves(&[rec(20, 1, 1.0), rec(10, 1, 1.0)]).is_err());
+//! assert!(adacred_experiments::plot::training_curves(&[rec(20, 1, 1.0), rec(10, 1, 1.0)]).is_err());
 //! ```
 use std::path::Path;
 
 use adacred_model::MetricsRecord;
-use anyhow::Result;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use super::{BandPoint, Line, PanelSpec, PlotError, Series, line_panel};
+use super::input::{Line, PlotError, bad_line};
+use super::render::{BandPoint, PanelSpec, Series, line_panel};
+use crate::error::Result;
 
 /// The curves of one training run, in step order.
 #[derive(Debug, Clone, PartialEq)]
@@ -42,14 +43,6 @@ pub struct TrainingCurves {
     pub stage2_start: Option<usize>,
 }
 
-fn bad(file: &Path, line: usize, reason: String) -> PlotError {
-    PlotError::BadLine {
-        file: file.into(),
-        line,
-        reason,
-    }
-}
-
 /// Checks a sequence of records (`line` gives the number to blame for record i).
 fn build(
     file: &Path,
@@ -64,7 +57,7 @@ fn build(
     }
     for (i, r) in recs.iter().enumerate() {
         if i > 0 && r.step <= recs[i - 1].step {
-            return Err(bad(
+            return Err(bad_line(
                 file,
                 line(i),
                 format!(
@@ -75,7 +68,7 @@ fn build(
             ));
         }
         if !(r.stage == 1 || r.stage == 2) {
-            return Err(bad(
+            return Err(bad_line(
                 file,
                 line(i),
                 format!("stage {} (allowed 1, 2)", r.stage),
@@ -89,7 +82,11 @@ fn build(
             ("temporal_keep", r.temporal_keep),
         ];
         if let Some((name, v)) = values.iter().find(|(_, v)| !v.is_finite()) {
-            return Err(bad(file, line(i), format!("`{name}` = {v} is not finite")));
+            return Err(bad_line(
+                file,
+                line(i),
+                format!("`{name}` = {v} is not finite"),
+            ));
         }
     }
     let col = |f: fn(&MetricsRecord) -> f64| recs.iter().map(f).collect::<Vec<f64>>();
@@ -123,7 +120,7 @@ pub fn training_lines(file: &Path, lines: &[Line]) -> Result<TrainingCurves, Plo
         .iter()
         .map(|(n, v)| {
             serde_json::from_value::<MetricsRecord>(v.clone())
-                .map_err(|e| bad(file, *n, format!("not a training metrics record: {e}")))
+                .map_err(|e| bad_line(file, *n, format!("not a training metrics record: {e}")))
         })
         .collect::<Result<_, _>>()?;
     build(file, &recs, |i| lines[i].0)
@@ -147,7 +144,7 @@ fn line(steps: &[usize], ys: &[f64]) -> Vec<BandPoint> {
         .collect()
 }
 
-impl super::Figure for Figure<'_> {
+impl super::render::Figure for Figure<'_> {
     fn size(&self) -> (u32, u32) {
         SIZE
     }

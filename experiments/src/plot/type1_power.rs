@@ -1,7 +1,7 @@
 //! Type-I error and power curves from sweep results: per curve label (method and the other
 //! varying grid parameters) and per n, the edges of all cells (seeds) pooled —
 //! type-I error = false edges / true non-edges = Σfp / Σ(fp + tn), power = found true edges /
-//! true edges = Σtp / Σ(tp + fn), each with its 95% Wilson band ([`super::wilson`]).
+//! true edges = Σtp / Σ(tp + fn), each with its 95% Wilson band ([`super::stats::wilson`]).
 //!
 //! The band treats the pooled candidate edges as independent Bernoulli trials. Edges of one
 //! cell share a dataset, so the band is a lower bound on the uncertainty across datasets; the
@@ -13,9 +13,12 @@
 //!
 //! ```
 //! use serde_json::json;
-//! let line = |n: u64, fp: u64, tp: u64| json!({"params": {"n": n},
-//!     "result": {"method": "fullci/fisher-z", "tp": tp, "fp": fp, "fn": 4 - tp, "tn": 10 - fp}});
-//! let t = adacred::plot::type1_power(&[line(100, 1, 2), line(100, 0, 4), line(1000, 0, 4)]).unwrap();
+//! let line = |n: u64, fp: u64, tp: u64| json!({"index": 0, "key": "k", "params": {"n": n},
+//!     "result": {"method": "fullci/fisher-z", "tp": tp, "fp": fp, "fn": 4 - tp, "tn": 10 - fp,
+//!         "exact": false, "shd": fp + 4 - tp, "f1": 0.5, "precision": 0.5, "recall": 0.5,
+//!         "g_min_exact": false, "n_tests": 4, "n_transitions": n}});
+//! let t = adacred_experiments::plot::type1_power(&[line(100, 1, 2), line(100, 0, 4), line(1000, 0, 4)])
+//!     .unwrap();
 //! let p = &t.type1["fullci/fisher-z"];
 //! assert_eq!((p[0].successes, p[0].trials), (1, 20)); // 1 false edge among 2 × 10 non-edges
 //! assert_eq!(t.power["fullci/fisher-z"][1].rate, 1.0);
@@ -23,15 +26,14 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use anyhow::Result;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use serde_json::{Value, json};
 
-use super::{
-    BandPoint, Line, PanelSpec, PlotError, Series, curve_labels, distinct_x, field_u64, line_panel,
-    wilson,
-};
+use super::input::{Line, PlotError, SweepRow, bad_line, curve_labels, numbered, sweep_rows};
+use super::render::{BandPoint, PanelSpec, Series, distinct_x, line_panel};
+use super::stats::{Z95, wilson};
+use crate::error::Result;
 
 /// One point of a rate curve: all cells of one label at one n, edges pooled.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -83,27 +85,13 @@ impl Type1Power {
     }
 }
 
-/// Whether a sweep line carries the confusion counts `result.tp`, `fp`, `fn`, `tn`.
-pub fn has_counts(v: &Value) -> bool {
-    ["tp", "fp", "fn", "tn"].iter().all(|k| {
-        v.pointer(&format!("/result/{k}"))
-            .is_some_and(Value::is_u64)
-    })
-}
-
 /// Type-I / power curves from sweep result lines (numbered 1, 2, … in errors).
 ///
 /// # Errors
 /// [`PlotError::BadLine`] for a line without `params.n`, `result.method` or one of the counts
 /// `result.tp`, `result.fp`, `result.fn`, `result.tn`.
 pub fn type1_power(lines: &[Value]) -> Result<Type1Power> {
-    let numbered: Vec<Line> = lines
-        .iter()
-        .cloned()
-        .enumerate()
-        .map(|(i, v)| (i + 1, v))
-        .collect();
-    Ok(type1_power_lines(Path::new("results"), &numbered)?)
+    Ok(type1_power_lines(Path::new("results"), &numbered(lines))?)
 }
 
 fn point(n: u64, cells: usize, successes: u64, trials: u64) -> RatePoint {
@@ -117,7 +105,7 @@ fn point(n: u64, cells: usize, successes: u64, trials: u64) -> RatePoint {
         } else {
             successes as f64 / trials as f64
         },
-        band: wilson(successes as usize, trials as usize, 1.96),
+        band: wilson(successes as usize, trials as usize, Z95),
     }
 }
 
@@ -136,26 +124,31 @@ struct Pooled {
 /// # Errors
 /// As [`type1_power`], naming `file`.
 pub fn type1_power_lines(file: &Path, lines: &[Line]) -> Result<Type1Power, PlotError> {
+    type1_power_rows(file, &sweep_rows(file, lines)?)
+}
+
+/// As [`type1_power`], on typed rows of `file`.
+///
+/// # Errors
+/// [`PlotError::BadLine`] for a row without one of the counts (naming it: `no result.tp`).
+pub fn type1_power_rows(file: &Path, rows: &[SweepRow]) -> Result<Type1Power, PlotError> {
     let mut acc: BTreeMap<String, BTreeMap<u64, Pooled>> = BTreeMap::new();
-    let labels = curve_labels(file, lines)?;
     let mut alphas: Vec<f64> = Vec::new();
-    for (l, label) in lines.iter().zip(labels) {
-        let n = field_u64(file, l, "/params/n")?;
-        let c = |k: &str| field_u64(file, l, &format!("/result/{k}"));
-        let (tp, fp, fn_, tn) = (c("tp")?, c("fp")?, c("fn")?, c("tn")?);
-        let a =
-            l.1.pointer("/params/alpha")
-                .and_then(Value::as_f64)
-                .unwrap_or(0.05);
+    for (r, label) in rows.iter().zip(curve_labels(rows)) {
+        let c = r
+            .result
+            .counts()
+            .map_err(|k| bad_line(file, r.line, format!("no `result.{k}`")))?;
+        let a = r.alpha();
         if !alphas.contains(&a) {
             alphas.push(a);
         }
-        let e = acc.entry(label).or_default().entry(n).or_default();
+        let e = acc.entry(label).or_default().entry(r.n).or_default();
         e.cells += 1;
-        e.false_edges += fp;
-        e.non_edges += fp + tn;
-        e.found += tp;
-        e.edges += tp + fn_;
+        e.false_edges += c.fp;
+        e.non_edges += c.fp + c.tn;
+        e.found += c.tp;
+        e.edges += c.tp + c.fn_;
     }
     let mut out = Type1Power {
         alpha: (alphas.len() == 1).then(|| alphas[0]),
@@ -199,7 +192,7 @@ fn series(m: &BTreeMap<String, Vec<RatePoint>>) -> Series {
         .collect()
 }
 
-impl super::Figure for Figure<'_> {
+impl super::render::Figure for Figure<'_> {
     fn size(&self) -> (u32, u32) {
         SIZE
     }

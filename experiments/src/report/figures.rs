@@ -7,32 +7,29 @@
 //! - [`credit_bars_svg`]: per latent, the score or selection of each credit route, g^min shaded;
 //! - [`witness_svg`] / [`witness_dot`]: an erratum's witness path on the unrolled DBN.
 //!
-//! Every function calls [`crate::plot::ensure_fonts`] before drawing text; same input ⇒ same
-//! bytes.
+//! They are drawn with the primitives of [`crate::plot::render`] (the embedded fonts, pixel
+//! text and rectangles, the SVG document); same input ⇒ same bytes.
 //!
 //! ```
-//! use adacred::causal::Masks;
+//! use adacred_causal::Masks;
 //! let mut t = Masks::empty(2, 1).unwrap();
 //! t.set_g_to_r(0, true).unwrap();
-//! let svg = adacred::report::figures::mask_heatmap_svg("demo", Some(&t), &t).unwrap();
+//! let svg = adacred_experiments::report::figures::mask_heatmap_svg("demo", Some(&t), &t).unwrap();
 //! assert!(svg.starts_with("<svg") && svg.contains("g_to_r"));
 //! ```
 
+use adacred_causal::Masks;
 use adacred_causal::recover::EdgeMatrix;
-use adacred_causal::{Masks, Node, Var};
-use anyhow::{Result, anyhow};
-use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
-use crate::errata::Erratum;
+use crate::error::{ExperimentsError, Result};
+use crate::plot::render::{rect, svg_document as svg_of, text};
 use crate::verify::CreditRoute;
 
-type Area<'a> = DrawingArea<SVGBackend<'a>, Shift>;
+mod witness;
 
-fn err<E: std::fmt::Debug>(e: E) -> anyhow::Error {
-    anyhow!("figure: {e:?}")
-}
+pub use witness::{witness_dot, witness_svg};
 
 /// Colour of a correctly recovered edge.
 pub const FOUND: RGBColor = RGBColor(46, 139, 87);
@@ -43,32 +40,7 @@ pub const EXTRA: RGBColor = RGBColor(255, 150, 30);
 /// Colour of a correct non-edge.
 pub const NON_EDGE: RGBColor = RGBColor(240, 240, 240);
 const EDGE_NO_TRUTH: RGBColor = RGBColor(70, 70, 70);
-const GREY: RGBColor = RGBColor(150, 150, 150);
-
-fn text(area: &Area, s: &str, (x, y): (i32, i32), size: u32, h: HPos) -> Result<()> {
-    let style = TextStyle::from(("sans-serif", size).into_font())
-        .pos(Pos::new(h, VPos::Center))
-        .color(&BLACK);
-    area.draw(&Text::new(s.to_string(), (x, y), style))
-        .map_err(err)
-}
-
-fn rect(area: &Area, (x0, y0): (i32, i32), (x1, y1): (i32, i32), style: ShapeStyle) -> Result<()> {
-    area.draw(&Rectangle::new([(x0, y0), (x1, y1)], style))
-        .map_err(err)
-}
-
-fn svg_of(size: (u32, u32), draw: impl FnOnce(&Area) -> Result<()>) -> Result<String> {
-    crate::plot::ensure_fonts();
-    let mut svg = String::new();
-    {
-        let root = SVGBackend::with_string(&mut svg, size).into_drawing_area();
-        root.fill(&WHITE).map_err(err)?;
-        draw(&root)?;
-        root.present().map_err(err)?;
-    }
-    Ok(svg)
-}
+pub(super) const GREY: RGBColor = RGBColor(150, 150, 150);
 
 /// One mask block: its name, row labels, column labels, and the cell accessor.
 struct Block {
@@ -126,11 +98,11 @@ pub fn mask_heatmap_svg(method: &str, truth: Option<&Masks>, estimate: &Masks) -
     if let Some(t) = truth
         && (t.d(), t.m()) != (d, m)
     {
-        anyhow::bail!(
+        return Err(ExperimentsError::Figure(format!(
             "mask heatmap: truth has d = {}, m = {}, the estimate d = {d}, m = {m}",
             t.d(),
             t.m()
-        );
+        )));
     }
     let cell = 26i32;
     let (label_w, top, gap) = (64i32, 104i32, 80i32);
@@ -180,7 +152,7 @@ pub fn mask_heatmap_svg(method: &str, truth: Option<&Masks>, estimate: &Masks) -
                     (x0 + j as i32 * cell + cell / 2, y0 - 4),
                     style,
                 ))
-                .map_err(err)?;
+                .map_err(ExperimentsError::draw)?;
             }
             for (i, r) in b.rows.iter().enumerate() {
                 let y = y0 + i as i32 * cell;
@@ -249,7 +221,9 @@ pub fn p_value_heatmap_svg(p: &EdgeMatrix, truth: Option<&Masks>, alpha: f64) ->
     let (d, m) = (p.d(), p.m());
     let truth_e = match truth {
         Some(t) if (t.d(), t.m()) != (d, m) => {
-            anyhow::bail!("p-value heatmap: truth and p-values differ in d or m")
+            return Err(ExperimentsError::Figure(
+                "p-value heatmap: truth and p-values differ in d or m".into(),
+            ));
         }
         Some(t) => Some(EdgeMatrix::from_masks(t)),
         None => None,
@@ -312,7 +286,7 @@ pub fn p_value_heatmap_svg(p: &EdgeMatrix, truth: Option<&Masks>, alpha: f64) ->
                         .pos(Pos::new(HPos::Center, VPos::Center))
                         .color(if v > CAP / 2.0 { &WHITE } else { &BLACK });
                     root.draw(&Text::new(label, (x + cell / 2, y + cell / 2), style))
-                        .map_err(err)?;
+                        .map_err(ExperimentsError::draw)?;
                 }
                 if let Some(t) = &truth_e
                     && t.get(*r, *c)? > 0.5
@@ -373,11 +347,14 @@ pub fn credit_bars_svg(
     g_min: Option<&[usize]>,
 ) -> Result<String> {
     if routes.is_empty() {
-        anyhow::bail!("credit bars: no routes");
+        return Err(ExperimentsError::Figure("credit bars: no routes".into()));
     }
     for r in routes {
         if r.latents.iter().any(|&i| i >= d) || r.scores.as_ref().is_some_and(|s| s.len() != d) {
-            anyhow::bail!("credit bars: route `{}` does not fit d = {d}", r.name);
+            return Err(ExperimentsError::Figure(format!(
+                "credit bars: route `{}` does not fit d = {d}",
+                r.name
+            )));
         }
     }
     let bar = 12i32;
@@ -422,7 +399,7 @@ pub fn credit_bars_svg(
             ],
             BLACK.stroke_width(1),
         ))
-        .map_err(err)?;
+        .map_err(ExperimentsError::draw)?;
         for k in 0..=4 {
             let v = k as f64 / 4.0;
             let y = y0 + h - (v * h as f64) as i32;
@@ -467,226 +444,10 @@ pub fn credit_bars_svg(
     })
 }
 
-/// The window of slices the witness figure shows: the path's slices ± 1, within 0..=horizon.
-fn window(e: &Erratum) -> (i64, i64) {
-    let ts = e.path.iter().chain(&e.given).map(|v| v.time);
-    let (lo, hi) = ts.fold((i64::MAX, i64::MIN), |(a, b), t| (a.min(t), b.max(t)));
-    ((lo - 1).max(0), (hi + 1).min(e.horizon as i64))
-}
-
-/// Every edge of the unrolled DBN between nodes of slices `lo..=hi` (DESIGN §3: slice t−1
-/// produces slice t; policy edges within a slice).
-fn unrolled_edges(ms: &Masks, lo: i64, hi: i64) -> Vec<(Var, Var)> {
-    let (d, m) = (ms.d(), ms.m());
-    let mut out = Vec::new();
-    for t in lo..=hi {
-        if ms.has_policy() {
-            for k in 0..m {
-                for j in 0..d {
-                    if ms.policy(k, j) {
-                        out.push((Var::g(j, t), Var::a(k, t)));
-                    }
-                }
-            }
-        }
-        if t == lo {
-            continue;
-        }
-        for i in 0..d {
-            for j in 0..d {
-                if ms.g_to_g(i, j) {
-                    out.push((Var::g(j, t - 1), Var::g(i, t)));
-                }
-            }
-            for k in 0..m {
-                if ms.a_to_g(i, k) {
-                    out.push((Var::a(k, t - 1), Var::g(i, t)));
-                }
-            }
-            if ms.r_to_g(i) {
-                out.push((Var::r(t - 1), Var::g(i, t)));
-            }
-            if ms.g_to_r(i) {
-                out.push((Var::g(i, t - 1), Var::r(t)));
-            }
-        }
-        for k in 0..m {
-            if ms.a_to_r(k) {
-                out.push((Var::a(k, t - 1), Var::r(t)));
-            }
-        }
-    }
-    out
-}
-
-fn on_path(e: &Erratum, a: Var, b: Var) -> bool {
-    e.path
-        .windows(2)
-        .any(|w| (w[0] == a && w[1] == b) || (w[0] == b && w[1] == a))
-}
-
-/// The witness of `e` as Graphviz DOT: the unrolled DBN over the witness window (one column
-/// per slice), the path in red, the conditioning set filled grey, X and Y in bold blue.
-pub fn witness_dot(e: &Erratum) -> String {
-    let (lo, hi) = window(e);
-    let (d, m) = (e.masks.d(), e.masks.m());
-    let mut s = format!(
-        "// {} witness: {}\n// query: {:?} vs {:?} given {:?} (DBN slices 0..={})\ndigraph witness {{\n  rankdir=LR;\n  node [shape=circle, fontname=\"DejaVu Sans\"];\n",
-        e.id,
-        e.path_text,
-        e.x.iter().map(Var::to_string).collect::<Vec<_>>(),
-        e.y.iter().map(Var::to_string).collect::<Vec<_>>(),
-        e.given.iter().map(Var::to_string).collect::<Vec<_>>(),
-        e.horizon
-    );
-    for t in lo..=hi {
-        s.push_str(&format!("  subgraph slice_{t} {{ rank=same;"));
-        let nodes = (0..d)
-            .map(|i| Var::g(i, t))
-            .chain((0..m).map(|k| Var::a(k, t)))
-            .chain(std::iter::once(Var::r(t)));
-        for v in nodes {
-            let mut attrs = Vec::new();
-            if e.given.contains(&v) {
-                attrs.push("style=filled, fillcolor=\"#bbbbbb\"".to_string());
-            }
-            if e.x.contains(&v) || e.y.contains(&v) {
-                attrs.push("color=blue, penwidth=3".to_string());
-            }
-            if attrs.is_empty() {
-                s.push_str(&format!(" \"{v}\";"));
-            } else {
-                s.push_str(&format!(" \"{v}\" [{}];", attrs.join(", ")));
-            }
-        }
-        s.push_str(" }\n");
-    }
-    for (a, b) in unrolled_edges(&e.masks, lo, hi) {
-        let attr = if on_path(e, a, b) {
-            " [color=red, penwidth=3]"
-        } else {
-            " [color=\"#999999\"]"
-        };
-        s.push_str(&format!("  \"{a}\" -> \"{b}\"{attr};\n"));
-    }
-    s.push_str("}\n");
-    s
-}
-
-/// The witness of `e` drawn on the unrolled DBN (columns = slices of the witness window, rows =
-/// g_0…, a_0…, r): every edge grey, the witness path red, the conditioning set filled grey,
-/// X and Y circled blue.
-///
-/// # Errors
-/// Drawing errors.
-pub fn witness_svg(e: &Erratum) -> Result<String> {
-    let (lo, hi) = window(e);
-    let (d, m) = (e.masks.d(), e.masks.m());
-    let n_rows = d + m + 1;
-    let (dx, dy, x0, y0, rad) = (120i32, 80i32, 90i32, 90i32, 20i32);
-    let width = (x0 + dx * (hi - lo) as i32 + 110) as u32;
-    let height = (y0 + dy * (n_rows as i32 - 1) + 70) as u32;
-    let row = |v: &Var| match v.node {
-        Node::Latent(i) => i,
-        Node::Action(k) => d + k,
-        Node::Reward => d + m,
-    };
-    let pos = |v: &Var| (x0 + dx * (v.time - lo) as i32, y0 + dy * row(v) as i32);
-    svg_of((width.max(560), height), |root| {
-        text(
-            root,
-            &format!("{} — {}", e.id, e.title),
-            (10, 16),
-            14,
-            HPos::Left,
-        )?;
-        text(
-            root,
-            &format!(
-                "open path {} given {{{}}}",
-                e.path_text,
-                e.given
-                    .iter()
-                    .map(Var::to_string)
-                    .collect::<Vec<_>>()
-                    .join(", ")
-            ),
-            (10, 36),
-            12,
-            HPos::Left,
-        )?;
-        for t in lo..=hi {
-            text(
-                root,
-                &format!("t = {t}"),
-                (x0 + dx * (t - lo) as i32, y0 - 40),
-                11,
-                HPos::Center,
-            )?;
-        }
-        for (a, b) in unrolled_edges(&e.masks, lo, hi) {
-            let hot = on_path(e, a, b);
-            let (p, q) = (pos(&a), pos(&b));
-            let (vx, vy) = ((q.0 - p.0) as f64, (q.1 - p.1) as f64);
-            let len = (vx * vx + vy * vy).sqrt().max(1.0);
-            let (ux, uy) = (vx / len, vy / len);
-            let r = f64::from(rad);
-            let start = (p.0 + (ux * r) as i32, p.1 + (uy * r) as i32);
-            let tip = (q.0 - (ux * r) as i32, q.1 - (uy * r) as i32);
-            let colour = if hot { MISSED } else { GREY };
-            root.draw(&PathElement::new(
-                vec![start, tip],
-                colour.stroke_width(if hot { 3 } else { 1 }),
-            ))
-            .map_err(err)?;
-            let (bx, by) = (f64::from(tip.0) - ux * 10.0, f64::from(tip.1) - uy * 10.0);
-            let head = vec![
-                tip,
-                ((bx - uy * 5.0) as i32, (by + ux * 5.0) as i32),
-                ((bx + uy * 5.0) as i32, (by - ux * 5.0) as i32),
-            ];
-            root.draw(&Polygon::new(head, colour.filled()))
-                .map_err(err)?;
-        }
-        for t in lo..=hi {
-            let nodes = (0..d)
-                .map(|i| Var::g(i, t))
-                .chain((0..m).map(|k| Var::a(k, t)))
-                .chain(std::iter::once(Var::r(t)));
-            for v in nodes {
-                let c = pos(&v);
-                let fill = if e.given.contains(&v) {
-                    RGBColor(190, 190, 190)
-                } else {
-                    WHITE
-                };
-                root.draw(&Circle::new(c, rad, fill.filled()))
-                    .map_err(err)?;
-                let ends = e.x.contains(&v) || e.y.contains(&v);
-                let ring = if ends {
-                    RGBColor(31, 119, 180).stroke_width(3)
-                } else {
-                    BLACK.stroke_width(1)
-                };
-                root.draw(&Circle::new(c, rad, ring)).map_err(err)?;
-                text(root, &v.to_string(), c, 10, HPos::Center)?;
-            }
-        }
-        let ly = height as i32 - 18;
-        text(
-            root,
-            "red: the witness path (active); grey fill: conditioned on; blue ring: X and Y",
-            (10, ly),
-            11,
-            HPos::Left,
-        )?;
-        Ok(())
-    })
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use adacred_causal::Var;
 
     fn hex(c: RGBColor) -> String {
         format!("fill=\"#{:02X}{:02X}{:02X}\"", c.0, c.1, c.2)
@@ -730,23 +491,6 @@ mod tests {
         // two outlined cells (two nested outlines each); one labelled −log10 p = 8
         assert_eq!(svg.matches("fill=\"none\" stroke=\"#000000\"").count(), 4);
         assert!(svg.contains(">\n8\n<"));
-    }
-
-    #[test]
-    fn witness_dot_marks_exactly_the_path_edges() {
-        let e1 = crate::errata::e1().unwrap();
-        let dot = witness_dot(&e1);
-        assert_eq!(dot.matches("color=red").count(), e1.path.len() - 1);
-        for w in e1.path.windows(2) {
-            let (a, b) = (w[0].to_string(), w[1].to_string());
-            assert!(
-                dot.contains(&format!("\"{a}\" -> \"{b}\" [color=red"))
-                    || dot.contains(&format!("\"{b}\" -> \"{a}\" [color=red")),
-                "{a} – {b}"
-            );
-        }
-        let svg = witness_svg(&e1).unwrap();
-        assert!(svg.starts_with("<svg") && svg.contains(&e1.path_text));
     }
 
     #[test]

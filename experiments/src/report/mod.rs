@@ -14,7 +14,7 @@ mod markdown;
 use std::path::Path;
 use std::time::Instant;
 
-use anyhow::{Context, Result};
+use crate::error::{ExperimentsError, Result};
 use serde::Serialize;
 use serde_json::{Value, json};
 
@@ -118,7 +118,7 @@ fn write(dir: &Path, name: &str, bytes: &[u8], written: &mut Vec<String>) -> Res
 /// I/O errors naming the path; drawing errors.
 pub fn write_report(report: &mut Report, dir: &Path) -> Result<Vec<String>> {
     let start = Instant::now();
-    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    std::fs::create_dir_all(dir).map_err(ExperimentsError::io("creating", dir))?;
     let art = &report.artifacts;
     let mut figs = Vec::new();
     for (method, masks) in &art.recovered {

@@ -12,25 +12,32 @@
 //! - `learner` (default fullci): `fullci` or `lasso` (BIC selection);
 //! - `seed` (default 0): seeds the generator and the test (RCIT features).
 //!
-//! The result holds no timings, so the same cell always gives the same bytes.
+//! The parameters are parsed once into a typed [`CellSpec`]; the result is a [`CellResult`]
+//! and holds no timings, so the same cell always gives the same bytes.
 //!
 //! ```
-//! use adacred::sweep::{Grid, run_cell};
+//! use adacred_experiments::sweep::{CellSpec, Grid, Noise, run_cell};
 //! let g = Grid::from_json_str(r#"{"n": 1000, "d": 3, "seeds": 1}"#).unwrap();
-//! let r = run_cell(&g.cells()[0].params).unwrap();
-//! assert_eq!(r["n_transitions"], serde_json::json!(1000));
-//! assert!(r["shd"].as_u64().is_some());
+//! let spec = CellSpec::from_params(&g.cells()[0].params).unwrap();
+//! assert_eq!(spec.noise, Noise::Gaussian);
+//! let r = spec.run().unwrap();
+//! assert_eq!(r.n_transitions, 1000);
+//! assert_eq!(r.counts().unwrap().fp + r.counts().unwrap().fn_, r.shd);
 //! let bad = Grid::from_json_str(r#"{"nn": 1000}"#).unwrap();
 //! assert!(run_cell(&bad.cells()[0].params).unwrap_err().to_string().contains("`nn`"));
 //! ```
-use anyhow::{Context, Result, bail};
-use serde_json::{Map, Value, json};
+use serde_json::{Map, Value};
 
 use adacred_causal::recover::{FullCiParams, compare_masks, full_ci};
 use adacred_causal::{Correction, LassoLearner, LassoParams, MaskLearner, Selection, TestKind};
-use adacred_synthetic::{Generator, GeneratorConfig};
+use adacred_synthetic::{
+    Generator, GeneratorConfig, MechanismKind, NoiseFamily, RewardFamily, StructureSource,
+    StructureSpec,
+};
 
 use super::grid::Grid;
+use super::result::CellResult;
+use crate::error::{ExperimentsError, Result};
 
 /// The parameter names a cell understands.
 pub const CELL_KEYS: [&str; 9] = [
@@ -48,213 +55,312 @@ pub const CELL_KEYS: [&str; 9] = [
 /// Rows per generated episode (100 transitions each).
 pub const EPISODE_ROWS: usize = 101;
 
+/// A closed set of named grid values (`mechanism`, `noise`, `learner`).
+trait Named: Copy + 'static {
+    /// Every value, in the order the error message lists them.
+    const ALL: &'static [Self];
+    /// The grid name.
+    fn name(self) -> &'static str;
+}
+
+/// The latent mechanism family of a cell (the reward family follows it).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Mechanism {
+    /// `linear`: linear mechanisms, linear reward.
+    Linear,
+    /// `nonlinear_additive`: additive nonlinear mechanisms, nonlinear reward.
+    NonlinearAdditive,
+}
+
+impl Named for Mechanism {
+    const ALL: &'static [Self] = &[Mechanism::Linear, Mechanism::NonlinearAdditive];
+    fn name(self) -> &'static str {
+        match self {
+            Mechanism::Linear => "linear",
+            Mechanism::NonlinearAdditive => "nonlinear_additive",
+        }
+    }
+}
+
+/// The noise family of a cell.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Noise {
+    /// `gaussian`.
+    Gaussian,
+    /// `laplace`.
+    Laplace,
+    /// `student_t`, ν = 5.
+    StudentT,
+    /// `uniform`.
+    Uniform,
+}
+
+impl Named for Noise {
+    const ALL: &'static [Self] = &[
+        Noise::Gaussian,
+        Noise::Laplace,
+        Noise::StudentT,
+        Noise::Uniform,
+    ];
+    fn name(self) -> &'static str {
+        match self {
+            Noise::Gaussian => "gaussian",
+            Noise::Laplace => "laplace",
+            Noise::StudentT => "student_t",
+            Noise::Uniform => "uniform",
+        }
+    }
+}
+
+/// The mask learner of a cell.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Learner {
+    /// `fullci`: FullCI with the cell's test, level and correction.
+    FullCi,
+    /// `lasso`: the Lasso learner with BIC selection.
+    Lasso,
+}
+
+impl Named for Learner {
+    const ALL: &'static [Self] = &[Learner::FullCi, Learner::Lasso];
+    fn name(self) -> &'static str {
+        match self {
+            Learner::FullCi => "fullci",
+            Learner::Lasso => "lasso",
+        }
+    }
+}
+
 /// The parsed, validated settings of one cell.
 #[derive(Debug, Clone, PartialEq)]
 pub struct CellSpec {
-    /// Requested transitions.
+    /// Requested transitions (≥ 100).
     pub n: usize,
-    /// Latents.
+    /// Latents (≥ 2).
     pub d: usize,
-    /// `linear` or `nonlinear_additive`.
-    pub mechanism: String,
-    /// Noise family name.
-    pub noise: String,
+    /// Mechanism family.
+    pub mechanism: Mechanism,
+    /// Noise family.
+    pub noise: Noise,
     /// CI test (FullCI only).
     pub test: TestKind,
-    /// Decision level.
+    /// Decision level, in (0, 1).
     pub alpha: f64,
     /// Multiple-testing correction.
     pub correction: Correction,
-    /// `fullci` or `lasso`.
-    pub learner: String,
+    /// Mask learner.
+    pub learner: Learner,
     /// Seed.
     pub seed: u64,
 }
 
-fn get_str<'a>(p: &'a Map<String, Value>, key: &str, default: &'a str) -> Result<&'a str> {
-    match p.get(key) {
-        None => Ok(default),
-        Some(Value::String(s)) => Ok(s),
-        Some(v) => bail!("grid parameter `{key}` = {v}: expected a string"),
+fn bad_value(key: &'static str, v: &Value, expected: String) -> ExperimentsError {
+    ExperimentsError::GridValue {
+        key,
+        value: v.to_string(),
+        expected,
     }
 }
 
-fn get_u64(p: &Map<String, Value>, key: &str, default: u64, min: u64) -> Result<u64> {
+fn get_str<'a>(p: &'a Map<String, Value>, key: &'static str, default: &'a str) -> Result<&'a str> {
+    match p.get(key) {
+        None => Ok(default),
+        Some(Value::String(s)) => Ok(s),
+        Some(v) => Err(bad_value(key, v, "expected a string".into())),
+    }
+}
+
+fn get_u64(p: &Map<String, Value>, key: &'static str, default: u64, min: u64) -> Result<u64> {
     match p.get(key) {
         None => Ok(default),
         Some(v) => match v.as_u64() {
             Some(x) if x >= min => Ok(x),
-            _ => bail!("grid parameter `{key}` = {v}: expected an integer >= {min}"),
+            _ => Err(bad_value(key, v, format!("expected an integer >= {min}"))),
         },
     }
 }
 
-fn one_of<'a>(key: &str, value: &'a str, allowed: &[&str]) -> Result<&'a str> {
-    if allowed.contains(&value) {
-        Ok(value)
-    } else {
-        bail!(
-            "grid parameter `{key}` = \"{value}\": allowed {}",
-            allowed.join(", ")
-        )
-    }
+fn one_of<T: Named>(p: &Map<String, Value>, key: &'static str, default: T) -> Result<T> {
+    let value = get_str(p, key, default.name())?;
+    T::ALL
+        .iter()
+        .copied()
+        .find(|t| t.name() == value)
+        .ok_or_else(|| {
+            let allowed: Vec<&str> = T::ALL.iter().map(|t| t.name()).collect();
+            bad_value(
+                key,
+                &Value::from(value),
+                format!("allowed {}", allowed.join(", ")),
+            )
+        })
+}
+
+fn parsed<T: std::str::FromStr<Err = adacred_causal::CausalError>>(
+    p: &Map<String, Value>,
+    key: &'static str,
+    default: &str,
+) -> Result<T> {
+    let value = get_str(p, key, default)?;
+    value.parse().map_err(|source| ExperimentsError::GridParse {
+        key,
+        value: value.to_string(),
+        source,
+    })
 }
 
 impl CellSpec {
     /// Parses a cell's parameters.
     ///
     /// # Errors
-    /// An unknown key, or a value of the wrong type or outside the allowed set (both named).
+    /// [`ExperimentsError::UnknownGridKey`] for an unknown key; [`ExperimentsError::GridValue`]
+    /// or [`ExperimentsError::GridParse`] for a value of the wrong type or outside the allowed
+    /// set (the key and the allowed values named).
     pub fn from_params(p: &Map<String, Value>) -> Result<CellSpec> {
         if let Some(k) = p.keys().find(|k| !CELL_KEYS.contains(&k.as_str())) {
-            bail!(
-                "unknown grid parameter `{k}`: allowed {} (and `seeds`)",
-                CELL_KEYS.join(", ")
-            );
+            return Err(ExperimentsError::UnknownGridKey {
+                key: k.clone(),
+                allowed: &CELL_KEYS,
+            });
         }
         let alpha = match p.get("alpha") {
             None => 0.05,
             Some(v) => match v.as_f64() {
                 Some(a) if a > 0.0 && a < 1.0 => a,
-                _ => bail!("grid parameter `alpha` = {v}: expected a number in (0, 1)"),
+                _ => return Err(bad_value("alpha", v, "expected a number in (0, 1)".into())),
             },
         };
-        let test = get_str(p, "test", "fisher-z")?;
-        let test: TestKind = test
-            .parse()
-            .map_err(anyhow::Error::from)
-            .with_context(|| format!("grid parameter `test` = \"{test}\""))?;
-        let correction = get_str(p, "correction", "holm")?;
-        let correction: Correction = correction
-            .parse()
-            .map_err(anyhow::Error::from)
-            .with_context(|| format!("grid parameter `correction` = \"{correction}\""))?;
         Ok(CellSpec {
             n: get_u64(p, "n", 20_000, 100)? as usize,
             d: get_u64(p, "d", 10, 2)? as usize,
-            mechanism: one_of(
-                "mechanism",
-                get_str(p, "mechanism", "linear")?,
-                &["linear", "nonlinear_additive"],
-            )?
-            .to_string(),
-            noise: one_of(
-                "noise",
-                get_str(p, "noise", "gaussian")?,
-                &["gaussian", "laplace", "student_t", "uniform"],
-            )?
-            .to_string(),
-            test,
+            mechanism: one_of(p, "mechanism", Mechanism::Linear)?,
+            noise: one_of(p, "noise", Noise::Gaussian)?,
+            test: parsed(p, "test", "fisher-z")?,
             alpha,
-            correction,
-            learner: one_of(
-                "learner",
-                get_str(p, "learner", "fullci")?,
-                &["fullci", "lasso"],
-            )?
-            .to_string(),
+            correction: parsed(p, "correction", "holm")?,
+            learner: one_of(p, "learner", Learner::FullCi)?,
             seed: get_u64(p, "seed", 0, 0)?,
         })
     }
 
-    /// The generator configuration: the embedded default edited for this cell.
-    ///
-    /// # Errors
-    /// A configuration the generator rejects (named by the generator).
-    pub fn generator_config(&self) -> Result<GeneratorConfig> {
-        let mut v = serde_json::to_value(GeneratorConfig::default())?;
+    /// The generator configuration: the embedded default with this cell's seed, structure size,
+    /// mechanism (and the matching reward family), noise and number of episodes.
+    pub fn generator_config(&self) -> GeneratorConfig {
         let d = self.d;
         let distractors = ((0.3 * d as f64).round() as usize).clamp(1, d - 1);
-        v["seed"] = self.seed.into();
-        v["structure"]["d"] = d.into();
-        v["structure"]["n_distractors"] = distractors.into();
-        v["structure"]["n_reward_parents"] = 2.min(d - distractors).into();
-        v["mechanism"]["kind"] = self.mechanism.as_str().into();
-        v["reward"]["family"] = if self.mechanism == "linear" {
-            "linear"
-        } else {
-            "nonlinear"
-        }
-        .into();
-        v["noise"]["family"] = if self.noise == "student_t" {
-            json!({"student_t": {"dof": 5.0}})
-        } else {
-            self.noise.as_str().into()
+        let mut c = GeneratorConfig {
+            seed: self.seed,
+            structure: StructureSource::Sampled(StructureSpec {
+                d,
+                n_distractors: distractors,
+                n_reward_parents: 2.min(d - distractors),
+                ..StructureSpec::default()
+            }),
+            ..GeneratorConfig::default()
         };
-        v["episodes"]["horizon"] = EPISODE_ROWS.into();
-        v["episodes"]["n_episodes"] = self.n.div_ceil(EPISODE_ROWS - 1).into();
-        serde_json::from_value(v).context("generator configuration for the cell")
+        (c.mechanism.kind, c.reward.family) = match self.mechanism {
+            Mechanism::Linear => (MechanismKind::Linear, RewardFamily::Linear),
+            Mechanism::NonlinearAdditive => {
+                (MechanismKind::NonlinearAdditive, RewardFamily::Nonlinear)
+            }
+        };
+        c.noise.family = match self.noise {
+            Noise::Gaussian => NoiseFamily::Gaussian,
+            Noise::Laplace => NoiseFamily::Laplace,
+            Noise::StudentT => NoiseFamily::StudentT { dof: 5.0 },
+            Noise::Uniform => NoiseFamily::Uniform,
+        };
+        c.episodes.horizon = EPISODE_ROWS;
+        c.episodes.n_episodes = self.n.div_ceil(EPISODE_ROWS - 1);
+        c
     }
 
     /// The method label used by plots: `fullci/<test>` or `lasso/bic`.
     pub fn method(&self) -> String {
-        match self.learner.as_str() {
-            "lasso" => "lasso/bic".to_string(),
-            _ => format!("fullci/{}", self.test.name()),
+        match self.learner {
+            Learner::Lasso => "lasso/bic".to_string(),
+            Learner::FullCi => format!("fullci/{}", self.test.name()),
         }
     }
+
+    /// Runs the cell: generate → learn → compare with the true masks.
+    ///
+    /// # Errors
+    /// The generator's or the learner's error.
+    pub fn run(&self) -> Result<CellResult> {
+        let generator = Generator::new(&self.generator_config())?;
+        let dataset = generator.generate()?;
+        let lagged = dataset.lagged()?;
+        let truth = generator.masks();
+        let (masks, n_tests) = match self.learner {
+            Learner::Lasso => {
+                let lp = LassoParams::new().selection(Selection::Bic).check()?;
+                (LassoLearner::new(lp).learn(&lagged)?.masks, 0)
+            }
+            Learner::FullCi => {
+                let sem = dataset.weights().and_then(|w| w.to_sem().ok());
+                let test = self
+                    .test
+                    .build(&lagged, Some(truth), sem.as_ref(), self.seed)?;
+                let fp = FullCiParams {
+                    alpha: self.alpha,
+                    correction: self.correction,
+                    ..FullCiParams::default()
+                };
+                fp.check()?;
+                let rec = full_ci(test.as_ref(), lagged.d(), lagged.m(), &fp)?;
+                (rec.masks, rec.n_tests)
+            }
+        };
+        let m = compare_masks(truth, &masks)?;
+        let c = m.overall.confusion;
+        Ok(CellResult {
+            exact: m.exact,
+            f1: m.overall.f1,
+            fn_: Some(c.fn_ as u64),
+            fp: Some(c.fp as u64),
+            g_min_exact: m.g_min_exact,
+            method: self.method(),
+            n_tests: n_tests as u64,
+            n_transitions: lagged.n() as u64,
+            precision: m.overall.precision,
+            recall: m.overall.recall,
+            shd: m.shd as u64,
+            tn: Some(c.tn as u64),
+            tp: Some(c.tp as u64),
+        })
+    }
 }
 
-/// Checks every cell of a grid before anything runs (so a typo fails at once).
+/// Parses every cell of a grid before anything runs (so a typo fails at once); the specs are
+/// in cell order (`specs[cell.index]`).
 ///
 /// # Errors
-/// The first cell whose parameters [`CellSpec::from_params`] rejects.
-pub fn check_grid(grid: &Grid) -> Result<()> {
-    for cell in grid.cells() {
-        CellSpec::from_params(&cell.params)?;
-    }
-    Ok(())
+/// The first cell whose parameters [`CellSpec::from_params`] rejects, wrapped in
+/// [`ExperimentsError::GridFile`] when the grid was read from a file.
+pub fn check_grid(grid: &Grid) -> Result<Vec<CellSpec>> {
+    grid.cells()
+        .iter()
+        .map(|cell| CellSpec::from_params(&cell.params))
+        .collect::<Result<Vec<_>>>()
+        .map_err(|e| match grid.file() {
+            Some(file) => ExperimentsError::GridFile {
+                file: file.to_path_buf(),
+                source: Box::new(e),
+            },
+            None => e,
+        })
 }
 
-/// Runs one cell: generate → learn → compare with the true masks.
+/// Parses and runs one cell ([`CellSpec::from_params`], then [`CellSpec::run`]).
 ///
-/// Result keys: `method`, `n_transitions`, `exact`, `shd`, `f1`, `precision`, `recall`,
-/// `g_min_exact`, `n_tests` (FullCI's correction family; 0 for the Lasso), and the pooled
-/// confusion counts over every mask block `tp`, `fp`, `fn`, `tn` (candidate edges: true edges
-/// found, false edges, true edges missed, non-edges left out), from which `adacred plot` draws
-/// type-I error (fp / (fp + tn)) and power (tp / (tp + fn)) curves.
+/// The result's confusion counts `tp`, `fp`, `fn`, `tn` are pooled over every mask block, from
+/// which `adacred plot` draws type-I error (fp / (fp + tn)) and power (tp / (tp + fn)) curves.
 ///
 /// # Errors
 /// Bad parameters (named), or the generator's / learner's error.
-pub fn run_cell(params: &Map<String, Value>) -> Result<Value> {
-    let spec = CellSpec::from_params(params)?;
-    let generator = Generator::new(&spec.generator_config()?)?;
-    let dataset = generator.generate()?;
-    let lagged = dataset.lagged()?;
-    let truth = generator.masks();
-    let (masks, n_tests) = if spec.learner == "lasso" {
-        let lp = LassoParams::new().selection(Selection::Bic).check()?;
-        (LassoLearner::new(lp).learn(&lagged)?.masks, 0)
-    } else {
-        let sem = dataset.weights().and_then(|w| w.to_sem().ok());
-        let test = spec
-            .test
-            .build(&lagged, Some(truth), sem.as_ref(), spec.seed)?;
-        let fp = FullCiParams {
-            alpha: spec.alpha,
-            correction: spec.correction,
-            ..FullCiParams::default()
-        };
-        fp.check()?;
-        let rec = full_ci(test.as_ref(), lagged.d(), lagged.m(), &fp)?;
-        (rec.masks, rec.n_tests)
-    };
-    let m = compare_masks(truth, &masks)?;
-    Ok(json!({
-        "method": spec.method(),
-        "n_transitions": lagged.n(),
-        "exact": m.exact,
-        "shd": m.shd,
-        "f1": m.overall.f1,
-        "precision": m.overall.precision,
-        "recall": m.overall.recall,
-        "g_min_exact": m.g_min_exact,
-        "n_tests": n_tests,
-        "tp": m.overall.confusion.tp,
-        "fp": m.overall.confusion.fp,
-        "fn": m.overall.confusion.fn_,
-        "tn": m.overall.confusion.tn,
-    }))
+pub fn run_cell(params: &Map<String, Value>) -> Result<CellResult> {
+    CellSpec::from_params(params)?.run()
 }
 
 #[cfg(test)]
@@ -272,35 +378,65 @@ mod tests {
         let a = serde_json::to_string(&r).unwrap();
         let b = serde_json::to_string(&run_cell(&p).unwrap()).unwrap();
         assert_eq!(a, b);
+        // the JSON object as the results files have it: keys sorted
+        let v: Value = serde_json::from_str(&a).unwrap();
+        assert_eq!(serde_json::to_string(&v).unwrap(), a);
         // the confusion counts cover every candidate edge of the mask blocks:
         // g_to_g d², a_to_g d·m, r_to_g d, g_to_r d, a_to_r m (d = 3, m = 2 here)
-        let count = |k: &str| r[k].as_u64().unwrap();
+        let c = r.counts().unwrap();
         let (d, m) = (3, 2);
-        assert_eq!(
-            count("tp") + count("fp") + count("fn") + count("tn"),
-            d * d + d * m + 2 * d + m
-        );
-        assert_eq!(count("fp") + count("fn"), r["shd"].as_u64().unwrap());
+        assert_eq!(c.tp + c.fp + c.fn_ + c.tn, d * d + d * m + 2 * d + m);
+        assert_eq!(c.fp + c.fn_, r.shd);
         let e = run_cell(&params(r#"{"noise": "cauchy"}"#)).unwrap_err();
         assert!(e.to_string().contains("`noise`"), "{e}");
+        assert!(
+            e.to_string()
+                .contains("allowed gaussian, laplace, student_t, uniform"),
+            "{e}"
+        );
         let e = run_cell(&params(r#"{"alpha": 2}"#)).unwrap_err();
         assert!(e.to_string().contains("`alpha`"), "{e}");
         let e = run_cell(&params(r#"{"test": "nope"}"#)).unwrap_err();
-        assert!(format!("{e:#}").contains("`test`"), "{e:#}");
+        assert!(e.to_string().contains("`test`"), "{e}");
+        assert!(std::error::Error::source(&e).is_some());
     }
 
     #[test]
     fn every_noise_and_mechanism_builds_a_valid_generator() {
-        for noise in ["gaussian", "laplace", "student_t", "uniform"] {
-            for mech in ["linear", "nonlinear_additive"] {
+        for noise in Noise::ALL {
+            for mech in Mechanism::ALL {
                 for d in [2, 3, 10] {
-                    let s =
-                        format!(r#"{{"noise":"{noise}","mechanism":"{mech}","d":{d},"n":1000}}"#);
+                    let s = format!(
+                        r#"{{"noise":"{}","mechanism":"{}","d":{d},"n":1000}}"#,
+                        noise.name(),
+                        mech.name()
+                    );
                     let spec = CellSpec::from_params(&params(&s)).unwrap();
-                    let g = Generator::new(&spec.generator_config().unwrap()).unwrap();
+                    let g = Generator::new(&spec.generator_config()).unwrap();
                     assert_eq!(g.d(), d);
                 }
             }
         }
+    }
+
+    #[test]
+    fn the_typed_config_equals_the_edited_default() {
+        // the configuration the cells had when they edited the default's JSON
+        let spec = CellSpec::from_params(&params(
+            r#"{"noise":"student_t","mechanism":"nonlinear_additive","d":7,"n":1234,"seed":9}"#,
+        ))
+        .unwrap();
+        let mut v = serde_json::to_value(GeneratorConfig::default()).unwrap();
+        v["seed"] = 9.into();
+        v["structure"]["d"] = 7.into();
+        v["structure"]["n_distractors"] = 2.into();
+        v["structure"]["n_reward_parents"] = 2.into();
+        v["mechanism"]["kind"] = "nonlinear_additive".into();
+        v["reward"]["family"] = "nonlinear".into();
+        v["noise"]["family"] = serde_json::json!({"student_t": {"dof": 5.0}});
+        v["episodes"]["horizon"] = 101.into();
+        v["episodes"]["n_episodes"] = 13.into();
+        let old: GeneratorConfig = serde_json::from_value(v).unwrap();
+        assert_eq!(spec.generator_config(), old);
     }
 }

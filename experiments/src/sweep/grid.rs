@@ -5,22 +5,29 @@
 //! fastest), so a cell's index and key are stable across runs, machines and shards.
 //!
 //! ```
-//! use adacred::sweep::Grid;
+//! use adacred_experiments::sweep::Grid;
 //! let g = Grid::from_json_str(r#"{"n": [2000, 20000], "test": "fisher-z", "seeds": 3}"#).unwrap();
 //! assert_eq!(g.cells().len(), 6);
 //! assert_eq!(g.cells()[0].params["n"], serde_json::json!(2000));
 //! ```
 
 use std::collections::BTreeMap;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result, bail};
 use serde_json::{Map, Value};
+
+use crate::error::{ExperimentsError, Result};
+
+fn invalid(reason: String) -> ExperimentsError {
+    ExperimentsError::InvalidGrid { reason }
+}
 
 /// A parsed grid: parameter name → list of values.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Grid {
     axes: BTreeMap<String, Vec<Value>>,
+    /// The file it was read from ([`Grid::from_file`]), named in errors.
+    file: Option<PathBuf>,
 }
 
 /// One point of the grid.
@@ -45,7 +52,10 @@ impl Grid {
     /// # Errors
     /// Not an object, an empty list, or a bad `seeds` entry.
     pub fn from_json_str(s: &str) -> Result<Grid> {
-        let v: Value = serde_json::from_str(s).context("grid JSON")?;
+        let v: Value = serde_json::from_str(s).map_err(|e| ExperimentsError::Syntax {
+            what: "grid JSON".into(),
+            source: Box::new(e),
+        })?;
         Grid::from_value(v)
     }
 
@@ -54,7 +64,10 @@ impl Grid {
     /// # Errors
     /// TOML syntax, or as [`Grid::from_json_str`].
     pub fn from_toml_str(s: &str) -> Result<Grid> {
-        let t: toml::Table = toml::from_str(s).context("grid TOML")?;
+        let t: toml::Table = toml::from_str(s).map_err(|e| ExperimentsError::Syntax {
+            what: "grid TOML".into(),
+            source: Box::new(e),
+        })?;
         Grid::from_value(serde_json::to_value(t)?)
     }
 
@@ -63,26 +76,40 @@ impl Grid {
     /// # Errors
     /// I/O or parse errors, naming the file.
     pub fn from_file(path: &Path) -> Result<Grid> {
-        let text = std::fs::read_to_string(path)
-            .with_context(|| format!("reading grid {}", path.display()))?;
+        let text =
+            std::fs::read_to_string(path).map_err(ExperimentsError::io("reading grid", path))?;
         let g = if path.extension().is_some_and(|e| e == "toml") {
             Grid::from_toml_str(&text)
         } else {
             Grid::from_json_str(&text)
         };
-        g.with_context(|| format!("grid file {}", path.display()))
+        let mut g = g.map_err(|e| ExperimentsError::GridFile {
+            file: path.into(),
+            source: Box::new(e),
+        })?;
+        g.file = Some(path.into());
+        Ok(g)
+    }
+
+    /// The file the grid was read from, if any.
+    pub fn file(&self) -> Option<&Path> {
+        self.file.as_deref()
     }
 
     fn from_value(v: Value) -> Result<Grid> {
         let Value::Object(obj) = v else {
-            bail!("a grid must be an object of parameter lists")
+            return Err(invalid(
+                "a grid must be an object of parameter lists".into(),
+            ));
         };
         let mut axes = BTreeMap::new();
         for (k, v) in obj {
             let list = match (k.as_str(), v) {
                 ("seeds", Value::Number(n)) => {
                     let Some(n) = n.as_u64().filter(|&n| n >= 1) else {
-                        bail!("`seeds` = {n}: must be a count >= 1 or a list of seeds")
+                        return Err(invalid(format!(
+                            "`seeds` = {n}: must be a count >= 1 or a list of seeds"
+                        )));
                     };
                     (0..n).map(Value::from).collect()
                 }
@@ -90,17 +117,19 @@ impl Grid {
                 (_, other) => vec![other],
             };
             if list.is_empty() {
-                bail!("grid parameter `{k}` has an empty list");
+                return Err(invalid(format!("grid parameter `{k}` has an empty list")));
             }
             let name = if k == "seeds" { "seed".to_string() } else { k };
             if axes.insert(name.clone(), list).is_some() {
-                bail!("grid parameter `{name}` given twice (`seed` and `seeds`?)");
+                return Err(invalid(format!(
+                    "grid parameter `{name}` given twice (`seed` and `seeds`?)"
+                )));
             }
         }
         if axes.is_empty() {
-            bail!("the grid has no parameters");
+            return Err(invalid("the grid has no parameters".into()));
         }
-        Ok(Grid { axes })
+        Ok(Grid { axes, file: None })
     }
 
     /// The axes (parameter name → values).
@@ -138,21 +167,23 @@ pub struct Shard {
 }
 
 impl std::str::FromStr for Shard {
-    type Err = anyhow::Error;
+    type Err = ExperimentsError;
     fn from_str(s: &str) -> Result<Shard> {
+        let bad = |reason: String| ExperimentsError::Shard {
+            value: s.to_string(),
+            reason,
+        };
         let (k, n) = s
             .split_once('/')
-            .with_context(|| format!("--shard `{s}`: expected k/N, e.g. 2/8"))?;
-        let (k, n): (usize, usize) = (
-            k.trim()
-                .parse()
-                .with_context(|| format!("--shard `{s}`: k is not a number"))?,
-            n.trim()
-                .parse()
-                .with_context(|| format!("--shard `{s}`: N is not a number"))?,
-        );
+            .ok_or_else(|| bad("expected k/N, e.g. 2/8".into()))?;
+        let number = |x: &str, what: &str| {
+            x.trim()
+                .parse::<usize>()
+                .map_err(|e| bad(format!("{what} is not a number: {e}")))
+        };
+        let (k, n) = (number(k, "k")?, number(n, "N")?);
         if n == 0 || k == 0 || k > n {
-            bail!("--shard `{s}`: need 1 <= k <= N");
+            return Err(bad("need 1 <= k <= N".into()));
         }
         Ok(Shard { k, n })
     }

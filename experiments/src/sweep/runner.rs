@@ -14,13 +14,15 @@ use std::io::Write;
 use std::path::Path;
 use std::sync::Mutex;
 
-use anyhow::{Context, Result, bail};
 use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
-use serde_json::{Value, json};
+use serde::Serialize;
+use serde_json::Value;
 
 use super::grid::{Cell, Grid, Shard};
+use super::result::SweepLine;
 use crate::atomic_write;
+use crate::error::{ExperimentsError, Result};
 
 /// Reads the finished lines of a results file: key → line. A torn final line (no trailing
 /// newline or invalid JSON) is ignored; a torn line elsewhere is an error.
@@ -32,8 +34,7 @@ pub fn read_results(path: &Path) -> Result<BTreeMap<String, Value>> {
     if !path.exists() {
         return Ok(out);
     }
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let text = std::fs::read_to_string(path).map_err(ExperimentsError::io("reading", path))?;
     let complete = text.ends_with('\n');
     let lines: Vec<&str> = text.lines().collect();
     for (i, line) in lines.iter().enumerate() {
@@ -44,11 +45,23 @@ pub fn read_results(path: &Path) -> Result<BTreeMap<String, Value>> {
                 out.insert(key, v);
             }
             _ if last => {} // torn last line from an interrupted run
-            Err(e) => bail!("{}: line {} is not valid JSON: {e}", path.display(), i + 1),
-            Ok(_) => bail!("{}: line {} has no \"key\"", path.display(), i + 1),
+            Err(e) => return Err(bad_line(path, i + 1, format!("is not valid JSON: {e}"))),
+            Ok(_) => return Err(bad_line(path, i + 1, "has no \"key\"".into())),
         }
     }
     Ok(out)
+}
+
+fn bad_line(file: &Path, line: usize, reason: String) -> ExperimentsError {
+    ExperimentsError::ResultsLine {
+        file: file.into(),
+        line,
+        reason,
+    }
+}
+
+fn merge_error(reason: String) -> ExperimentsError {
+    ExperimentsError::Merge { reason }
 }
 
 fn write_sorted(path: &Path, lines: &BTreeMap<String, Value>) -> Result<()> {
@@ -73,12 +86,13 @@ pub struct SweepSummary {
     pub ran: usize,
 }
 
-/// Runs every unfinished cell of `grid` (restricted to `shard`) with `run`, appending results to
-/// `out`. `run` must be deterministic in the cell's parameters.
+/// Runs every unfinished cell of `grid` (restricted to `shard`) with `run`, appending one
+/// [`SweepLine`] per cell to `out` (its `result` is what `run` returned, e.g. a
+/// [`super::CellResult`]). `run` must be deterministic in the cell's parameters.
 ///
 /// # Errors
 /// I/O errors or the first cell error (finished cells stay in the file).
-pub fn run_sweep<F>(
+pub fn run_sweep<F, R>(
     grid: &Grid,
     shard: Option<Shard>,
     out: &Path,
@@ -86,7 +100,8 @@ pub fn run_sweep<F>(
     run: F,
 ) -> Result<SweepSummary>
 where
-    F: Fn(&Cell) -> Result<Value> + Sync,
+    F: Fn(&Cell) -> Result<R> + Sync,
+    R: Serialize,
 {
     let done = read_results(out)?;
     // Drop a torn tail before appending.
@@ -104,7 +119,7 @@ where
         .append(true)
         .create(true)
         .open(out)
-        .with_context(|| format!("opening {}", out.display()))?;
+        .map_err(ExperimentsError::io("opening", out))?;
     let file = Mutex::new(file);
     let bar = if progress {
         ProgressBar::new(todo.len() as u64)
@@ -116,13 +131,23 @@ where
             .expect("valid template"),
     );
     todo.par_iter().try_for_each(|cell| -> Result<()> {
-        let result = run(cell).with_context(|| format!("cell {} {}", cell.index, cell.key()))?;
-        let line = json!({"index": cell.index, "key": cell.key(), "params": cell.params, "result": result});
+        let result = run(cell).map_err(|e| ExperimentsError::Cell {
+            index: cell.index,
+            key: cell.key(),
+            source: Box::new(e),
+        })?;
+        let line = SweepLine {
+            index: cell.index,
+            key: cell.key(),
+            params: cell.params.clone(),
+            result,
+        };
         let mut s = serde_json::to_string(&line)?;
         s.push('\n');
         let mut f = file.lock().expect("no panics while holding the lock");
-        f.write_all(s.as_bytes())?;
-        f.flush()?;
+        f.write_all(s.as_bytes())
+            .and_then(|()| f.flush())
+            .map_err(ExperimentsError::io("appending to", out))?;
         bar.inc(1);
         Ok(())
     })?;
@@ -149,19 +174,23 @@ pub fn merge_shards(grid: &Grid, inputs: &[&Path], out: &Path) -> Result<usize> 
     for p in inputs {
         for (k, v) in read_results(p)? {
             if !keys.contains_key(&k) {
-                bail!("{}: cell {k} is not in the grid", p.display());
+                return Err(merge_error(format!(
+                    "{}: cell {k} is not in the grid",
+                    p.display()
+                )));
             }
             if let Some(prev) = merged.get(&k) {
-                if prev != &v {
-                    bail!(
+                return Err(merge_error(if prev != &v {
+                    format!(
                         "cell {k} appears twice with different results ({})",
                         p.display()
-                    );
-                }
-                bail!(
-                    "cell {k} appears in more than one shard file ({})",
-                    p.display()
-                );
+                    )
+                } else {
+                    format!(
+                        "cell {k} appears in more than one shard file ({})",
+                        p.display()
+                    )
+                }));
             }
             merged.insert(k, v);
         }
@@ -172,12 +201,12 @@ pub fn merge_shards(grid: &Grid, inputs: &[&Path], out: &Path) -> Result<usize> 
         .map(|c| c.index)
         .collect();
     if !missing.is_empty() {
-        bail!(
+        return Err(merge_error(format!(
             "{} of {} cells missing after merge, e.g. cell indices {:?}",
             missing.len(),
             cells.len(),
             &missing[..missing.len().min(10)]
-        );
+        )));
     }
     write_sorted(out, &merged)?;
     Ok(merged.len())
@@ -186,6 +215,7 @@ pub fn merge_shards(grid: &Grid, inputs: &[&Path], out: &Path) -> Result<usize> 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use serde_json::json;
 
     fn grid() -> Grid {
         Grid::from_json_str(r#"{"x":[1,2,3,4],"y":["a","b"],"seeds":3}"#).unwrap()

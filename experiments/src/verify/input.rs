@@ -3,9 +3,9 @@
 
 use std::path::{Path, PathBuf};
 
+use crate::error::{ExperimentsError, Result};
 use adacred_causal::Masks;
 use adacred_synthetic::{Dataset, Generator, GeneratorConfig, Weights};
-use anyhow::{Context, Result};
 use serde::Serialize;
 
 /// Where the dataset came from.
@@ -61,7 +61,7 @@ impl Input {
     /// The embedded default config with `seed`, generated.
     ///
     /// ```
-    /// let input = adacred::verify::Input::default_with_seed(0).unwrap();
+    /// let input = adacred_experiments::verify::Input::default_with_seed(0).unwrap();
     /// assert_eq!((input.dataset.d(), input.seed), (10, 0));
     /// assert!(input.masks.is_some());
     /// ```
@@ -95,7 +95,10 @@ impl Input {
             },
             config,
         )
-        .with_context(|| format!("generating from config file {}", path.display()))
+        .map_err(|e| ExperimentsError::Generating {
+            file: path.to_path_buf(),
+            source: Box::new(e),
+        })
     }
 
     /// A dataset directory written by `adacred generate` (or a bare trajectories CSV / NPY).
@@ -128,14 +131,10 @@ impl Input {
                 },
                 _ => None,
             };
-            let err = anyhow::Error::new(e);
-            match culprit {
-                Some(file) => err.context(format!(
-                    "reading dataset {}: {} disagrees with the trajectories",
-                    path.display(),
-                    path.join(file).display()
-                )),
-                None => err.context(format!("reading dataset {}", path.display())),
+            ExperimentsError::Dataset {
+                path: path.to_path_buf(),
+                culprit: culprit.map(|file| path.join(file)),
+                source: e,
             }
         })?;
         let config = dataset.config().cloned();
@@ -177,14 +176,19 @@ impl Input {
 /// # Errors
 /// I/O, syntax, unknown fields, out-of-range values; the message names the file and the field.
 pub fn read_config(path: &Path) -> Result<GeneratorConfig> {
-    let text = std::fs::read_to_string(path)
-        .with_context(|| format!("reading config file {}", path.display()))?;
+    let text =
+        std::fs::read_to_string(path).map_err(ExperimentsError::io("reading config file", path))?;
     let json = if path.extension().is_some_and(|e| e == "toml") {
-        let t: toml::Table = toml::from_str(&text)
-            .with_context(|| format!("config file {}: TOML syntax", path.display()))?;
+        let t: toml::Table = toml::from_str(&text).map_err(|e| ExperimentsError::Syntax {
+            what: format!("config file {}: TOML syntax", path.display()),
+            source: Box::new(e),
+        })?;
         serde_json::to_string(&t)?
     } else {
         text
     };
-    GeneratorConfig::from_json(&json).with_context(|| format!("config file {}", path.display()))
+    GeneratorConfig::from_json(&json).map_err(|source| ExperimentsError::ConfigFile {
+        file: path.to_path_buf(),
+        source,
+    })
 }

@@ -22,9 +22,9 @@ pub use stages::world_model_config;
 use std::io::Write;
 use std::time::Instant;
 
+use crate::error::Result;
 use adacred_causal::Masks;
 use adacred_causal::recover::EdgeMatrix;
-use anyhow::Result;
 use serde::Serialize;
 use serde_json::Value;
 

@@ -11,13 +11,13 @@
 use std::io::Write;
 use std::path::Path;
 
+use crate::error::{ExperimentsError, Result};
 use adacred_causal::g_min;
 use adacred_model::{
     RolloutConfig, RunConfig, TrajectoryData, credit_analysis, evaluate_run, latent_auroc,
     load_run, patch_latents, train,
 };
 use adacred_synthetic::{Generator, GeneratorConfig, ObservationSpec, PolicySpec};
-use anyhow::Result;
 use serde_json::json;
 
 use super::stages::StageOut;
@@ -73,7 +73,7 @@ pub(super) fn model_stage(
     let read: Option<Vec<usize>> = generator
         .weights()
         .lqr_gain()
-        .map(|k| crate::errata::gain_support(&k));
+        .map(|k| adacred_synthetic::gain_support(&k));
     let latents = patch_latents(&ds)?;
     let data = TrajectoryData::from_dataset(&ds)?;
     let (train_data, held) = data.split(0.8, seed)?;
@@ -88,7 +88,7 @@ pub(super) fn model_stage(
     )?;
     // a fresh run each time: an earlier verify's run in the same place would be resumed
     if run_dir.join("config.json").exists() {
-        std::fs::remove_dir_all(run_dir)?;
+        std::fs::remove_dir_all(run_dir).map_err(ExperimentsError::io("removing", run_dir))?;
     }
     let summary = train(rc, &train_data, run_dir)?;
     writeln!(

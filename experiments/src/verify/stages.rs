@@ -3,6 +3,7 @@
 
 use std::io::Write;
 
+use crate::error::{ExperimentsError, Result};
 use adacred_causal::credit::SetMetrics;
 use adacred_causal::lasso::StabilityParams;
 use adacred_causal::recover::{FullCiParams, compare_masks, full_ci, render_comparison};
@@ -13,7 +14,6 @@ use adacred_causal::{
 };
 use adacred_model::{WorldModelConfig, fit_masked_world_model};
 use adacred_synthetic::{describe_truth, linalg};
-use anyhow::Result;
 use serde_json::{Value, json};
 
 use super::{Artifacts, Check, CreditRoute, Finding, Input};
@@ -99,7 +99,7 @@ impl<'a> State<'a> {
             "world_model" => self.world_model(out, art),
             "credit" => self.credit(out, art),
             "errata" => errata(out, art),
-            other => anyhow::bail!("unknown verify stage `{other}`"),
+            other => return Err(ExperimentsError::UnknownStage(other.to_string())),
         }
     }
 
@@ -448,10 +448,10 @@ impl<'a> State<'a> {
         let x = &self.x;
         let d = x.d();
         let seed = self.input.seed;
-        let lasso = self
-            .lasso
-            .as_ref()
-            .ok_or_else(|| anyhow::anyhow!("credit stage before the Lasso stage"))?;
+        let lasso = self.lasso.as_ref().ok_or(ExperimentsError::StageOrder {
+            stage: "credit",
+            needs: "Lasso",
+        })?;
         let gm = self.truth_masks().map(g_min);
         let cmp = |est: &[usize]| gm.as_ref().map(|t| SetMetrics::compare(est, t));
         let structural = structural_credit(lasso);
@@ -730,13 +730,13 @@ fn errata(out: &mut dyn Write, art: &mut Artifacts) -> Result<StageOut> {
                 c
             }
             Err(err) => {
-                data.push(json!({"id": id, "error": format!("{err:#}")}));
+                data.push(json!({"id": id, "error": err.chain()}));
                 Check::new(
                     format!("errata_{id}"),
                     "errata",
                     format!("{id} demonstrated"),
                     false,
-                    format!("{err:#}"),
+                    err.chain(),
                 )
             }
         };

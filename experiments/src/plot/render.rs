@@ -1,0 +1,350 @@
+//! The drawing framework of every figure: fonts (the embedded DejaVu Sans, [`ensure_fonts`]),
+//! line panels with bands on plotters charts (`line_panel`), pixel-coordinate primitives for
+//! the report's layout figures (`text`, `rect`), and SVG / PNG encoding (`render_svg`,
+//! `render_png`, `svg_document`), with the atomic writers of the figure files.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use plotters::coord::Shift;
+use plotters::coord::ranged1d::{Ranged, ValueFormatter};
+use plotters::coord::types::RangedCoordf64;
+use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
+use serde_json::Value;
+
+use crate::error::{ExperimentsError, Result};
+
+/// The drawing area of an SVG document.
+pub(crate) type SvgArea<'a> = DrawingArea<SVGBackend<'a>, Shift>;
+
+/// One point of a drawn line and its band (`band = (y, y)` for no band).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BandPoint {
+    /// Abscissa.
+    pub x: f64,
+    /// Ordinate.
+    pub y: f64,
+    /// Lower and upper end of the band at `x`.
+    pub band: (f64, f64),
+}
+
+/// Lines of one panel: legend label → points sorted by x.
+pub type Series = BTreeMap<String, Vec<BandPoint>>;
+
+/// How one panel is drawn.
+#[derive(Debug, Clone)]
+pub(crate) struct PanelSpec {
+    pub title: String,
+    pub x_desc: String,
+    pub y_desc: String,
+    /// Log-scaled x with ticks exactly at these values (`None`: linear x).
+    pub log_x_ticks: Option<Vec<f64>>,
+    pub y_range: (f64, f64),
+    pub legend: bool,
+    /// Dashed horizontal reference lines (y, label).
+    pub hlines: Vec<(f64, String)>,
+    /// Dashed vertical reference lines (x, label).
+    pub vlines: Vec<(f64, String)>,
+}
+
+fn draw_err<E: std::fmt::Display>(e: E) -> ExperimentsError {
+    ExperimentsError::draw(e)
+}
+
+/// Line colours: the ten "tab10" colours of matplotlib (distinct, readable on white), cycled.
+pub(crate) fn colour(i: usize) -> RGBAColor {
+    const TAB10: [(u8, u8, u8); 10] = [
+        (31, 119, 180),
+        (255, 127, 14),
+        (44, 160, 44),
+        (214, 39, 40),
+        (148, 103, 189),
+        (140, 86, 75),
+        (227, 119, 194),
+        (127, 127, 127),
+        (188, 189, 34),
+        (23, 190, 207),
+    ];
+    let (r, g, b) = TAB10[i % TAB10.len()];
+    RGBColor(r, g, b).to_rgba()
+}
+
+fn x_extent(series: &Series) -> (f64, f64) {
+    series
+        .values()
+        .flatten()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| {
+            (a.min(p.x), b.max(p.x))
+        })
+}
+
+fn finish_panel<'a, DB, X>(
+    chart: &mut ChartContext<'a, DB, Cartesian2d<X, RangedCoordf64>>,
+    series: &Series,
+    spec: &PanelSpec,
+) -> Result<()>
+where
+    DB: DrawingBackend + 'a,
+    DB::ErrorType: 'static,
+    X: Ranged<ValueType = f64> + ValueFormatter<f64>,
+{
+    chart
+        .configure_mesh()
+        .x_desc(spec.x_desc.as_str())
+        .y_desc(spec.y_desc.as_str())
+        .x_label_formatter(&|x| {
+            if x.abs() >= 100.0 {
+                format!("{x:.0}")
+            } else {
+                format!("{x}")
+            }
+        })
+        .draw()
+        .map_err(draw_err)?;
+    for (i, (label, pts)) in series.iter().enumerate() {
+        let colour = colour(i);
+        if pts.iter().any(|p| p.band.0 != p.band.1) {
+            let band: Vec<(f64, f64)> = pts
+                .iter()
+                .map(|p| (p.x, p.band.1))
+                .chain(pts.iter().rev().map(|p| (p.x, p.band.0)))
+                .collect();
+            chart
+                .draw_series(std::iter::once(Polygon::new(
+                    band,
+                    colour.mix(0.2).filled(),
+                )))
+                .map_err(draw_err)?;
+        }
+        let line: Vec<(f64, f64)> = pts.iter().map(|p| (p.x, p.y)).collect();
+        chart
+            .draw_series(LineSeries::new(line.clone(), colour.stroke_width(2)))
+            .map_err(draw_err)?
+            .label(label.as_str())
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(3))
+            });
+        if line.len() <= 50 {
+            chart
+                .draw_series(line.into_iter().map(|c| Circle::new(c, 3, colour.filled())))
+                .map_err(draw_err)?;
+        }
+    }
+    let (x_lo, x_hi) = x_extent(series);
+    let grey = BLACK.mix(0.6);
+    for (y, label) in &spec.hlines {
+        chart
+            .draw_series(DashedLineSeries::new(
+                vec![(x_lo, *y), (x_hi, *y)],
+                6,
+                4,
+                grey.stroke_width(1),
+            ))
+            .map_err(draw_err)?;
+        chart
+            .draw_series(std::iter::once(Text::new(
+                label.clone(),
+                (x_lo, *y),
+                ("sans-serif", 13).into_font().color(&grey),
+            )))
+            .map_err(draw_err)?;
+    }
+    let (y_lo, y_hi) = spec.y_range;
+    for (x, label) in &spec.vlines {
+        chart
+            .draw_series(DashedLineSeries::new(
+                vec![(*x, y_lo), (*x, y_hi)],
+                6,
+                4,
+                grey.stroke_width(1),
+            ))
+            .map_err(draw_err)?;
+        chart
+            .draw_series(std::iter::once(Text::new(
+                label.clone(),
+                (*x, y_hi),
+                ("sans-serif", 13).into_font().color(&grey),
+            )))
+            .map_err(draw_err)?;
+    }
+    if spec.legend {
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .draw()
+            .map_err(draw_err)?;
+    }
+    Ok(())
+}
+
+/// Draws one panel of lines with bands on `area`.
+pub(crate) fn line_panel<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    series: &Series,
+    spec: &PanelSpec,
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let (x_lo, x_hi) = x_extent(series);
+    if !x_lo.is_finite() {
+        return Err(ExperimentsError::Figure(format!(
+            "plot: no points in panel `{}`",
+            spec.title
+        )));
+    }
+    let (y_lo, y_hi) = spec.y_range;
+    let mut builder = ChartBuilder::on(area);
+    builder
+        .caption(spec.title.as_str(), ("sans-serif", 20))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(60);
+    match &spec.log_x_ticks {
+        Some(ticks) => {
+            let (a, b) = ((x_lo * 0.8).max(f64::MIN_POSITIVE), x_hi * 1.25);
+            let mut chart = builder
+                .build_cartesian_2d(
+                    (a..b).log_scale().with_key_points(ticks.clone()),
+                    y_lo..y_hi,
+                )
+                .map_err(draw_err)?;
+            finish_panel(&mut chart, series, spec)
+        }
+        None => {
+            let pad = ((x_hi - x_lo) * 0.02).max(0.5);
+            let mut chart = builder
+                .build_cartesian_2d((x_lo - pad)..(x_hi + pad), y_lo..y_hi)
+                .map_err(draw_err)?;
+            finish_panel(&mut chart, series, spec)
+        }
+    }
+}
+
+/// The sorted distinct x values of a set of series (tick positions for log axes).
+pub(crate) fn distinct_x(series: &Series) -> Vec<f64> {
+    let mut xs: Vec<f64> = series.values().flatten().map(|p| p.x).collect();
+    xs.sort_by(f64::total_cmp);
+    xs.dedup();
+    xs
+}
+
+/// A figure drawn on any plotters backend.
+pub(crate) trait Figure {
+    /// Size in pixels (SVG user units and PNG pixels).
+    fn size(&self) -> (u32, u32);
+    /// Draws onto `root` (already white).
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()>
+    where
+        DB::ErrorType: 'static;
+}
+
+/// Draws an SVG document of `size` pixels: a white page handed to `draw`.
+///
+/// # Errors
+/// `draw`'s error, or a drawing-backend error.
+pub(crate) fn svg_document(
+    size: (u32, u32),
+    draw: impl FnOnce(&SvgArea<'_>) -> Result<()>,
+) -> Result<String> {
+    ensure_fonts();
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, size).into_drawing_area();
+        root.fill(&WHITE).map_err(draw_err)?;
+        draw(&root)?;
+        root.present().map_err(draw_err)?;
+    }
+    Ok(svg)
+}
+
+/// Renders a figure as an SVG document.
+pub(crate) fn render_svg<F: Figure>(fig: &F) -> Result<String> {
+    svg_document(fig.size(), |root| fig.draw(root))
+}
+
+/// Renders a figure as PNG bytes (RGB, 8 bit).
+pub(crate) fn render_png<F: Figure>(fig: &F) -> Result<Vec<u8>> {
+    ensure_fonts();
+    let (w, h) = fig.size();
+    let mut rgb = vec![0u8; (w * h * 3) as usize];
+    {
+        let root = BitMapBackend::with_buffer(&mut rgb, (w, h)).into_drawing_area();
+        root.fill(&WHITE).map_err(draw_err)?;
+        fig.draw(&root)?;
+        root.present().map_err(draw_err)?;
+    }
+    let mut out = Vec::new();
+    {
+        let mut enc = png::Encoder::new(&mut out, w, h);
+        enc.set_color(png::ColorType::Rgb);
+        enc.set_depth(png::BitDepth::Eight);
+        let png = |stage| move |source| ExperimentsError::Png { stage, source };
+        let mut writer = enc.write_header().map_err(png("PNG header"))?;
+        writer.write_image_data(&rgb).map_err(png("PNG data"))?;
+        writer.finish().map_err(png("PNG end"))?;
+    }
+    Ok(out)
+}
+
+/// Registers the embedded DejaVu Sans (crate `dejavu`) as plotters' `sans-serif`, `serif` and
+/// `monospace` fonts, once. Plotters here renders text with `ab_glyph` and no system fonts, so any
+/// code drawing text with plotters must call this first (the functions of this module do).
+pub fn ensure_fonts() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        for family in ["sans-serif", "serif", "monospace"] {
+            for (style, bytes) in [
+                (FontStyle::Normal, dejavu::sans::regular()),
+                (FontStyle::Bold, dejavu::sans::bold()),
+                (FontStyle::Oblique, dejavu::sans::oblique()),
+                (FontStyle::Italic, dejavu::sans::oblique()),
+            ] {
+                // the embedded font is valid TrueType: a failure here is a packaging bug
+                plotters::style::register_font(family, style, bytes)
+                    .unwrap_or_else(|_| panic!("embedded DejaVu font rejected"));
+            }
+        }
+    });
+}
+
+/// Figure size in pixels (SVG user units and PNG pixels).
+pub const FIGURE_SIZE: (u32, u32) = (1100, 420);
+
+/// Draws `s` at pixel (x, y), vertically centred, anchored by `h`, in black sans-serif.
+pub(crate) fn text(area: &SvgArea, s: &str, (x, y): (i32, i32), size: u32, h: HPos) -> Result<()> {
+    let style = TextStyle::from(("sans-serif", size).into_font())
+        .pos(Pos::new(h, VPos::Center))
+        .color(&BLACK);
+    area.draw(&Text::new(s.to_string(), (x, y), style))
+        .map_err(draw_err)
+}
+
+/// Draws the rectangle with corners (x0, y0), (x1, y1) in pixels.
+pub(crate) fn rect(
+    area: &SvgArea,
+    (x0, y0): (i32, i32),
+    (x1, y1): (i32, i32),
+    style: ShapeStyle,
+) -> Result<()> {
+    area.draw(&Rectangle::new([(x0, y0), (x1, y1)], style))
+        .map_err(draw_err)
+}
+
+/// Writes `{stem}.svg` and `{stem}.png` of `fig` into `dir`, atomically; returns both paths.
+pub(crate) fn write_figure<F: Figure>(fig: &F, dir: &Path, stem: &str) -> Result<Vec<PathBuf>> {
+    let svg_path = dir.join(format!("{stem}.svg"));
+    crate::atomic_write(&svg_path, render_svg(fig)?.as_bytes())?;
+    let png_path = dir.join(format!("{stem}.png"));
+    crate::atomic_write(&png_path, &render_png(fig)?)?;
+    Ok(vec![svg_path, png_path])
+}
+
+/// Writes `v` as pretty JSON to `path`, atomically; returns the path.
+pub(crate) fn write_json(path: &Path, v: &Value) -> Result<PathBuf> {
+    crate::atomic_write(path, serde_json::to_string_pretty(v)?.as_bytes())?;
+    Ok(path.into())
+}
