@@ -66,7 +66,7 @@ pub enum ExperimentsError {
         file: PathBuf,
         /// What is wrong with it (names the field).
         #[source]
-        source: SynthError,
+        source: Box<SynthError>,
     },
     /// Generating the dataset of a config file failed.
     #[error("generating from config file {}", file.display())]
@@ -88,7 +88,7 @@ pub enum ExperimentsError {
         culprit: Option<PathBuf>,
         /// The reader's error.
         #[source]
-        source: SynthError,
+        source: Box<SynthError>,
     },
     /// A grid file is invalid; the source names the parameter.
     #[error("grid file {}", file.display())]

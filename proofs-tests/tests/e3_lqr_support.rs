@@ -15,7 +15,7 @@
 
 use adacred_causal::g_min;
 use adacred_proofs_tests::strategies::{Feedback, MaskSpace, SemCase, config, describe, sems};
-use adacred_synthetic::lq::{LqModel, gain_support};
+use adacred_synthetic::lq::{LqModel, autonomous, gain_support};
 use nalgebra::DMatrix;
 use proptest::prelude::*;
 use proptest::test_runner::{TestError, TestRunner};
@@ -52,35 +52,6 @@ fn model(c: &SemCase, cross: bool) -> LqModel {
     }
 }
 
-/// Latents whose weakly connected component of the g→g graph has no a→g edge.
-fn autonomous(c: &SemCase) -> Vec<bool> {
-    let s = &c.structure;
-    let d = s.d();
-    let mut comp: Vec<usize> = (0..d).collect();
-    fn find(c: &mut [usize], i: usize) -> usize {
-        if c[i] != i {
-            let r = find(c, c[i]);
-            c[i] = r;
-        }
-        c[i]
-    }
-    for i in 0..d {
-        for j in 0..d {
-            if s.g_to_g(i, j) {
-                let (a, b) = (find(&mut comp, i), find(&mut comp, j));
-                comp[a] = b;
-            }
-        }
-    }
-    let driven: Vec<usize> = (0..d)
-        .filter(|&i| (0..s.m()).any(|k| s.a_to_g(i, k)))
-        .map(|i| find(&mut comp, i))
-        .collect();
-    (0..d)
-        .map(|i| !driven.contains(&find(&mut comp, i)))
-        .collect()
-}
-
 #[test]
 fn lqr_gain_reads_only_g_min() {
     let mut runner = TestRunner::new(config(192));
@@ -103,7 +74,7 @@ fn autonomous_reward_latents_are_not_read_under_additive_cost() {
         .run(&sems(space()), |c| {
             let k = model(&c, false).gain(DISCOUNT).map_err(fail)?;
             let sup = gain_support(&k);
-            for (i, auto) in autonomous(&c).into_iter().enumerate() {
+            for (i, auto) in autonomous(&c.structure).into_iter().enumerate() {
                 if auto {
                     prop_assert!(!sup.contains(&i), "autonomous g{i} read: K = {k}");
                 }

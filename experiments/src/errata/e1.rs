@@ -21,9 +21,7 @@ const E1_PROPERTY: &str = "proofs-tests/tests/e1_reward_feedback.rs::lemma_paper
 pub fn e1() -> Result<Erratum> {
     let kinds = SlotKinds {
         r_to_g: true,
-        a_to_g: false,
-        a_to_r: false,
-        policy: false,
+        ..SlotKinds::NONE
     };
     let (masks, rep, searched) = search("E1", &[(1, 0), (2, 0), (3, 0)], kinds, true, |ms| {
         let rep = paper_form_theorem1(ms, default_horizon(ms))?;

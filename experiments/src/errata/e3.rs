@@ -22,10 +22,8 @@ const E3_PROPERTY: &str = "proofs-tests/tests/e3_lqr_support.rs::lqr_gain_reads_
 /// If the search finds nothing or a re-check fails.
 pub fn e3() -> Result<Erratum> {
     let kinds = SlotKinds {
-        r_to_g: false,
         a_to_g: true,
-        a_to_r: false,
-        policy: false,
+        ..SlotKinds::NONE
     };
     let (masks, (k, unread), searched) =
         search("E3", &[(1, 1), (2, 1), (3, 1)], kinds, true, |ms0| {

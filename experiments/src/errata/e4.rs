@@ -22,9 +22,7 @@ const E4_PROPERTY: &str =
 pub fn e4() -> Result<Erratum> {
     let kinds = SlotKinds {
         r_to_g: true,
-        a_to_g: false,
-        a_to_r: false,
-        policy: false,
+        ..SlotKinds::NONE
     };
     let params = FullCiParams {
         conditioning: Conditioning::PaperForm,

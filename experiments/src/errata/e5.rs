@@ -19,12 +19,7 @@ const E5_PROPERTY: &str = "proofs-tests/tests/e5_compact.rs::g_min_is_inside_the
 /// # Errors
 /// If the search finds nothing or a re-check fails.
 pub fn e5() -> Result<Erratum> {
-    let kinds = SlotKinds {
-        r_to_g: false,
-        a_to_g: false,
-        a_to_r: false,
-        policy: false,
-    };
+    let kinds = SlotKinds::NONE;
     let (masks, j, searched) = search("E5", &[(1, 0), (2, 0), (3, 0)], kinds, false, |ms| {
         if !(0..ms.d()).any(|i| ms.g_to_r(i)) {
             return Ok(None);

@@ -134,7 +134,7 @@ impl Input {
             ExperimentsError::Dataset {
                 path: path.to_path_buf(),
                 culprit: culprit.map(|file| path.join(file)),
-                source: e,
+                source: Box::new(e),
             }
         })?;
         let config = dataset.config().cloned();
@@ -187,8 +187,8 @@ pub fn read_config(path: &Path) -> Result<GeneratorConfig> {
     } else {
         text
     };
-    GeneratorConfig::from_json(&json).map_err(|source| ExperimentsError::ConfigFile {
+    GeneratorConfig::from_json(&json).map_err(|e| ExperimentsError::ConfigFile {
         file: path.to_path_buf(),
-        source,
+        source: Box::new(e),
     })
 }

@@ -99,7 +99,7 @@ impl<'a> State<'a> {
             "world_model" => self.world_model(out, art),
             "credit" => self.credit(out, art),
             "errata" => errata(out, art),
-            other => return Err(ExperimentsError::UnknownStage(other.to_string())),
+            other => Err(ExperimentsError::UnknownStage(other.to_string())),
         }
     }
 
