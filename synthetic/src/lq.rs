@@ -87,10 +87,13 @@ impl LqModel {
 ///
 /// ```
 /// use adacred_causal::Masks;
+/// // g0 → g0 (weight 0.5) is driven by the action and costed; g1 is neither
 /// let mut ms = Masks::empty(2, 1).unwrap();
+/// ms.set_g_to_g(0, 0, true).unwrap();
 /// ms.set_g_to_r(0, true).unwrap();
 /// ms.set_a_to_g(0, 0, true).unwrap();
 /// let lq = adacred_synthetic::e3_model(&ms).unwrap();
+/// assert_eq!(lq.a[(0, 0)], 0.5);
 /// assert_eq!(adacred_synthetic::gain_support(&lq.gain(0.95).unwrap()), vec![0]);
 /// ```
 ///
