@@ -9,6 +9,8 @@
 //! groups and global-norm clipping ([`AdamW`]), warm-up + cosine schedule ([`lr_at`]), atomic
 //! safetensors checkpoints ([`save_tensors`]), a JSONL metrics log and a progress bar.
 //!
+//! The `testing` feature adds [`toy`], small data generators for tests, benches and examples.
+//!
 //! On the CPU the hot layers run as fused custom ops with their own backward pass ([`fused`]:
 //! linear, linear + GELU, layer norm, the policy-attention core, whole transformer blocks, token
 //! scaling); the composed candle ops they replace stay as the reference (and as the path on
@@ -41,6 +43,7 @@ pub mod optim;
 pub mod params;
 pub mod patch_mixture;
 pub mod rollout;
+#[cfg(any(feature = "testing", doc))]
 pub mod toy;
 pub mod train;
 pub mod world_model;
