@@ -49,6 +49,16 @@ pub enum ModelError {
         /// What is wrong.
         why: String,
     },
+    /// A run directory lacks a file that the reader needs.
+    #[error("run directory {dir}: missing {file} ({why})")]
+    RunIncomplete {
+        /// The run directory.
+        dir: PathBuf,
+        /// The missing file's name.
+        file: &'static str,
+        /// Who writes that file.
+        why: &'static str,
+    },
     /// JSON (config, summary) serialization failed.
     #[error("json: {0}")]
     Json(#[from] serde_json::Error),

@@ -9,6 +9,10 @@
 //! groups and global-norm clipping ([`AdamW`]), warm-up + cosine schedule ([`lr_at`]), atomic
 //! safetensors checkpoints ([`save_tensors`]), a JSONL metrics log and a progress bar.
 //!
+//! A run directory has one schema ([`RunFile`]): [`train`] writes its model side,
+//! [`write_dataset_files`] its dataset side, [`train_on_dataset`] both; [`load_run`] reads the
+//! model back and [`read_run`] a complete run (what `adacred eval` / `credit` need).
+//!
 //! The `testing` feature adds [`toy`], small data generators for tests, benches and examples.
 //!
 //! On the CPU the hot layers run as fused custom ops with their own backward pass ([`fused`]:
@@ -43,6 +47,7 @@ pub mod optim;
 pub mod params;
 pub mod patch_mixture;
 pub mod rollout;
+mod run_dir;
 #[cfg(any(feature = "testing", doc))]
 pub mod toy;
 pub mod train;
@@ -68,5 +73,9 @@ pub use optim::{AdamW, AdamWConfig, StepInfo, global_grad_norm, lr_at};
 pub use params::{Param, ParamGroup, ParamStore};
 pub use patch_mixture::PatchMixture;
 pub use rollout::{RolloutConfig, RolloutReport, RolloutShape, evaluate_run, rollout};
-pub use train::{RunSummary, TrainedRun, load_run, step_seed, train};
+pub use run_dir::{
+    DatasetRun, RunData, RunFile, SavedRun, load_run, read_run, train_on_dataset,
+    write_dataset_files,
+};
+pub use train::{RunSummary, TrainedRun, train};
 pub use world_model::{GateMode, MaskedWorldModelFit, WorldModelConfig, fit_masked_world_model};

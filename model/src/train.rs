@@ -1,8 +1,9 @@
-//! Training loop, run directories and reloading (paper §3.2 "AdaCred training method").
+//! Training loop (paper §3.2 "AdaCred training method").
 //!
-//! A run directory holds `config.json` ([`RunConfig`]), `data_shape.json` ([`DataShape`]),
-//! `checkpoint.safetensors` (parameters + optimizer moments + `meta.step`, rewritten atomically
-//! every `checkpoint_every` steps), `metrics.jsonl`, and at the end `model.safetensors` and
+//! [`train`] writes the model side of a run directory ([`RunFile`](crate::RunFile) has the schema):
+//! `config.json` ([`RunConfig`]), `data_shape.json` ([`DataShape`]), `checkpoint.safetensors`
+//! (parameters + optimizer moments + `meta.step`, rewritten atomically every
+//! `checkpoint_every` steps), `metrics.jsonl`, and at the end `model.safetensors` and
 //! `summary.json` ([`RunSummary`]). Training resumes from the checkpoint when the directory
 //! already has one with the same config.
 //!
@@ -27,6 +28,7 @@ use crate::metrics::{MetricsLog, MetricsRecord, Progress};
 use crate::model::{CREDIT_PREFIX, Model, losses};
 use crate::optim::{AdamW, lr_at};
 use crate::params::ParamStore;
+use crate::run_dir::RunFile;
 
 /// What a finished [`train`] call reports (also written to `summary.json`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -75,15 +77,15 @@ impl TrainedRun {
     }
 
     /// Writes `config.json`, `data_shape.json` and `model.safetensors` to `dir` (atomically),
-    /// so [`load_run`] restores this exact model.
+    /// so [`load_run`](crate::load_run) restores this exact model.
     ///
     /// # Errors
     /// [`ModelError::Io`] on file errors.
     pub fn save(&self, dir: &Path) -> Result<()> {
         std::fs::create_dir_all(dir).map_err(|e| ModelError::io(dir, e))?;
-        write_json_atomic(&dir.join("config.json"), &self.config)?;
-        write_json_atomic(&dir.join("data_shape.json"), &self.shape)?;
-        save_tensors(&dir.join("model.safetensors"), &self.params.tensors())
+        write_json_atomic(&RunFile::Config.path(dir), &self.config)?;
+        write_json_atomic(&RunFile::DataShape.path(dir), &self.shape)?;
+        save_tensors(&RunFile::Model.path(dir), &self.params.tensors())
     }
 
     /// The credit mode used at inference by this run.
@@ -97,7 +99,7 @@ impl TrainedRun {
 }
 
 /// The per-step seed: SplitMix64 of (seed, step), so steps are independent and replayable.
-pub fn step_seed(seed: u64, step: usize) -> u64 {
+pub(crate) fn step_seed(seed: u64, step: usize) -> u64 {
     let mut z = seed ^ (step as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ 0xADAC_0000;
     z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
     z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
@@ -161,8 +163,8 @@ fn train_on_pool(cfg: &RunConfig, data: &TrajectoryData, out_dir: &Path) -> Resu
     }
     std::fs::create_dir_all(out_dir).map_err(|e| ModelError::io(out_dir, e))?;
     let shape = shape_of(data);
-    let cfg_path = out_dir.join("config.json");
-    let ck_path = out_dir.join("checkpoint.safetensors");
+    let cfg_path = RunFile::Config.path(out_dir);
+    let ck_path = RunFile::Checkpoint.path(out_dir);
     if ck_path.exists() && cfg_path.exists() {
         let old: RunConfig = serde_json::from_str(
             &std::fs::read_to_string(&cfg_path).map_err(|e| ModelError::io(&cfg_path, e))?,
@@ -176,7 +178,7 @@ fn train_on_pool(cfg: &RunConfig, data: &TrajectoryData, out_dir: &Path) -> Resu
         }
     }
     write_json_atomic(&cfg_path, cfg)?;
-    write_json_atomic(&out_dir.join("data_shape.json"), &shape)?;
+    write_json_atomic(&RunFile::DataShape.path(out_dir), &shape)?;
 
     let (model, ps) = Model::build(&cfg.model, shape, cfg.train.seed, &device)?;
     let credit = credit_used(cfg);
@@ -203,7 +205,7 @@ fn train_on_pool(cfg: &RunConfig, data: &TrajectoryData, out_dir: &Path) -> Resu
     if let Some(st) = &opt_state {
         opt.load_state(st)?;
     }
-    let mut log = MetricsLog::open(&out_dir.join("metrics.jsonl"), resumed_from)?;
+    let mut log = MetricsLog::open(&RunFile::Metrics.path(out_dir), resumed_from)?;
     let bar = Progress::new(total, start, cfg.train.progress);
     let (mut acc_loss, mut acc_act, mut acc_eff, mut acc_s, mut acc_t, mut acc_g, mut acc_n) =
         (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0usize);
@@ -303,7 +305,7 @@ fn train_on_pool(cfg: &RunConfig, data: &TrajectoryData, out_dir: &Path) -> Resu
     }
     bar.finish();
     if end == total {
-        save_tensors(&out_dir.join("model.safetensors"), &ps.tensors())?;
+        save_tensors(&RunFile::Model.path(out_dir), &ps.tensors())?;
     }
     let summary = RunSummary {
         steps: end.max(start),
@@ -316,33 +318,6 @@ fn train_on_pool(cfg: &RunConfig, data: &TrajectoryData, out_dir: &Path) -> Resu
         seconds: t0.elapsed().as_secs_f64(),
         out_dir: out_dir.to_path_buf(),
     };
-    write_json_atomic(&out_dir.join("summary.json"), &summary)?;
+    write_json_atomic(&RunFile::Summary.path(out_dir), &summary)?;
     Ok(summary)
-}
-
-/// Loads a run directory written by [`train`] (`model.safetensors`, or the checkpoint if the
-/// run did not finish) onto the config's device.
-///
-/// # Errors
-/// [`ModelError::Checkpoint`] / [`ModelError::Io`] if files are missing or do not match.
-pub fn load_run(dir: &Path) -> Result<TrainedRun> {
-    let read = |name: &str| -> Result<String> {
-        let p = dir.join(name);
-        std::fs::read_to_string(&p).map_err(|e| ModelError::io(p, e))
-    };
-    let config: RunConfig = serde_json::from_str(&read("config.json")?)?;
-    let shape: DataShape = serde_json::from_str(&read("data_shape.json")?)?;
-    let device = config.train.device.device()?;
-    let (model, params) = Model::build(&config.model, shape, config.train.seed, &device)?;
-    let mut path = dir.join("model.safetensors");
-    if !path.exists() {
-        path = dir.join("checkpoint.safetensors");
-    }
-    params.assign(&load_tensors(&path, &device)?, &path)?;
-    Ok(TrainedRun {
-        config,
-        shape,
-        model,
-        params,
-    })
 }

@@ -1,23 +1,22 @@
 //! `adacred train`, `adacred eval`, `adacred credit`: the AdaCred transformer on a synthetic
 //! dataset with patch observations (DESIGN §6, issue 6). Thin wrappers over `adacred_model`.
 //!
-//! `train` writes, besides the model crate's run files, `generator_config.json` (the dataset's
-//! generator config, so `eval` can rebuild the simulator) and `run_data.json` (the dataset
-//! path, the held-out fraction and split seed, the patch → latent map and the truth's g^min and
-//! policy-read latents when known), so `credit` analyses the same held-out episodes.
+//! `train` writes a complete run directory (`adacred_model::RunFile` has the schema): the model
+//! side, and `generator_config.json` (so `eval` can rebuild the simulator) and `run_data.json`
+//! (the dataset path, the held-out fraction and split seed, the patch → latent map and the
+//! truth's g^min and policy-read latents when known), so `credit` analyses the same held-out
+//! episodes. `verify --with-model` writes the same files.
 
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
-use serde::{Deserialize, Serialize};
 
-use adacred_causal::g_min;
 use adacred_model::{
-    RolloutConfig, RunConfig, TrajectoryData, credit_analysis, evaluate_run, latent_auroc,
-    load_run, patch_latents, train, write_json_atomic,
+    RolloutConfig, RunConfig, RunData, TrajectoryData, credit_analysis, evaluate_run, latent_auroc,
+    read_run, train_on_dataset,
 };
-use adacred_synthetic::{Dataset, GeneratorConfig};
+use adacred_synthetic::Dataset;
 
 /// Train the AdaCred transformer (or a baseline) on a dataset with patch observations.
 #[derive(Debug, Args)]
@@ -45,7 +44,7 @@ pub struct TrainArgs {
 /// Evaluate a trained run by rollouts in the dataset's simulator.
 #[derive(Debug, Args)]
 pub struct EvalArgs {
-    /// Run directory written by `adacred train`.
+    /// Run directory written by `adacred train` or `adacred verify --with-model`.
     #[arg(long)]
     pub run: PathBuf,
     /// Episodes (environment seeds seed, seed+1, …).
@@ -65,7 +64,7 @@ pub struct EvalArgs {
 /// Per-patch spatial and per-position temporal keep rates of a run, read against g^min.
 #[derive(Debug, Args)]
 pub struct CreditArgs {
-    /// Run directory written by `adacred train`.
+    /// Run directory written by `adacred train` or `adacred verify --with-model`.
     #[arg(long)]
     pub run: PathBuf,
     /// Dataset to analyse instead of the run's held-out episodes (all its episodes are used).
@@ -79,42 +78,9 @@ pub struct CreditArgs {
     pub json: bool,
 }
 
-/// What `train` records about its data (file `run_data.json`).
-#[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct RunData {
-    /// The dataset path given to `train` (made absolute).
-    pub data: PathBuf,
-    /// Held-out fraction (0: none).
-    pub holdout: f64,
-    /// Seed of the episode split (the run's training seed).
-    pub split_seed: u64,
-    /// Latent of each model patch (`None`: distractor).
-    pub patch_latents: Vec<Option<usize>>,
-    /// g^min of the truth, when the dataset carries it.
-    pub g_min: Option<Vec<usize>>,
-    /// Latents read by the behavior policy (policy mask), when known.
-    pub policy_reads: Option<Vec<usize>>,
-}
-
 fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T> {
     let s = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
     serde_json::from_str(&s).with_context(|| format!("parsing {}", path.display()))
-}
-
-/// The (train, held-out) split `train` uses; held-out is `None` for `holdout == 0`.
-fn split(
-    data: TrajectoryData,
-    holdout: f64,
-    seed: u64,
-) -> Result<(TrajectoryData, Option<TrajectoryData>)> {
-    if holdout == 0.0 {
-        return Ok((data, None));
-    }
-    if !(holdout > 0.0 && holdout < 1.0) {
-        bail!("--holdout {holdout}: allowed 0 <= holdout < 1");
-    }
-    let (a, b) = data.split(1.0 - holdout, seed)?;
-    Ok((a, Some(b)))
 }
 
 /// Runs `adacred train`.
@@ -132,43 +98,22 @@ pub fn run_train(args: &TrainArgs) -> Result<()> {
     };
     cfg.check()?;
     let ds = Dataset::load(data_dir)?;
-    let gen_cfg = ds.config().context(
-        "the dataset has no generator config (config.json): `eval` needs it to build the simulator",
-    )?;
-    let data = TrajectoryData::from_dataset(&ds)?;
-    let (train_data, _) = split(data, args.holdout, cfg.train.seed)?;
-    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
-    write_json_atomic(&out.join("generator_config.json"), gen_cfg)?;
-    let masks = ds.masks();
-    let run_data = RunData {
-        // absolute, so `credit` finds the data from any working directory
-        data: std::fs::canonicalize(data_dir).unwrap_or_else(|_| data_dir.clone()),
-        holdout: args.holdout,
-        split_seed: cfg.train.seed,
-        patch_latents: patch_latents(&ds)?,
-        g_min: masks.map(g_min),
-        policy_reads: masks.filter(|m| m.has_policy()).map(|m| {
-            (0..m.d())
-                .filter(|&j| (0..m.m()).any(|k| m.policy(k, j)))
-                .collect()
-        }),
-    };
-    write_json_atomic(&out.join("run_data.json"), &run_data)?;
-    let summary = train(&cfg, &train_data, out)?;
-    println!("{}", serde_json::to_string_pretty(&summary)?);
+    // absolute, so `credit` finds the data from any working directory
+    let source = std::fs::canonicalize(data_dir).unwrap_or_else(|_| data_dir.clone());
+    let run = train_on_dataset(&cfg, &ds, Some(source), args.holdout, out)?;
+    println!("{}", serde_json::to_string_pretty(&run.summary)?);
     Ok(())
 }
 
 /// Runs `adacred eval`.
 pub fn run_eval(args: &EvalArgs) -> Result<()> {
-    let run = load_run(&args.run)?;
-    let gen_cfg: GeneratorConfig = read_json(&args.run.join("generator_config.json"))?;
+    let run = read_run(&args.run)?;
     let rc = RolloutConfig {
         episodes: args.episodes,
         seed: args.seed,
         target_return: args.target_return,
     };
-    let rep = evaluate_run(&run, &gen_cfg, &rc)?;
+    let rep = evaluate_run(&run.model, &run.generator, &rc)?;
     if args.json {
         println!("{}", serde_json::to_string_pretty(&rep)?);
     } else {
@@ -192,42 +137,31 @@ pub fn run_eval(args: &EvalArgs) -> Result<()> {
 
 /// Runs `adacred credit`.
 pub fn run_credit(args: &CreditArgs) -> Result<()> {
-    let run = load_run(&args.run)?;
-    let rd: RunData = read_json(&args.run.join("run_data.json"))?;
-    let (data, latents, gmin, reads) = match &args.data {
+    let run = read_run(&args.run)?;
+    let (data, info) = match &args.data {
         Some(p) => {
             let ds = Dataset::load(p)?;
-            let masks = ds.masks();
-            let reads = masks.filter(|m| m.has_policy()).map(|m| {
-                (0..m.d())
-                    .filter(|&j| (0..m.m()).any(|k| m.policy(k, j)))
-                    .collect()
-            });
-            (
-                TrajectoryData::from_dataset(&ds)?,
-                patch_latents(&ds)?,
-                masks.map(g_min),
-                reads,
-            )
+            let info = RunData::from_dataset(&ds, Some(p.clone()), 0.0, 0)?;
+            (TrajectoryData::from_dataset(&ds)?, info)
         }
         None => {
-            let ds = Dataset::load(&rd.data).with_context(|| {
-                format!(
-                    "reloading the run's dataset {} (or pass --data)",
-                    rd.data.display()
-                )
+            let data = run.analysis_data().with_context(|| {
+                let from = run.data.data.as_ref().map_or_else(
+                    || "regenerated from generator_config.json".to_string(),
+                    |p| p.display().to_string(),
+                );
+                format!("reading the run's held-out episodes ({from}; or pass --data)")
             })?;
-            let data = TrajectoryData::from_dataset(&ds)?;
-            let (train_part, held) = split(data, rd.holdout, rd.split_seed)?;
-            (
-                held.unwrap_or(train_part),
-                rd.patch_latents.clone(),
-                rd.g_min.clone(),
-                rd.policy_reads.clone(),
-            )
+            (data, run.data.clone())
         }
     };
-    let rep = credit_analysis(&run, &data, args.stride, 64)?;
+    let RunData {
+        patch_latents: latents,
+        g_min: gmin,
+        policy_reads: reads,
+        ..
+    } = info;
+    let rep = credit_analysis(&run.model, &data, args.stride, 64)?;
     // the tie-free keep probability separates better when most patches are always kept
     let auroc_gmin = gmin
         .as_ref()

@@ -13,11 +13,11 @@ use std::path::Path;
 
 use adacred_causal::g_min;
 use adacred_model::{
-    RolloutConfig, RunConfig, TrajectoryData, credit_analysis, evaluate_run, latent_auroc,
-    load_run, patch_latents, train,
+    DatasetRun, RolloutConfig, RunConfig, credit_analysis, evaluate_run, latent_auroc, load_run,
+    patch_latents, train_on_dataset,
 };
 use adacred_synthetic::{Generator, GeneratorConfig, ObservationSpec, PolicySpec};
-use anyhow::Result;
+use anyhow::{Context, Result};
 use serde_json::json;
 
 use super::stages::StageOut;
@@ -49,8 +49,12 @@ pub fn model_run_config(seed: u64) -> RunConfig {
     rc
 }
 
-/// Trains, evaluates and reads the credit; the run directory is `run_dir` (kept, so
-/// `adacred eval --run` / `adacred credit --run` work on it afterwards).
+/// The held-out fraction of the model stage's episodes (credit is read on them).
+const HOLDOUT: f64 = 0.2;
+
+/// Trains, evaluates and reads the credit; the run directory is `run_dir`, a complete run
+/// ([`adacred_model::RunFile`]: the dataset is recorded as regenerated from its generator
+/// config), kept so `adacred eval --run` / `adacred credit --run` work on it afterwards.
 pub(super) fn model_stage(
     input_config: Option<&GeneratorConfig>,
     seed: u64,
@@ -75,8 +79,6 @@ pub(super) fn model_stage(
         .lqr_gain()
         .map(|k| crate::errata::gain_support(&k));
     let latents = patch_latents(&ds)?;
-    let data = TrajectoryData::from_dataset(&ds)?;
-    let (train_data, held) = data.split(0.8, seed)?;
     writeln!(
         out,
         "companion dataset: d = {}, {} episodes, {} patches ({} distractor); g^min {gmin:?}; expert (LQR) reads {}",
@@ -90,7 +92,11 @@ pub(super) fn model_stage(
     if run_dir.join("config.json").exists() {
         std::fs::remove_dir_all(run_dir)?;
     }
-    let summary = train(rc, &train_data, run_dir)?;
+    // the split seed is the training seed (`seed` with the default run config)
+    let DatasetRun {
+        summary, held_out, ..
+    } = train_on_dataset(rc, &ds, None, HOLDOUT, run_dir)?;
+    let held = held_out.context("the model stage's holdout left no held-out episodes")?;
     writeln!(
         out,
         "trained {} steps in {:.1} s: action loss {:.3}, keep S {:.2} / T {:.2} (targets {:.2} / {:.2})",
