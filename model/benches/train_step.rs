@@ -89,7 +89,7 @@ fn bench(c: &mut Criterion) {
 /// The fused ops one at a time at the spatial-block shapes of the step above (B·K = 640 steps ×
 /// 12 tokens, D = 64, 4 heads, MLP 256), next to the composed candle ops they replace.
 fn bench_ops(c: &mut Criterion) {
-    use adacred_model::attention::attention_composed;
+    use adacred_model::attention_composed;
     use adacred_model::candle_core::{DType, Tensor, Var};
     use adacred_model::fused;
     let dev = Device::Cpu;

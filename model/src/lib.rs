@@ -26,39 +26,43 @@
 #![deny(unsafe_code)]
 #![warn(missing_docs)]
 
-pub mod adacred;
-pub mod adapter;
+// Every module is private and its public items are re-exported below, so each item has one
+// path (`adacred_model::Name`); `fused` stays a module (its ops are a family of their own) and
+// so does `toy` (test data, behind the `testing` feature). `attention` is public only because
+// the rustdoc of `fused` links the module; it turns private when `fused` moves out of the crate.
+mod adacred;
+mod adapter;
 #[cfg(feature = "mimalloc")]
 mod alloc;
 pub mod attention;
-pub mod checkpoint;
-pub mod config;
-pub mod credit;
-pub mod data;
-pub mod device;
-pub mod dt;
-pub mod error;
+mod checkpoint;
+mod config;
+mod credit;
+mod data;
+mod device;
+mod dt;
+mod error;
 pub mod fused;
-pub mod gumbel;
-pub mod metrics;
-pub mod model;
-pub mod nn;
-pub mod optim;
-pub mod params;
-pub mod patch_mixture;
-pub mod rollout;
+mod gumbel;
+mod metrics;
+mod model;
+mod nn;
+mod optim;
+mod params;
+mod patch_mixture;
+mod rollout;
 mod run_dir;
 #[cfg(any(feature = "testing", doc))]
 pub mod toy;
-pub mod train;
-pub mod world_model;
+mod train;
+mod world_model;
 
 pub use adacred::{AdaCred, CreditMode, DataShape, ForwardOut};
 pub use adapter::patch_latents;
 pub use attention::{Attention, Block, attention_composed, causal_bias, softmax_with_policy};
 pub use candle_core;
 pub use candle_nn;
-pub use checkpoint::{load_tensors, save_tensors, write_atomic, write_json_atomic};
+pub use checkpoint::{load_tensors, save_tensors};
 pub use config::{CreditConfig, ModelConfig, ModelKind, RunConfig, TrainConfig};
 pub use credit::{CreditReport, auroc, credit_analysis, latent_auroc};
 pub use data::{ActionSpace, ActionTarget, Episode, TrajectoryData, WindowBatch};
@@ -66,10 +70,10 @@ pub use device::DeviceKind;
 pub use dt::DecisionTransformer;
 pub use error::{ModelError, Result};
 pub use gumbel::{gumbel_sigmoid, logistic_noise, straight_through};
-pub use metrics::{MetricsLog, MetricsRecord, Progress};
+pub use metrics::{MetricsLog, MetricsRecord};
 pub use model::{CREDIT_PREFIX, Losses, Model, losses};
 pub use nn::{LayerNorm, Linear, Mlp, cross_entropy, dropout, mse};
-pub use optim::{AdamW, AdamWConfig, StepInfo, global_grad_norm, lr_at};
+pub use optim::{AdamW, AdamWConfig, StepInfo, lr_at};
 pub use params::{Param, ParamGroup, ParamStore};
 pub use patch_mixture::PatchMixture;
 pub use rollout::{RolloutConfig, RolloutReport, RolloutShape, evaluate_run, rollout};

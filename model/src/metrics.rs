@@ -108,7 +108,7 @@ impl MetricsLog {
 
 /// A progress bar showing loss, keep rates and steps/s; hidden when disabled.
 #[derive(Debug)]
-pub struct Progress {
+pub(crate) struct Progress {
     bar: ProgressBar,
 }
 

@@ -110,7 +110,7 @@ pub struct AdamW {
 ///
 /// # Errors
 /// On a tensor error.
-pub fn global_grad_norm(grads: &GradStore, params: &[(String, Param)]) -> Result<f64> {
+pub(crate) fn global_grad_norm(grads: &GradStore, params: &[(String, Param)]) -> Result<f64> {
     let mut sq = Vec::with_capacity(params.len());
     for (_, p) in params {
         if let Some(g) = grads.get(p.var.as_tensor()) {

@@ -7,7 +7,7 @@
 //! term, a wrong sign, a transposed index) shows up at O(1e-2) or more.
 
 use adacred_model::candle_core::{D, DType, Device, Tensor, Var};
-use adacred_model::{Block, attention::attention_composed, fused};
+use adacred_model::{Block, attention_composed, fused};
 use rand::SeedableRng;
 use rand::rngs::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
