@@ -338,7 +338,7 @@ impl TrajectoryData {
 /// R̂_t = Σ_{k>t} γ^{k−t−1} r_k for one reward sequence (module docs).
 ///
 /// ```
-/// assert_eq!(adacred_model::data::returns_to_go(&[9.0, 1.0, 2.0], 1.0), vec![3.0, 2.0, 0.0]);
+/// assert_eq!(adacred_model::returns_to_go(&[9.0, 1.0, 2.0], 1.0), vec![3.0, 2.0, 0.0]);
 /// ```
 pub fn returns_to_go(rewards: &[f32], gamma: f64) -> Vec<f32> {
     let mut out = vec![0f32; rewards.len()];

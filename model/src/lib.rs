@@ -65,7 +65,7 @@ pub use candle_nn;
 pub use checkpoint::{load_tensors, save_tensors};
 pub use config::{CreditConfig, ModelConfig, ModelKind, RunConfig, TrainConfig};
 pub use credit::{CreditReport, auroc, credit_analysis, latent_auroc};
-pub use data::{ActionSpace, ActionTarget, Episode, TrajectoryData, WindowBatch};
+pub use data::{ActionSpace, ActionTarget, Episode, TrajectoryData, WindowBatch, returns_to_go};
 pub use device::DeviceKind;
 pub use dt::DecisionTransformer;
 pub use error::{ModelError, Result};
