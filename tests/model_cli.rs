@@ -3,7 +3,8 @@
 use std::path::Path;
 use std::process::Command;
 
-use adacred_model::{PatchMixture, RunConfig};
+use adacred_model::RunConfig;
+use adacred_model::toy::{tiny_patch_mixture, tiny_run_config};
 
 fn adacred(args: &[&str], dir: &Path) -> String {
     let out = Command::new(env!("CARGO_BIN_EXE_adacred"))
@@ -23,17 +24,7 @@ fn adacred(args: &[&str], dir: &Path) -> String {
 fn train_eval_credit_round_trip() {
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path();
-    let g = PatchMixture {
-        seed: 21,
-        d: 5,
-        n_distractors: 2,
-        patch_dim: 3,
-        distractor_patches: 2,
-        episodes: 12,
-        horizon: 12,
-        mix: [0.4, 0.3, 0.3],
-    }
-    .config();
+    let g = tiny_patch_mixture().config();
     std::fs::write(dir.join("gen.json"), serde_json::to_string(&g).unwrap()).unwrap();
     adacred(&["generate", "--config", "gen.json", "--out", "data"], dir);
 
@@ -41,17 +32,7 @@ fn train_eval_credit_round_trip() {
     let def: RunConfig =
         serde_json::from_str(&adacred(&["train", "--print-default-config"], dir)).unwrap();
     assert_eq!(def, RunConfig::default());
-    let mut rc = RunConfig::default();
-    rc.model.spatial_dim = 8;
-    rc.model.temporal_dim = 8;
-    rc.model.spatial_heads = 2;
-    rc.model.temporal_heads = 2;
-    rc.model.layers = 1;
-    rc.model.context_len = 4;
-    rc.train.stage1_steps = 4;
-    rc.train.stage2_steps = 4;
-    rc.train.batch_size = 4;
-    rc.train.progress = false;
+    let rc = tiny_run_config();
     std::fs::write(dir.join("model.json"), serde_json::to_string(&rc).unwrap()).unwrap();
     adacred(
         &[

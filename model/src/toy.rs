@@ -5,6 +5,8 @@
 //!   functions (tanh, sin, clipped square), returned as [`LaggedData`] with its true [`Masks`].
 //! * [`toy_trajectories`]: patch-token episodes for the transformer (one patch per latent, a
 //!   random nonlinear embedding of it, plus distractor patches).
+//! * [`tiny_patch_mixture`] and [`tiny_run_config`]: the smallest synthetic dataset and run
+//!   config the end-to-end tests (train → run directory → eval / credit) use.
 
 // The simulators index several parallel mask / mechanism tables by the same (i, j, k): index
 // loops read like the equations they implement.
@@ -15,8 +17,42 @@ use rand::rngs::ChaCha8Rng;
 use rand::{RngExt, SeedableRng};
 use rand_distr::{Distribution, StandardNormal};
 
+use crate::config::RunConfig;
 use crate::data::{ActionSpace, Episode, TrajectoryData};
 use crate::error::Result;
+use crate::patch_mixture::PatchMixture;
+
+/// A 12-episode × 12-step patch mixture: d = 5 (2 distractor latents), 3-dim patches plus 2
+/// noise patches, 40% / 30% / 30% random / medium / expert.
+pub fn tiny_patch_mixture() -> PatchMixture {
+    PatchMixture {
+        seed: 21,
+        d: 5,
+        n_distractors: 2,
+        patch_dim: 3,
+        distractor_patches: 2,
+        episodes: 12,
+        horizon: 12,
+        mix: [0.4, 0.3, 0.3],
+    }
+}
+
+/// A run config that trains in well under a second: D = 8, 2 heads, 1 layer, K = 4, batch 4,
+/// 4 + 4 steps, no progress bar.
+pub fn tiny_run_config() -> RunConfig {
+    let mut rc = RunConfig::default();
+    rc.model.spatial_dim = 8;
+    rc.model.temporal_dim = 8;
+    rc.model.spatial_heads = 2;
+    rc.model.temporal_heads = 2;
+    rc.model.layers = 1;
+    rc.model.context_len = 4;
+    rc.train.stage1_steps = 4;
+    rc.train.stage2_steps = 4;
+    rc.train.batch_size = 4;
+    rc.train.progress = false;
+    rc
+}
 
 /// One nonlinear edge function: `kind` 0 = tanh(1.5x), 1 = sin(1.5x), 2 = min(x², 4)/2 − 0.5.
 #[derive(Debug, Clone, Copy)]

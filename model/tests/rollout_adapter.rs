@@ -1,8 +1,9 @@
 //! The synthetic-dataset adapter and rollout evaluation (issue 6: data and evaluation).
 
 use adacred_model::candle_core::{DType, Device, Tensor};
+use adacred_model::toy::{tiny_patch_mixture, tiny_run_config};
 use adacred_model::{
-    ActionSpace, DataShape, Model, ModelKind, PatchMixture, RolloutConfig, RolloutShape, RunConfig,
+    ActionSpace, DataShape, Model, ModelKind, PatchMixture, RolloutConfig, RolloutShape,
     TrainedRun, TrajectoryData, evaluate_run, patch_latents, rollout,
 };
 use adacred_synthetic::{Generator, GeneratorConfig, ObservationSpec};
@@ -10,14 +11,9 @@ use adacred_synthetic::{Generator, GeneratorConfig, ObservationSpec};
 /// A small linear-quadratic mixture dataset with patch observations (LQR expert defined).
 fn lq_patch_config(distractors: usize) -> GeneratorConfig {
     PatchMixture {
-        seed: 21,
-        d: 5,
-        n_distractors: 2,
-        patch_dim: 3,
         distractor_patches: distractors,
         episodes: 4,
-        horizon: 12,
-        mix: [0.4, 0.3, 0.3],
+        ..tiny_patch_mixture()
     }
     .config()
 }
@@ -164,13 +160,9 @@ fn untrained_model_evaluates_deterministically() {
     let gen_cfg = lq_patch_config(1);
     let ds = Generator::new(&gen_cfg).unwrap().generate().unwrap();
     let data = TrajectoryData::from_dataset(&ds).unwrap();
-    let mut rc = RunConfig::default();
+    let mut rc = tiny_run_config();
     rc.model.spatial_dim = 16;
     rc.model.temporal_dim = 16;
-    rc.model.spatial_heads = 2;
-    rc.model.temporal_heads = 2;
-    rc.model.layers = 1;
-    rc.model.context_len = 4;
     for kind in [ModelKind::AdaCred, ModelKind::DecisionTransformer] {
         rc.model.kind = kind;
         let shape = DataShape {

@@ -4,41 +4,12 @@
 
 use std::path::Path;
 
+use adacred_model::toy::{tiny_patch_mixture, tiny_run_config};
 use adacred_model::{
-    ModelError, PatchMixture, RunConfig, RunData, RunFile, TrajectoryData, load_run, read_run,
-    train_on_dataset, write_dataset_files,
+    ModelError, RunData, RunFile, TrajectoryData, load_run, read_run, train_on_dataset,
+    write_dataset_files,
 };
 use adacred_synthetic::Generator;
-
-fn tiny_run_config() -> RunConfig {
-    let mut rc = RunConfig::default();
-    rc.model.spatial_dim = 8;
-    rc.model.temporal_dim = 8;
-    rc.model.spatial_heads = 2;
-    rc.model.temporal_heads = 2;
-    rc.model.layers = 1;
-    rc.model.context_len = 4;
-    rc.train.seed = 5;
-    rc.train.stage1_steps = 3;
-    rc.train.stage2_steps = 3;
-    rc.train.warmup_steps = 1;
-    rc.train.batch_size = 4;
-    rc.train.progress = false;
-    rc
-}
-
-fn mixture() -> PatchMixture {
-    PatchMixture {
-        seed: 21,
-        d: 5,
-        n_distractors: 2,
-        patch_dim: 3,
-        distractor_patches: 2,
-        episodes: 12,
-        horizon: 12,
-        mix: [0.4, 0.3, 0.3],
-    }
-}
 
 fn same_episodes(a: &TrajectoryData, b: &TrajectoryData) -> bool {
     a.episodes().len() == b.episodes().len()
@@ -65,11 +36,12 @@ fn expect_missing(dir: &Path, err: ModelError, file: RunFile) {
 fn a_dataset_run_is_complete_and_reads_back() {
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path().join("run");
-    let gcfg = mixture().config();
+    let gcfg = tiny_patch_mixture().config();
     let ds = Generator::new(&gcfg).unwrap().generate().unwrap();
-    let rc = tiny_run_config();
+    let mut rc = tiny_run_config();
+    rc.train.seed = 5;
     let run = train_on_dataset(&rc, &ds, None, 0.25, &dir).unwrap();
-    assert_eq!(run.summary.steps, 6);
+    assert_eq!(run.summary.steps, 8);
     for f in RunFile::ALL {
         assert!(f.path(&dir).exists(), "{f} missing");
     }
@@ -97,7 +69,7 @@ fn a_dataset_run_is_complete_and_reads_back() {
 #[test]
 fn run_data_round_trips_and_rejects_unknown_fields() {
     let tmp = tempfile::tempdir().unwrap();
-    let gcfg = mixture().config();
+    let gcfg = tiny_patch_mixture().config();
     let ds = Generator::new(&gcfg).unwrap().generate().unwrap();
     let rd = RunData::from_dataset(&ds, Some("/data/mix".into()), 0.2, 3).unwrap();
     write_dataset_files(tmp.path(), &rd, &gcfg).unwrap();
@@ -119,7 +91,7 @@ fn an_incomplete_run_names_the_missing_file() {
     expect_missing(dir, load_run(dir).unwrap_err(), RunFile::Config);
 
     // a run trained on bare trajectories has the model side only
-    let ds = Generator::new(&mixture().config())
+    let ds = Generator::new(&tiny_patch_mixture().config())
         .unwrap()
         .generate()
         .unwrap();
