@@ -432,8 +432,8 @@ pub const E3_DISCOUNT: f64 = 0.95;
 /// let a = DMatrix::from_row_slice(2, 2, &[0.5, 0.0, 0.0, 0.5]);
 /// let b = DMatrix::from_row_slice(2, 1, &[1.0, 0.0]);
 /// let q = DMatrix::from_row_slice(2, 2, &[1.0, 0.0, 0.0, 0.0]);
-/// let k = adacred::errata::lqr_gain(&a, &b, &q, &DMatrix::identity(1, 1), 0.95).unwrap();
-/// assert_eq!(adacred::errata::gain_support(&k), vec![0]);
+/// let k = adacred_experiments::errata::lqr_gain(&a, &b, &q, &DMatrix::identity(1, 1), 0.95).unwrap();
+/// assert_eq!(adacred_experiments::errata::gain_support(&k), vec![0]);
 /// ```
 ///
 /// # Errors
@@ -924,10 +924,10 @@ pub fn e6() -> Result<Erratum> {
 /// All six errata, computed live, in order E1..E6.
 ///
 /// ```
-/// let c = adacred::errata::catalogue().unwrap();
+/// let c = adacred_experiments::errata::catalogue().unwrap();
 /// assert_eq!(c.len(), 6);
 /// // E1 is the two-latent case of DESIGN §4, with the path open given g^min_t
-/// assert_eq!(adacred::errata::describe(&c[0].masks), "d=2 m=0: g0→g1, g0→r, r→g0");
+/// assert_eq!(adacred_experiments::errata::describe(&c[0].masks), "d=2 m=0: g0→g1, g0→r, r→g0");
 /// assert_eq!(c[0].path_text, "g1@6 ← g0@5 → r@6 → g0@7 → r@8");
 /// assert!(c.iter().all(|e| e.checked && !e.separated));
 /// ```

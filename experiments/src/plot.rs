@@ -16,7 +16,7 @@
 //! inference", JASA 22 (1927), eq. for p̂ ± z·sqrt(p̂(1−p̂)/k + z²/4k²) / (1 + z²/k).
 //!
 //! ```
-//! let (lo, hi) = adacred::plot::wilson(10, 10, 1.96);
+//! let (lo, hi) = adacred_experiments::plot::wilson(10, 10, 1.96);
 //! assert!(lo > 0.69 && lo < 0.73 && (hi - 1.0).abs() < 1e-12);
 //! ```
 pub mod training;

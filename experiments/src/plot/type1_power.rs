@@ -15,7 +15,7 @@
 //! use serde_json::json;
 //! let line = |n: u64, fp: u64, tp: u64| json!({"params": {"n": n},
 //!     "result": {"method": "fullci/fisher-z", "tp": tp, "fp": fp, "fn": 4 - tp, "tn": 10 - fp}});
-//! let t = adacred::plot::type1_power(&[line(100, 1, 2), line(100, 0, 4), line(1000, 0, 4)]).unwrap();
+//! let t = adacred_experiments::plot::type1_power(&[line(100, 1, 2), line(100, 0, 4), line(1000, 0, 4)]).unwrap();
 //! let p = &t.type1["fullci/fisher-z"];
 //! assert_eq!((p[0].successes, p[0].trials), (1, 20)); // 1 false edge among 2 × 10 non-edges
 //! assert_eq!(t.power["fullci/fisher-z"][1].rate, 1.0);

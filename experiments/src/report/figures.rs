@@ -11,10 +11,10 @@
 //! bytes.
 //!
 //! ```
-//! use adacred::causal::Masks;
+//! use adacred_causal::Masks;
 //! let mut t = Masks::empty(2, 1).unwrap();
 //! t.set_g_to_r(0, true).unwrap();
-//! let svg = adacred::report::figures::mask_heatmap_svg("demo", Some(&t), &t).unwrap();
+//! let svg = adacred_experiments::report::figures::mask_heatmap_svg("demo", Some(&t), &t).unwrap();
 //! assert!(svg.starts_with("<svg") && svg.contains("g_to_r"));
 //! ```
 

@@ -15,7 +15,7 @@
 //! The result holds no timings, so the same cell always gives the same bytes.
 //!
 //! ```
-//! use adacred::sweep::{Grid, run_cell};
+//! use adacred_experiments::sweep::{Grid, run_cell};
 //! let g = Grid::from_json_str(r#"{"n": 1000, "d": 3, "seeds": 1}"#).unwrap();
 //! let r = run_cell(&g.cells()[0].params).unwrap();
 //! assert_eq!(r["n_transitions"], serde_json::json!(1000));

@@ -5,7 +5,7 @@
 //! fastest), so a cell's index and key are stable across runs, machines and shards.
 //!
 //! ```
-//! use adacred::sweep::Grid;
+//! use adacred_experiments::sweep::Grid;
 //! let g = Grid::from_json_str(r#"{"n": [2000, 20000], "test": "fisher-z", "seeds": 3}"#).unwrap();
 //! assert_eq!(g.cells().len(), 6);
 //! assert_eq!(g.cells()[0].params["n"], serde_json::json!(2000));

@@ -61,7 +61,7 @@ impl Input {
     /// The embedded default config with `seed`, generated.
     ///
     /// ```
-    /// let input = adacred::verify::Input::default_with_seed(0).unwrap();
+    /// let input = adacred_experiments::verify::Input::default_with_seed(0).unwrap();
     /// assert_eq!((input.dataset.d(), input.seed), (10, 0));
     /// assert!(input.masks.is_some());
     /// ```
