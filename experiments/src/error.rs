@@ -220,6 +220,14 @@ pub enum ExperimentsError {
         /// The stage it needs.
         needs: &'static str,
     },
+    /// A verify stage could not be computed on its input (the reason says why).
+    #[error("{stage} stage: {reason}")]
+    Stage {
+        /// The stage.
+        stage: &'static str,
+        /// Why it could not be computed.
+        reason: String,
+    },
 }
 
 impl ExperimentsError {

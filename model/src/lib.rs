@@ -9,6 +9,12 @@
 //! groups and global-norm clipping ([`AdamW`]), warm-up + cosine schedule ([`lr_at`]), atomic
 //! safetensors checkpoints ([`save_tensors`]), a JSONL metrics log and a progress bar.
 //!
+//! A run directory has one schema ([`RunFile`]): [`train`] writes its model side,
+//! [`write_dataset_files`] its dataset side, [`train_on_dataset`] both; [`load_run`] reads the
+//! model back and [`read_run`] a complete run (what `adacred eval` / `credit` need).
+//!
+//! The `testing` feature adds [`toy`], small data generators for tests, benches and examples.
+//!
 //! On the CPU the hot layers run as fused custom ops with their own backward pass (the
 //! `adacred-kernels` crate: linear, linear + GELU, layer norm, the policy-attention core, whole
 //! transformer blocks, token scaling); the composed candle ops they replace stay as the
@@ -18,47 +24,55 @@
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
 
-pub mod adacred;
-pub mod adapter;
-pub mod attention;
-pub mod checkpoint;
-pub mod config;
-pub mod credit;
-pub mod data;
-pub mod device;
-pub mod dt;
-pub mod error;
-pub mod gumbel;
-pub mod metrics;
-pub mod model;
-pub mod nn;
-pub mod optim;
-pub mod params;
-pub mod patch_mixture;
-pub mod rollout;
+// Every module is private and its public items are re-exported below, so each item has one
+// path (`adacred_model::Name`); `toy` stays a module (test data, behind the `testing` feature).
+mod adacred;
+mod adapter;
+mod attention;
+mod checkpoint;
+mod config;
+mod credit;
+mod data;
+mod device;
+mod dt;
+mod error;
+mod gumbel;
+mod metrics;
+mod model;
+mod nn;
+mod optim;
+mod params;
+mod patch_mixture;
+mod rollout;
+mod run_dir;
+#[cfg(any(feature = "testing", doc))]
 pub mod toy;
-pub mod train;
-pub mod world_model;
+mod train;
+mod world_model;
 
 pub use adacred::{AdaCred, CreditMode, DataShape, ForwardOut};
 pub use adapter::patch_latents;
 pub use attention::{Attention, Block, attention_composed, causal_bias, softmax_with_policy};
 pub use candle_core;
 pub use candle_nn;
-pub use checkpoint::{load_tensors, save_tensors, write_atomic, write_json_atomic};
+pub use checkpoint::{load_tensors, save_tensors};
 pub use config::{CreditConfig, ModelConfig, ModelKind, RunConfig, TrainConfig};
 pub use credit::{CreditReport, auroc, credit_analysis, latent_auroc};
-pub use data::{ActionSpace, ActionTarget, Episode, TrajectoryData, WindowBatch};
+pub use data::{ActionSpace, ActionTarget, Episode, TrajectoryData, WindowBatch, returns_to_go};
 pub use device::DeviceKind;
 pub use dt::DecisionTransformer;
 pub use error::{ModelError, Result};
 pub use gumbel::{gumbel_sigmoid, logistic_noise, straight_through};
-pub use metrics::{MetricsLog, MetricsRecord, Progress};
+pub use metrics::{MetricsLog, MetricsRecord};
 pub use model::{CREDIT_PREFIX, Losses, Model, losses};
 pub use nn::{LayerNorm, Linear, Mlp, cross_entropy, dropout, mse};
-pub use optim::{AdamW, AdamWConfig, StepInfo, global_grad_norm, lr_at};
+pub use optim::{AdamW, AdamWConfig, StepInfo, lr_at};
 pub use params::{Param, ParamGroup, ParamStore};
 pub use patch_mixture::PatchMixture;
 pub use rollout::{RolloutConfig, RolloutReport, RolloutShape, evaluate_run, rollout};
-pub use train::{RunSummary, TrainedRun, load_run, step_seed, train};
+pub use run_dir::{
+    DatasetRun, RunData, RunFile, SavedRun, load_run, read_run, train_on_dataset,
+    write_dataset_files,
+};
+pub use train::{RunSummary, TrainedRun, train};
 pub use world_model::{GateMode, MaskedWorldModelFit, WorldModelConfig, fit_masked_world_model};
