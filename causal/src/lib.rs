@@ -24,6 +24,7 @@ pub mod masks;
 pub mod multitest;
 pub mod population;
 pub mod recover;
+pub mod stats;
 pub mod theorem1;
 pub mod theory;
 pub mod var;
