@@ -45,7 +45,7 @@ pub use data::{LaggedData, gram};
 pub use dsep::{DsepGraph, DsepResult, Method, check_active_path};
 pub use error::{CausalError, Result};
 pub use graph::{Dag, Dbn, Unrolled, summary_graph};
-pub use lasso::{LassoFit, LassoLearner, LassoParams, LassoValidParams, Selection};
+pub use lasso::{LassoFit, LassoLearner, LassoParams, LassoValidParams, Selection, SelectionRule};
 pub use learn::{EdgeScores, LearnedStructure, MaskLearner, ScoreKind, edge_metrics};
 pub use masks::{Masks, MasksData};
 pub use multitest::{Correction, MultitestResult, adjust_p_values, multitest};

@@ -48,6 +48,7 @@
 pub mod design;
 pub mod hyperparams;
 pub mod path;
+pub mod rule;
 pub mod select;
 pub mod stability;
 
@@ -56,6 +57,7 @@ pub use hyperparams::{
     LassoParams, LassoValidParams, Refinement, Selection, StabilityParams, SubsampleUnit,
 };
 pub use path::{GramProblem, PathSolution, SolverOptions, solve_path};
+pub use rule::SelectionRule;
 pub use select::episode_folds;
 
 use nalgebra::DMatrix;
