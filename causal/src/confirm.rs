@@ -33,7 +33,7 @@ pub struct EdgeTest {
 }
 
 /// The confirmed masks and every test behind them.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Confirmation {
     /// The input masks with unconfirmed edges removed (g_to_o and the policy are kept).
     pub masks: Masks,

@@ -36,9 +36,10 @@ pub use ci::{
 };
 pub use confirm::{Confirmation, EdgeTest, confirm_edges};
 pub use credit::{
-    DirectCredit, HorizonCredit, HorizonScreen, HorizonTest, SetMetrics, cluster_robust_pvalues,
-    default_horizons, direct_credit, direct_credit_columns, direct_credit_default,
-    direct_credit_horizons, population_horizon_coefficients, population_rtg_coefficients,
+    CreditAnalysis, CreditAnalysisBuilder, CreditAnalysisReport, DirectCredit, HorizonCredit,
+    HorizonScreen, HorizonTest, SetMetrics, cluster_robust_pvalues, default_horizons,
+    direct_credit, direct_credit_columns, direct_credit_default, direct_credit_horizons,
+    population_horizon_coefficients, population_rtg_coefficients,
     population_rtg_coefficients_feedback, returns_to_go, structural_credit,
 };
 pub use data::{LaggedData, gram};

@@ -15,16 +15,24 @@
 //!   [`direct_credit_horizons`]. It removes the γ^k shrinkage that makes the RTG regression
 //!   miss distant ancestors of r (the default in `verify` and `learn-masks`).
 //! - [`SetMetrics`]: exact match, precision, recall of an estimated set against the truth.
+//! - [`CreditAnalysis`]: the whole pipeline (Lasso → confirmation → the three routes → metrics
+//!   against g^min) with its settings validated once, as `learn-masks`, `verify` and the
+//!   examples run it.
 //!
 //! Files: [`routes`] (structural and direct routes, return-to-go, set metrics), [`horizons`]
-//! (multi-horizon route), [`population`] (population coefficients).
+//! (multi-horizon route), [`population`] (population coefficients), [`analysis`] (pipeline).
 //! The clustered Wald tests live in [`crate::stats::cluster`].
 
+pub mod analysis;
 pub mod horizons;
 pub mod population;
 pub mod routes;
 
 pub use crate::stats::cluster::{cluster_robust_pvalues, joint_cluster_pvalues};
+pub use analysis::{
+    CreditAnalysis, CreditAnalysisBuilder, CreditAnalysisReport, DirectRoute, ReturnToGoRoute,
+    StructuralRoute,
+};
 pub use horizons::{
     HorizonCredit, HorizonScreen, HorizonTest, default_horizons, direct_credit_default,
     direct_credit_horizons,
