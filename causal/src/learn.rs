@@ -30,6 +30,11 @@ use crate::masks::Masks;
 use crate::var::{Node, Var};
 
 /// A structure learner: lagged data in, estimated masks and per-edge scores out.
+///
+/// Implemented by [`crate::LassoLearner`] (the paper's J_reg, linear),
+/// [`crate::recover::FullCiLearner`] (FullCI with a statistical CI test) and
+/// `adacred_model::MaskedWorldModel` (the nonlinear masked world model), so a caller holds any
+/// of them as a `Box<dyn MaskLearner>`.
 pub trait MaskLearner: Send + Sync {
     /// Short method name (`lasso`, `fullci-fisher-z`, `masked-mlp`, ...).
     fn name(&self) -> &'static str;
@@ -126,6 +131,10 @@ pub struct LearnedStructure {
     /// Everything that was handled rather than failed (constant columns, non-convergence, an
     /// r→r selection, ...).
     pub warnings: Vec<String>,
+    /// Method-specific output beyond the common fields (e.g. the masked world model's gate
+    /// probabilities per `[target][input]`, which include r→r); `Null` when there is none.
+    #[serde(default, skip_serializing_if = "serde_json::Value::is_null")]
+    pub details: serde_json::Value,
 }
 
 impl LearnedStructure {
@@ -357,6 +366,7 @@ impl StructureBuilder {
             score_kind: self.kind,
             targets: self.targets,
             warnings: self.warnings,
+            details: serde_json::Value::Null,
         }
     }
 }

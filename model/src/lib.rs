@@ -66,4 +66,6 @@ pub use params::{Param, ParamGroup, ParamStore};
 pub use patch_mixture::PatchMixture;
 pub use rollout::{RolloutConfig, RolloutReport, RolloutShape, evaluate_run, rollout};
 pub use train::{RunSummary, TrainedRun, load_run, step_seed, train};
-pub use world_model::{GateMode, MaskedWorldModelFit, WorldModelConfig, fit_masked_world_model};
+pub use world_model::{
+    GateMode, MaskedWorldModel, MaskedWorldModelFit, WorldModelConfig, fit_masked_world_model,
+};

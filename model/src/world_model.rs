@@ -12,7 +12,10 @@
 //! All targets are one batched computation: gates `[T, B, P]` times inputs `[1, B, P]`, then a
 //! batched matmul with weights `[T, P, H]` — no Rust loop over targets.
 
-use adacred_causal::{LaggedData, Masks, Node, Var};
+use adacred_causal::learn::{StructureBuilder, TargetSummary};
+use adacred_causal::{
+    CausalError, LaggedData, LearnedStructure, MaskLearner, Masks, Node, ScoreKind, Var,
+};
 use candle_core::{DType, Device, Tensor};
 use rand::rngs::ChaCha8Rng;
 use rand::{RngExt, SeedableRng};
@@ -240,6 +243,79 @@ impl MaskedWorldModelFit {
             }
         }
         Ok(masks)
+    }
+}
+
+/// The masked world model as an [`adacred_causal::MaskLearner`]: [`fit_masked_world_model`]
+/// with `config`, its gate probabilities σ(ℓ) as the edge scores
+/// ([`ScoreKind::SelectionProbability`]) and its edges σ(ℓ) > threshold as the masks
+/// ([`MaskedWorldModelFit::to_masks`]). The full fit (inputs, targets, gate probabilities per
+/// `[target][input]` including r→r, MSE, steps) is in [`LearnedStructure::details`].
+///
+/// Errors map onto [`CausalError`]: config fields to `InvalidParam` (same field, value and
+/// range), data problems to `Data`, everything else (candle, non-finite loss) to `Numerical`.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct MaskedWorldModel {
+    /// Settings of the fit.
+    pub config: WorldModelConfig,
+}
+
+impl MaskedWorldModel {
+    /// The learner with `config`.
+    pub fn new(config: WorldModelConfig) -> Self {
+        MaskedWorldModel { config }
+    }
+}
+
+/// [`ModelError`] as the learner interface's [`CausalError`] (see [`MaskedWorldModel`]).
+fn to_causal(e: ModelError) -> CausalError {
+    match e {
+        ModelError::Causal(c) => c,
+        ModelError::Config {
+            field,
+            value,
+            allowed,
+        } => CausalError::InvalidParam {
+            name: field,
+            value,
+            allowed,
+        },
+        ModelError::Data(why) => CausalError::Data(why),
+        other => CausalError::Numerical(format!("masked world model: {other}")),
+    }
+}
+
+impl MaskLearner for MaskedWorldModel {
+    fn name(&self) -> &'static str {
+        "masked-mlp"
+    }
+
+    fn learn(&self, data: &LaggedData) -> std::result::Result<LearnedStructure, CausalError> {
+        let fit = fit_masked_world_model(data, &self.config).map_err(to_causal)?;
+        let (d, m) = (data.d(), data.m());
+        let mut b = StructureBuilder::new(d, m, ScoreKind::SelectionProbability)?;
+        for (ti, &y) in fit.targets.iter().enumerate() {
+            for (ij, &x) in fit.inputs.iter().enumerate() {
+                b.edge(x, y, fit.edges[ti][ij], fit.scores[ti][ij])?;
+            }
+            b.target(TargetSummary {
+                target: y,
+                lambda: None,
+                intercept: None,
+                coefficients: Vec::new(),
+                n_selected: fit.edges[ti].iter().filter(|e| **e).count(),
+            });
+        }
+        let mut s = b.finish(self.name());
+        s.masks = fit.to_masks(d, m).map_err(to_causal)?;
+        s.details = serde_json::json!({
+            "inputs": fit.inputs.iter().map(Var::to_string).collect::<Vec<_>>(),
+            "targets": fit.targets.iter().map(Var::to_string).collect::<Vec<_>>(),
+            "gate_probabilities": fit.scores,
+            "mse": fit.mse,
+            "steps": fit.steps,
+        });
+        Ok(s)
     }
 }
 

@@ -71,3 +71,34 @@ fn deterministic_for_a_seed_and_validates_its_config() {
         assert!(e.contains("allowed"), "{e}");
     }
 }
+
+/// The learner interface (`MaskLearner`) returns the fit's masks and gate probabilities and maps
+/// a config error onto `CausalError::InvalidParam` with the same field.
+#[test]
+fn mask_learner_interface_wraps_the_fit() {
+    use adacred_causal::{CausalError, MaskLearner, ScoreKind};
+    use adacred_model::MaskedWorldModel;
+    let sim = nonlinear_additive(3, 1, 4, 201, 0).unwrap();
+    let short = WorldModelConfig {
+        steps: 60,
+        batch_size: 128,
+        ..cfg(2)
+    };
+    let fit = fit_masked_world_model(&sim.data, &short).unwrap();
+    let learner = MaskedWorldModel::new(short.clone());
+    let boxed: Box<dyn MaskLearner> = Box::new(learner);
+    assert_eq!(boxed.name(), "masked-mlp");
+    let s = boxed.learn(&sim.data).unwrap();
+    assert_eq!(s.masks, fit.to_masks(3, 1).unwrap());
+    assert_eq!(s.score_kind, ScoreKind::SelectionProbability);
+    assert_eq!(
+        s.details["gate_probabilities"],
+        serde_json::to_value(&fit.scores).unwrap()
+    );
+    assert_eq!(s.targets.len(), fit.targets.len());
+    let bad = MaskedWorldModel::new(WorldModelConfig { hidden: 0, ..short });
+    match bad.learn(&sim.data) {
+        Err(CausalError::InvalidParam { name, .. }) => assert_eq!(name, "hidden"),
+        other => panic!("{other:?}"),
+    }
+}
