@@ -45,9 +45,6 @@ fn bench_fisher_z(c: &mut Criterion) {
     g.bench_function("covariance_blocked_parallel", |b| {
         b.iter(|| black_box(sample_covariance(&data).expect("cov")))
     });
-    g.bench_function("peer_covariance_lagged_data", |b| {
-        b.iter(|| black_box(data.covariance().expect("cov")))
-    });
     g.bench_function("full_ci_all_targets_incl_covariance", |b| {
         b.iter(|| black_box(full_ci(&data)))
     });

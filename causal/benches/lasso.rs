@@ -214,7 +214,7 @@ fn bench(c: &mut Criterion) {
             black_box(lasso_paths(&design, &params).unwrap())
         })
     });
-    // peer: the vocabulary's full covariance of all 103 columns (one gemm on a centered copy)
+    // peer: the vocabulary's full covariance of all 103 columns (the blocked two-pass estimator)
     group.bench_function("peer_laggeddata_covariance", |b| {
         b.iter(|| black_box(black_box(&data).covariance().unwrap()))
     });

@@ -169,36 +169,13 @@ impl LaggedData {
             .collect()
     }
 
-    /// Sample covariance (divisor n − 1) of all columns, p × p, via one gemm on centered data.
+    /// Sample covariance (divisor n − 1) of all columns, p × p, exactly symmetric: the blocked
+    /// two-pass estimator [`crate::ci::covariance::sample_covariance`] (one algorithm for both).
     ///
     /// # Errors
     /// [`CausalError::Data`] if n < 2.
     pub fn covariance(&self) -> Result<DMatrix<f64>> {
-        if self.n < 2 {
-            return Err(CausalError::Data(format!(
-                "covariance needs n >= 2, have n = {}",
-                self.n
-            )));
-        }
-        let (n, p) = (self.n, self.p());
-        let means = self.means();
-        let mut centered = self.data.clone();
-        for j in 0..p {
-            for x in &mut centered[j * n..(j + 1) * n] {
-                *x -= means[j];
-            }
-        }
-        let mut c = gram(&centered, n, p);
-        c /= (n - 1) as f64;
-        // exact symmetry
-        for i in 0..p {
-            for j in 0..i {
-                let v = 0.5 * (c[(i, j)] + c[(j, i)]);
-                c[(i, j)] = v;
-                c[(j, i)] = v;
-            }
-        }
-        Ok(c)
+        crate::ci::covariance::sample_covariance(self)
     }
 
     /// The rows whose episode id satisfies `keep`, as a new view.

@@ -270,8 +270,8 @@ fn full_ci_recovers_the_masks_at_ample_n() {
     assert_eq!(dec.rejected, truth, "n = {n}, margin = {margin:?}");
 }
 
-/// The blocked, parallel covariance behind FisherZ equals the reference two-pass estimator of
-/// `LaggedData::covariance` (same formula, different summation order: agreement to 1e-12
+/// The blocked, parallel covariance behind FisherZ (and `LaggedData::covariance`) equals a
+/// naive two-pass estimator (same formula, different summation order: agreement to 1e-12
 /// relative), on a sample spanning several 8192-row blocks with large means (the two-pass
 /// centering must survive an offset of 1e3).
 #[test]
@@ -289,7 +289,19 @@ fn blocked_covariance_equals_the_reference() {
     )
     .unwrap();
     let a = adacred_causal::ci::covariance::sample_covariance(&data).unwrap();
-    let b = data.covariance().unwrap();
+    assert_eq!(a, data.covariance().unwrap());
+    let (n, p) = (data.n(), data.p());
+    let col = |j: usize| &data.raw()[j * n..(j + 1) * n];
+    let mean: Vec<f64> = (0..p)
+        .map(|j| col(j).iter().sum::<f64>() / n as f64)
+        .collect();
+    let b = DMatrix::from_fn(p, p, |i, j| {
+        let (ci, cj) = (col(i), col(j));
+        (0..n)
+            .map(|r| (ci[r] - mean[i]) * (cj[r] - mean[j]))
+            .sum::<f64>()
+            / (n - 1) as f64
+    });
     assert!((&a - &b).amax() < 1e-12 * b.amax(), "{}", (&a - &b).amax());
     // Deterministic: the same call gives bit-identical output.
     assert_eq!(

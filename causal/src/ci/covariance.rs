@@ -1,7 +1,7 @@
 //! Sample covariance of all columns of a [`LaggedData`], blocked over rows and parallel.
 //!
-//! The same two-pass estimator as [`LaggedData::covariance`] (exact column means first, then
-//! Σ_i (x_i − μ)(x_i − μ)ᵀ / (n − 1)), but the centered copy is made one block of
+//! A two-pass estimator (exact column means first, then Σ_i (x_i − μ)(x_i − μ)ᵀ / (n − 1),
+//! the one behind [`LaggedData::covariance`] too); the centered copy is made one block of
 //! [`COV_BLOCK_ROWS`] rows at a time (it stays in cache and nothing of size n × p is
 //! allocated), each block's gram runs through nalgebra's gemm on a rayon thread, and the block
 //! grams are summed in block order, so the result is bit-identical for any thread count.
@@ -74,8 +74,9 @@ pub const COV_BLOCK_ROWS: usize = 8192;
 /// let data = LaggedData::new(vec![Var::g(0, -1), Var::g(0, 0)],
 ///     vec![1.0, 2.0, 4.0, 1.0, 3.0, 8.0], vec![0; 3], 1, 0, None).unwrap();
 /// let c = sample_covariance(&data).unwrap();
-/// let reference = data.covariance().unwrap();
-/// assert!((c - reference).amax() < 1e-12);
+/// // columns (1, 2, 4) and (1, 3, 8): variances 7/3 and 13, covariance 11/2
+/// assert!((c[(0, 0)] - 7.0 / 3.0).abs() < 1e-12 && (c[(1, 1)] - 13.0).abs() < 1e-12);
+/// assert!((c[(0, 1)] - 5.5).abs() < 1e-12 && c[(0, 1)] == c[(1, 0)]);
 /// ```
 pub fn sample_covariance(data: &LaggedData) -> Result<DMatrix<f64>> {
     covariance_of(data)
