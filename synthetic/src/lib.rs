@@ -35,6 +35,7 @@ pub mod structure;
 pub mod weights;
 
 pub use adacred_causal as causal;
+pub use adacred_causal::population::AugmentedSystem;
 pub use config::{
     ActionDistribution, ActionSpec, EdgeFn, EpisodeSpec, GeneratorConfig, InitialState,
     MechanismKind, MechanismSpec, NoiseSpec, ObservationSpec, PolicySpec, RewardFamily, RewardSpec,
@@ -50,4 +51,4 @@ pub use noise::NoiseFamily;
 pub use observation::{ObservationLayout, ObservationParams};
 pub use simulator::{Simulator, normalized_score};
 pub use structure::sample_structure;
-pub use weights::{AugmentedSystem, LqrWeights, PolicyParams, Weights};
+pub use weights::{LqrWeights, PolicyParams, Weights};

@@ -5,15 +5,9 @@ use nalgebra::{DMatrix, SymmetricEigen};
 
 use crate::error::{Result, SynthError};
 
-/// Spectral radius max |λ| of a square matrix (delegates to
-/// [`adacred_causal::population::spectral_radius`], real Schur form).
-///
-/// # Errors
-/// [`SynthError::Causal`] if the matrix is not square or finite, or the Schur iteration does
-/// not converge.
-pub fn spectral_radius(a: &DMatrix<f64>) -> Result<f64> {
-    Ok(adacred_causal::population::spectral_radius(a)?)
-}
+/// Spectral radius max |λ| of a square matrix: the one implementation,
+/// [`adacred_causal::population::spectral_radius`] (real Schur form, Gelfand fallback).
+pub use adacred_causal::population::spectral_radius;
 
 /// Solves the discrete Lyapunov equation Σ = A Σ Aᵀ + Q for stable A (doubling / Smith 1968;
 /// delegates to [`adacred_causal::population::solve_discrete_lyapunov`], which checks the

@@ -2,6 +2,7 @@
 //! reward weights, noise, behavior-policy gains, the LQR solution and the observation embedding;
 //! and the augmented linear system x_t = A x_{t-1} + u_t used by the population oracle.
 
+use adacred_causal::population::AugmentedSystem;
 use adacred_causal::{Masks, Var};
 use nalgebra::DMatrix;
 use rand::Rng;
@@ -13,7 +14,7 @@ use crate::config::{
     RewardFamily,
 };
 use crate::error::{Result, SynthError};
-use crate::linalg::{lyapunov, spectral_radius};
+use crate::linalg::spectral_radius;
 use crate::lqr::solve_dare;
 use crate::noise::NoiseFamily;
 use crate::observation::ObservationParams;
@@ -126,58 +127,6 @@ pub struct Weights {
     pub observation: ObservationParams,
 }
 
-/// The augmented linear system of a linear-Gaussian model (for the population oracle).
-///
-/// State x_t = (g_{0,t}, …, g_{d-1,t}, a_{0,t}, …, a_{m-1,t}, r_t) — the CSV column order —
-/// with x_t = A x_{t-1} + u_t, Cov(u_t) = Q, u_t independent over t. The blocks are
-/// A = [[W, B, w_rg], [G W, G B, G w_rg], [w_grᵀ, w_arᵀ, 0]] where W = g_to_g, B = a_to_g,
-/// G = the policy gain (0 for exogenous actions), and
-/// Q = [[σ_g² I, σ_g² Gᵀ, 0], [σ_g² G, σ_g² G Gᵀ + σ_a² I, 0], [0, 0, σ_r²]].
-/// Then the stationary Σ solves Σ = A Σ Aᵀ + Q and Cov(x_t, x_{t-1}) = A Σ, so the covariance of
-/// the lagged sample (L_{t-1}, targets) is read off [[Σ, Σ Aᵀ], [A Σ, Σ]].
-#[derive(Debug, Clone, PartialEq)]
-pub struct AugmentedSystem {
-    /// A, (d+m+1) × (d+m+1).
-    pub a: DMatrix<f64>,
-    /// Q, (d+m+1) × (d+m+1), symmetric PSD.
-    pub q: DMatrix<f64>,
-    /// The state variables in order, tagged at time 0 (g_i@0, a_k@0, r@0).
-    pub variables: Vec<Var>,
-}
-
-impl AugmentedSystem {
-    /// The stationary covariance Σ = A Σ Aᵀ + Q (doubling algorithm).
-    ///
-    /// # Errors
-    /// [`SynthError::Unstable`] if ρ(A) ≥ 1.
-    pub fn stationary_covariance(&self) -> Result<DMatrix<f64>> {
-        lyapunov(&self.a, &self.q)
-    }
-
-    /// Covariance of (x_{t-1}, x_t): the 2n × 2n matrix [[Σ, Σ Aᵀ], [A Σ, Σ]] with the
-    /// variables of [`Self::variables`] at time −1 first, then at time 0.
-    ///
-    /// # Errors
-    /// As [`Self::stationary_covariance`].
-    pub fn lagged_covariance(&self) -> Result<(Vec<Var>, DMatrix<f64>)> {
-        let s = self.stationary_covariance()?;
-        let n = s.nrows();
-        let cross = &self.a * &s; // Cov(x_t, x_{t-1})
-        let mut c = DMatrix::zeros(2 * n, 2 * n);
-        c.view_mut((0, 0), (n, n)).copy_from(&s);
-        c.view_mut((n, n), (n, n)).copy_from(&s);
-        c.view_mut((n, 0), (n, n)).copy_from(&cross);
-        c.view_mut((0, n), (n, n)).copy_from(&cross.transpose());
-        let vars = self
-            .variables
-            .iter()
-            .map(|v| v.shifted(-1))
-            .chain(self.variables.iter().copied())
-            .collect();
-        Ok((vars, c))
-    }
-}
-
 fn to_dm(rows: &[Vec<f64>], nrows: usize, ncols: usize) -> DMatrix<f64> {
     DMatrix::from_fn(nrows, ncols, |i, j| rows[i][j])
 }
@@ -233,8 +182,17 @@ impl Weights {
         self.lqr.as_ref().map(|l| to_dm(&l.gain, self.m, self.d))
     }
 
-    /// The augmented linear system (A, Q) of a linear-Gaussian model; see [`AugmentedSystem`]
-    /// for the state ordering (g_0..g_{d-1}, a_0..a_{m-1}, r) and the block formulas.
+    /// The augmented linear system (A, Q) of a linear-Gaussian model (no exogenous inputs: the
+    /// actions are part of the state).
+    ///
+    /// State x_t = (g_{0,t}, …, g_{d-1,t}, a_{0,t}, …, a_{m-1,t}, r_t) — the CSV column order —
+    /// with x_t = A x_{t-1} + u_t, Cov(u_t) = Q, u_t independent over t. The blocks are
+    /// A = [[W, B, w_rg], [G W, G B, G w_rg], [w_grᵀ, w_arᵀ, 0]] where W = g_to_g, B = a_to_g,
+    /// G = the policy gain (0 for exogenous actions), and
+    /// Q = [[σ_g² I, σ_g² Gᵀ, 0], [σ_g² G, σ_g² G Gᵀ + σ_a² I, 0], [0, 0, σ_r²]].
+    /// Then the stationary Σ solves Σ = A Σ Aᵀ + Q and Cov(x_t, x_{t-1}) = A Σ, so the
+    /// covariance of the lagged sample (L_{t-1}, targets) is read off [[Σ, Σ Aᵀ], [A Σ, Σ]]
+    /// ([`AugmentedSystem::lagged_covariance`]).
     ///
     /// # Errors
     /// [`SynthError::NotApplicable`] unless the mechanism and reward are linear, actions are
@@ -313,7 +271,7 @@ impl Weights {
             .chain((0..m).map(|k| Var::a(k, 0)))
             .chain(std::iter::once(Var::r(0)))
             .collect();
-        Ok(AugmentedSystem { a, q, variables })
+        Ok(AugmentedSystem::autonomous(a, q, variables))
     }
 
     /// Draws every weight for `config` and the (resolved) `masks`, solves the LQR problem when

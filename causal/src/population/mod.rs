@@ -12,9 +12,11 @@
 mod joint;
 mod lyapunov;
 mod sem;
+mod system;
 mod window;
 
 pub use joint::{FaithfulnessMargin, PopulationCovariance};
 pub use lyapunov::{LYAPUNOV_RESIDUAL_TOL, solve_discrete_lyapunov, spectral_radius};
-pub use sem::{AugmentedSystem, LinearGaussianSem, LinearGaussianSemData};
+pub use sem::{LinearGaussianSem, LinearGaussianSemData};
+pub use system::AugmentedSystem;
 pub use window::{MAX_WINDOW_HORIZON, WindowCovariance, WindowStart};

@@ -22,6 +22,7 @@ use crate::error::{CausalError, Result};
 use crate::masks::Masks;
 use crate::population::joint::PopulationCovariance;
 use crate::population::lyapunov::{solve_discrete_lyapunov, spectral_radius};
+use crate::population::system::AugmentedSystem;
 use crate::var::{Node, Var};
 
 /// Raw, unvalidated SEM parameters in a JSON-friendly form (field names as in `masks.json`,
@@ -45,19 +46,6 @@ pub struct LinearGaussianSemData {
     /// Covariance of the exogenous actions, m × m, positive definite; absent = identity.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub action_cov: Option<Vec<Vec<f64>>>,
-}
-
-/// The augmented linear system s_t = A s_{t-1} + B a_{t-1} + e_t of s_t = (g_t, r_t).
-#[derive(Debug, Clone, PartialEq)]
-pub struct AugmentedSystem {
-    /// A, (d+1) × (d+1); index d is the reward.
-    pub a: DMatrix<f64>,
-    /// B, (d+1) × m.
-    pub b: DMatrix<f64>,
-    /// Cov(e_t) = diag(noise_g, noise_r).
-    pub noise: DMatrix<f64>,
-    /// Q = B Σ_a Bᵀ + Cov(e_t): the innovation covariance of s_t given s_{t-1}.
-    pub q: DMatrix<f64>,
 }
 
 /// A validated, stable linear-Gaussian SEM with exogenous actions, and its exact stationary
@@ -274,7 +262,16 @@ impl LinearGaussianSem {
             noise_g,
             noise_r: p.noise_r,
             action_cov,
-            system: AugmentedSystem { a, b, noise, q },
+            system: AugmentedSystem {
+                a,
+                b,
+                noise,
+                q,
+                variables: (0..d)
+                    .map(|i| Var::g(i, 0))
+                    .chain(std::iter::once(Var::r(0)))
+                    .collect(),
+            },
             stationary,
             rho,
         })
