@@ -196,8 +196,15 @@ impl TrajectoryData {
     }
 
     /// Return-to-go of episode `e`: R̂_t = Σ_{k>t} γ^{k−t−1} r_k (module docs).
-    pub fn returns_to_go(&self, e: usize, gamma: f64) -> Vec<f32> {
-        returns_to_go(&self.episodes[e].rewards, gamma)
+    ///
+    /// # Errors
+    /// As [`returns_to_go`]; [`ModelError::Data`] if `e` is out of range.
+    pub fn returns_to_go(&self, e: usize, gamma: f64) -> Result<Vec<f32>> {
+        let ep = self
+            .episodes
+            .get(e)
+            .ok_or_else(|| ModelError::Data(format!("episode {e} out of range")))?;
+        returns_to_go(&ep.rewards, gamma)
     }
 
     /// Every window start (episode, t0) with `t0 + k ≤ T`; episodes shorter than `k` are skipped.
@@ -264,7 +271,7 @@ impl TrajectoryData {
                     ep.len()
                 )));
             }
-            let r2g = returns_to_go(&ep.rewards, gamma);
+            let r2g = returns_to_go(&ep.rewards, gamma)?;
             obs.extend_from_slice(&ep.observations[t0 * np * pd..(t0 + k) * np * pd]);
             for j in 0..k {
                 let t = t0 + j;
@@ -335,17 +342,18 @@ impl TrajectoryData {
     }
 }
 
-/// R̂_t = Σ_{k>t} γ^{k−t−1} r_k for one reward sequence (module docs).
+/// R̂_t = Σ_{k>t} γ^{k−t−1} r_k for one reward sequence (module docs): the f64 recursion of
+/// [`adacred_causal::returns_to_go`] on the rewards widened to f64, rounded to f32 at the end.
+///
+/// # Errors
+/// [`ModelError::Causal`] unless 0 ≤ γ ≤ 1 and every reward is finite.
 ///
 /// ```
-/// assert_eq!(adacred_model::data::returns_to_go(&[9.0, 1.0, 2.0], 1.0), vec![3.0, 2.0, 0.0]);
+/// let r = adacred_model::data::returns_to_go(&[9.0, 1.0, 2.0], 1.0).unwrap();
+/// assert_eq!(r, vec![3.0, 2.0, 0.0]);
 /// ```
-pub fn returns_to_go(rewards: &[f32], gamma: f64) -> Vec<f32> {
-    let mut out = vec![0f32; rewards.len()];
-    let mut acc = 0f64;
-    for t in (0..rewards.len()).rev() {
-        out[t] = acc as f32;
-        acc = rewards[t] as f64 + gamma * acc;
-    }
-    out
+pub fn returns_to_go(rewards: &[f32], gamma: f64) -> Result<Vec<f32>> {
+    let wide: Vec<f64> = rewards.iter().map(|&r| f64::from(r)).collect();
+    let rtg = adacred_causal::returns_to_go(&wide, &vec![0; wide.len()], gamma)?;
+    Ok(rtg.into_iter().map(|x| x as f32).collect())
 }

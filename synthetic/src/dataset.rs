@@ -135,14 +135,17 @@ impl<'a> EpisodeRef<'a> {
         self.r
     }
     /// Discounted returns-to-go R̂_t = Σ_{k>t} γ^{k−t−1} r_k: the discounted sum of the RL
-    /// rewards from row t on (the reward of a_t is r_{t+1}); R̂_{T−1} = 0.
-    pub fn returns_to_go(&self, gamma: f64) -> Vec<f64> {
-        let n = self.len();
-        let mut out = vec![0.0; n];
-        for t in (0..n.saturating_sub(1)).rev() {
-            out[t] = self.r[t + 1] + gamma * out[t + 1];
-        }
-        out
+    /// rewards from row t on (the reward of a_t is r_{t+1}); R̂_{T−1} = 0
+    /// ([`adacred_causal::returns_to_go`] on this episode's rewards).
+    ///
+    /// # Errors
+    /// [`SynthError::Causal`] unless 0 ≤ γ ≤ 1.
+    pub fn returns_to_go(&self, gamma: f64) -> Result<Vec<f64>> {
+        Ok(adacred_causal::returns_to_go(
+            self.r,
+            &vec![0; self.r.len()],
+            gamma,
+        )?)
     }
     /// Undiscounted return Σ_{t≥1} r_t (the episode's total reward).
     pub fn total_return(&self) -> f64 {
@@ -388,10 +391,15 @@ impl Dataset {
         column_names(self.d, self.m)
     }
     /// Returns-to-go of every row (see [`EpisodeRef::returns_to_go`]), in row order.
-    pub fn returns_to_go(&self, gamma: f64) -> Vec<f64> {
-        self.iter_episodes()
-            .flat_map(|e| e.returns_to_go(gamma))
-            .collect()
+    ///
+    /// # Errors
+    /// [`SynthError::Causal`] unless 0 ≤ γ ≤ 1.
+    pub fn returns_to_go(&self, gamma: f64) -> Result<Vec<f64>> {
+        let mut out = Vec::new();
+        for e in self.iter_episodes() {
+            out.extend(e.returns_to_go(gamma)?);
+        }
+        Ok(out)
     }
 
     /// Split by episode with the same rule as [`adacred_causal::LaggedData::split_by_episode`]

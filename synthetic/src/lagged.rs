@@ -150,7 +150,7 @@ impl Dataset {
         if !(gamma > 0.0 && gamma <= 1.0) {
             return Err(crate::SynthError::config("gamma", gamma, "0 < gamma <= 1"));
         }
-        let rtg = self.returns_to_go(gamma);
+        let rtg = self.returns_to_go(gamma)?;
         let mut out = Vec::with_capacity(self.n_transitions());
         for e in self.episodes() {
             out.extend_from_slice(&rtg[e.start + 1..e.start + e.len]);

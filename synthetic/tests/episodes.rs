@@ -16,7 +16,7 @@ fn initial_state_burn_in_and_returns_to_go() {
     assert!(ds.iter_episodes().all(|e| e.r(0) == 0.0)); // r_0 := 0
     let e = ds.episode(2);
     let gamma = 0.9;
-    let rtg = e.returns_to_go(gamma);
+    let rtg = e.returns_to_go(gamma).unwrap();
     for (t, &got) in rtg.iter().enumerate() {
         let direct: f64 = (t + 1..e.len())
             .map(|k| gamma.powi((k - t - 1) as i32) * e.r(k))
