@@ -11,6 +11,8 @@ use std::path::{Path, PathBuf};
 use candle_core::{Device, Tensor};
 use serde::Serialize;
 
+use adacred_synthetic::SynthError;
+
 use crate::error::{ModelError, Result};
 
 fn tmp_path(path: &Path) -> PathBuf {
@@ -22,14 +24,19 @@ fn tmp_path(path: &Path) -> PathBuf {
     path.with_file_name(name)
 }
 
-/// Writes `bytes` to `path` atomically (temp file in the same directory, then rename).
+/// Writes `bytes` to `path` atomically: [`adacred_synthetic::io::write_atomic`] (temp file in
+/// the same directory, fsync, rename, fsync of the directory) with its error as this crate's.
 ///
 /// # Errors
 /// [`ModelError::Io`] naming the path.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    let tmp = tmp_path(path);
-    std::fs::write(&tmp, bytes).map_err(|e| ModelError::io(&tmp, e))?;
-    std::fs::rename(&tmp, path).map_err(|e| ModelError::io(path, e))
+    adacred_synthetic::io::write_atomic(path, bytes).map_err(|e| match e {
+        SynthError::Io { path, message } => ModelError::Io {
+            path,
+            source: std::io::Error::other(message),
+        },
+        other => ModelError::Synthetic(other),
+    })
 }
 
 /// Serializes `value` as pretty JSON to `path`, atomically.

@@ -1,4 +1,7 @@
-//! Atomic file writes: write to a temporary file in the same directory, then rename.
+//! Atomic file writes: write to a temporary file in the same directory, fsync it, rename it
+//! onto the destination, fsync the directory (the usual POSIX recipe, e.g. `rename(2)` and
+//! LWN "Ensuring data reaches disk"): a crash leaves either the old file or the complete new
+//! one, never a truncated file.
 
 use std::fs::File;
 use std::io::{BufWriter, Write};
@@ -56,7 +59,8 @@ impl AtomicFile {
             .map_err(|e| SynthError::io(dest, e))
     }
 
-    /// Flushes and renames the temporary file onto the destination.
+    /// Flushes and fsyncs the temporary file, renames it onto the destination and fsyncs the
+    /// directory, so the new name survives a crash too.
     ///
     /// # Errors
     /// [`SynthError::Io`].
@@ -65,8 +69,10 @@ impl AtomicFile {
         let f = w
             .into_inner()
             .map_err(|e| SynthError::io(&self.dest, e.error()))?;
+        f.sync_all().map_err(|e| SynthError::io(&self.tmp, e))?;
         drop(f);
-        std::fs::rename(&self.tmp, &self.dest).map_err(|e| SynthError::io(&self.dest, e))
+        std::fs::rename(&self.tmp, &self.dest).map_err(|e| SynthError::io(&self.dest, e))?;
+        sync_parent(&self.dest)
     }
 }
 
@@ -79,10 +85,36 @@ impl Drop for AtomicFile {
     }
 }
 
-/// Writes `bytes` to `path` atomically.
+/// Fsyncs the directory holding `path` (a no-op where directories cannot be opened, e.g.
+/// Windows).
+fn sync_parent(path: &Path) -> Result<()> {
+    let dir = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
+    match File::open(dir) {
+        Ok(d) => d.sync_all().map_err(|e| SynthError::io(dir, e)),
+        Err(_) if cfg!(not(unix)) => Ok(()),
+        Err(e) => Err(SynthError::io(dir, e)),
+    }
+}
+
+/// Writes `bytes` to `path` atomically: a temporary file in the same directory, written and
+/// fsynced, renamed onto `path`, then the directory fsynced. The one atomic writer of the
+/// workspace (the model crate's checkpoint/JSON writers call it).
 ///
 /// # Errors
-/// [`SynthError::Io`].
+/// [`SynthError::Io`] naming the path.
+///
+/// ```
+/// let dir = std::env::temp_dir().join(format!("adacred-atomic-doc-{}", std::process::id()));
+/// std::fs::create_dir_all(&dir).unwrap();
+/// let p = dir.join("a.json");
+/// adacred_synthetic::io::write_atomic(&p, b"{}").unwrap();
+/// assert_eq!(std::fs::read(&p).unwrap(), b"{}");
+/// assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 1); // no temporary file left
+/// std::fs::remove_dir_all(&dir).unwrap();
+/// ```
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     let mut f = AtomicFile::create(path)?;
     f.write_all(bytes)?;
