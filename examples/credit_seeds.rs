@@ -12,8 +12,8 @@
 
 use adacred::causal::recover::{FullCiParams, compare_masks, full_ci};
 use adacred::causal::{
-    Correction, FisherZ, HorizonScreen, LassoLearner, LassoParams, MaskLearner, Selection,
-    confirm_edges, direct_credit, direct_credit_default, direct_credit_horizons, g_min,
+    CreditAnalysis, FisherZ, HorizonScreen, SelectionRule, Var, direct_credit,
+    direct_credit_horizons, g_min, returns_to_go,
 };
 use adacred::synthetic::{Generator, GeneratorConfig};
 use clap::Parser;
@@ -24,7 +24,7 @@ struct Args {
     /// Number of seeds (0..N).
     #[arg(long, default_value_t = 100)]
     seeds: u64,
-    /// λ selection of the Lasso mask learner: bic, ebic, cv, stability.
+    /// λ selection of the Lasso mask learner: bic, ebic, cv, cv-min, stability.
     #[arg(long, default_value = "stability")]
     select: String,
     /// Discount of the return-to-go (direct route).
@@ -73,29 +73,6 @@ impl Row {
     }
 }
 
-fn lasso_params(select: &str, seed: u64) -> anyhow::Result<adacred::causal::LassoValidParams> {
-    let selection = match select {
-        "bic" => Selection::Bic,
-        "ebic" => Selection::Ebic { gamma: 0.5 },
-        "cv" => Selection::CrossValidation {
-            folds: 5,
-            seed,
-            one_se: true,
-        },
-        "cv-min" => Selection::CrossValidation {
-            folds: 5,
-            seed,
-            one_se: false,
-        },
-        "stability" => Selection::Stability(adacred::causal::lasso::StabilityParams {
-            seed,
-            ..Default::default()
-        }),
-        other => anyhow::bail!("--select `{other}`: allowed bic, ebic, cv, stability"),
-    };
-    Ok(LassoParams::new().selection(selection).check()?)
-}
-
 fn seed_rows(seed: u64, args: &Args) -> anyhow::Result<Vec<Row>> {
     let generator = Generator::new(&GeneratorConfig {
         seed,
@@ -108,20 +85,29 @@ fn seed_rows(seed: u64, args: &Args) -> anyhow::Result<Vec<Row>> {
     // one Fisher-z engine (one covariance) for FullCI and the Lasso confirmation
     let fz = FisherZ::new(&x)?;
     let rec = full_ci(&fz, x.d(), x.m(), &FullCiParams::default())?;
-    let learned = LassoLearner::new(lasso_params(&args.select, seed)?).learn(&x)?;
-    let conf = confirm_edges(&learned.masks, &fz, 0.05, Correction::Holm)?;
-    let rtg = data.lagged_returns_to_go(args.gamma)?;
-    let (bic, cv, cvmin) = (
-        lasso_params("bic", seed)?,
-        lasso_params("cv", seed)?,
-        lasso_params("cv-min", seed)?,
-    );
+    // the pipeline `verify` and `learn-masks` run: Lasso (--select) → Fisher-z confirmation
+    // (Holm α = 0.05) → structural credit, multi-horizon direct route, RTG regression (BIC here)
     let (h, a) = (args.horizons, args.alpha);
-    let joint = if h == x.d() && a == 0.01 {
-        direct_credit_default(&x, seed)? // exactly what `verify` runs
-    } else {
-        direct_credit_horizons(&x, h, &cvmin, HorizonScreen::JointCluster { alpha: a })?
-    };
+    let analysis = CreditAnalysis::builder()
+        .selection(args.select.parse()?)
+        .rtg_selection(SelectionRule::Bic)
+        .gamma(args.gamma)
+        .horizons(Some(h))
+        .horizon_alpha(a)
+        .seed(seed)
+        .build()?;
+    let report = analysis.run_with_test(&x, &fz, Some(truth))?;
+    let raw = &report
+        .learned
+        .as_ref()
+        .expect("run_with_test keeps it")
+        .masks;
+    let rtg = returns_to_go(x.column(Var::r(0))?, x.episodes(), args.gamma)?;
+    let (bic, cv, cvmin) = (
+        SelectionRule::Bic.params(seed)?,
+        SelectionRule::Cv.params(seed)?,
+        SelectionRule::CvMin.params(seed)?,
+    );
     let per_test = |p, screen| direct_credit_horizons(&x, h, p, screen);
     let s = &args.select;
     Ok(vec![
@@ -131,20 +117,20 @@ fn seed_rows(seed: u64, args: &Args) -> anyhow::Result<Vec<Row>> {
         ),
         Row::masks(
             format!("Lasso, {s}, raw masks (structural credit)"),
-            &compare_masks(truth, &learned.masks)?,
+            &compare_masks(truth, raw)?,
         ),
         Row::masks(
             format!(
                 "Lasso, {s}, edges confirmed by Fisher-z given the learned parents, Holm α = 0.05 (structural credit)"
             ),
-            &compare_masks(truth, &conf.masks)?,
+            &compare_masks(truth, &report.masks)?,
         ),
         Row::credit(
             format!(
                 "direct route, single RTG regression γ = {}, BIC",
                 args.gamma
             ),
-            &direct_credit(&x, &rtg, &bic)?.latents,
+            &report.return_to_go.credit.latents,
             &gm,
         ),
         Row::credit(
@@ -180,7 +166,7 @@ fn seed_rows(seed: u64, args: &Args) -> anyhow::Result<Vec<Row>> {
             format!(
                 "direct route (default = verify at H = d, α = 0.01): {h} horizons, CV-min Lasso screen, joint clustered Wald test per latent, Holm α = {a}"
             ),
-            &joint.latents,
+            &report.direct.credit.latents,
             &gm,
         ),
     ])

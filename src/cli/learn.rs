@@ -8,12 +8,11 @@ use clap::Args;
 use serde_json::json;
 
 use adacred_causal::credit::SetMetrics;
-use adacred_causal::lasso::StabilityParams;
 use adacred_causal::recover::{compare_masks, render_comparison};
 use adacred_causal::{
-    LassoLearner, LassoParams, MaskLearner, Selection, direct_credit, direct_credit_default, g_min,
-    structural_credit,
+    CreditAnalysis, LassoLearner, LearnedStructure, MaskLearner, g_min, structural_credit,
 };
+use adacred_model::{MaskedWorldModel, WorldModelConfig};
 use adacred_synthetic::Dataset;
 
 /// Learn the transition/reward masks of a dataset by L1-sparse regression.
@@ -52,25 +51,6 @@ pub struct LearnArgs {
     pub json: bool,
 }
 
-/// The Lasso settings for a `--select` name.
-pub fn lasso_params(select: &str, seed: u64) -> Result<LassoParams> {
-    let selection = match select {
-        "bic" => Selection::Bic,
-        "ebic" => Selection::Ebic { gamma: 0.5 },
-        "cv" => Selection::CrossValidation {
-            folds: 5,
-            seed,
-            one_se: true,
-        },
-        "stability" => Selection::Stability(StabilityParams {
-            seed,
-            ..StabilityParams::default()
-        }),
-        other => anyhow::bail!("--select `{other}`: allowed bic, ebic, cv, stability"),
-    };
-    Ok(LassoParams::new().selection(selection))
-}
-
 /// Prints the learned masks next to the truth and, with a truth, the SHD / F1 / exact line.
 fn print_comparison(
     truth: Option<&adacred_causal::Masks>,
@@ -88,67 +68,79 @@ fn print_comparison(
     }
 }
 
+/// The learners `--method` names.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Method {
+    Lasso,
+    MaskedMlp,
+}
+
+impl Method {
+    fn parse(name: &str) -> Result<Self> {
+        match name {
+            "lasso" => Ok(Method::Lasso),
+            "masked-mlp" => Ok(Method::MaskedMlp),
+            other => anyhow::bail!("--method `{other}`: allowed lasso, masked-mlp"),
+        }
+    }
+
+    /// The learner behind the common interface.
+    fn learner(self, analysis: &CreditAnalysis) -> Box<dyn MaskLearner> {
+        match self {
+            Method::Lasso => Box::new(LassoLearner::new(analysis.lasso_params().clone())),
+            Method::MaskedMlp => Box::new(MaskedWorldModel::new(WorldModelConfig {
+                seed: analysis.seed(),
+                ..WorldModelConfig::default()
+            })),
+        }
+    }
+}
+
 /// Runs `adacred learn-masks`.
 pub fn run(args: &LearnArgs) -> Result<()> {
-    if !(args.confirm_alpha > 0.0 && args.confirm_alpha < 1.0) {
-        anyhow::bail!(
-            "--confirm-alpha {}: allowed 0 < alpha < 1",
-            args.confirm_alpha
-        );
-    }
-    let params = lasso_params(&args.select, args.seed)?.check()?;
+    let analysis = CreditAnalysis::builder()
+        .selection(args.select.parse()?)
+        .gamma(args.gamma)
+        .confirm_alpha((!args.no_confirm).then_some(args.confirm_alpha))
+        .seed(args.seed)
+        .build()?;
     let data = Dataset::load(&args.data)?;
     let lagged = data.lagged()?;
-    let learned = match args.method.as_str() {
-        "lasso" => LassoLearner::new(params.clone()).learn(&lagged)?,
-        "masked-mlp" => return run_masked_mlp(args, &data, &lagged),
-        other => anyhow::bail!("--method `{other}`: allowed lasso, masked-mlp"),
-    };
-    let raw_masks = learned.masks.clone();
-    let confirmation = if args.no_confirm {
-        None
-    } else {
-        Some(adacred_causal::confirm_edges(
-            &learned.masks,
-            &adacred_causal::FisherZ::new(&lagged)?,
-            args.confirm_alpha,
-            adacred_causal::Correction::Holm,
-        )?)
-    };
-    let mut learned = learned;
-    if let Some(c) = &confirmation {
-        learned.masks = c.masks.clone();
-    }
-    let structural = structural_credit(&learned.masks);
-    let rtg = data.lagged_returns_to_go(args.gamma)?;
-    let direct = direct_credit(&lagged, &rtg, &params)?;
-    let horizons = direct_credit_default(&lagged, args.seed)?;
+    let method = Method::parse(&args.method)?;
+    let learned = method.learner(&analysis).learn(&lagged)?;
     let truth = data.masks();
-    let metrics = truth
-        .map(|t| compare_masks(t, &learned.masks))
-        .transpose()?;
-    let true_gmin = truth.map(g_min);
-    let cmp = |est: &[usize]| true_gmin.as_ref().map(|t| SetMetrics::compare(est, t));
+    if method == Method::MaskedMlp {
+        return print_masked_mlp(args, &lagged, truth, &learned);
+    }
+    let report = analysis.run_learned(&lagged, learned, None, truth)?;
+    let learned = report
+        .learned
+        .as_ref()
+        .ok_or_else(|| anyhow::anyhow!("the credit analysis lost the learned structure"))?;
+    let confirmation = report.confirmation.as_ref();
+    let masks = &report.masks;
+    let metrics = truth.map(|t| compare_masks(t, masks)).transpose()?;
+    let (structural, direct, rtg) = (&report.structural, &report.direct, &report.return_to_go);
     if args.json {
         let out = json!({
             "method": learned.method,
             "select": args.select,
-            "masks": learned.masks,
-            "raw_lasso_masks": raw_masks,
-            "confirmation": confirmation.as_ref().map(|c| json!({"alpha": args.confirm_alpha, "correction": "holm", "tests": c.tests})),
+            "masks": masks,
+            "raw_lasso_masks": learned.masks,
+            "confirmation": confirmation.map(|c| json!({"alpha": args.confirm_alpha, "correction": "holm", "tests": c.tests})),
             "scores": learned.scores,
             "score_kind": learned.score_kind,
             "targets": learned.targets,
             "warnings": learned.warnings,
             "metrics": metrics,
             "credit": {
-                "structural": {"latents": structural, "vs_g_min": cmp(&structural)},
+                "structural": {"latents": structural.latents, "vs_g_min": structural.vs_g_min},
                 "direct": {"method": "multi-horizon: L1 (CV min) of r_(t+1+k) on g_t, r_t per k < d, joint episode-clustered Wald test per latent, Holm 0.01",
-                           "latents": horizons.latents, "first_horizon": horizons.first_horizon(lagged.d()),
-                           "tests": horizons.tests, "vs_g_min": cmp(&horizons.latents)},
-                "return_to_go": {"gamma": args.gamma, "latents": direct.latents, "reward": direct.reward,
-                           "coef_g": direct.coef_g, "lambda": direct.lambda, "vs_g_min": cmp(&direct.latents)},
-                "true_g_min": true_gmin,
+                           "latents": direct.credit.latents, "first_horizon": direct.first_horizon,
+                           "tests": direct.credit.tests, "vs_g_min": direct.vs_g_min},
+                "return_to_go": {"gamma": rtg.gamma, "latents": rtg.credit.latents, "reward": rtg.credit.reward,
+                           "coef_g": rtg.credit.coef_g, "lambda": rtg.credit.lambda, "vs_g_min": rtg.vs_g_min},
+                "true_g_min": report.true_g_min,
             },
         });
         println!("{}", serde_json::to_string_pretty(&out)?);
@@ -157,7 +149,7 @@ pub fn run(args: &LearnArgs) -> Result<()> {
     println!(
         "Lasso ({}{}) on {} transitions, d = {}, m = {}",
         args.select,
-        match &confirmation {
+        match confirmation {
             Some(c) => format!(
                 ", {} of {} edges confirmed by Fisher-z at Holm α = {}",
                 c.tests.iter().filter(|t| t.kept).count(),
@@ -170,11 +162,11 @@ pub fn run(args: &LearnArgs) -> Result<()> {
         lagged.d(),
         lagged.m()
     );
-    print_comparison(truth, &learned.masks, metrics.as_ref());
+    print_comparison(truth, masks, metrics.as_ref());
     for w in &learned.warnings {
         println!("warning: {w}");
     }
-    let verdict = |est: &[usize]| match cmp(est) {
+    let verdict = |m: &Option<SetMetrics>| match m {
         Some(c) => format!(
             "{} (precision {:.2}, recall {:.2})",
             if c.exact {
@@ -188,52 +180,46 @@ pub fn run(args: &LearnArgs) -> Result<()> {
         None => String::new(),
     };
     println!(
-        "credit, structural route (g^min of the learned masks): {structural:?} {}",
-        verdict(&structural)
+        "credit, structural route (g^min of the learned masks): {:?} {}",
+        structural.latents,
+        verdict(&structural.vs_g_min)
     );
     println!(
         "credit, direct route (multi-horizon L1 regressions of r_(t+1+k) on g_t, r_t, one joint clustered Wald test per latent, Holm 0.01): {:?} {}",
-        horizons.latents,
-        verdict(&horizons.latents)
+        direct.credit.latents,
+        verdict(&direct.vs_g_min)
     );
     println!(
         "credit, single return-to-go regression (γ = {}, λ by --select): {:?} {}",
         args.gamma,
-        direct.latents,
-        verdict(&direct.latents)
+        rtg.credit.latents,
+        verdict(&rtg.vs_g_min)
     );
-    if let Some(t) = &true_gmin {
+    if let Some(t) = &report.true_g_min {
         println!("true g^min: {t:?}");
     }
     Ok(())
 }
 
-/// `--method masked-mlp`: the nonlinear masked world model; edges are σ(ℓ) > 0.5.
-fn run_masked_mlp(
+/// `--method masked-mlp`: the nonlinear masked world model's masks (edges are σ(ℓ) > 0.5) and
+/// their structural credit.
+fn print_masked_mlp(
     args: &LearnArgs,
-    data: &Dataset,
     lagged: &adacred_causal::LaggedData,
+    truth: Option<&adacred_causal::Masks>,
+    learned: &LearnedStructure,
 ) -> Result<()> {
-    use adacred_model::{WorldModelConfig, fit_masked_world_model};
-    let fit = fit_masked_world_model(
-        lagged,
-        &WorldModelConfig {
-            seed: args.seed,
-            ..WorldModelConfig::default()
-        },
-    )?;
-    let masks = fit.to_masks(lagged.d(), lagged.m())?;
-    let truth = data.masks();
-    let metrics = truth.map(|t| compare_masks(t, &masks)).transpose()?;
-    let structural = structural_credit(&masks);
+    let masks = &learned.masks;
+    let metrics = truth.map(|t| compare_masks(t, masks)).transpose()?;
+    let structural = structural_credit(masks);
     let true_gmin = truth.map(g_min);
     if args.json {
         let out = json!({
             "method": "masked-mlp",
             "masks": masks,
-            "inputs": fit.inputs.iter().map(|v| v.to_string()).collect::<Vec<_>>(),
-            "targets": fit.targets.iter().map(|v| v.to_string()).collect::<Vec<_>>(),
-            "gate_probabilities": fit.scores,
+            "inputs": learned.details["inputs"],
+            "targets": learned.details["targets"],
+            "gate_probabilities": learned.details["gate_probabilities"],
             "metrics": metrics,
             "credit": {"structural": {"latents": structural, "vs_g_min": true_gmin.as_ref().map(|t| SetMetrics::compare(&structural, t))},
                        "true_g_min": true_gmin},
@@ -247,7 +233,7 @@ fn run_masked_mlp(
         lagged.d(),
         lagged.m()
     );
-    print_comparison(truth, &masks, metrics.as_ref());
+    print_comparison(truth, masks, metrics.as_ref());
     println!("credit, structural route (g^min of the learned masks): {structural:?}");
     if let Some(t) = &true_gmin {
         println!(

@@ -4,12 +4,11 @@
 use std::io::Write;
 
 use adacred_causal::credit::SetMetrics;
-use adacred_causal::lasso::StabilityParams;
 use adacred_causal::recover::{FullCiParams, compare_masks, full_ci, render_comparison};
 use adacred_causal::{
-    Correction, FisherZ, LaggedData, LassoLearner, LassoParams, LassoValidParams, MaskLearner,
-    Masks, Selection, Var, compact_set, confirm_edges, default_horizon, direct_credit,
-    direct_credit_default, distractors, g_min, structural_credit, sufficient_set, theorem1,
+    Correction, CreditAnalysis, FisherZ, LaggedData, LassoLearner, LassoValidParams, MaskLearner,
+    Masks, SelectionRule, Var, compact_set, confirm_edges, default_horizon, distractors, g_min,
+    structural_credit, sufficient_set, theorem1,
 };
 use adacred_model::{WorldModelConfig, fit_masked_world_model};
 use adacred_synthetic::{describe_truth, linalg};
@@ -54,12 +53,7 @@ pub fn world_model_config(seed: u64) -> WorldModelConfig {
 /// The Lasso settings of `adacred learn-masks --select stability` (best exact-g^min rate over
 /// 100 seeds of the default dataset, docs/EXPERIMENTS.md).
 fn lasso_params(seed: u64) -> Result<LassoValidParams> {
-    Ok(LassoParams::new()
-        .selection(Selection::Stability(StabilityParams {
-            seed,
-            ..StabilityParams::default()
-        }))
-        .check()?)
+    Ok(SelectionRule::Stability.params(seed)?)
 }
 
 fn strings(v: &[Var]) -> Vec<String> {
@@ -446,17 +440,22 @@ impl<'a> State<'a> {
         const STRUCTURAL: &str = "credit mask (structural route, confirmed Lasso masks) = g^min";
         const DIRECT: &str = "credit mask (direct route, multi-horizon) = g^min";
         let x = &self.x;
-        let d = x.d();
         let seed = self.input.seed;
         let lasso = self
             .lasso
             .as_ref()
             .ok_or_else(|| anyhow::anyhow!("credit stage before the Lasso stage"))?;
-        let gm = self.truth_masks().map(g_min);
+        let analysis = CreditAnalysis::builder()
+            .selection(SelectionRule::Stability)
+            .gamma(0.5)
+            .seed(seed)
+            .build()?;
+        let report = analysis.routes(x, lasso, self.truth_masks())?;
+        let gm = &report.true_g_min;
         let cmp = |est: &[usize]| gm.as_ref().map(|t| SetMetrics::compare(est, t));
-        let structural = structural_credit(lasso);
+        let structural = report.structural.latents.clone();
         let wm_structural = self.world_model.as_ref().map(structural_credit);
-        match &gm {
+        match gm {
             Some(gm) => writeln!(
                 out,
                 "credit, structural route: {structural:?}; true g^min {gm:?}"
@@ -469,9 +468,9 @@ impl<'a> State<'a> {
                 "credit, structural route on the world-model masks: {w:?}"
             )?;
         }
-        let horizons = direct_credit_default(x, seed)?;
-        let first = horizons.first_horizon(d);
-        let hm = cmp(&horizons.latents);
+        let horizons = &report.direct.credit;
+        let first = &report.direct.first_horizon;
+        let hm = report.direct.vs_g_min;
         let pr = |m: &Option<SetMetrics>| match m {
             Some(m) => format!(" (precision {:.2}, recall {:.2})", m.precision, m.recall),
             None => String::new(),
@@ -497,10 +496,9 @@ impl<'a> State<'a> {
             Some(m) => format!(" precision {:.2}, recall {:.2}", m.precision, m.recall),
             None => String::new(),
         };
-        let gamma = 0.5;
-        let rtg = self.input.dataset.lagged_returns_to_go(gamma)?;
-        let direct = direct_credit(x, &rtg, &lasso_params(seed)?)?;
-        let dm = cmp(&direct.latents);
+        let gamma = analysis.gamma();
+        let direct = &report.return_to_go.credit;
+        let dm = report.return_to_go.vs_g_min;
         writeln!(
             out,
             "credit, single return-to-go regression (γ = {gamma}): {:?} — finding, not a check{}{}; \
@@ -513,15 +511,7 @@ impl<'a> State<'a> {
             },
             pr(&dm)
         )?;
-        // per latent: 1 − the smallest Holm-adjusted p-value of its tests (one joint test per
-        // latent by default; the smallest over horizons for per-horizon screens)
-        let mut min_p = vec![1.0_f64; d];
-        for t in &horizons.tests {
-            if t.latent < d {
-                min_p[t.latent] = min_p[t.latent].min(t.p_adjusted);
-            }
-        }
-        let direct_scores: Vec<f64> = min_p.iter().map(|p| 1.0 - p).collect();
+        let direct_scores = report.direct.scores.clone();
         art.credit = vec![
             CreditRoute {
                 name: "structural (confirmed Lasso masks)".into(),
