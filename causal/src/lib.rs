@@ -24,6 +24,7 @@ pub mod masks;
 pub mod multitest;
 pub mod population;
 pub mod recover;
+pub mod stats;
 pub mod structures;
 pub mod theorem1;
 pub mod theory;
@@ -36,16 +37,17 @@ pub use ci::{
 };
 pub use confirm::{Confirmation, EdgeTest, confirm_edges};
 pub use credit::{
-    DirectCredit, HorizonCredit, HorizonScreen, HorizonTest, SetMetrics, cluster_robust_pvalues,
-    default_horizons, direct_credit, direct_credit_columns, direct_credit_default,
-    direct_credit_horizons, population_horizon_coefficients, population_rtg_coefficients,
+    CreditAnalysis, CreditAnalysisBuilder, CreditAnalysisReport, DirectCredit, HorizonCredit,
+    HorizonScreen, HorizonTest, SetMetrics, cluster_robust_pvalues, default_horizons,
+    direct_credit, direct_credit_columns, direct_credit_default, direct_credit_horizons,
+    population_horizon_coefficients, population_rtg_coefficients,
     population_rtg_coefficients_feedback, returns_to_go, structural_credit,
 };
 pub use data::{LaggedData, gram};
 pub use dsep::{DsepGraph, DsepResult, Method, check_active_path};
 pub use error::{CausalError, Result};
 pub use graph::{Dag, Dbn, Unrolled, summary_graph};
-pub use lasso::{LassoFit, LassoLearner, LassoParams, LassoValidParams, Selection};
+pub use lasso::{LassoFit, LassoLearner, LassoParams, LassoValidParams, Selection, SelectionRule};
 pub use learn::{EdgeScores, LearnedStructure, MaskLearner, ScoreKind, edge_metrics};
 pub use masks::{Masks, MasksData};
 pub use multitest::{Correction, MultitestResult, adjust_p_values, multitest};

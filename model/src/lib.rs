@@ -75,4 +75,6 @@ pub use run_dir::{
     write_dataset_files,
 };
 pub use train::{RunSummary, TrainedRun, train};
-pub use world_model::{GateMode, MaskedWorldModelFit, WorldModelConfig, fit_masked_world_model};
+pub use world_model::{
+    GateMode, MaskedWorldModel, MaskedWorldModelFit, WorldModelConfig, fit_masked_world_model,
+};

@@ -37,6 +37,7 @@ pub mod structure;
 pub mod weights;
 
 pub use adacred_causal as causal;
+pub use adacred_causal::population::AugmentedSystem;
 pub use config::{
     ActionDistribution, ActionSpec, EdgeFn, EpisodeSpec, GeneratorConfig, InitialState,
     MechanismKind, MechanismSpec, NoiseSpec, ObservationSpec, PolicySpec, RewardFamily, RewardSpec,
@@ -54,4 +55,4 @@ pub use observation::{ObservationLayout, ObservationParams};
 pub use quadratic::{E6_SEED, e6_data};
 pub use simulator::{Simulator, normalized_score};
 pub use structure::sample_structure;
-pub use weights::{AugmentedSystem, LqrWeights, PolicyParams, Weights};
+pub use weights::{LqrWeights, PolicyParams, Weights};
