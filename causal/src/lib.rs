@@ -12,23 +12,23 @@
 #![warn(missing_docs)]
 
 pub mod ci;
-pub mod confirm;
+mod confirm;
 pub mod credit;
-pub mod data;
+mod data;
 pub mod dsep;
-pub mod error;
+mod error;
 pub mod graph;
 pub mod lasso;
-pub mod learn;
-pub mod masks;
-pub mod multitest;
+mod learn;
+mod masks;
+mod multitest;
 pub mod population;
 pub mod recover;
-pub mod stats;
+mod stats;
 pub mod structures;
-pub mod theorem1;
-pub mod theory;
-pub mod var;
+mod theorem1;
+mod theory;
+mod var;
 
 pub use ci::covariance::ColumnSource;
 pub use ci::{
@@ -43,18 +43,22 @@ pub use credit::{
     population_horizon_coefficients, population_rtg_coefficients,
     population_rtg_coefficients_feedback, returns_to_go, structural_credit,
 };
-pub use data::{LaggedData, gram};
+pub use data::{LaggedData, gram, unit_hash};
 pub use dsep::{DsepGraph, DsepResult, Method, check_active_path};
 pub use error::{CausalError, Result};
 pub use graph::{Dag, Dbn, Unrolled, summary_graph};
 pub use lasso::{LassoFit, LassoLearner, LassoParams, LassoValidParams, Selection, SelectionRule};
-pub use learn::{EdgeScores, LearnedStructure, MaskLearner, ScoreKind, edge_metrics};
+pub use learn::{
+    EdgeScores, FeatureCoef, LearnedStructure, MaskLearner, ScoreKind, StructureBuilder,
+    TargetSummary, edge_metrics,
+};
 pub use masks::{Masks, MasksData};
 pub use multitest::{Correction, MultitestResult, adjust_p_values, multitest};
 pub use population::{
     FaithfulnessMargin, LinearGaussianSem, LinearGaussianSemData, PopulationCovariance,
     WindowCovariance, WindowStart,
 };
+pub use stats::joint_cluster_pvalues;
 pub use structures::{Slot, SlotKinds, Structures, enumerate as enumerate_structures};
 pub use theorem1::{
     ActionConditioning, Form, NecessityCheck, SufficiencyViolation, Theorem1Config, Theorem1Report,

@@ -5,7 +5,7 @@
 mod common;
 
 use adacred_causal::graph::{Unrolled, summary_graph};
-use adacred_causal::theorem1::{ActionConditioning, Form, Theorem1Config};
+use adacred_causal::{ActionConditioning, Form, Theorem1Config};
 use adacred_causal::{
     Masks, Var, default_horizon, g_min, paper_form_theorem1, reward_path_depth, theorem1,
     theorem1_do, theorem1_with,

@@ -322,7 +322,7 @@ impl TrajectoryData {
         }
         let (mut a, mut b) = (Vec::new(), Vec::new());
         for (e, ep) in self.episodes.iter().enumerate() {
-            if adacred_causal::data::unit_hash(seed, e as u64) < train_fraction {
+            if adacred_causal::unit_hash(seed, e as u64) < train_fraction {
                 a.push(ep.clone());
             } else {
                 b.push(ep.clone());

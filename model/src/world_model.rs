@@ -12,10 +12,10 @@
 //! All targets are one batched computation: gates `[T, B, P]` times inputs `[1, B, P]`, then a
 //! batched matmul with weights `[T, P, H]` — no Rust loop over targets.
 
-use adacred_causal::learn::{StructureBuilder, TargetSummary};
 use adacred_causal::{
     CausalError, LaggedData, LearnedStructure, MaskLearner, Masks, Node, ScoreKind, Var,
 };
+use adacred_causal::{StructureBuilder, TargetSummary};
 use candle_core::{DType, Device, Tensor};
 use rand::rngs::ChaCha8Rng;
 use rand::{RngExt, SeedableRng};

@@ -9,8 +9,8 @@
 
 use std::sync::atomic::{AtomicUsize, Ordering};
 
+use adacred_causal::ActionConditioning;
 use adacred_causal::graph::Unrolled;
-use adacred_causal::theorem1::ActionConditioning;
 use adacred_causal::{Node, default_horizon, g_min_mask, theorem1, theorem1_do};
 use adacred_proofs_tests::strategies::{Actions, MaskSpace, config, masks};
 use proptest::prelude::*;

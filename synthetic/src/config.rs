@@ -215,7 +215,7 @@ impl Default for MechanismSpec {
     }
 }
 
-/// Additive noise: family and standard deviations (see [`crate::noise`]).
+/// Additive noise: family and standard deviations (see `NoiseFamily`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct NoiseSpec {

@@ -3,7 +3,7 @@
 
 use std::fmt;
 
-use adacred_causal::data::unit_hash;
+use adacred_causal::unit_hash;
 use adacred_causal::{Masks, compact_set, distractors, g_min};
 use serde::{Deserialize, Serialize};
 

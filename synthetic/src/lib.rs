@@ -17,24 +17,24 @@
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
 
-pub mod config;
-pub mod dataset;
-pub mod error;
-pub mod generator;
+mod config;
+mod dataset;
+mod error;
+mod generator;
 pub mod io;
 mod lagged;
 pub mod linalg;
 pub mod lq;
-pub mod lqr;
-pub mod noise;
-pub mod observation;
+mod lqr;
+mod noise;
+mod observation;
 pub mod quadratic;
 pub mod rng;
-pub mod sem;
-pub mod simulator;
+mod sem;
+mod simulator;
 mod stream;
-pub mod structure;
-pub mod weights;
+mod structure;
+mod weights;
 
 pub use adacred_causal as causal;
 pub use adacred_causal::population::AugmentedSystem;

@@ -21,7 +21,7 @@
 //!
 //! Files: [`routes`] (structural and direct routes, return-to-go, set metrics), [`horizons`]
 //! (multi-horizon route), [`population`] (population coefficients), [`analysis`] (pipeline).
-//! The clustered Wald tests live in [`crate::stats::cluster`].
+//! The clustered Wald tests live in `stats::cluster` ([`crate::cluster_robust_pvalues`], [`crate::joint_cluster_pvalues`]).
 
 pub mod analysis;
 pub mod horizons;

@@ -322,7 +322,7 @@ impl LassoLearner {
     /// Learns the masks of a lagged view: every target (g_{i,0}, r_0) on all lagged columns.
     ///
     /// `g_to_o` of the result is 1 for every latent (not learnable from lagged data; see
-    /// [`crate::learn`]).
+    /// [`crate::MaskLearner`]).
     ///
     /// # Errors
     /// As [`Design::from_lagged`] and [`LassoLearner::fit_design`].

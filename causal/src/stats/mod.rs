@@ -4,4 +4,4 @@
 
 pub mod cluster;
 
-pub use cluster::{cluster_robust_pvalues, joint_cluster_pvalues};
+pub use cluster::joint_cluster_pvalues;
