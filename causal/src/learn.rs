@@ -207,7 +207,7 @@ fn edge_set(m: &Masks) -> Vec<usize> {
 /// [`CausalError::MaskShape`] if d or m differ.
 ///
 /// ```
-/// use adacred_causal::{Masks, learn::edge_metrics};
+/// use adacred_causal::{Masks, edge_metrics};
 /// let mut t = Masks::empty(2, 0).unwrap();
 /// t.set_g_to_r(0, true).unwrap();
 /// t.set_g_to_g(1, 0, true).unwrap();

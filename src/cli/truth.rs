@@ -2,20 +2,14 @@
 //! Theorem 1 check (corrected and paper form, and under do(a) when a policy is present),
 //! with witness paths (thin wrapper over `adacred_causal::theorem1_with`).
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
+use super::dsep::load_masks;
 use adacred_causal::{
-    Masks, Theorem1Config, compact_set, default_horizon, distractors, g_min, sufficient_set,
-    theorem1_with,
+    Theorem1Config, compact_set, default_horizon, distractors, g_min, sufficient_set, theorem1_with,
 };
-use anyhow::{Context, Result};
+use anyhow::Result;
 use clap::Args;
-
-fn load_masks(path: &Path) -> Result<Masks> {
-    let text = std::fs::read_to_string(path)
-        .with_context(|| format!("reading masks file {}", path.display()))?;
-    Masks::from_json(&text).with_context(|| format!("masks file {}", path.display()))
-}
 
 /// Arguments of `adacred truth`.
 #[derive(Args, Debug)]
