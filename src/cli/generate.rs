@@ -6,7 +6,7 @@ use adacred_synthetic::{
     ActionSpec, Generator, GeneratorConfig, InitialState, MechanismKind, NoiseFamily,
     ObservationSpec, PolicySpec, RewardFamily, StructureSource,
 };
-use anyhow::{Context, bail};
+use anyhow::bail;
 use clap::{Args, ValueEnum};
 
 /// Generate a synthetic latent-MDP dataset with known masks.
@@ -25,13 +25,17 @@ pub struct GenerateArgs {
     /// Print the default config as JSON and exit.
     #[arg(long)]
     pub print_default_config: bool,
-    /// Start from this config file instead of the default.
+    /// Start from this config file (JSON, or TOML for `.toml`) instead of the default.
     #[arg(long, value_name = "FILE")]
     pub config: Option<PathBuf>,
     /// Master seed (overrides the config's `seed`).
     #[arg(long, value_name = "S")]
     pub seed: Option<u64>,
-    /// Output directory (created if missing).
+    /// Replace the dataset in a non-empty --out: only files adacred writes are replaced or
+    /// removed; other files are kept.
+    #[arg(long)]
+    pub force: bool,
+    /// Output directory (created if missing; must be empty unless --force).
     #[arg(
         long,
         value_name = "DIR",
@@ -168,11 +172,7 @@ pub enum Observation {
 /// Unreadable / invalid config or masks file; structure flags with explicit masks.
 pub fn build_config(args: &GenerateArgs) -> anyhow::Result<GeneratorConfig> {
     let mut cfg = match &args.config {
-        Some(p) => {
-            let text =
-                std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
-            GeneratorConfig::from_json(&text).with_context(|| format!("in {}", p.display()))?
-        }
+        Some(p) => GeneratorConfig::from_file(p)?,
         None => GeneratorConfig::default(),
     };
     if let Some(s) = args.seed {
@@ -296,8 +296,16 @@ pub fn build_config(args: &GenerateArgs) -> anyhow::Result<GeneratorConfig> {
     if args.stationary {
         cfg.episodes.initial = InitialState::Stationary;
     }
-    cfg.validate()?;
+    cfg.validate().map_err(|e| from_config_file(args, e))?;
     Ok(cfg)
+}
+
+/// Names the config file in an error about the config it gave (after the flags).
+fn from_config_file(args: &GenerateArgs, e: adacred_synthetic::SynthError) -> anyhow::Error {
+    match &args.config {
+        Some(p) => anyhow::anyhow!("{} (with the command-line flags applied): {e}", p.display()),
+        None => e.into(),
+    }
 }
 
 /// Runs `adacred generate`.
@@ -311,7 +319,16 @@ pub fn run(args: &GenerateArgs) -> anyhow::Result<()> {
     }
     let cfg = build_config(args)?;
     let out = args.out.as_ref().expect("clap requires --out");
-    let generator = Generator::new(&cfg)?;
+    let generator = Generator::new(&cfg).map_err(|e| from_config_file(args, e))?;
+    let kept = adacred_synthetic::io::dir::prepare_out_dir(out, args.force)?;
+    if !kept.is_empty() {
+        eprintln!(
+            "note: kept {} file(s) in {} that adacred does not write: {}",
+            kept.len(),
+            out.display(),
+            kept.join(", ")
+        );
+    }
     let rows = if args.stream {
         generator.stream_to_dir(out)?
     } else {

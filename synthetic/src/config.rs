@@ -642,6 +642,16 @@ impl GeneratorConfig {
         Ok(())
     }
 
+    /// (d, m) the config describes, when it fixes them without reading a file: the sampler's
+    /// request or the explicit masks (`None` for a masks-file source).
+    pub fn dims(&self) -> Option<(usize, usize)> {
+        match &self.structure {
+            StructureSource::Sampled(s) => Some((s.d, s.m)),
+            StructureSource::Explicit { masks } => Some((masks.d(), masks.m())),
+            StructureSource::File { .. } => None,
+        }
+    }
+
     /// Total rows N·T.
     pub fn n_rows(&self) -> usize {
         self.episodes.n_episodes * self.episodes.horizon
@@ -659,8 +669,50 @@ impl GeneratorConfig {
         Ok(cfg)
     }
 
+    /// Reads and validates a config file: TOML when the name ends in `.toml`, JSON otherwise
+    /// (a UTF-8 byte-order mark is accepted). Unknown keys are refused.
+    ///
+    /// # Errors
+    /// [`SynthError::Io`]; [`SynthError::Format`] with the file and the line / column in the
+    /// file itself for syntax, schema and unknown-key errors; [`SynthError::InFile`] wrapping
+    /// the [`GeneratorConfig::validate`] error.
+    pub fn from_file(path: &std::path::Path) -> Result<Self> {
+        let raw = std::fs::read_to_string(path).map_err(|e| SynthError::io(path, e))?;
+        let text = crate::io::strip_bom(&raw);
+        let format = |line: usize, column: usize, message: String| SynthError::Format {
+            file: path.to_path_buf(),
+            line,
+            column: column.to_string(),
+            message,
+        };
+        let cfg: GeneratorConfig = if path.extension().is_some_and(|e| e == "toml") {
+            toml::from_str(text).map_err(|e| {
+                let (line, column) = e
+                    .span()
+                    .map(|s| line_column(text, s.start))
+                    .unwrap_or((0, 0));
+                format(line, column, e.message().to_string())
+            })?
+        } else {
+            serde_json::from_str(text).map_err(|e| format(e.line(), e.column(), e.to_string()))?
+        };
+        cfg.validate().map_err(|e| SynthError::InFile {
+            file: path.to_path_buf(),
+            source: Box::new(e),
+        })?;
+        Ok(cfg)
+    }
+
     /// Pretty JSON (what `adacred generate --print-default-config` prints).
     pub fn to_json_pretty(&self) -> String {
         serde_json::to_string_pretty(self).expect("config serializes")
     }
+}
+
+/// 1-based (line, column) of byte offset `at` in `text`.
+fn line_column(text: &str, at: usize) -> (usize, usize) {
+    let before = &text[..at.min(text.len())];
+    let line = before.matches('\n').count() + 1;
+    let column = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
+    (line, column)
 }

@@ -70,6 +70,35 @@ pub enum SynthError {
         /// The operating-system message.
         message: String,
     },
+    /// An error found in a file the user gave (a config, a masks file): the file, then the
+    /// error.
+    #[error("{}: {source}", file.display())]
+    InFile {
+        /// The file.
+        file: PathBuf,
+        /// What is wrong in it.
+        source: Box<SynthError>,
+    },
+    /// An output directory already holds files and replacing them was not asked for.
+    #[error(
+        "{} is not empty ({found}); pass --force to replace the dataset files in it (only files \
+         adacred writes are replaced or removed), or choose another directory",
+        dir.display()
+    )]
+    OutputNotEmpty {
+        /// The directory.
+        dir: PathBuf,
+        /// What is in it (the first names).
+        found: String,
+    },
+    /// A dataset directory whose last write did not finish (see `io::dir::Manifest`).
+    #[error("{}: incomplete dataset: {message}", dir.display())]
+    Incomplete {
+        /// The directory.
+        dir: PathBuf,
+        /// What was found and what to do.
+        message: String,
+    },
     /// A numerical procedure failed (eigenvalues, factorization).
     #[error("numerical: {0}")]
     Numerical(String),

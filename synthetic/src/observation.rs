@@ -50,6 +50,7 @@ pub enum ObservationParams {
 
 /// How an observation vector is laid out (what `observations.json` records).
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct ObservationLayout {
     /// `identity`, `patches` or `linear_mixing`.
     pub kind: String,

@@ -85,6 +85,7 @@ pub struct LqrWeights {
 /// For discrete actions the action terms are tables indexed by the level a_{t-1} (level 0 = 0):
 /// `a_to_g[i][a]` in the latent equation and `a_to_r[a]` added to the reward in every family.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Weights {
     /// Number of latents.
     pub d: usize,

@@ -3,7 +3,7 @@
 //! Floats are written in shortest round-trip form (ryu), so reading gives back the identical
 //! f64; discrete action codes and the episode / t columns are written as integers. The reader
 //! accepts any float formatting (`1`, `1.0`, `1e0`, `1.000000000000000000e+00` from
-//! `numpy.savetxt`), CRLF line ends and blank lines.
+//! `numpy.savetxt`), CRLF line ends, blank lines and a UTF-8 byte-order mark.
 
 use std::fs::File;
 use std::io::{BufRead, BufReader, Write};
@@ -120,7 +120,7 @@ impl Dataset {
         if n == 0 {
             return Err(fmt(1, "-", "empty file: expected a header".into()));
         }
-        let names: Vec<String> = line
+        let names: Vec<String> = crate::io::strip_bom(&line)
             .trim_end_matches(['\n', '\r'])
             .split(',')
             .map(|s| s.trim().trim_matches('"').to_string())

@@ -10,7 +10,11 @@ use crate::config::GeneratorConfig;
 use crate::dataset::{Dataset, EpisodeInfo, Observations, column_names};
 use crate::error::{Result, SynthError};
 use crate::generator::EpisodeKind;
-use crate::io::atomic::{AtomicFile, write_atomic};
+use crate::io::atomic::{
+    AtomicFile, FileDigest, process_alive, remove_stale_temps, temp_owner, write_atomic,
+};
+use crate::io::fault::{self, FaultKind};
+use crate::io::strip_bom;
 use crate::io::csv::{csv_header, csv_rows};
 use crate::io::npy::{npy_header, npy_rows, read_npy_matrix};
 use crate::observation::ObservationLayout;
@@ -36,10 +40,13 @@ pub mod names {
     pub const OBS_NPY: &str = "observations.npy";
     /// Observation layout.
     pub const OBS_JSON: &str = "observations.json";
+    /// Sizes and SHA-256 of every file, written last ([`super::Manifest`]).
+    pub const MANIFEST: &str = "manifest.json";
 }
 
 /// One entry of `episodes.json`.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 struct EpisodeEntry {
     id: u32,
     t0: i64,
@@ -53,8 +60,115 @@ fn json_pretty<T: Serialize>(x: &T) -> Vec<u8> {
     v
 }
 
+/// The `format` tag of a dataset `manifest.json`.
+pub const MANIFEST_FORMAT: &str = "adacred-dataset/1";
+
+/// `manifest.json`: written last by every dataset write, so a directory is either complete
+/// (every listed file has the recorded size and SHA-256) or visibly not. While a write commits
+/// its files the manifest says `"complete": false`; a reader refuses such a directory instead
+/// of mixing files of two datasets. Directories without a manifest (hand-made, or written by
+/// older versions) are read as they are.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Manifest {
+    /// Always [`MANIFEST_FORMAT`].
+    pub format: String,
+    /// `false` from the first step of a commit until its last.
+    pub complete: bool,
+    /// The process committing the files, while `complete` is false.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub writer_pid: Option<u32>,
+    /// Every file of the dataset, in commit order.
+    pub files: Vec<ManifestEntry>,
+}
+
+/// One file of a [`Manifest`].
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ManifestEntry {
+    /// File name inside the directory.
+    pub name: String,
+    /// Length in bytes.
+    pub bytes: u64,
+    /// Lower-case hex SHA-256 (as `sha256sum` prints it).
+    pub sha256: String,
+}
+
+/// Every file name a dataset write owns: the only files `--force` may replace or remove.
+pub const OWNED_FILES: [&str; 10] = [
+    names::CONFIG,
+    names::MASKS,
+    names::WEIGHTS,
+    names::CSV,
+    names::NPY,
+    names::COLUMNS,
+    names::EPISODES,
+    names::OBS_NPY,
+    names::OBS_JSON,
+    names::MANIFEST,
+];
+
+/// Makes `dir` ready to receive a dataset: creates it if missing, removes temporary files left
+/// by dead processes, and refuses a directory another process is writing into. Unless `force`,
+/// the directory must then be empty; with `force`, the dataset files in it are replaced at the
+/// commit and other files are kept (their names are returned, so a caller can say so).
+///
+/// # Errors
+/// [`SynthError::OutputNotEmpty`] (names what is there), [`SynthError::Io`].
+pub fn prepare_out_dir(dir: &Path, force: bool) -> Result<Vec<String>> {
+    if dir.exists() && !dir.is_dir() {
+        return Err(SynthError::io(dir, "exists and is not a directory"));
+    }
+    std::fs::create_dir_all(dir).map_err(|e| SynthError::io(dir, e))?;
+    remove_stale_temps(dir)?;
+    let mut owned = Vec::new();
+    let mut foreign = Vec::new();
+    for e in std::fs::read_dir(dir).map_err(|e| SynthError::io(dir, e))? {
+        let name = e
+            .map_err(|e| SynthError::io(dir, e))?
+            .file_name()
+            .to_string_lossy()
+            .into_owned();
+        if let Some(pid) = temp_owner(&name)
+            && pid != std::process::id()
+        {
+            return Err(SynthError::io(
+                dir,
+                format!("process {pid} is writing into this directory ({name}); wait for it or choose another directory"),
+            ));
+        }
+        if OWNED_FILES.contains(&name.as_str()) {
+            owned.push(name);
+        } else {
+            foreign.push(name);
+        }
+    }
+    if !force && !(owned.is_empty() && foreign.is_empty()) {
+        let mut all: Vec<_> = owned.iter().chain(&foreign).cloned().collect();
+        all.sort();
+        let shown = if all.len() > 4 {
+            format!("{}, … ({} entries)", all[..4].join(", "), all.len())
+        } else {
+            all.join(", ")
+        };
+        return Err(SynthError::OutputNotEmpty {
+            dir: dir.to_path_buf(),
+            found: shown,
+        });
+    }
+    foreign.sort();
+    Ok(foreign)
+}
+
+/// A file waiting in a [`TrajectoryWriter`]'s commit.
+enum Pending {
+    Bytes(&'static str, Vec<u8>),
+    File(&'static str, AtomicFile),
+}
+
 /// Streams trajectories (and observations) episode by episode into a directory; the files
-/// appear atomically at [`TrajectoryWriter::finish`]. Memory: one episode's bytes.
+/// appear at [`TrajectoryWriter::finish`], which commits the directory as a whole (see
+/// [`Manifest`]). Memory: one episode's bytes.
 #[derive(Debug)]
 pub struct TrajectoryWriter {
     dir: PathBuf,
@@ -71,7 +185,9 @@ pub struct TrajectoryWriter {
 }
 
 impl TrajectoryWriter {
-    /// Opens the files for `rows` rows of d latents, m actions (and observations of `obs`).
+    /// Opens the files for `rows` rows of d latents, m actions (and observations of `obs`),
+    /// as hidden temporary files: until [`TrajectoryWriter::finish`] the directory still holds
+    /// whatever dataset it held. Temporary files of dead processes are removed first.
     ///
     /// # Errors
     /// [`SynthError::Io`].
@@ -84,6 +200,7 @@ impl TrajectoryWriter {
         obs: Option<ObservationLayout>,
     ) -> Result<Self> {
         std::fs::create_dir_all(dir).map_err(|e| SynthError::io(dir, e))?;
+        remove_stale_temps(dir)?;
         let mut csv = AtomicFile::create(&dir.join(names::CSV))?;
         csv.write_all(csv_header(d, m).as_bytes())?;
         let mut npy = AtomicFile::create(&dir.join(names::NPY))?;
@@ -165,7 +282,17 @@ impl TrajectoryWriter {
     }
 
     /// Writes the metadata (config, masks, weights when given; column names, episode table,
-    /// observation layout) and commits every file.
+    /// observation layout) and commits the directory as a whole:
+    ///
+    /// 1. `manifest.json` is replaced by one saying `"complete": false`;
+    /// 2. dataset files of a previous write that this one does not replace are removed
+    ///    (e.g. the observations of an earlier dataset);
+    /// 3. every file is renamed into place (each atomically);
+    /// 4. `manifest.json` is replaced by the complete one, with sizes and SHA-256.
+    ///
+    /// A kill or an error at any step leaves a directory that readers either read as the old
+    /// dataset (before 1) or the new one (after 4), or refuse as incomplete (in between). On an
+    /// error the temporary files are removed.
     ///
     /// # Errors
     /// [`SynthError::Io`]; `InvalidArgument` if fewer rows were written than announced.
@@ -182,28 +309,212 @@ impl TrajectoryWriter {
                 allowed: format!("exactly the announced {}", self.rows_expected),
             });
         }
-        let dir = &self.dir;
+        let dir = self.dir.clone();
+        let mut pending = Vec::new();
         if let Some(c) = config {
-            write_atomic(&dir.join(names::CONFIG), &json_pretty(c))?;
+            pending.push(Pending::Bytes(names::CONFIG, json_pretty(c)));
         }
         if let Some(m) = masks {
-            write_atomic(&dir.join(names::MASKS), &json_pretty(m))?;
+            pending.push(Pending::Bytes(names::MASKS, json_pretty(m)));
         }
         if let Some(w) = weights {
-            write_atomic(&dir.join(names::WEIGHTS), &json_pretty(w))?;
+            pending.push(Pending::Bytes(names::WEIGHTS, json_pretty(w)));
         }
-        write_atomic(
-            &dir.join(names::COLUMNS),
-            &json_pretty(&column_names(self.d, self.m)),
-        )?;
-        write_atomic(&dir.join(names::EPISODES), &json_pretty(&self.episodes))?;
+        pending.push(Pending::Bytes(
+            names::COLUMNS,
+            json_pretty(&column_names(self.d, self.m)),
+        ));
+        pending.push(Pending::Bytes(names::EPISODES, json_pretty(&self.episodes)));
         if let Some((f, layout)) = self.obs {
-            write_atomic(&dir.join(names::OBS_JSON), &json_pretty(&layout))?;
-            f.commit()?;
+            pending.push(Pending::Bytes(names::OBS_JSON, json_pretty(&layout)));
+            pending.push(Pending::File(names::OBS_NPY, f));
         }
-        self.npy.commit()?;
-        self.csv.commit()
+        pending.push(Pending::File(names::NPY, self.npy));
+        pending.push(Pending::File(names::CSV, self.csv));
+        commit_dir(&dir, pending)
     }
+}
+
+/// The fault point of commit step `k` (see [`crate::io::fault`]); on a simulated crash the
+/// pending files are abandoned, as a kill would leave them.
+fn step(dir: &Path, k: usize, pending: &mut Vec<Pending>) -> Result<()> {
+    match fault::point() {
+        None => Ok(()),
+        Some(kind) => {
+            if kind == FaultKind::Crash {
+                for p in pending.drain(..) {
+                    if let Pending::File(_, f) = p {
+                        f.abandon();
+                    }
+                }
+            }
+            Err(SynthError::io(
+                dir,
+                format!("injected fault ({kind:?}) at commit step {k}"),
+            ))
+        }
+    }
+}
+
+/// Steps 1–4 of [`TrajectoryWriter::finish`].
+fn commit_dir(dir: &Path, mut pending: Vec<Pending>) -> Result<()> {
+    let manifest_path = dir.join(names::MANIFEST);
+    let mut k = 0;
+    step(dir, k, &mut pending)?;
+    let writing = Manifest {
+        format: MANIFEST_FORMAT.into(),
+        complete: false,
+        writer_pid: Some(std::process::id()),
+        files: Vec::new(),
+    };
+    write_atomic(&manifest_path, &json_pretty(&writing))?;
+    let new_names: Vec<&str> = pending
+        .iter()
+        .map(|p| match p {
+            Pending::Bytes(n, _) | Pending::File(n, _) => *n,
+        })
+        .collect();
+    for name in OWNED_FILES {
+        let p = dir.join(name);
+        if name != names::MANIFEST && !new_names.contains(&name) && p.exists() {
+            k += 1;
+            step(dir, k, &mut pending)?;
+            std::fs::remove_file(&p).map_err(|e| SynthError::io(&p, e))?;
+        }
+    }
+    let mut files = Vec::with_capacity(pending.len());
+    while !pending.is_empty() {
+        k += 1;
+        step(dir, k, &mut pending)?;
+        let (name, digest) = match pending.remove(0) {
+            Pending::Bytes(name, bytes) => {
+                write_atomic(&dir.join(name), &bytes)?;
+                (name, FileDigest::of(&bytes))
+            }
+            Pending::File(name, f) => (name, f.commit()?),
+        };
+        files.push(ManifestEntry {
+            name: name.into(),
+            bytes: digest.bytes,
+            sha256: digest.sha256,
+        });
+    }
+    k += 1;
+    step(dir, k, &mut pending)?;
+    let done = Manifest {
+        format: MANIFEST_FORMAT.into(),
+        complete: true,
+        writer_pid: None,
+        files,
+    };
+    write_atomic(&manifest_path, &json_pretty(&done))
+}
+
+/// Checks `dir/manifest.json` against the files: `Ok(None)` when there is no manifest,
+/// `Ok(Some(m))` when every listed file has its recorded size and SHA-256 and no other
+/// dataset file is present.
+///
+/// # Errors
+/// [`SynthError::Incomplete`] for an interrupted write (or one in progress) and for a listed
+/// file that is missing or a dataset file the manifest does not list;
+/// [`SynthError::Format`] for a malformed manifest or a file whose size / hash differs.
+pub fn check_manifest(dir: &Path) -> Result<Option<Manifest>> {
+    let path = dir.join(names::MANIFEST);
+    let text = match std::fs::read_to_string(&path) {
+        Ok(s) => s,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+        Err(e) => return Err(SynthError::io(&path, e)),
+    };
+    let fmt = |line: usize, column: String, message: String| SynthError::Format {
+        file: path.clone(),
+        line,
+        column,
+        message,
+    };
+    let man: Manifest = serde_json::from_str(strip_bom(&text))
+        .map_err(|e| fmt(e.line(), e.column().to_string(), e.to_string()))?;
+    if man.format != MANIFEST_FORMAT {
+        return Err(fmt(
+            0,
+            "format".into(),
+            format!("`{}`: expected `{MANIFEST_FORMAT}`", man.format),
+        ));
+    }
+    if !man.complete {
+        let who = match man.writer_pid {
+            Some(pid) if pid != std::process::id() && process_alive(pid) => {
+                format!("process {pid} is writing it now; wait for it to finish")
+            }
+            Some(pid) => format!(
+                "the write by process {pid} was interrupted before it finished, so the files \
+                 may mix two datasets; write it again (`adacred generate --force --out {}`)",
+                dir.display()
+            ),
+            None => "the write was interrupted before it finished".into(),
+        };
+        return Err(SynthError::Incomplete {
+            dir: dir.to_path_buf(),
+            message: who,
+        });
+    }
+    for e in &man.files {
+        if !OWNED_FILES.contains(&e.name.as_str()) || e.name == names::MANIFEST {
+            return Err(fmt(
+                0,
+                "files".into(),
+                format!("lists `{}`, which is not a dataset file", e.name),
+            ));
+        }
+        let p = dir.join(&e.name);
+        let meta = match std::fs::metadata(&p) {
+            Ok(m) => m,
+            Err(err) if err.kind() == std::io::ErrorKind::NotFound => {
+                return Err(SynthError::Incomplete {
+                    dir: dir.to_path_buf(),
+                    message: format!(
+                        "{} is listed in manifest.json but missing; write the dataset again",
+                        e.name
+                    ),
+                });
+            }
+            Err(err) => return Err(SynthError::io(&p, err)),
+        };
+        let changed = |what: String| SynthError::Format {
+            file: p.clone(),
+            line: 0,
+            column: "-".into(),
+            message: format!(
+                "{what} differs from manifest.json: the file changed after the dataset was \
+                 written. Write the dataset again, or delete manifest.json to read the files \
+                 as they are"
+            ),
+        };
+        if meta.len() != e.bytes {
+            return Err(changed(format!(
+                "size {} bytes (recorded {})",
+                meta.len(),
+                e.bytes
+            )));
+        }
+        if FileDigest::of_file(&p)?.sha256 != e.sha256 {
+            return Err(changed("SHA-256".into()));
+        }
+    }
+    for name in OWNED_FILES {
+        if name != names::MANIFEST
+            && !man.files.iter().any(|e| e.name == name)
+            && dir.join(name).exists()
+        {
+            return Err(SynthError::Incomplete {
+                dir: dir.to_path_buf(),
+                message: format!(
+                    "{name} is not part of the dataset manifest.json describes (left by another \
+                     write?); remove it or write the dataset again"
+                ),
+            });
+        }
+    }
+    Ok(Some(man))
 }
 
 impl Dataset {
@@ -235,16 +546,37 @@ impl Dataset {
 
     /// Reads a dataset directory: `trajectories.csv` (or `trajectories.npy` when there is no
     /// CSV), plus whichever of `config.json`, `masks.json`, `weights.json`, `episodes.json`,
-    /// `observations.*` exist; every file is validated and must agree with the others.
+    /// `observations.*` exist; every file is validated and must agree with the others. When
+    /// the directory has a `manifest.json`, it is checked first ([`check_manifest`]): an
+    /// interrupted write is refused, never read as a mix of two datasets.
     ///
     /// # Errors
-    /// [`SynthError::Io`], [`SynthError::Format`] naming the file (JSON errors carry serde's
-    /// line), `InvalidArgument` for disagreeing files.
+    /// [`SynthError::Io`], [`SynthError::Incomplete`], [`SynthError::Format`] naming the file
+    /// (JSON errors carry serde's line) — also for files that disagree with each other (the
+    /// dimensions of config, masks and weights against the trajectories).
     pub fn read_dir(dir: &Path) -> Result<Dataset> {
+        if !dir.is_dir() {
+            return Err(SynthError::io(dir, "not a directory"));
+        }
+        check_manifest(dir)?;
+        let csv = dir.join(names::CSV);
+        let npy = dir.join(names::NPY);
+        if !csv.exists() && !npy.exists() {
+            return Err(SynthError::io(
+                dir,
+                format!(
+                    "not a dataset directory: neither {} nor {} is there (write one with \
+                     `adacred generate --out {}`, or pass a trajectories .csv / .npy file)",
+                    names::CSV,
+                    names::NPY,
+                    dir.display()
+                ),
+            ));
+        }
         let read_json = |name: &str| -> Result<Option<String>> {
             let p = dir.join(name);
             match std::fs::read_to_string(&p) {
-                Ok(s) => Ok(Some(s)),
+                Ok(s) => Ok(Some(strip_bom(&s).to_string())),
                 Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
                 Err(e) => Err(SynthError::io(&p, e)),
             }
@@ -255,12 +587,16 @@ impl Dataset {
             column: format!("{}", e.column()),
             message: e.to_string(),
         };
+        let in_file = |name: &str, e: SynthError| SynthError::InFile {
+            file: dir.join(name),
+            source: Box::new(e),
+        };
         let config: Option<GeneratorConfig> = match read_json(names::CONFIG)? {
             None => None,
             Some(s) => {
                 let c: GeneratorConfig =
                     serde_json::from_str(&s).map_err(|e| json_err(names::CONFIG, e))?;
-                c.validate()?;
+                c.validate().map_err(|e| in_file(names::CONFIG, e))?;
                 Some(c)
             }
         };
@@ -277,12 +613,40 @@ impl Dataset {
                 crate::config::ActionSpec::Discrete { levels } => Some(levels),
                 crate::config::ActionSpec::Continuous => None,
             }));
-        let csv = dir.join(names::CSV);
         let base = if csv.exists() {
             Dataset::read_csv(&csv, levels)?
         } else {
-            Dataset::read_npy(&dir.join(names::NPY), levels)?
+            Dataset::read_npy(&npy, levels)?
         };
+        let data_file = if csv.exists() { names::CSV } else { names::NPY };
+        let disagree = |name: &str, what: String| SynthError::Format {
+            file: dir.join(name),
+            line: 0,
+            column: "-".into(),
+            message: format!("{what}, but {data_file} has d = {}, m = {}", base.d(), base.m()),
+        };
+        if let Some(c) = &config
+            && let Some((d, m)) = c.dims()
+            && (d, m) != (base.d(), base.m())
+        {
+            return Err(disagree(names::CONFIG, format!("describes d = {d}, m = {m}")));
+        }
+        if let Some(mk) = &masks
+            && (mk.d(), mk.m()) != (base.d(), base.m())
+        {
+            return Err(disagree(
+                names::MASKS,
+                format!("masks of d = {}, m = {}", mk.d(), mk.m()),
+            ));
+        }
+        if let Some(w) = &weights
+            && (w.d, w.m) != (base.d(), base.m())
+        {
+            return Err(disagree(
+                names::WEIGHTS,
+                format!("weights of d = {}, m = {}", w.d, w.m),
+            ));
+        }
         let mut episodes = base.episodes().to_vec();
         if let Some(s) = read_json(names::EPISODES)? {
             let table: Vec<EpisodeEntry> =

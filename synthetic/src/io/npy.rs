@@ -69,7 +69,30 @@ pub fn read_npy_matrix(path: &Path) -> Result<(usize, usize, Vec<f64>)> {
     if npy.order() != npyz::Order::C {
         return Err(fmt("Fortran order: expected C order".into()));
     }
+    let descr = npy.dtype().descr();
+    if descr != "'<f8'" {
+        return Err(fmt(format!(
+            "dtype {descr}: expected '<f8' (little-endian float64; numpy: a.astype('<f8'))"
+        )));
+    }
     let (rows, cols) = (shape[0] as usize, shape[1] as usize);
+    let (header, file_len) = header_len(path)?;
+    let want = (rows as u64)
+        .checked_mul(cols as u64)
+        .and_then(|n| n.checked_mul(8))
+        .ok_or_else(|| fmt(format!("shape ({rows}, {cols}) is too large")))?;
+    let have = file_len.saturating_sub(header);
+    if have != want {
+        return Err(fmt(format!(
+            "{} the header's shape ({rows}, {cols}) needs {want} bytes of data, the file has \
+             {have} after its header",
+            if have < want {
+                "truncated (a write cut short?):"
+            } else {
+                "trailing bytes:"
+            }
+        )));
+    }
     let data: Vec<f64> = npy
         .into_vec()
         .map_err(|e| fmt(format!("expected dtype <f8: {e}")))?;
@@ -80,6 +103,22 @@ pub fn read_npy_matrix(path: &Path) -> Result<(usize, usize, Vec<f64>)> {
         )));
     }
     Ok((rows, cols, data))
+}
+
+/// (header length, file length) of an NPY file: magic, version, header size (2 bytes in
+/// format 1.0, 4 in 2.0 / 3.0), header text (NEP 1).
+fn header_len(path: &Path) -> Result<(u64, u64)> {
+    use std::io::Read;
+    let mut f = File::open(path).map_err(|e| SynthError::io(path, e))?;
+    let file_len = f.metadata().map_err(|e| SynthError::io(path, e))?.len();
+    let mut b = [0u8; 12];
+    let n = f.read(&mut b).map_err(|e| SynthError::io(path, e))?;
+    let header = match b[6] {
+        1 if n >= 10 => 10 + u16::from_le_bytes([b[8], b[9]]) as u64,
+        2 | 3 if n >= 12 => 12 + u32::from_le_bytes([b[8], b[9], b[10], b[11]]) as u64,
+        _ => 0,
+    };
+    Ok((header, file_len))
 }
 
 impl Dataset {

@@ -46,6 +46,10 @@ pub(crate) fn parse_header(file: &Path, names: &[String]) -> Result<(usize, usiz
     Ok((d, m))
 }
 
+/// The largest |value| a trajectory file may hold: sums of squares of up to 2^36 rows of it
+/// stay finite (√(f64::MAX / 2^36) ≈ 5e148, rounded down to a power of ten).
+pub const MAX_MAGNITUDE: f64 = 1e148;
+
 pub(crate) struct Assembler {
     file: PathBuf,
     names: Vec<String>,
@@ -101,6 +105,17 @@ impl Assembler {
         for (j, &v) in values.iter().enumerate() {
             if !v.is_finite() {
                 return Err(self.error(line, Some(j), format!("non-finite value {v}")));
+            }
+            if v.abs() > MAX_MAGNITUDE {
+                return Err(self.error(
+                    line,
+                    Some(j),
+                    format!(
+                        "value {v:e} is too large: second moments (covariances, Gram \
+                         matrices) of it overflow f64; |x| must be at most {MAX_MAGNITUDE:e}, \
+                         so rescale the column"
+                    ),
+                ));
             }
         }
         let ep = values[0];
