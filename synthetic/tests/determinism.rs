@@ -69,6 +69,7 @@ fn same_seed_same_bytes_different_seed_different_bytes() {
     let expected = [
         "config.json",
         "episodes.json",
+        "manifest.json",
         "masks.json",
         "observations.json",
         "observations.npy",
@@ -85,6 +86,7 @@ fn same_seed_same_bytes_different_seed_different_bytes() {
         "trajectories.npy",
         "weights.json",
         "observations.npy",
+        "manifest.json",
     ] {
         assert_ne!(fa[name], fc[name], "{name} must change with the seed");
     }

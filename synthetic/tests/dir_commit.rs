@@ -124,7 +124,10 @@ fn a_changed_or_stale_file_is_detected_through_the_manifest() {
     // an edited trajectories.csv (same size: one digit changed)
     let p = dir.join("trajectories.csv");
     let mut text = std::fs::read(&p).unwrap();
-    let i = text.iter().rposition(|&b| b.is_ascii_digit() && b != b'9').unwrap();
+    let i = text
+        .iter()
+        .rposition(|&b| b.is_ascii_digit() && b != b'9')
+        .unwrap();
     text[i] += 1;
     std::fs::write(&p, &text).unwrap();
     let err = Dataset::read_dir(dir).unwrap_err().to_string();

@@ -81,6 +81,8 @@ fn discrete_actions_and_patch_observations_round_trip() {
     fields[12] = "7";
     let broken = bad.replacen(&line2, &fields.join(","), 1);
     std::fs::write(tmp.path().join("trajectories.csv"), broken).unwrap();
+    // the manifest would refuse the edited file first; without it the CSV itself is checked
+    std::fs::remove_file(tmp.path().join("manifest.json")).unwrap();
     let e = Dataset::read_dir(tmp.path()).unwrap_err().to_string();
     assert!(e.contains("line 3") && e.contains("a0 (#12)"), "{e}");
 }

@@ -398,32 +398,52 @@ fn malformed_dataset_directories_are_reported() {
     cfg.episodes.n_episodes = 3;
     let ds = Generator::new(&cfg).unwrap().generate().unwrap();
     let tmp = tempfile::tempdir().unwrap();
-    ds.write_dir(tmp.path()).unwrap();
-    // masks of another dimension
+    // each case edits one file of a fresh write; the manifest is removed so that the file's
+    // own validation (not the manifest's hash check) is what reports it
+    let fresh = || {
+        ds.write_dir(tmp.path()).unwrap();
+        std::fs::remove_file(tmp.path().join("manifest.json")).unwrap();
+    };
+    let format_error_in = |name: &str| match Dataset::read_dir(tmp.path()) {
+        Err(SynthError::Format { file, message, .. }) => {
+            assert!(file.ends_with(name), "{} instead of {name}", file.display());
+            message
+        }
+        other => panic!("expected a format error in {name}, got {other:?}"),
+    };
+    // masks of another dimension: the error names masks.json and both dimensions
+    fresh();
     std::fs::write(
         tmp.path().join("masks.json"),
         r#"{"g_to_g":[[1]],"a_to_g":[[0,0]],"r_to_g":[0],"g_to_r":[1],"a_to_r":[0,0],"g_to_o":[1]}"#,
     )
     .unwrap();
-    assert!(matches!(
-        Dataset::read_dir(tmp.path()),
-        Err(SynthError::InvalidArgument { name: "masks", .. })
-    ));
-    // truncated NPY is reported once the CSV is gone
-    ds.write_dir(tmp.path()).unwrap();
+    let msg = format_error_in("masks.json");
+    assert!(msg.contains("d = 1") && msg.contains("d = 10"), "{msg}");
+    // a config.json of another d than the trajectories
+    fresh();
+    let mut other = cfg.clone();
+    if let adacred_synthetic::StructureSource::Sampled(s) = &mut other.structure {
+        s.d = 7;
+        s.n_distractors = 2;
+    }
+    std::fs::write(tmp.path().join("config.json"), other.to_json_pretty()).unwrap();
+    let msg = format_error_in("config.json");
+    assert!(msg.contains("d = 7") && msg.contains("d = 10"), "{msg}");
+    // truncated NPY is reported once the CSV is gone, as truncated
+    fresh();
     std::fs::remove_file(tmp.path().join("trajectories.csv")).unwrap();
     Dataset::read_dir(tmp.path()).unwrap();
     let npy = std::fs::read(tmp.path().join("trajectories.npy")).unwrap();
     std::fs::write(tmp.path().join("trajectories.npy"), &npy[..npy.len() - 8]).unwrap();
-    assert!(matches!(
-        Dataset::read_dir(tmp.path()),
-        Err(SynthError::Format { .. })
-    ));
+    let msg = format_error_in("trajectories.npy");
+    assert!(msg.contains("truncated"), "{msg}");
     // episodes.json disagreeing with the trajectories
-    ds.write_dir(tmp.path()).unwrap();
+    fresh();
     std::fs::write(tmp.path().join("episodes.json"), "[]").unwrap();
-    assert!(matches!(
-        Dataset::read_dir(tmp.path()),
-        Err(SynthError::Format { .. })
-    ));
+    format_error_in("episodes.json");
+    // an empty directory is not a dataset directory (and says so, not "columns.json")
+    let empty = tempfile::tempdir().unwrap();
+    let err = Dataset::read_dir(empty.path()).unwrap_err().to_string();
+    assert!(err.contains("not a dataset directory"), "{err}");
 }

@@ -13,10 +13,10 @@ use crate::generator::EpisodeKind;
 use crate::io::atomic::{
     AtomicFile, FileDigest, process_alive, remove_stale_temps, temp_owner, write_atomic,
 };
-use crate::io::fault::{self, FaultKind};
-use crate::io::strip_bom;
 use crate::io::csv::{csv_header, csv_rows};
+use crate::io::fault::{self, FaultKind};
 use crate::io::npy::{npy_header, npy_rows, read_npy_matrix};
+use crate::io::strip_bom;
 use crate::observation::ObservationLayout;
 use crate::weights::Weights;
 
@@ -134,7 +134,9 @@ pub fn prepare_out_dir(dir: &Path, force: bool) -> Result<Vec<String>> {
         {
             return Err(SynthError::io(
                 dir,
-                format!("process {pid} is writing into this directory ({name}); wait for it or choose another directory"),
+                format!(
+                    "process {pid} is writing into this directory ({name}); wait for it or choose another directory"
+                ),
             ));
         }
         if OWNED_FILES.contains(&name.as_str()) {
@@ -623,13 +625,20 @@ impl Dataset {
             file: dir.join(name),
             line: 0,
             column: "-".into(),
-            message: format!("{what}, but {data_file} has d = {}, m = {}", base.d(), base.m()),
+            message: format!(
+                "{what}, but {data_file} has d = {}, m = {}",
+                base.d(),
+                base.m()
+            ),
         };
         if let Some(c) = &config
             && let Some((d, m)) = c.dims()
             && (d, m) != (base.d(), base.m())
         {
-            return Err(disagree(names::CONFIG, format!("describes d = {d}, m = {m}")));
+            return Err(disagree(
+                names::CONFIG,
+                format!("describes d = {d}, m = {m}"),
+            ));
         }
         if let Some(mk) = &masks
             && (mk.d(), mk.m()) != (base.d(), base.m())

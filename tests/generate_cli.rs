@@ -1,0 +1,212 @@
+//! `adacred generate` through the built binary, as a user breaks it: a non-empty --out is
+//! refused unless --force (which replaces only adacred's files, so no stale observations
+//! survive); a config file in TOML or JSON, with errors that name the file and its own line;
+//! SIGKILL at any moment leaves a directory readers take as the old dataset, the new one, or
+//! refuse, and a later run cleans the dead process's temporary files.
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+const BIN: &str = env!("CARGO_BIN_EXE_adacred");
+
+fn adacred(args: &[&str]) -> Output {
+    Command::new(BIN).args(args).output().unwrap()
+}
+
+fn text(o: &Output) -> String {
+    format!(
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
+}
+
+fn p(path: &Path) -> &str {
+    path.to_str().unwrap()
+}
+
+#[test]
+fn a_non_empty_out_is_refused_and_force_replaces_only_owned_files() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("ds");
+    let first = adacred(&[
+        "generate",
+        "--seed",
+        "1",
+        "--episodes",
+        "3",
+        "--horizon",
+        "10",
+        "--observation",
+        "patches",
+        "--out",
+        p(&out),
+    ]);
+    assert!(first.status.success(), "{}", text(&first));
+    assert!(out.join("observations.npy").exists());
+    std::fs::write(out.join("notes.txt"), b"mine").unwrap();
+    // without --force: exit 2, nothing changed
+    let config_before = std::fs::read(out.join("config.json")).unwrap();
+    let refused = adacred(&[
+        "generate",
+        "--seed",
+        "2",
+        "--episodes",
+        "3",
+        "--horizon",
+        "10",
+        "--out",
+        p(&out),
+    ]);
+    assert_eq!(refused.status.code(), Some(2), "{}", text(&refused));
+    assert!(text(&refused).contains("--force"), "{}", text(&refused));
+    assert_eq!(
+        std::fs::read(out.join("config.json")).unwrap(),
+        config_before
+    );
+    // with --force: the old observations are gone, the user's file is kept and mentioned
+    let forced = adacred(&[
+        "generate",
+        "--seed",
+        "2",
+        "--episodes",
+        "3",
+        "--horizon",
+        "10",
+        "--out",
+        p(&out),
+        "--force",
+    ]);
+    assert!(forced.status.success(), "{}", text(&forced));
+    assert!(text(&forced).contains("notes.txt"), "{}", text(&forced));
+    assert!(!out.join("observations.npy").exists());
+    assert!(!out.join("observations.json").exists());
+    assert_eq!(std::fs::read(out.join("notes.txt")).unwrap(), b"mine");
+    let cfg = std::fs::read_to_string(out.join("config.json")).unwrap();
+    assert!(cfg.contains("\"seed\": 2"), "{cfg}");
+}
+
+#[test]
+fn config_files_in_toml_and_json_report_their_own_lines() {
+    let tmp = tempfile::tempdir().unwrap();
+    let toml = tmp.path().join("c.toml");
+    std::fs::write(
+        &toml,
+        "seed = 4\n\n[episodes]\nn_episodes = 3\nhorizon = 10\n",
+    )
+    .unwrap();
+    let out = tmp.path().join("a");
+    let ok = adacred(&["generate", "--config", p(&toml), "--out", p(&out)]);
+    assert!(ok.status.success(), "{}", text(&ok));
+    let cfg = std::fs::read_to_string(out.join("config.json")).unwrap();
+    assert!(
+        cfg.contains("\"seed\": 4") && cfg.contains("\"horizon\": 10"),
+        "{cfg}"
+    );
+    // an unknown key on line 4 of the TOML: the file, the key and line 4
+    std::fs::write(&toml, "seed = 4\n\n[episodes]\nn_episodez = 3\n").unwrap();
+    let bad = adacred(&[
+        "generate",
+        "--config",
+        p(&toml),
+        "--out",
+        p(&tmp.path().join("b")),
+    ]);
+    assert_eq!(bad.status.code(), Some(2));
+    let msg = text(&bad);
+    assert!(
+        msg.contains("c.toml") && msg.contains("n_episodez") && msg.contains("line 4"),
+        "{msg}"
+    );
+    assert!(!msg.contains("config.json"), "{msg}");
+    // TOML nan is refused by the range check, naming the field and the file
+    std::fs::write(&toml, "[noise]\nlatent_scale = nan\n").unwrap();
+    let nan = adacred(&[
+        "generate",
+        "--config",
+        p(&toml),
+        "--out",
+        p(&tmp.path().join("c")),
+    ]);
+    assert_eq!(nan.status.code(), Some(2));
+    let msg = text(&nan);
+    assert!(
+        msg.contains("c.toml") && msg.contains("noise.latent_scale"),
+        "{msg}"
+    );
+    // a JSON config with a BOM is read; its validation error names the file
+    let json = tmp.path().join("c.json");
+    std::fs::write(
+        &json,
+        "\u{feff}{\"actions\": {\"discrete\": {\"levels\": 3}}}",
+    )
+    .unwrap();
+    let e = adacred(&[
+        "generate",
+        "--config",
+        p(&json),
+        "--m",
+        "2",
+        "--out",
+        p(&tmp.path().join("d")),
+    ]);
+    assert_eq!(e.status.code(), Some(2), "{}", text(&e));
+    assert!(text(&e).contains("c.json"), "{}", text(&e));
+}
+
+#[cfg(unix)]
+#[test]
+fn sigkill_at_any_moment_never_leaves_a_mix_and_the_next_run_cleans_up() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("ds");
+    let base = [
+        "--episodes",
+        "400",
+        "--horizon",
+        "101",
+        "--d",
+        "30",
+        "--distractors",
+        "5",
+    ];
+    let mut old_args = vec!["generate", "--seed", "1", "--out", p(&out)];
+    old_args.extend(base);
+    assert!(adacred(&old_args).status.success());
+    let old_config = std::fs::read(out.join("config.json")).unwrap();
+    // kill the rewrite after increasing delays: whatever the moment, a reader sees the old
+    // dataset (seed 1), the new one (seed 2), or a refusal; never seed-2 config over seed-1 data
+    for delay_ms in [5u64, 40, 120, 250, 400, 700] {
+        let mut new_args = vec!["generate", "--seed", "2", "--force", "--out", p(&out)];
+        new_args.extend(base);
+        let mut child = Command::new(BIN)
+            .args(&new_args)
+            .stdout(std::process::Stdio::null())
+            .spawn()
+            .unwrap();
+        std::thread::sleep(std::time::Duration::from_millis(delay_ms));
+        let _ = child.kill();
+        let _ = child.wait();
+        let rec = adacred(&["recover", "--data", p(&out)]);
+        let msg = text(&rec);
+        let config = std::fs::read(out.join("config.json")).unwrap_or_default();
+        if rec.status.success() {
+            // read as a whole: the config is consistent with what was graded
+            assert!(
+                config == old_config || String::from_utf8_lossy(&config).contains("\"seed\": 2")
+            );
+        } else {
+            assert!(msg.contains("incomplete"), "delay {delay_ms} ms: {msg}");
+        }
+        // restore the old dataset; the rerun removes the killed process's temporary files
+        let mut again = old_args.clone();
+        again.push("--force");
+        let o = adacred(&again);
+        assert!(o.status.success(), "{}", text(&o));
+        let temps: Vec<_> = std::fs::read_dir(&out)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .filter(|n| n.contains(".tmp-"))
+            .collect();
+        assert!(temps.is_empty(), "{temps:?}");
+    }
+}
