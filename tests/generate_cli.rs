@@ -154,6 +154,30 @@ fn config_files_in_toml_and_json_report_their_own_lines() {
     assert!(text(&e).contains("c.json"), "{}", text(&e));
 }
 
+#[test]
+fn a_prohibitive_size_is_refused_with_its_estimate() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("big");
+    let o = adacred(&[
+        "generate",
+        "--d",
+        "3000",
+        "--episodes",
+        "2",
+        "--horizon",
+        "5",
+        "--out",
+        p(&out),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    let msg = text(&o);
+    assert!(
+        msg.contains("flops") && msg.contains("--no-cost-limit"),
+        "{msg}"
+    );
+    assert!(!out.exists(), "refused before anything is written");
+}
+
 #[cfg(unix)]
 #[test]
 fn sigkill_at_any_moment_never_leaves_a_mix_and_the_next_run_cleans_up() {

@@ -56,7 +56,8 @@ struct QueryLine {
 pub fn load_masks(path: &Path) -> Result<Masks> {
     let text = std::fs::read_to_string(path)
         .with_context(|| format!("reading masks file {}", path.display()))?;
-    Masks::from_json(&text).with_context(|| format!("masks file {}", path.display()))
+    Masks::from_json(adacred_synthetic::io::strip_bom(&text))
+        .with_context(|| format!("masks file {}", path.display()))
 }
 
 fn parse_vars(items: &[String]) -> Result<Vec<Var>> {
@@ -112,10 +113,16 @@ fn answer_lines(g: &Unrolled, input: impl BufRead, out: &mut impl Write) -> Resu
         let lineno = n + 1;
         let res = (|| -> Result<String> {
             let line = line?;
+            // a byte-order mark may open the file
+            let line = if n == 0 {
+                adacred_synthetic::io::strip_bom(&line)
+            } else {
+                &line
+            };
             if line.trim().is_empty() {
                 bail!("empty line (expected one JSON query per line)");
             }
-            let q: QueryLine = serde_json::from_str(&line)?;
+            let q: QueryLine = serde_json::from_str(line)?;
             let r = g.d_separated(
                 &parse_vars(&q.x)?,
                 &parse_vars(&q.y)?,
@@ -187,5 +194,24 @@ mod tests {
             assert!(msg.contains("line 2") && msg.contains(needle), "{msg}");
             assert_eq!(String::from_utf8(out).unwrap().lines().count(), 1);
         }
+    }
+
+    #[test]
+    fn a_byte_order_mark_opens_queries_and_masks_files() {
+        let input = "\u{feff}{\"x\":[\"g1@4\"],\"y\":[\"r@6\"],\"given\":[\"g0@4\",\"r@4\"]}\n";
+        let mut out = Vec::new();
+        answer_lines(&e1(), input.as_bytes(), &mut out).unwrap();
+        assert_eq!(
+            String::from_utf8(out).unwrap(),
+            "{\"separated\":true,\"path\":null}\n"
+        );
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("masks.json");
+        std::fs::write(
+            &p,
+            "\u{feff}{\"g_to_g\":[[0,0],[1,0]],\"a_to_g\":[[],[]],\"r_to_g\":[1,0],\"g_to_r\":[1,0],\"a_to_r\":[],\"g_to_o\":[1,1]}",
+        )
+        .unwrap();
+        assert_eq!(load_masks(&p).unwrap().d(), 2);
     }
 }

@@ -35,6 +35,9 @@ pub struct GenerateArgs {
     /// removed; other files are kept.
     #[arg(long)]
     pub force: bool,
+    /// Run even when the estimated setup work exceeds the limit (see `--help`).
+    #[arg(long)]
+    pub no_cost_limit: bool,
     /// Output directory (created if missing; must be empty unless --force).
     #[arg(
         long,
@@ -300,6 +303,49 @@ pub fn build_config(args: &GenerateArgs) -> anyhow::Result<GeneratorConfig> {
     Ok(cfg)
 }
 
+/// Dense setup work refused without `--no-cost-limit`: 1e12 flops, about 5 minutes at the
+/// ≈ 3.4 GFLOP/s nalgebra's Schur decomposition reaches on one AMD EPYC core (AVX2), i.e.
+/// d ≳ 2700 (d ≳ 1600 with an LQR policy).
+pub const MAX_DENSE_FLOPS: f64 = 1e12;
+/// Measured speed of the setup's dense linear algebra (flops per second, one core), for the
+/// time estimate in messages.
+const DENSE_FLOPS_PER_S: f64 = 3.4e9;
+
+/// Refuses a config whose setup work is prohibitive, and says on stderr when it will be slow.
+fn check_cost(cfg: &GeneratorConfig, no_limit: bool) -> anyhow::Result<()> {
+    let Some(flops) = cfg.dense_flops() else {
+        return Ok(());
+    };
+    let secs = flops / DENSE_FLOPS_PER_S;
+    let (d, _) = cfg.dims().expect("dense_flops implies dims");
+    if flops > MAX_DENSE_FLOPS && !no_limit {
+        bail!(
+            "d = {d}: the generator's setup needs ≈ {flops:.1e} flops of dense linear algebra \
+             (Schur decompositions of the {d} × {d} transition matrix), about {} on one core; \
+             the limit is {MAX_DENSE_FLOPS:.0e}. Lower --d, or pass --no-cost-limit to run it anyway",
+            human_secs(secs)
+        );
+    }
+    if secs > 5.0 {
+        eprintln!(
+            "generate: d = {d}: setting up the dynamics (Schur decompositions, ≈ {flops:.1e} \
+             flops) takes about {} before the first row",
+            human_secs(secs)
+        );
+    }
+    Ok(())
+}
+
+fn human_secs(s: f64) -> String {
+    if s < 120.0 {
+        format!("{s:.0} s")
+    } else if s < 7200.0 {
+        format!("{:.0} min", s / 60.0)
+    } else {
+        format!("{:.1} h", s / 3600.0)
+    }
+}
+
 /// Names the config file in an error about the config it gave (after the flags).
 fn from_config_file(args: &GenerateArgs, e: adacred_synthetic::SynthError) -> anyhow::Error {
     match &args.config {
@@ -319,6 +365,7 @@ pub fn run(args: &GenerateArgs) -> anyhow::Result<()> {
     }
     let cfg = build_config(args)?;
     let out = args.out.as_ref().expect("clap requires --out");
+    check_cost(&cfg, args.no_cost_limit)?;
     let generator = Generator::new(&cfg).map_err(|e| from_config_file(args, e))?;
     let kept = adacred_synthetic::io::dir::prepare_out_dir(out, args.force)?;
     if !kept.is_empty() {
@@ -329,8 +376,24 @@ pub fn run(args: &GenerateArgs) -> anyhow::Result<()> {
             kept.join(", ")
         );
     }
+    let total_rows = cfg.n_rows();
+    if total_rows > 20_000_000 && !args.stream {
+        eprintln!(
+            "generate: {total_rows} rows held in memory (≈ {:.1} GB); --stream writes them with \
+             constant memory",
+            (total_rows * (generator.d() + generator.m() + 1) * 8) as f64 / 1e9
+        );
+    }
     let rows = if args.stream {
-        generator.stream_to_dir(out)?
+        // a line per 10 % when the run is long enough to wonder
+        let mut shown = 0;
+        generator.stream_to_dir_with(out, |done, total| {
+            let tenth = done * 10 / total;
+            if total_rows > 5_000_000 && tenth > shown {
+                shown = tenth;
+                eprintln!("generate: {done}/{total} episodes ({}0 %)", tenth);
+            }
+        })?
     } else {
         let ds = generator.generate()?;
         ds.write_dir(out)?;

@@ -652,6 +652,24 @@ impl GeneratorConfig {
         }
     }
 
+    /// Floating-point work of the dense linear algebra [`crate::Generator::new`] does before
+    /// the first row: two real Schur decompositions of the d × d transition matrix (the
+    /// spectral-radius rescaling and the stability check, ≈ 25·d³ flops each, Golub & Van Loan
+    /// §7.5.6), the LQR Riccati iteration for an `lqr` policy (counted as ten more). `None`
+    /// for a masks-file source (d unknown until the file is read). This is what makes large d
+    /// slow: the rows themselves cost O(rows · edges).
+    pub fn dense_flops(&self) -> Option<f64> {
+        let (d, _) = self.dims()?;
+        let n = d as f64 + 1.0;
+        let decompositions = 2.0
+            + if matches!(self.policy, PolicySpec::Lqr { .. }) {
+                10.0
+            } else {
+                0.0
+            };
+        Some(decompositions * 25.0 * n * n * n)
+    }
+
     /// Total rows N·T.
     pub fn n_rows(&self) -> usize {
         self.episodes.n_episodes * self.episodes.horizon

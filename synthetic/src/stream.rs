@@ -29,6 +29,19 @@ impl Generator {
     /// # Ok(()) }
     /// ```
     pub fn stream_to_dir(&self, dir: &Path) -> Result<usize> {
+        self.stream_to_dir_with(dir, |_, _| {})
+    }
+
+    /// [`Generator::stream_to_dir`], calling `progress(episodes_done, episodes_total)` after
+    /// every episode (e.g. to print progress of a long run).
+    ///
+    /// # Errors
+    /// [`crate::SynthError::Io`].
+    pub fn stream_to_dir_with(
+        &self,
+        dir: &Path,
+        mut progress: impl FnMut(usize, usize),
+    ) -> Result<usize> {
         let ep = &self.config().episodes;
         let (n, t) = (ep.n_episodes, ep.horizon);
         let (d, m) = (self.d(), self.m());
@@ -63,6 +76,7 @@ impl Generator {
                 kind: self.episode_kinds()[e],
             };
             w.episode(&info, &g, &a, &r, stored.then_some(o.as_slice()))?;
+            progress(e + 1, n);
         }
         w.finish(
             Some(self.config()),

@@ -111,3 +111,34 @@ fn external_numpy_style_csv_loads_without_truth() {
     assert_eq!(x.episodes(), &[0, 7]);
     assert_eq!(x.column(adacred_causal::Var::r(0)).unwrap(), &[4.25, 5.5]);
 }
+
+/// A UTF-8 byte-order mark (Excel's "CSV UTF-8") is accepted; a value whose square overflows
+/// is refused with the file, the line and the column, before any statistic turns it into inf.
+#[test]
+fn bom_is_accepted_and_overflowing_values_are_refused_at_the_reader() {
+    let tmp = tempfile::tempdir().unwrap();
+    let p = tmp.path().join("bom.csv");
+    std::fs::write(&p, "\u{feff}episode,t,g0,a0,r\n0,0,1,0,0\n0,1,2,1,3\n").unwrap();
+    let ds = Dataset::read_csv(&p, None).unwrap();
+    assert_eq!((ds.d(), ds.m(), ds.n_rows()), (1, 1, 2));
+    let p = tmp.path().join("huge.csv");
+    std::fs::write(&p, "episode,t,g0,a0,r\n0,0,1,0,0\n0,1,1e308,1,3\n").unwrap();
+    let e = Dataset::read_csv(&p, None).unwrap_err().to_string();
+    assert!(
+        e.contains("huge.csv")
+            && e.contains("line 3")
+            && e.contains("g0")
+            && e.contains("overflow"),
+        "{e}"
+    );
+    // the largest allowed magnitude itself is accepted
+    std::fs::write(
+        &p,
+        format!(
+            "episode,t,g0,a0,r\n0,0,1,0,0\n0,1,{:e},1,3\n",
+            adacred_synthetic::io::MAX_MAGNITUDE
+        ),
+    )
+    .unwrap();
+    assert!(Dataset::read_csv(&p, None).is_ok());
+}
