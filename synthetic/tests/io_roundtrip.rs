@@ -142,3 +142,14 @@ fn bom_is_accepted_and_overflowing_values_are_refused_at_the_reader() {
     .unwrap();
     assert!(Dataset::read_csv(&p, None).is_ok());
 }
+
+/// Found by tests/fuzz_parsers.rs: a header whose columns after `t` all start with `g` made the
+/// action count underflow (a panic); it is a header error naming the file.
+#[test]
+fn a_header_of_only_g_columns_is_an_error_not_a_panic() {
+    let tmp = tempfile::tempdir().unwrap();
+    let p = tmp.path().join("g.csv");
+    std::fs::write(&p, "episode,t,g0,g1,g2\n0,0,1,2,3\n").unwrap();
+    let e = Dataset::read_csv(&p, None).unwrap_err().to_string();
+    assert!(e.contains("g.csv") && e.contains("line 1"), "{e}");
+}

@@ -25,9 +25,9 @@ pub(crate) fn parse_header(file: &Path, names: &[String]) -> Result<(usize, usiz
             ),
         ));
     }
-    let d = names
+    // the last column is r: count g columns among the ones before it
+    let d = names[2..names.len() - 1]
         .iter()
-        .skip(2)
         .take_while(|n| n.starts_with('g'))
         .count();
     let m = names.len() - 3 - d;
