@@ -214,4 +214,47 @@ mod tests {
         .unwrap();
         assert_eq!(load_masks(&p).unwrap().d(), 2);
     }
+
+    /// Bounded fuzzing of the query JSONL parser (fixed seed): arbitrary lines and mutated
+    /// valid ones never panic; a rejected file reports the 1-based line of the bad query, and
+    /// the answers before it were written.
+    #[test]
+    fn fuzzed_query_lines_never_panic_and_errors_name_the_line() {
+        use proptest::prelude::*;
+        use proptest::test_runner::{Config, RngSeed, TestRunner};
+        let g = e1();
+        let valid = r#"{"x":["g1@4"],"y":["r@6"],"given":["g0@4"]}"#;
+        let line = prop_oneof![
+            prop::collection::vec(any::<u8>(), 0..64)
+                .prop_map(|b| String::from_utf8_lossy(&b).replace('\n', " ")),
+            (0..valid.len(), "[a-z0-9@\"\\[\\],:{} -]{0,6}", 0usize..4).prop_map(
+                move |(at, ins, del)| {
+                    let mut s = valid.to_string();
+                    let at = (0..=at).rev().find(|&k| s.is_char_boundary(k)).unwrap_or(0);
+                    let end = (at + del).min(s.len());
+                    let end = (end..=s.len()).find(|&k| s.is_char_boundary(k)).unwrap();
+                    s.replace_range(at..end, &ins);
+                    s
+                }
+            ),
+        ];
+        let mut runner = TestRunner::new(Config {
+            cases: 3000,
+            rng_seed: RngSeed::Fixed(7),
+            failure_persistence: None,
+            ..Config::default()
+        });
+        runner
+            .run(&line, |bad| {
+                let input = format!("{valid}\n{bad}\n");
+                let mut out = Vec::new();
+                if let Err(e) = answer_lines(&g, input.as_bytes(), &mut out) {
+                    let msg = format!("{e:#}");
+                    prop_assert!(msg.contains("line 2"), "{msg}");
+                    prop_assert_eq!(String::from_utf8(out).unwrap().lines().count(), 1);
+                }
+                Ok(())
+            })
+            .unwrap();
+    }
 }
