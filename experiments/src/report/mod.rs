@@ -119,6 +119,8 @@ fn write(dir: &Path, name: &str, bytes: &[u8], written: &mut Vec<String>) -> Res
 pub fn write_report(report: &mut Report, dir: &Path) -> Result<Vec<String>> {
     let start = Instant::now();
     std::fs::create_dir_all(dir).map_err(ExperimentsError::io("creating", dir))?;
+    // temporary files a killed earlier run left here
+    adacred_synthetic::io::remove_stale_temps(dir)?;
     let art = &report.artifacts;
     let mut figs = Vec::new();
     for (method, masks) in &art.recovered {
