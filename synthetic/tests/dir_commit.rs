@@ -147,3 +147,14 @@ fn a_changed_or_stale_file_is_detected_through_the_manifest() {
         "{err}"
     );
 }
+
+#[test]
+fn deleting_a_listed_truth_file_reads_the_rest_without_it() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    dataset(4, false).write_dir(dir).unwrap();
+    std::fs::remove_file(dir.join("masks.json")).unwrap();
+    let back = Dataset::read_dir(dir).unwrap();
+    assert!(back.masks().is_none());
+    assert!(back.config().is_some());
+}

@@ -413,12 +413,13 @@ fn commit_dir(dir: &Path, mut pending: Vec<Pending>) -> Result<()> {
 }
 
 /// Checks `dir/manifest.json` against the files: `Ok(None)` when there is no manifest,
-/// `Ok(Some(m))` when every listed file has its recorded size and SHA-256 and no other
-/// dataset file is present.
+/// `Ok(Some(m))` when every listed file that is present has its recorded size and SHA-256 and
+/// no unlisted dataset file is present. A listed file may have been deleted (say masks.json,
+/// to treat the data as without truth): what remains still comes from one write.
 ///
 /// # Errors
-/// [`SynthError::Incomplete`] for an interrupted write (or one in progress) and for a listed
-/// file that is missing or a dataset file the manifest does not list;
+/// [`SynthError::Incomplete`] for an interrupted write (or one in progress) and for a dataset
+/// file the manifest does not list;
 /// [`SynthError::Format`] for a malformed manifest or a file whose size / hash differs.
 pub fn check_manifest(dir: &Path) -> Result<Option<Manifest>> {
     let path = dir.join(names::MANIFEST);
@@ -468,17 +469,11 @@ pub fn check_manifest(dir: &Path) -> Result<Option<Manifest>> {
             ));
         }
         let p = dir.join(&e.name);
+        // a listed file the user deleted (e.g. masks.json, to read the data without its
+        // truth) cannot mix two writes: every file still there is checked below
         let meta = match std::fs::metadata(&p) {
             Ok(m) => m,
-            Err(err) if err.kind() == std::io::ErrorKind::NotFound => {
-                return Err(SynthError::Incomplete {
-                    dir: dir.to_path_buf(),
-                    message: format!(
-                        "{} is listed in manifest.json but missing; write the dataset again",
-                        e.name
-                    ),
-                });
-            }
+            Err(err) if err.kind() == std::io::ErrorKind::NotFound => continue,
             Err(err) => return Err(SynthError::io(&p, err)),
         };
         let changed = |what: String| SynthError::Format {
