@@ -19,7 +19,11 @@ use crate::error::{CausalError, Result};
 /// Raw, unvalidated mask data in the `masks.json` schema (entries 0/1).
 ///
 /// Build one, then call [`Masks::new`] to validate it.
+///
+/// Unknown keys are refused (`"polcy"` for `"policy"` is an error naming the key, not a
+/// silently absent policy).
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct MasksData {
     /// c^{g→g}: d × d, row = child latent, column = parent latent.
     pub g_to_g: Vec<Vec<i64>>,
@@ -491,6 +495,18 @@ mod tests {
         let e = Masks::from_json(&s.replacen("1", "3", 1)).unwrap_err();
         assert!(e.to_string().contains("0 or 1"), "{e}");
         assert!(m.set_g_to_g(2, 0, true).is_err());
+    }
+
+    #[test]
+    fn unknown_keys_are_refused_naming_the_key() {
+        let mut m = Masks::new(data()).unwrap();
+        m.set_policy(0, 1, true).unwrap();
+        let s = serde_json::to_string(&m).unwrap();
+        // a typo of `policy` must not read as "no policy"
+        let e = Masks::from_json(&s.replace("\"policy\"", "\"polcy\"")).unwrap_err();
+        assert!(e.to_string().contains("unknown field `polcy`"), "{e}");
+        let e = Masks::from_json(&s.replacen('{', "{\"comment\": 1, ", 1)).unwrap_err();
+        assert!(e.to_string().contains("`comment`"), "{e}");
     }
 
     #[test]
