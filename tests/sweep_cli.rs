@@ -164,6 +164,57 @@ fn unknown_grid_key_exits_2_naming_it() {
         .unwrap();
     assert_eq!(out.status.code(), Some(2));
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("`colour`"), "{err}");
+    assert!(err.contains("`colour`") && err.contains("grid.json"), "{err}");
     assert_eq!(line_count(&dir.path().join("r.jsonl")), 0, "nothing ran");
+}
+
+#[test]
+fn resume_with_another_grid_or_shard_exits_2_and_leaves_the_file() {
+    let (dir, grid) = setup();
+    let out = dir.path().join("r.jsonl");
+    sweep(&grid, &out, &["--shard", "1/2"]);
+    let before = std::fs::read(&out).unwrap();
+    let run = |grid: &Path, extra: &[&str]| {
+        Command::new(BIN)
+            .args(["sweep", "--no-progress", "--grid"])
+            .arg(grid)
+            .arg("--out")
+            .arg(&out)
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    // the same grid with another shard
+    let o = run(&grid, &["--shard", "2/2"]);
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("shard 1/2") && err.contains("another --out"), "{err}");
+    // another grid (one more seed), same shard
+    let other = dir.path().join("other.json");
+    std::fs::write(&other, GRID.replace("\"seeds\": 2", "\"seeds\": 3")).unwrap();
+    let o = run(&other, &["--shard", "1/2"]);
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("another grid"), "{err}");
+    assert_eq!(std::fs::read(&out).unwrap(), before, "nothing mixed in");
+}
+
+#[test]
+fn duplicate_seed_exits_2_naming_axis_and_value() {
+    let dir = tempfile::tempdir().unwrap();
+    let grid = dir.path().join("grid.toml");
+    std::fs::write(&grid, "n = 500\nd = 3\nseeds = [1, 1, 2]\n").unwrap();
+    let out = Command::new(BIN)
+        .args(["sweep", "--no-progress", "--grid"])
+        .arg(&grid)
+        .arg("--out")
+        .arg(dir.path().join("r.jsonl"))
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("grid.toml") && err.contains("`seeds`") && err.contains("value 1 twice"),
+        "{err}"
+    );
 }

@@ -163,6 +163,23 @@ pub enum ExperimentsError {
         /// What is wrong (`is not valid JSON: …`, `has no "key"`).
         reason: String,
     },
+    /// Resuming a results file that another grid or shard wrote (mixing them would give
+    /// duplicate cell indices and mixed cells).
+    #[error(
+        "cannot resume {}: {what} ({recorded}; this run: {current}); rerun with the grid and \
+         --shard that wrote it, or write this run to another --out",
+        file.display()
+    )]
+    ResumeMismatch {
+        /// The results file.
+        file: PathBuf,
+        /// What differs (`it was written by another grid`, `… another shard`).
+        what: String,
+        /// What the file records (`grid 1f…`, `shard 2/4`).
+        recorded: String,
+        /// What this run has.
+        current: String,
+    },
     /// Merging shard files failed (a cell not in the grid, duplicated or missing).
     #[error("{reason}")]
     Merge {

@@ -2,7 +2,10 @@
 //!
 //! Every key maps to a list of values (a scalar is a one-element list); `seeds` may also be a
 //! count `N`, meaning seeds `0..N`. Cells are enumerated in a fixed order (keys sorted, last key
-//! fastest), so a cell's index and key are stable across runs, machines and shards.
+//! fastest), so a cell's index and key are stable across runs, machines and shards. A value
+//! listed twice in one axis is refused (it would report more cells than it writes). The grid's
+//! identity is [`Grid::hash`], which every results line records so that a resume with another
+//! grid is refused.
 //!
 //! ```
 //! use adacred_experiments::sweep::Grid;
@@ -119,6 +122,17 @@ impl Grid {
             if list.is_empty() {
                 return Err(invalid(format!("grid parameter `{k}` has an empty list")));
             }
+            if let Some((i, v)) = list
+                .iter()
+                .enumerate()
+                .find(|(i, v)| list[..*i].contains(v))
+            {
+                let first = list[..i].iter().position(|w| w == v).unwrap_or(0);
+                return Err(invalid(format!(
+                    "grid parameter `{k}` lists the value {v} twice (positions {first} and {i}): \
+                     every value of an axis must be distinct (remove the duplicate)"
+                )));
+            }
             let name = if k == "seeds" { "seed".to_string() } else { k };
             if axes.insert(name.clone(), list).is_some() {
                 return Err(invalid(format!(
@@ -130,6 +144,24 @@ impl Grid {
             return Err(invalid("the grid has no parameters".into()));
         }
         Ok(Grid { axes, file: None })
+    }
+
+    /// The canonical form of the grid: the axes as compact JSON with sorted keys (`seeds = N`
+    /// expanded to the list `seed = [0, …, N−1]`), so two files that define the same cells in
+    /// the same order (JSON or TOML, any key order or layout) have the same canonical form.
+    pub fn canonical(&self) -> String {
+        serde_json::to_string(&self.axes).expect("JSON values serialize")
+    }
+
+    /// The grid's identity: the 64-bit FNV-1a hash of [`Grid::canonical`] as 16 hex digits
+    /// (stable across runs, machines and versions; recorded in every results line).
+    pub fn hash(&self) -> String {
+        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+        for b in self.canonical().bytes() {
+            h ^= u64::from(b);
+            h = h.wrapping_mul(0x0000_0100_0000_01b3);
+        }
+        format!("{h:016x}")
     }
 
     /// The axes (parameter name → values).
@@ -189,6 +221,13 @@ impl std::str::FromStr for Shard {
     }
 }
 
+impl std::fmt::Display for Shard {
+    /// `k/N`, as `--shard` takes it.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}/{}", self.k, self.n)
+    }
+}
+
 impl Shard {
     /// Whether the cell belongs to this shard.
     pub fn contains(&self, cell: &Cell) -> bool {
@@ -213,6 +252,29 @@ mod tests {
         assert!(Grid::from_json_str(r#"{"n":[]}"#).is_err());
         assert!(Grid::from_json_str(r#"{"seeds":0}"#).is_err());
         assert!(Grid::from_json_str("[1]").is_err());
+    }
+
+    #[test]
+    fn duplicate_axis_values_are_refused_naming_axis_and_value() {
+        let e = Grid::from_json_str(r#"{"n": 500, "seeds": [1, 1, 2]}"#).unwrap_err();
+        let msg = e.to_string();
+        assert!(msg.contains("`seeds`") && msg.contains("value 1 twice"), "{msg}");
+        let e = Grid::from_toml_str("learner = [\"lasso\", \"fullci\", \"lasso\"]\n").unwrap_err();
+        assert!(e.to_string().contains("\"lasso\" twice"), "{e}");
+        // distinct values are fine, and the count form never repeats
+        assert_eq!(Grid::from_json_str(r#"{"seeds": [1, 2]}"#).unwrap().cells().len(), 2);
+    }
+
+    #[test]
+    fn the_hash_names_the_cells_not_the_layout() {
+        let j = Grid::from_json_str(r#"{"n":[10,20],"seeds":2}"#).unwrap();
+        let t = Grid::from_toml_str("seeds = [0, 1]\nn = [10, 20]\n").unwrap();
+        assert_eq!(j.hash(), t.hash());
+        assert_eq!(j.hash().len(), 16);
+        let other = Grid::from_json_str(r#"{"n":[10,20],"seeds":3}"#).unwrap();
+        assert_ne!(j.hash(), other.hash());
+        let reordered = Grid::from_json_str(r#"{"n":[20,10],"seeds":2}"#).unwrap();
+        assert_ne!(j.hash(), reordered.hash(), "another order gives other cell indices");
     }
 
     #[test]

@@ -84,10 +84,18 @@ impl CellResult {
     }
 }
 
-/// One line of a results file: `{"index":..,"key":..,"params":{..},"result":{..}}`.
+/// One line of a results file:
+/// `{"grid":..,"index":..,"key":..,"params":{..},"result":{..},"shard":..}`.
+///
+/// `grid` ([`super::Grid::hash`]) and `shard` (`k/N`, absent when unsharded) say which run wrote
+/// the line, so that resuming into the file with another grid or shard is refused; files
+/// written before they were recorded lack both (`None`, not written).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SweepLine<R = CellResult> {
+    /// The hash of the grid that wrote the line ([`super::Grid::hash`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub grid: Option<String>,
     /// The cell's position in the grid.
     pub index: usize,
     /// The cell's canonical key ([`super::Cell::key`]).
@@ -96,4 +104,7 @@ pub struct SweepLine<R = CellResult> {
     pub params: Map<String, Value>,
     /// What the cell measured.
     pub result: R,
+    /// The shard `k/N` that wrote the line (absent: the whole grid, or a merged file).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub shard: Option<String>,
 }

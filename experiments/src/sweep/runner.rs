@@ -7,6 +7,12 @@
 //! at the end the file is rewritten atomically in cell order — so an interrupted-and-resumed
 //! sweep and an uninterrupted one end with byte-identical files (results must be deterministic:
 //! no timings inside `result`).
+//!
+//! Every line records the grid's hash and the shard that wrote it ([`SweepLine::grid`],
+//! [`SweepLine::shard`]); resuming into a file written by another grid or shard is refused
+//! with [`ExperimentsError::ResumeMismatch`] instead of mixing cells of two runs. A file written
+//! before lines recorded them is resumed only if every line is a cell of this grid (same key,
+//! same index) and of this shard; its lines are then stamped.
 
 use std::collections::BTreeMap;
 use std::fs::OpenOptions;
@@ -60,6 +66,80 @@ fn bad_line(file: &Path, line: usize, reason: String) -> ExperimentsError {
     }
 }
 
+/// Checks that the finished lines of `out` were written by this grid and shard (see the module
+/// docs) and stamps lines of older files that lack the record.
+fn check_resume(
+    out: &Path,
+    grid: &Grid,
+    shard: Option<Shard>,
+    done: &mut BTreeMap<String, Value>,
+) -> Result<()> {
+    let hash = grid.hash();
+    let shard_text = shard.map(|s| s.to_string());
+    let show = |s: Option<&str>| s.map_or("none (the whole grid)".to_string(), str::to_string);
+    let index: BTreeMap<String, usize> = grid.cells().iter().map(|c| (c.key(), c.index)).collect();
+    let mismatch = |what: String, recorded: String, current: String| {
+        ExperimentsError::ResumeMismatch {
+            file: out.into(),
+            what,
+            recorded,
+            current,
+        }
+    };
+    for (key, line) in done.iter_mut() {
+        let recorded_grid = line.get("grid").and_then(Value::as_str);
+        let recorded_shard = line.get("shard").and_then(Value::as_str);
+        match recorded_grid {
+            Some(g) if g != hash => {
+                return Err(mismatch(
+                    "it was written by another grid".into(),
+                    format!("grid {g}"),
+                    format!("grid {hash} ({} cells)", index.len()),
+                ));
+            }
+            Some(_) => {}
+            None => {
+                // a file from before lines recorded their grid: accept only cells of this grid
+                let at = line.get("index").and_then(Value::as_u64);
+                if index.get(key).map(|&i| i as u64) != at {
+                    return Err(mismatch(
+                        format!(
+                            "its cell {key} (index {}) is not cell of this grid at that index                              (the file predates grid records and was written by another grid)",
+                            at.map_or("?".into(), |i| i.to_string())
+                        ),
+                        "another grid".into(),
+                        format!("grid {hash} ({} cells)", index.len()),
+                    ));
+                }
+            }
+        }
+        if recorded_grid.is_some() && recorded_shard != shard_text.as_deref() {
+            return Err(mismatch(
+                "it was written by another shard".into(),
+                format!("shard {}", show(recorded_shard)),
+                format!("shard {}", show(shard_text.as_deref())),
+            ));
+        }
+        if recorded_grid.is_none() {
+            let in_shard = shard.is_none_or(|s| index.get(key).is_some_and(|&i| i % s.n == s.k - 1));
+            if !in_shard {
+                return Err(mismatch(
+                    format!("its cell {key} is not in this shard"),
+                    "another shard".into(),
+                    format!("shard {}", show(shard_text.as_deref())),
+                ));
+            }
+            if let Value::Object(o) = line {
+                o.insert("grid".into(), Value::from(hash.clone()));
+                if let Some(s) = &shard_text {
+                    o.insert("shard".into(), Value::from(s.clone()));
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
 fn merge_error(reason: String) -> ExperimentsError {
     ExperimentsError::Merge { reason }
 }
@@ -91,7 +171,9 @@ pub struct SweepSummary {
 /// [`super::CellResult`]). `run` must be deterministic in the cell's parameters.
 ///
 /// # Errors
-/// I/O errors or the first cell error (finished cells stay in the file).
+/// [`ExperimentsError::ResumeMismatch`] when `out` holds lines of another grid or shard (nothing
+/// runs and the file is left as it is); I/O errors or the first cell error (finished cells stay
+/// in the file).
 pub fn run_sweep<F, R>(
     grid: &Grid,
     shard: Option<Shard>,
@@ -103,7 +185,8 @@ where
     F: Fn(&Cell) -> Result<R> + Sync,
     R: Serialize,
 {
-    let done = read_results(out)?;
+    let mut done = read_results(out)?;
+    check_resume(out, grid, shard, &mut done)?;
     // Drop a torn tail before appending.
     write_sorted(out, &done)?;
     let cells: Vec<Cell> = grid
@@ -137,10 +220,12 @@ where
             source: Box::new(e),
         })?;
         let line = SweepLine {
+            grid: Some(grid.hash()),
             index: cell.index,
             key: cell.key(),
             params: cell.params.clone(),
             result,
+            shard: shard.map(|s| s.to_string()),
         };
         let mut s = serde_json::to_string(&line)?;
         s.push('\n');
@@ -163,16 +248,31 @@ where
 }
 
 /// Merges shard result files into `out`, checking that every cell of `grid` is present exactly
-/// once (duplicates with identical content are tolerated only across the same key and value).
+/// once. The merged lines record the grid and no shard, so the merged file equals the file of
+/// an unsharded run.
 ///
 /// # Errors
-/// Missing cells (listed), conflicting duplicates, or cells not in the grid.
+/// Missing cells (listed), a cell in more than one file, cells not in the grid, or a line
+/// written by another grid.
 pub fn merge_shards(grid: &Grid, inputs: &[&Path], out: &Path) -> Result<usize> {
     let cells = grid.cells();
+    let hash = grid.hash();
     let keys: BTreeMap<String, usize> = cells.iter().map(|c| (c.key(), c.index)).collect();
     let mut merged: BTreeMap<String, Value> = BTreeMap::new();
     for p in inputs {
-        for (k, v) in read_results(p)? {
+        for (k, mut v) in read_results(p)? {
+            if let Some(g) = v.get("grid").and_then(Value::as_str)
+                && g != hash
+            {
+                return Err(merge_error(format!(
+                    "{}: written by grid {g}, not by this grid {hash}: merge shards of one grid",
+                    p.display()
+                )));
+            }
+            if let Value::Object(o) = &mut v {
+                o.insert("grid".into(), Value::from(hash.clone()));
+                o.remove("shard");
+            }
             if !keys.contains_key(&k) {
                 return Err(merge_error(format!(
                     "{}: cell {k} is not in the grid",
@@ -279,6 +379,59 @@ mod tests {
         );
         let dup = [refs[0], refs[0], refs[1], refs[2]];
         assert!(merge_shards(&grid(), &dup, &merged).is_err());
+    }
+
+    #[test]
+    fn resume_with_another_grid_or_shard_is_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().join("r.jsonl");
+        run_sweep(&grid(), Some(Shard { k: 1, n: 2 }), &out, false, run).unwrap();
+        let before = std::fs::read(&out).unwrap();
+        // another grid: refused, nothing written
+        let other = Grid::from_json_str(r#"{"x":[1,2,3,4,5],"y":["a","b"],"seeds":3}"#).unwrap();
+        let e = run_sweep(&other, Some(Shard { k: 1, n: 2 }), &out, false, run).unwrap_err();
+        let msg = e.to_string();
+        assert!(matches!(e, ExperimentsError::ResumeMismatch { .. }), "{msg}");
+        assert!(msg.contains("another grid") && msg.contains("another --out"), "{msg}");
+        // another shard, or no shard, of the same grid: refused
+        let e = run_sweep(&grid(), Some(Shard { k: 2, n: 2 }), &out, false, run).unwrap_err();
+        assert!(e.to_string().contains("shard 1/2") && e.to_string().contains("shard 2/2"), "{e}");
+        let e = run_sweep(&grid(), None, &out, false, run).unwrap_err();
+        assert!(e.to_string().contains("another shard"), "{e}");
+        assert_eq!(std::fs::read(&out).unwrap(), before, "a refused resume writes nothing");
+        // the same grid and shard resumes (nothing left to run)
+        let s = run_sweep(&grid(), Some(Shard { k: 1, n: 2 }), &out, false, run).unwrap();
+        assert_eq!((s.skipped, s.ran), (12, 0));
+    }
+
+    #[test]
+    fn old_files_without_records_resume_only_when_they_fit_the_grid() {
+        let dir = tempfile::tempdir().unwrap();
+        let full = dir.path().join("full.jsonl");
+        run_sweep(&grid(), None, &full, false, run).unwrap();
+        let reference = std::fs::read_to_string(&full).unwrap();
+        assert!(reference.lines().all(|l| l.starts_with(&format!("{{\"grid\":\"{}\"", grid().hash()))));
+        // strip the records: a file of the earlier format, 10 of 24 cells done
+        let old: Vec<String> = reference
+            .lines()
+            .take(10)
+            .map(|l| {
+                let mut v: Value = serde_json::from_str(l).unwrap();
+                v.as_object_mut().unwrap().remove("grid");
+                serde_json::to_string(&v).unwrap()
+            })
+            .collect();
+        let part = dir.path().join("old.jsonl");
+        std::fs::write(&part, old.join("\n") + "\n").unwrap();
+        let s = run_sweep(&grid(), None, &part, false, run).unwrap();
+        assert_eq!((s.skipped, s.ran), (10, 14));
+        assert_eq!(std::fs::read_to_string(&part).unwrap(), reference, "old lines are stamped");
+        // an old file of another grid (indices do not match) is refused
+        std::fs::write(&part, old.join("\n") + "\n").unwrap();
+        // (x has 5 values: the old line of cell x=1, y=a, seed=1 is at index 8, here at 10)
+        let other = Grid::from_json_str(r#"{"x":[1,2,3,4,5],"y":["a","b"],"seeds":3}"#).unwrap();
+        let e = run_sweep(&other, None, &part, false, run).unwrap_err();
+        assert!(matches!(e, ExperimentsError::ResumeMismatch { .. }), "{e}");
     }
 
     #[test]
