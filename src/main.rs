@@ -1,6 +1,7 @@
 //! The `adacred` command-line interface (thin: parses, calls library functions, prints).
 //!
-//! Exit codes: 0 success, 1 a check failed (`verify`), 2 bad input or any other error.
+//! Exit codes: 0 success, 1 a check failed or was not computable on the data (`verify`), 2 bad
+//! input or any other error.
 #![forbid(unsafe_code)]
 
 mod cli;

@@ -3,7 +3,10 @@
 //! it finishes) and writes the report directory with [`adacred::experiments::report::write_report`].
 //!
 //! Exit codes (mapped in `main.rs`): 0 every check holds (skipped checks do not count), 1 a
-//! check fails ([`ChecksFailed`]), 2 bad input (the message names the file and field).
+//! check fails or a stage cannot be computed on the data (too few episodes, a singular
+//! covariance: the report is still written, the stage marked "not computable" with the reason
+//! and what would fix it) ([`ChecksFailed`]), 2 bad input (the message names the file and
+//! field).
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -49,7 +52,7 @@ pub struct VerifyArgs {
 ///
 /// # Errors
 /// Bad input (named file / field), I/O errors, and [`ChecksFailed`] after the report is written
-/// when a check fails.
+/// when a check fails or is not computable.
 pub fn run(args: &VerifyArgs) -> anyhow::Result<()> {
     let start = Instant::now();
     let input = match (&args.data, &args.config) {
@@ -78,20 +81,38 @@ pub fn run(args: &VerifyArgs) -> anyhow::Result<()> {
         files.len(),
         files.join(", ")
     );
-    let failed = report.failed();
-    if failed > 0 {
-        anyhow::bail!(ChecksFailed(failed));
+    if report.exit_code() != 0 {
+        anyhow::bail!(ChecksFailed {
+            failed: report.failed(),
+            not_computable: report.not_computable(),
+        });
     }
     Ok(())
 }
 
-/// The error `verify` returns when a check fails (the CLI maps it to exit code 1).
+/// The error `verify` returns when a check fails or could not be computed on the data (the
+/// CLI maps it to exit code 1).
 #[derive(Debug)]
-pub struct ChecksFailed(pub usize);
+pub struct ChecksFailed {
+    /// Checks that failed.
+    pub failed: usize,
+    /// Checks whose stage could not be computed on the data.
+    pub not_computable: usize,
+}
 
 impl std::fmt::Display for ChecksFailed {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "{} verify check(s) failed", self.0)
+        match (self.failed, self.not_computable) {
+            (n, 0) => write!(f, "{n} verify check(s) failed"),
+            (0, k) => write!(
+                f,
+                "{k} verify check(s) not computable on this data (see the report)"
+            ),
+            (n, k) => write!(
+                f,
+                "{n} verify check(s) failed, {k} not computable on this data (see the report)"
+            ),
+        }
     }
 }
 

@@ -38,12 +38,13 @@ pub(super) fn render(report: &Report, figures: &[String]) -> String {
         } else {
             String::new()
         },
-        if failed > 0 {
-            format!(", **{failed} failed**")
-        } else {
-            String::new()
+        match (failed, report.not_computable()) {
+            (0, 0) => String::new(),
+            (f, 0) => format!(", **{f} failed**"),
+            (0, nc) => format!(", **{nc} not computable on this data**"),
+            (f, nc) => format!(", **{f} failed**, **{nc} not computable on this data**"),
         },
-        if failed > 0 { 1 } else { 0 }
+        report.exit_code()
     ));
     s.push_str("## Checks\n\n| | claim | the number behind it |\n|---|---|---|\n");
     for c in &report.checks {

@@ -64,8 +64,9 @@ pub fn summary(report: &Report) -> Value {
         "passed": report.count(Verdict::Pass),
         "failed": failed,
         "skipped": report.count(Verdict::Skipped),
+        "not_computable": report.not_computable(),
         "findings": report.findings.len(),
-        "exit_code": if failed > 0 { 1 } else { 0 },
+        "exit_code": report.exit_code(),
     })
 }
 

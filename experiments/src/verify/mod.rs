@@ -9,7 +9,11 @@
 //! report directory with [`crate::report::write_report`].
 //!
 //! A check that needs the truth (masks.json) is [`Verdict::Skipped`] when the dataset has none;
-//! skipped checks do not fail the run.
+//! skipped checks do not fail the run. A stage that cannot be computed on the data (too few
+//! episodes for a clustered covariance, a singular design, …) does not abort the run: its checks
+//! are [`Verdict::NotComputable`] with the reason and what would fix it, the other stages go
+//! on and the report is written; a not-computable check is not a passed one, so the run exits
+//! with code 1 ([`Report::exit_code`]).
 
 mod input;
 mod model_stage;
@@ -22,7 +26,7 @@ pub use stages::world_model_config;
 use std::io::Write;
 use std::time::Instant;
 
-use crate::error::Result;
+use crate::error::{ExperimentsError, Result};
 use adacred_causal::Masks;
 use adacred_causal::recover::EdgeMatrix;
 use serde::Serialize;
@@ -43,6 +47,9 @@ pub enum Verdict {
     Fail,
     /// The claim could not be checked (no truth); does not fail the run.
     Skipped,
+    /// The stage behind the claim could not be computed on this data (the detail says why and
+    /// what would fix it); the claim is not established, so the run exits with code 1.
+    NotComputable,
 }
 
 impl Verdict {
@@ -52,6 +59,7 @@ impl Verdict {
             Verdict::Pass => "✓",
             Verdict::Fail => "✗",
             Verdict::Skipped => "–",
+            Verdict::NotComputable => "⊘",
         }
     }
 
@@ -233,6 +241,17 @@ impl Report {
         self.count(Verdict::Fail)
     }
 
+    /// Number of checks whose stage could not be computed on the data.
+    pub fn not_computable(&self) -> usize {
+        self.count(Verdict::NotComputable)
+    }
+
+    /// The exit code of the run: 0 when every check holds (skipped checks do not count), 1 when
+    /// a check fails or could not be computed on the data.
+    pub fn exit_code(&self) -> u8 {
+        u8::from(self.failed() > 0 || self.not_computable() > 0)
+    }
+
     /// Number of checks with `verdict`.
     pub fn count(&self, verdict: Verdict) -> usize {
         self.checks.iter().filter(|c| c.verdict == verdict).count()
@@ -254,14 +273,22 @@ impl Report {
             s.push('\n');
         }
         let skipped = self.count(Verdict::Skipped);
+        let nc = self.not_computable();
+        let mut notes = Vec::new();
+        if skipped > 0 {
+            notes.push(format!("{skipped} skipped: no truth"));
+        }
+        if nc > 0 {
+            notes.push(format!("{nc} not computable on this data"));
+        }
         s.push_str(&format!(
             "{} of {} checks hold{}\n",
             self.count(Verdict::Pass),
             self.checks.len() - skipped,
-            if skipped > 0 {
-                format!(" ({skipped} skipped: no truth)")
-            } else {
+            if notes.is_empty() {
                 String::new()
+            } else {
+                format!(" ({})", notes.join("; "))
             }
         ));
         s
@@ -277,8 +304,9 @@ impl Report {
 /// `input_seconds` is the time it took to build the input (recorded as the `input` timing).
 ///
 /// # Errors
-/// Write errors, and errors of the library calls (invalid data for a learner, numerical
-/// failures) — a failing *claim* is a [`Verdict::Fail`], not an error.
+/// Write errors and errors building the lagged view. A failing *claim* is a [`Verdict::Fail`],
+/// and a stage the library cannot compute on the data (numerical failure, too little data) is
+/// [`Verdict::NotComputable`], not an error.
 pub fn verify(input: &Input, input_seconds: f64, out: &mut dyn Write) -> Result<Report> {
     verify_with(input, &Options::default(), input_seconds, out)
 }
@@ -333,7 +361,16 @@ pub fn verify_with(
                     .unwrap_or_else(|| model_run_config(input.seed));
                 model_stage::model_stage(input.config.as_ref(), input.seed, &rc, dir, &mut text)?
             }
-            _ => state.run(key, &mut text, &mut report.artifacts)?,
+            _ => state.run(key, &mut text, &mut report.artifacts),
+        };
+        let stage_out = match stage_out {
+            Ok(o) => o,
+            Err(e) if !is_output_error(&e) => {
+                let reason = not_computable_reason(&e, &input.dataset);
+                writeln!(text, "⊘ not computable on this data: {reason}")?;
+                not_computable(key, title, reason)
+            }
+            Err(e) => return Err(e),
         };
         report
             .timings
@@ -351,6 +388,100 @@ pub fn verify_with(
     writeln!(out, "\n== verdicts ==")?;
     write!(out, "{}", report.verdict_text())?;
     Ok(report)
+}
+
+/// Errors that end the run (the output or a file cannot be written) rather than mark a stage
+/// not computable.
+fn is_output_error(e: &ExperimentsError) -> bool {
+    matches!(
+        e,
+        ExperimentsError::Output(_) | ExperimentsError::Io { .. } | ExperimentsError::Utf8(_)
+    )
+}
+
+/// The reason a stage could not be computed, with what would fix it when the data are the
+/// cause (a numerical failure or a data requirement of the library).
+fn not_computable_reason(e: &ExperimentsError, ds: &adacred_synthetic::Dataset) -> String {
+    use adacred_causal::CausalError;
+    let s = ds.summary();
+    let data_cause = matches!(
+        e,
+        ExperimentsError::Causal(
+            CausalError::Numerical(_) | CausalError::Data(_) | CausalError::InvalidParam { .. }
+        ) | ExperimentsError::Model(_)
+    );
+    if data_cause {
+        format!(
+            "{}; the data ({} episodes, {} transitions) are too few for it: more episodes \
+             (e.g. `adacred generate --episodes 200`) or longer ones would fix it",
+            e.chain(),
+            s.n_episodes,
+            s.n_transitions
+        )
+    } else {
+        e.chain()
+    }
+}
+
+/// The [`stages::StageOut`] of a stage that could not be computed: its checks (one
+/// `<stage>_computable` check for stages that have none of their own) marked
+/// [`Verdict::NotComputable`].
+fn not_computable(key: &'static str, title: &str, reason: String) -> stages::StageOut {
+    let own: &[(&str, &str)] = match key {
+        "truth" => &[(
+            "theorem1",
+            "Theorem 1 (corrected): S_t keeps exactly g^min on the true DBN",
+        )],
+        "fullci" => &[
+            ("fullci_exact", "FullCI recovers every mask block exactly"),
+            (
+                "fullci_g_min",
+                "g^min of the recovered masks equals the true g^min",
+            ),
+        ],
+        "credit" => &[
+            (
+                "credit_structural_lasso",
+                "credit mask (structural route, confirmed Lasso masks) = g^min",
+            ),
+            (
+                "credit_direct",
+                "credit mask (direct route, multi-horizon) = g^min",
+            ),
+        ],
+        _ => &[],
+    };
+    let generic = [(
+        format!("{key}_computable"),
+        format!("the stage \"{title}\" can be computed on this data"),
+    )];
+    let checks: Vec<Check> = if own.is_empty() {
+        generic
+            .into_iter()
+            .map(|(id, claim)| Check {
+                id,
+                stage: key,
+                claim,
+                verdict: Verdict::NotComputable,
+                detail: format!("not computable: {reason}"),
+            })
+            .collect()
+    } else {
+        own.iter()
+            .map(|(id, claim)| Check {
+                id: (*id).into(),
+                stage: key,
+                claim: (*claim).into(),
+                verdict: Verdict::NotComputable,
+                detail: format!("not computable: {reason}"),
+            })
+            .collect()
+    };
+    stages::StageOut {
+        data: serde_json::json!({"not_computable": reason}),
+        checks,
+        findings: Vec::new(),
+    }
 }
 
 #[cfg(test)]

@@ -65,15 +65,16 @@ pub(super) struct State<'a> {
     input: &'a Input,
     x: LaggedData,
     /// One Fisher-z engine (one covariance of the lagged view) for FullCI and the Lasso
-    /// confirmation.
-    fisher: FisherZ,
+    /// confirmation, or why it cannot be built on this data (those stages are then not
+    /// computable).
+    fisher: std::result::Result<FisherZ, adacred_causal::CausalError>,
     lasso: Option<Masks>,
     world_model: Option<Masks>,
 }
 
 impl<'a> State<'a> {
     pub fn new(input: &'a Input, x: LaggedData) -> Result<Self> {
-        let fisher = FisherZ::new(&x)?;
+        let fisher = FisherZ::new(&x);
         Ok(State {
             input,
             x,
@@ -95,6 +96,10 @@ impl<'a> State<'a> {
             "errata" => errata(out, art),
             other => Err(ExperimentsError::UnknownStage(other.to_string())),
         }
+    }
+
+    fn fisher(&self) -> Result<&FisherZ> {
+        self.fisher.as_ref().map_err(|e| e.clone().into())
     }
 
     fn truth_masks(&self) -> Option<&'a Masks> {
@@ -242,7 +247,7 @@ impl<'a> State<'a> {
         const GMIN: &str = "g^min of the recovered masks equals the true g^min";
         let x = &self.x;
         let params = FullCiParams::default();
-        let rec = full_ci(&self.fisher, x.d(), x.m(), &params)?;
+        let rec = full_ci(self.fisher()?, x.d(), x.m(), &params)?;
         let truth = self.truth_masks();
         let m = truth.map(|t| compare_masks(t, &rec.masks)).transpose()?;
         writeln!(
@@ -324,7 +329,7 @@ impl<'a> State<'a> {
         // post-selection confirmation: each selected edge tested given the other learned parents
         let confirmed = confirm_edges(
             &learned.masks,
-            &self.fisher,
+            self.fisher()?,
             CONFIRM_ALPHA,
             Correction::Holm,
         )?;
@@ -441,9 +446,11 @@ impl<'a> State<'a> {
         const DIRECT: &str = "credit mask (direct route, multi-horizon) = g^min";
         let x = &self.x;
         let seed = self.input.seed;
-        let lasso = self.lasso.as_ref().ok_or(ExperimentsError::StageOrder {
+        let lasso = self.lasso.as_ref().ok_or_else(|| ExperimentsError::Stage {
             stage: "credit",
-            needs: "Lasso",
+            reason: "the structural route needs the Lasso masks, and the Lasso stage did not \
+                     compute them (see its section)"
+                .into(),
         })?;
         let analysis = CreditAnalysis::builder()
             .selection(SelectionRule::Stability)
