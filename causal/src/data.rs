@@ -214,6 +214,47 @@ impl LaggedData {
         )
     }
 
+    /// Number of distinct episode ids.
+    pub fn n_episodes(&self) -> usize {
+        let mut ids = self.episode.clone();
+        ids.sort_unstable();
+        ids.dedup();
+        ids.len()
+    }
+
+    /// The same rows with the episode ids replaced by `blocks` contiguous blocks of rows in
+    /// storage order (row r goes to block ⌊r·blocks/n⌋: sizes differ by at most one), so the resampling
+    /// and clustering units that read episode ids (CV folds, stability subsamples, clustered
+    /// tests) become the blocks. This is how a single long episode is resampled: each row is
+    /// already one whole transition t−1 → t, so no row straddles a block boundary, and
+    /// contiguous blocks keep most of the serial dependence inside a unit.
+    ///
+    /// # Errors
+    /// [`CausalError::InvalidParam`] (`folds`) unless 2 ≤ `blocks` ≤ n.
+    ///
+    /// ```
+    /// use adacred_causal::{LaggedData, Var};
+    /// let x = LaggedData::new(vec![Var::g(0, -1), Var::g(0, 0)], (0..20).map(f64::from).collect(),
+    ///     vec![0; 10], 1, 0, None).unwrap();
+    /// let b = x.with_contiguous_blocks(3).unwrap();
+    /// assert_eq!(b.episodes(), &[0, 0, 0, 0, 1, 1, 1, 2, 2, 2]);
+    /// assert_eq!((b.n_episodes(), b.raw()), (3, x.raw()));
+    /// ```
+    pub fn with_contiguous_blocks(&self, blocks: usize) -> Result<LaggedData> {
+        if !(2..=self.n).contains(&blocks) {
+            return Err(CausalError::InvalidParam {
+                name: "folds",
+                value: blocks.to_string(),
+                allowed: format!("2 ..= the number of transitions ({})", self.n),
+            });
+        }
+        let mut out = self.clone();
+        for (r, e) in out.episode.iter_mut().enumerate() {
+            *e = ((r * blocks) / self.n) as u32;
+        }
+        Ok(out)
+    }
+
     /// Split by episode: episodes with `hash(seed, id) < train_fraction` go to train, the rest to
     /// test, so no episode straddles the split. Deterministic in (`seed`, ids).
     ///

@@ -46,6 +46,12 @@ pub struct LearnArgs {
     /// Seed of CV folds / stability subsamples.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    /// Resample by N contiguous blocks of rows instead of by episode: the rows (in file order)
+    /// are split into N blocks that replace the episodes as the unit of the CV folds, the
+    /// stability subsamples and the clustered tests of the direct credit route. Needed for a
+    /// single long episode (or too few episodes for the chosen --select); N >= 2.
+    #[arg(long, value_name = "N")]
+    pub folds: Option<usize>,
     /// Print JSON (masks.json schema + coefficients + chosen λ + credit routes).
     #[arg(long)]
     pub json: bool,
@@ -96,6 +102,42 @@ impl Method {
     }
 }
 
+/// The fewest resampling units (episodes, or `--folds` blocks) the Lasso run needs: 5 CV
+/// folds that never split a unit (`--select cv`, and the λ of every horizon of the direct credit
+/// route), and more units than the d horizons of the direct route's joint clustered test (its
+/// d × d clustered covariance is singular otherwise).
+fn units_needed(d: usize) -> usize {
+    (d + 1).max(5)
+}
+
+/// Applies `--folds N` (contiguous blocks as the resampling unit), or refuses data with too
+/// few episodes for `--select`, naming the flag that helps.
+fn resampling_units(
+    lagged: adacred_causal::LaggedData,
+    args: &LearnArgs,
+    method: Method,
+) -> Result<adacred_causal::LaggedData> {
+    if let Some(n) = args.folds {
+        return Ok(lagged.with_contiguous_blocks(n).map_err(|e| {
+            anyhow::anyhow!("--folds {n}: {e} (the data have {} transitions)", lagged.n())
+        })?);
+    }
+    let have = lagged.n_episodes();
+    let need = units_needed(lagged.d());
+    if method == Method::Lasso && have < need {
+        let suggest = (4 * lagged.d()).max(20).min(lagged.n() / 2).max(need);
+        anyhow::bail!(
+            "the data hold {have} episode(s) ({} transitions), and learn-masks resamples whole \
+             episodes (CV folds, stability subsamples, the clustered tests of the direct credit \
+             route), needing at least {need} for d = {}: pass --folds N to split the rows into \
+             N contiguous blocks used as the resampling units instead, e.g. --folds {suggest}",
+            lagged.n(),
+            lagged.d()
+        );
+    }
+    Ok(lagged)
+}
+
 /// Runs `adacred learn-masks`.
 pub fn run(args: &LearnArgs) -> Result<()> {
     let analysis = CreditAnalysis::builder()
@@ -107,6 +149,7 @@ pub fn run(args: &LearnArgs) -> Result<()> {
     let data = Dataset::load(&args.data)?;
     let lagged = data.lagged()?;
     let method = Method::parse(&args.method)?;
+    let lagged = resampling_units(lagged, args, method)?;
     let learned = method.learner(&analysis).learn(&lagged)?;
     let truth = data.masks();
     if method == Method::MaskedMlp {
