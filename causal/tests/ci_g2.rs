@@ -163,7 +163,11 @@ fn continuous_columns_need_discretization() {
         .unwrap()
         .test(Var::g(0, -1), Var::g(0, 0), &[])
     {
-        Err(CausalError::Data(m)) => assert!(m.contains("g0@-1") && m.contains("discretized")),
+        // the message names the column and what a CLI user can do (a flag), not a Rust API
+        Err(CausalError::Data(m)) => assert!(
+            m.contains("g0@-1") && m.contains("--test fisher-z") && !m.contains("::"),
+            "{m}"
+        ),
         other => panic!("{other:?}"),
     }
     let g2 = G2::discretized(&data, 4).unwrap();

@@ -56,8 +56,10 @@ fn integer_codes(v: Var, c: &[f64], max_levels: Option<usize>) -> Column {
     for (row, &x) in c.iter().enumerate() {
         if !(x >= 0.0 && x.fract() == 0.0 && x < cap as f64) {
             return Column::NotDiscrete(format!(
-                "g2 needs integer codes 0..{} in every column it tests; column {v} has {x} at \
-                 row {row} (bin continuous columns with G2::discretized)",
+                "g2 is a test for discrete data: it needs integer codes 0..{} in every column it \
+                 tests (discrete actions, or columns binned into integer levels before the file \
+                 is read); column {v} has {x} at row {row}, so it is continuous: test it with \
+                 --test fisher-z, student-t or rcit, or write the data with binned columns",
                 cap - 1
             ));
         }
