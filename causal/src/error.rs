@@ -56,6 +56,18 @@ pub enum CausalError {
     /// A numerical procedure failed (singular matrix, no convergence, ...).
     #[error("numerical: {0}")]
     Numerical(String),
+    /// A computation whose estimated cost is beyond its limit (refused before it starts).
+    #[error("{what}: estimated {estimate}, over the limit of {limit}; {hint}")]
+    TooExpensive {
+        /// What would run (`Theorem 1 on d = 100 latents, horizon 404`).
+        what: String,
+        /// The estimated work, with its unit.
+        estimate: String,
+        /// The limit, with its unit.
+        limit: String,
+        /// How to proceed (a smaller horizon, or the flag that overrides the limit).
+        hint: String,
+    },
     /// Parsing a variable or a file failed.
     #[error("parse: {0}")]
     Parse(String),

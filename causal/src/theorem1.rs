@@ -359,6 +359,54 @@ pub fn theorem1_do(masks: &Masks, horizon: usize) -> Result<Theorem1Report> {
 /// [`CausalError::InvalidParam`] (`t`) unless 1 ≤ t ≤ H - 1; (`horizon`) if H - t is smaller
 /// than [`reward_path_depth`] (necessity could not be decided) or the graph is too large.
 pub fn theorem1_with(masks: &Masks, cfg: &Theorem1Config) -> Result<Theorem1Report> {
+    theorem1_with_progress(masks, cfg, &mut |_, _| {})
+}
+
+/// An upper bound on the d-separation queries of [`theorem1_with`] for `cfg`: every
+/// (non-g^min latent, lag, action variant) sufficiency query plus every (g^min latent, lag)
+/// necessity query (the necessity loop usually stops earlier, at the first connected lag).
+pub fn theorem1_queries(masks: &Masks, cfg: &Theorem1Config) -> u64 {
+    let h = cfg.horizon as u64;
+    let t = cfg.t.map_or(h / 2, |t| t as u64);
+    let kmax = h.saturating_sub(t);
+    let gm = g_min(masks).len() as u64;
+    let d = masks.d() as u64;
+    let variants = if masks.m() == 0 { 1 } else { 2 };
+    (d - gm) * kmax * variants + gm * kmax
+}
+
+/// The estimated work of [`theorem1_with`] for `cfg`, in node-and-edge visits: the queries of
+/// [`theorem1_queries`] times the size (nodes + edges) of the graph unrolled over the horizon,
+/// which bounds one Bayes-ball sweep. A d = 100 chain at the default horizon is a few 10⁹
+/// visits and took 51 s for the two forms `adacred truth` checks, so the CLI refuses more than
+/// [`THEOREM1_MAX_WORK`] without `--force`.
+pub fn theorem1_work(masks: &Masks, cfg: &Theorem1Config) -> u64 {
+    let h = cfg.horizon as u64 + 1;
+    let per_slice_nodes = (masks.d() + masks.m() + 1) as u64;
+    let policy = (0..masks.m())
+        .flat_map(|k| (0..masks.d()).map(move |j| (k, j)))
+        .filter(|&(k, j)| masks.policy(k, j))
+        .count() as u64;
+    let per_slice_edges = masks.n_edges() as u64 + policy;
+    theorem1_queries(masks, cfg).saturating_mul(h * (per_slice_nodes + per_slice_edges))
+}
+
+/// The work ([`theorem1_work`], summed over the forms checked) above which `adacred truth`
+/// refuses to run without `--force`: 10⁹ visits, about 15 s on one core.
+pub const THEOREM1_MAX_WORK: u64 = 1_000_000_000;
+
+/// [`theorem1_with`], calling `progress(done, total)` after each d-separation query (`total`
+/// is the upper bound [`theorem1_queries`]; the necessity loop may finish below it).
+///
+/// # Errors
+/// As [`theorem1_with`].
+pub fn theorem1_with_progress(
+    masks: &Masks,
+    cfg: &Theorem1Config,
+    progress: &mut dyn FnMut(u64, u64),
+) -> Result<Theorem1Report> {
+    let total = theorem1_queries(masks, cfg);
+    let mut done = 0u64;
     let h = cfg.horizon;
     let t = cfg.t.unwrap_or(h / 2);
     if h < 2 || t < 1 || t >= h {
@@ -425,6 +473,8 @@ pub fn theorem1_with(masks: &Masks, cfg: &Theorem1Config) -> Result<Theorem1Repo
                 }
                 tests += 1;
                 let r = u.d_separated(&[x], &[y], &given)?;
+                done += 1;
+                progress(done, total);
                 if let DsepResult {
                     separated: false,
                     witness: Some(w),
@@ -457,6 +507,8 @@ pub fn theorem1_with(masks: &Masks, cfg: &Theorem1Config) -> Result<Theorem1Repo
         };
         for k in 1..=kmax {
             let r = u.d_separated(&[x], &[Var::r(ti + k as i64)], &check.given)?;
+            done += 1;
+            progress(done, total);
             if let Some(w) = r.witness {
                 check.k = Some(k);
                 check.witness_text = Some(u.format_path(&w));

@@ -6,7 +6,8 @@ use std::path::PathBuf;
 
 use super::dsep::load_masks;
 use adacred_causal::{
-    Theorem1Config, compact_set, default_horizon, distractors, g_min, sufficient_set, theorem1_with,
+    CausalError, THEOREM1_MAX_WORK, Theorem1Config, compact_set, default_horizon, distractors,
+    g_min, sufficient_set, theorem1_with_progress, theorem1_work,
 };
 use anyhow::Result;
 use clap::Args;
@@ -20,6 +21,56 @@ pub struct TruthArgs {
     /// Horizon H of the unrolled graph (default 4(d + 1); the check runs at t = ⌊H/2⌋).
     #[arg(long)]
     pub horizon: Option<usize>,
+    /// Run the Theorem 1 checks even when their estimated work is over the limit (by default
+    /// `truth` refuses sizes that would take more than about 15 s, e.g. a d = 100 chain at
+    /// the default horizon, and names the estimate).
+    #[arg(long)]
+    pub force: bool,
+}
+
+/// Progress of one Theorem 1 check on stderr: a rewritten line on a terminal, else a line
+/// every 10% — and only for checks big enough to take a while.
+struct Progress {
+    label: String,
+    shown: bool,
+    terminal: bool,
+    last_tenth: u64,
+}
+
+impl Progress {
+    /// Work ([`theorem1_work`]) above which progress is shown (about a second).
+    const MIN_WORK: u64 = 50_000_000;
+
+    fn new(label: String, work: u64) -> Self {
+        use std::io::IsTerminal;
+        Progress {
+            label,
+            shown: work >= Self::MIN_WORK,
+            terminal: std::io::stderr().is_terminal(),
+            last_tenth: 0,
+        }
+    }
+
+    fn update(&mut self, done: u64, total: u64) {
+        if !self.shown || total == 0 {
+            return;
+        }
+        let tenth = done * 10 / total;
+        if self.terminal {
+            if done % 64 == 0 || done == total {
+                eprint!("\r{}: {done}/{total} d-separation queries", self.label);
+            }
+        } else if tenth > self.last_tenth {
+            eprintln!("{}: {}0% ({done}/{total} queries)", self.label, tenth);
+        }
+        self.last_tenth = tenth;
+    }
+
+    fn finish(&self) {
+        if self.shown && self.terminal {
+            eprintln!();
+        }
+    }
 }
 
 fn set(v: &[usize]) -> String {
@@ -58,8 +109,33 @@ pub fn run(args: &TruthArgs) -> Result<()> {
     if masks.has_policy() {
         cfgs.push(Theorem1Config::new(h).intervened());
     }
+    let work: u64 = cfgs
+        .iter()
+        .map(|c| theorem1_work(&masks, c))
+        .fold(0, u64::saturating_add);
+    if work > THEOREM1_MAX_WORK && !args.force {
+        return Err(CausalError::TooExpensive {
+            what: format!(
+                "the {} Theorem 1 checks on d = {} latents over horizon {h}",
+                cfgs.len(),
+                masks.d()
+            ),
+            estimate: format!("{work:.1e} graph visits (≈ {} s)", work / 60_000_000),
+            limit: format!("{THEOREM1_MAX_WORK:.0e}"),
+            hint: "pass a smaller --horizon (the check needs at least twice the longest \
+                   path to r), or --force to run it anyway (progress is shown on stderr)"
+                .into(),
+        }
+        .into());
+    }
     for cfg in cfgs {
-        print!("{}", theorem1_with(&masks, &cfg)?);
+        let mut progress = Progress::new(
+            format!("Theorem 1 ({:?}{})", cfg.form, if cfg.intervened { ", do(a)" } else { "" }),
+            theorem1_work(&masks, &cfg),
+        );
+        let report = theorem1_with_progress(&masks, &cfg, &mut |d, t| progress.update(d, t))?;
+        progress.finish();
+        print!("{report}");
         println!();
     }
     Ok(())

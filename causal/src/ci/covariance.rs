@@ -58,6 +58,86 @@ impl ColumnSource for LaggedData {
     }
 }
 
+/// 2^e as an f64, exactly (e clamped to the normal range −1022 ..= 1023).
+fn pow2(e: i32) -> f64 {
+    f64::from_bits(((e.clamp(-1022, 1023) + 1023) as u64) << 52)
+}
+
+/// A source whose column j reads as x_j · `scale[j]` (powers of two, so the scaling is exact).
+struct Scaled<'a, S: ?Sized> {
+    src: &'a S,
+    scale: Vec<f64>,
+}
+
+impl<S: ColumnSource + ?Sized> ColumnSource for Scaled<'_, S> {
+    fn columns(&self) -> &[Var] {
+        self.src.columns()
+    }
+    fn n_rows(&self) -> usize {
+        self.src.n_rows()
+    }
+    fn column_sum(&self, j: usize) -> f64 {
+        self.src.column_sum(j) * self.scale[j]
+    }
+    fn column_is_constant(&self, j: usize) -> bool {
+        self.src.column_is_constant(j)
+    }
+    fn extend_centered(&self, j: usize, rows: Range<usize>, shift: f64, out: &mut Vec<f64>) {
+        let (s, at) = (self.scale[j], out.len());
+        self.src.extend_centered(j, rows, shift / s, out);
+        for v in &mut out[at..] {
+            *v *= s;
+        }
+    }
+}
+
+/// Variances outside [2^−900, 2^900] are rescaled (their squares, and so a Gram, would
+/// under- or overflow).
+const SAFE_VARIANCE: (f64, f64) = (1.2e-271, 8.5e270);
+
+/// The covariance of the columns rescaled by powers of two where their scale is extreme, and
+/// the scales: entry (i, j) is cov(x_i·s_i, x_j·s_j). Columns whose variance is within
+/// [`SAFE_VARIANCE`] (or that are exactly constant) keep s = 1, so for such data the matrix is
+/// [`covariance_of`] bit for bit. A column of values ~1e−200 (variance 1e−400 underflows to 0)
+/// or ~1e200 (variance overflows) is brought to magnitude ~1, so correlations, and every rank
+/// or collinearity decision taken on them, do not depend on the units of a column.
+///
+/// # Errors
+/// [`CausalError::Data`] if n < 2.
+pub fn scale_free_covariance_of<S: ColumnSource + ?Sized>(
+    src: &S,
+) -> Result<(DMatrix<f64>, Vec<f64>)> {
+    let c = covariance_of(src)?;
+    let (n, p) = (src.n_rows(), src.columns().len());
+    let extreme = |j: usize| {
+        let v = c[(j, j)];
+        !src.column_is_constant(j) && !(v >= SAFE_VARIANCE.0 && v <= SAFE_VARIANCE.1)
+    };
+    if !(0..p).any(extreme) {
+        return Ok((c, vec![1.0; p]));
+    }
+    let scale: Vec<f64> = (0..p)
+        .map(|j| {
+            if !extreme(j) {
+                return 1.0;
+            }
+            let mut col = Vec::with_capacity(n);
+            src.extend_centered(j, 0..n, 0.0, &mut col);
+            let max = col.iter().fold(0.0f64, |a, &x| a.max(x.abs()));
+            if max > 0.0 && max.is_finite() {
+                pow2(-(max.log2().floor() as i32))
+            } else {
+                1.0
+            }
+        })
+        .collect();
+    let scaled = Scaled {
+        src,
+        scale: scale.clone(),
+    };
+    Ok((covariance_of(&scaled)?, scale))
+}
+
 /// Rows per block (8192 × p doubles: 6.8 MB at p = 104).
 pub const COV_BLOCK_ROWS: usize = 8192;
 

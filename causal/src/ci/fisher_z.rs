@@ -72,7 +72,9 @@ impl FisherZ {
     /// # Errors
     /// [`CausalError::Data`] if n < 2.
     pub fn from_source<S: ColumnSource + ?Sized>(src: &S) -> Result<Self> {
-        let cov = crate::ci::covariance::covariance_of(src)?;
+        // columns of extreme scale (1e-200, 1e200) are rescaled by powers of two: correlations
+        // are scale free, and the variances of such columns under- or overflow
+        let (cov, _) = crate::ci::covariance::scale_free_covariance_of(src)?;
         let constant = (0..src.columns().len())
             .map(|j| src.column_is_constant(j))
             .collect();
@@ -111,7 +113,9 @@ impl FisherZ {
     pub fn variables(&self) -> &[Var] {
         self.engine.vars()
     }
-    /// The covariance sufficient statistic.
+    /// The covariance sufficient statistic (of the columns rescaled by powers of two where
+    /// their variance would under- or overflow, [`crate::ci::covariance::scale_free_covariance_of`];
+    /// the sample covariance itself for data of ordinary scale).
     pub fn covariance(&self) -> &DMatrix<f64> {
         self.engine.cov()
     }

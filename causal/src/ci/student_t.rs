@@ -39,7 +39,7 @@ impl StudentT {
     /// # Errors
     /// [`CausalError::Data`] if n < 2.
     pub fn new(data: &LaggedData) -> Result<Self> {
-        let cov = crate::ci::covariance::sample_covariance(data)?;
+        let (cov, _) = crate::ci::covariance::scale_free_covariance_of(data)?;
         let engine = CovEngine::new(data.columns().to_vec(), cov, Some(constant_columns(data)))?;
         Ok(StudentT {
             engine,
