@@ -139,8 +139,8 @@ fn learn_masks_on_one_episode_names_folds_and_folds_works() {
 #[test]
 fn truth_refuses_a_prohibitive_size_with_the_estimate_and_the_flag() {
     let tmp = tempfile::tempdir().unwrap();
-    let big = tmp.path().join("chain100.json");
-    std::fs::write(&big, chain_masks(100, "policy")).unwrap();
+    let big = tmp.path().join("chain300.json");
+    std::fs::write(&big, chain_masks(300, "policy")).unwrap();
     let o = run(&["truth", "--masks", big.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(2), "{}", text(&o));
     let t = text(&o);

@@ -377,9 +377,11 @@ pub fn theorem1_queries(masks: &Masks, cfg: &Theorem1Config) -> u64 {
 
 /// The estimated work of [`theorem1_with`] for `cfg`, in node-and-edge visits: the queries of
 /// [`theorem1_queries`] times the size (nodes + edges) of the graph unrolled over the horizon,
-/// which bounds one Bayes-ball sweep. A d = 100 chain at the default horizon is a few 10⁹
-/// visits and took 51 s for the two forms `adacred truth` checks, so the CLI refuses more than
-/// [`THEOREM1_MAX_WORK`] without `--force`.
+/// which bounds one Bayes-ball sweep (most sweeps visit far less, so this is an upper bound).
+/// Measured on chains at the default horizon (release, one core): d = 100 chains are 3–5·10⁹
+/// visits and took 0.6–7.5 s, about [`THEOREM1_VISITS_PER_SECOND`] at worst; a d = 300 chain
+/// is ≈ 10¹¹ visits (minutes). The CLI refuses more than [`THEOREM1_MAX_WORK`] without
+/// `--force`.
 pub fn theorem1_work(masks: &Masks, cfg: &Theorem1Config) -> u64 {
     let h = cfg.horizon as u64 + 1;
     let per_slice_nodes = (masks.d() + masks.m() + 1) as u64;
@@ -392,8 +394,12 @@ pub fn theorem1_work(masks: &Masks, cfg: &Theorem1Config) -> u64 {
 }
 
 /// The work ([`theorem1_work`], summed over the forms checked) above which `adacred truth`
-/// refuses to run without `--force`: 10⁹ visits, about 15 s on one core.
-pub const THEOREM1_MAX_WORK: u64 = 1_000_000_000;
+/// refuses to run without `--force`: 2·10¹⁰ visits, up to about 40 s on one core.
+pub const THEOREM1_MAX_WORK: u64 = 20_000_000_000;
+
+/// The slowest rate measured for [`theorem1_work`] visits (release, one core), used to turn
+/// the estimate into an upper bound in seconds.
+pub const THEOREM1_VISITS_PER_SECOND: u64 = 500_000_000;
 
 /// [`theorem1_with`], calling `progress(done, total)` after each d-separation query (`total`
 /// is the upper bound [`theorem1_queries`]; the necessity loop may finish below it).

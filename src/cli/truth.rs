@@ -6,7 +6,7 @@ use std::path::PathBuf;
 
 use super::dsep::load_masks;
 use adacred_causal::{
-    CausalError, THEOREM1_MAX_WORK, Theorem1Config, compact_set, default_horizon, distractors,
+    CausalError, THEOREM1_MAX_WORK, THEOREM1_VISITS_PER_SECOND, Theorem1Config, compact_set, default_horizon, distractors,
     g_min, sufficient_set, theorem1_with_progress, theorem1_work,
 };
 use anyhow::Result;
@@ -22,8 +22,8 @@ pub struct TruthArgs {
     #[arg(long)]
     pub horizon: Option<usize>,
     /// Run the Theorem 1 checks even when their estimated work is over the limit (by default
-    /// `truth` refuses sizes that would take more than about 15 s, e.g. a d = 100 chain at
-    /// the default horizon, and names the estimate).
+    /// `truth` refuses sizes that may take more than about 40 s, e.g. a d = 300 chain at the
+    /// default horizon, and names the estimate).
     #[arg(long)]
     pub force: bool,
 }
@@ -38,8 +38,8 @@ struct Progress {
 }
 
 impl Progress {
-    /// Work ([`theorem1_work`]) above which progress is shown (about a second).
-    const MIN_WORK: u64 = 50_000_000;
+    /// Work ([`theorem1_work`]) above which progress is shown (up to a few seconds).
+    const MIN_WORK: u64 = 2_000_000_000;
 
     fn new(label: String, work: u64) -> Self {
         use std::io::IsTerminal;
@@ -120,8 +120,11 @@ pub fn run(args: &TruthArgs) -> Result<()> {
                 cfgs.len(),
                 masks.d()
             ),
-            estimate: format!("{work:.1e} graph visits (≈ {} s)", work / 60_000_000),
-            limit: format!("{THEOREM1_MAX_WORK:.0e}"),
+            estimate: format!(
+                "up to {work:.1e} graph visits (up to ≈ {} s)",
+                work / THEOREM1_VISITS_PER_SECOND
+            ),
+            limit: format!("{THEOREM1_MAX_WORK:.0e} visits"),
             hint: "pass a smaller --horizon (the check needs at least twice the longest \
                    path to r), or --force to run it anyway (progress is shown on stderr)"
                 .into(),

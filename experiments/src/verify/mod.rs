@@ -359,7 +359,7 @@ pub fn verify_with(
                     .model_run
                     .clone()
                     .unwrap_or_else(|| model_run_config(input.seed));
-                model_stage::model_stage(input.config.as_ref(), input.seed, &rc, dir, &mut text)?
+                model_stage::model_stage(input.config.as_ref(), input.seed, &rc, dir, &mut text)
             }
             _ => state.run(key, &mut text, &mut report.artifacts),
         };
