@@ -62,7 +62,11 @@ fn a_typo_in_masks_json_exits_2_naming_the_key() {
     std::fs::write(&good, chain_masks(3, "policy")).unwrap();
     let o = run(&["truth", "--masks", good.to_str().unwrap()]);
     assert!(o.status.success(), "{}", text(&o));
-    assert!(text(&o).contains("do(a)"), "the policy is read: {}", text(&o));
+    assert!(
+        text(&o).contains("do(a)"),
+        "the policy is read: {}",
+        text(&o)
+    );
     let typo = tmp.path().join("typo.json");
     std::fs::write(&typo, chain_masks(3, "polcy")).unwrap();
     let o = run(&["truth", "--masks", typo.to_str().unwrap()]);
@@ -90,7 +94,10 @@ fn verify_on_small_data_reports_what_it_cannot_compute_and_writes_the_report() {
     // not 2 (bad input), and the report is there
     assert_eq!(o.status.code(), Some(1), "{}", text(&o));
     let t = text(&o);
-    assert!(t.contains("not computable") && t.contains("more episodes"), "{t}");
+    assert!(
+        t.contains("not computable") && t.contains("more episodes"),
+        "{t}"
+    );
     let rep: Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
     let nc: Vec<&Value> = rep["checks"]
@@ -131,9 +138,19 @@ fn learn_masks_on_one_episode_names_folds_and_folds_works() {
     let v: Value = serde_json::from_slice(&o.stdout).unwrap();
     assert!(v["masks"]["g_to_g"].is_array());
     // a bad N names the flag and the range
-    let o = run(&["learn-masks", "--data", data.to_str().unwrap(), "--folds", "1"]);
+    let o = run(&[
+        "learn-masks",
+        "--data",
+        data.to_str().unwrap(),
+        "--folds",
+        "1",
+    ]);
     assert_eq!(o.status.code(), Some(2));
-    assert!(text(&o).contains("--folds 1") && text(&o).contains("2 ..="), "{}", text(&o));
+    assert!(
+        text(&o).contains("--folds 1") && text(&o).contains("2 ..="),
+        "{}",
+        text(&o)
+    );
 }
 
 #[test]

@@ -164,7 +164,10 @@ fn unknown_grid_key_exits_2_naming_it() {
         .unwrap();
     assert_eq!(out.status.code(), Some(2));
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("`colour`") && err.contains("grid.json"), "{err}");
+    assert!(
+        err.contains("`colour`") && err.contains("grid.json"),
+        "{err}"
+    );
     assert_eq!(line_count(&dir.path().join("r.jsonl")), 0, "nothing ran");
 }
 
@@ -188,7 +191,10 @@ fn resume_with_another_grid_or_shard_exits_2_and_leaves_the_file() {
     let o = run(&grid, &["--shard", "2/2"]);
     assert_eq!(o.status.code(), Some(2));
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(err.contains("shard 1/2") && err.contains("another --out"), "{err}");
+    assert!(
+        err.contains("shard 1/2") && err.contains("another --out"),
+        "{err}"
+    );
     // another grid (one more seed), same shard
     let other = dir.path().join("other.json");
     std::fs::write(&other, GRID.replace("\"seeds\": 2", "\"seeds\": 3")).unwrap();

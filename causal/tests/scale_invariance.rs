@@ -48,7 +48,12 @@ fn fullci_masks_do_not_depend_on_the_units_of_a_column() {
     let fz = FisherZ::new(&scaled).unwrap();
     let rec = full_ci(&fz, x.d(), x.m(), &p).unwrap();
     assert_eq!(rec.masks, base.masks, "Fisher-z on rescaled columns");
-    for (a, b) in rec.p_values.values().iter().zip(base.p_values.values().iter()) {
+    for (a, b) in rec
+        .p_values
+        .values()
+        .iter()
+        .zip(base.p_values.values().iter())
+    {
         assert!((a - b).abs() <= 1e-9 * (1.0 + b.abs()), "{a} vs {b}");
     }
     let st = StudentT::new(&scaled).unwrap();

@@ -6,8 +6,8 @@ use std::path::PathBuf;
 
 use super::dsep::load_masks;
 use adacred_causal::{
-    CausalError, THEOREM1_MAX_WORK, THEOREM1_VISITS_PER_SECOND, Theorem1Config, compact_set, default_horizon, distractors,
-    g_min, sufficient_set, theorem1_with_progress, theorem1_work,
+    CausalError, THEOREM1_MAX_WORK, THEOREM1_VISITS_PER_SECOND, Theorem1Config, compact_set,
+    default_horizon, distractors, g_min, sufficient_set, theorem1_with_progress, theorem1_work,
 };
 use anyhow::Result;
 use clap::Args;
@@ -133,7 +133,11 @@ pub fn run(args: &TruthArgs) -> Result<()> {
     }
     for cfg in cfgs {
         let mut progress = Progress::new(
-            format!("Theorem 1 ({:?}{})", cfg.form, if cfg.intervened { ", do(a)" } else { "" }),
+            format!(
+                "Theorem 1 ({:?}{})",
+                cfg.form,
+                if cfg.intervened { ", do(a)" } else { "" }
+            ),
             theorem1_work(&masks, &cfg),
         );
         let report = theorem1_with_progress(&masks, &cfg, &mut |d, t| progress.update(d, t))?;

@@ -111,7 +111,8 @@ pub fn scale_free_covariance_of<S: ColumnSource + ?Sized>(
     let (n, p) = (src.n_rows(), src.columns().len());
     let extreme = |j: usize| {
         let v = c[(j, j)];
-        !src.column_is_constant(j) && !(v >= SAFE_VARIANCE.0 && v <= SAFE_VARIANCE.1)
+        let safe = (SAFE_VARIANCE.0..=SAFE_VARIANCE.1).contains(&v);
+        !safe && !src.column_is_constant(j)
     };
     if !(0..p).any(extreme) {
         return Ok((c, vec![1.0; p]));

@@ -258,11 +258,20 @@ mod tests {
     fn duplicate_axis_values_are_refused_naming_axis_and_value() {
         let e = Grid::from_json_str(r#"{"n": 500, "seeds": [1, 1, 2]}"#).unwrap_err();
         let msg = e.to_string();
-        assert!(msg.contains("`seeds`") && msg.contains("value 1 twice"), "{msg}");
+        assert!(
+            msg.contains("`seeds`") && msg.contains("value 1 twice"),
+            "{msg}"
+        );
         let e = Grid::from_toml_str("learner = [\"lasso\", \"fullci\", \"lasso\"]\n").unwrap_err();
         assert!(e.to_string().contains("\"lasso\" twice"), "{e}");
         // distinct values are fine, and the count form never repeats
-        assert_eq!(Grid::from_json_str(r#"{"seeds": [1, 2]}"#).unwrap().cells().len(), 2);
+        assert_eq!(
+            Grid::from_json_str(r#"{"seeds": [1, 2]}"#)
+                .unwrap()
+                .cells()
+                .len(),
+            2
+        );
     }
 
     #[test]
@@ -274,7 +283,11 @@ mod tests {
         let other = Grid::from_json_str(r#"{"n":[10,20],"seeds":3}"#).unwrap();
         assert_ne!(j.hash(), other.hash());
         let reordered = Grid::from_json_str(r#"{"n":[20,10],"seeds":2}"#).unwrap();
-        assert_ne!(j.hash(), reordered.hash(), "another order gives other cell indices");
+        assert_ne!(
+            j.hash(),
+            reordered.hash(),
+            "another order gives other cell indices"
+        );
     }
 
     #[test]

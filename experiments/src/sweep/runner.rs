@@ -78,14 +78,13 @@ fn check_resume(
     let shard_text = shard.map(|s| s.to_string());
     let show = |s: Option<&str>| s.map_or("none (the whole grid)".to_string(), str::to_string);
     let index: BTreeMap<String, usize> = grid.cells().iter().map(|c| (c.key(), c.index)).collect();
-    let mismatch = |what: String, recorded: String, current: String| {
-        ExperimentsError::ResumeMismatch {
+    let mismatch =
+        |what: String, recorded: String, current: String| ExperimentsError::ResumeMismatch {
             file: out.into(),
             what,
             recorded,
             current,
-        }
-    };
+        };
     for (key, line) in done.iter_mut() {
         let recorded_grid = line.get("grid").and_then(Value::as_str);
         let recorded_shard = line.get("shard").and_then(Value::as_str);
@@ -121,7 +120,8 @@ fn check_resume(
             ));
         }
         if recorded_grid.is_none() {
-            let in_shard = shard.is_none_or(|s| index.get(key).is_some_and(|&i| i % s.n == s.k - 1));
+            let in_shard =
+                shard.is_none_or(|s| index.get(key).is_some_and(|&i| i % s.n == s.k - 1));
             if !in_shard {
                 return Err(mismatch(
                     format!("its cell {key} is not in this shard"),
@@ -391,14 +391,27 @@ mod tests {
         let other = Grid::from_json_str(r#"{"x":[1,2,3,4,5],"y":["a","b"],"seeds":3}"#).unwrap();
         let e = run_sweep(&other, Some(Shard { k: 1, n: 2 }), &out, false, run).unwrap_err();
         let msg = e.to_string();
-        assert!(matches!(e, ExperimentsError::ResumeMismatch { .. }), "{msg}");
-        assert!(msg.contains("another grid") && msg.contains("another --out"), "{msg}");
+        assert!(
+            matches!(e, ExperimentsError::ResumeMismatch { .. }),
+            "{msg}"
+        );
+        assert!(
+            msg.contains("another grid") && msg.contains("another --out"),
+            "{msg}"
+        );
         // another shard, or no shard, of the same grid: refused
         let e = run_sweep(&grid(), Some(Shard { k: 2, n: 2 }), &out, false, run).unwrap_err();
-        assert!(e.to_string().contains("shard 1/2") && e.to_string().contains("shard 2/2"), "{e}");
+        assert!(
+            e.to_string().contains("shard 1/2") && e.to_string().contains("shard 2/2"),
+            "{e}"
+        );
         let e = run_sweep(&grid(), None, &out, false, run).unwrap_err();
         assert!(e.to_string().contains("another shard"), "{e}");
-        assert_eq!(std::fs::read(&out).unwrap(), before, "a refused resume writes nothing");
+        assert_eq!(
+            std::fs::read(&out).unwrap(),
+            before,
+            "a refused resume writes nothing"
+        );
         // the same grid and shard resumes (nothing left to run)
         let s = run_sweep(&grid(), Some(Shard { k: 1, n: 2 }), &out, false, run).unwrap();
         assert_eq!((s.skipped, s.ran), (12, 0));
@@ -410,7 +423,11 @@ mod tests {
         let full = dir.path().join("full.jsonl");
         run_sweep(&grid(), None, &full, false, run).unwrap();
         let reference = std::fs::read_to_string(&full).unwrap();
-        assert!(reference.lines().all(|l| l.starts_with(&format!("{{\"grid\":\"{}\"", grid().hash()))));
+        assert!(
+            reference
+                .lines()
+                .all(|l| l.starts_with(&format!("{{\"grid\":\"{}\"", grid().hash())))
+        );
         // strip the records: a file of the earlier format, 10 of 24 cells done
         let old: Vec<String> = reference
             .lines()
@@ -425,7 +442,11 @@ mod tests {
         std::fs::write(&part, old.join("\n") + "\n").unwrap();
         let s = run_sweep(&grid(), None, &part, false, run).unwrap();
         assert_eq!((s.skipped, s.ran), (10, 14));
-        assert_eq!(std::fs::read_to_string(&part).unwrap(), reference, "old lines are stamped");
+        assert_eq!(
+            std::fs::read_to_string(&part).unwrap(),
+            reference,
+            "old lines are stamped"
+        );
         // an old file of another grid (indices do not match) is refused
         std::fs::write(&part, old.join("\n") + "\n").unwrap();
         // (x has 5 values: the old line of cell x=1, y=a, seed=1 is at index 8, here at 10)
