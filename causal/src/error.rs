@@ -57,16 +57,19 @@ pub enum CausalError {
     #[error("numerical: {0}")]
     Numerical(String),
     /// A computation whose estimated cost is beyond its limit (refused before it starts).
-    #[error("{what}: estimated {estimate}, over the limit of {limit}; {hint}")]
+    #[error(
+        "{what}: estimated up to {estimate:.1e} graph visits, over the limit of {limit:.1e}; {hint}"
+    )]
     TooExpensive {
-        /// What would run (`Theorem 1 on d = 100 latents, horizon 404`).
+        /// What would run, with the time estimate
+        /// (`the 3 Theorem 1 checks on d = 300 latents over horizon 1204 (up to ≈ 260 s)`).
         what: String,
-        /// The estimated work, with its unit.
-        estimate: String,
-        /// The limit, with its unit.
-        limit: String,
+        /// The estimated work (an upper bound).
+        estimate: u64,
+        /// The limit.
+        limit: u64,
         /// How to proceed (a smaller horizon, or the flag that overrides the limit).
-        hint: String,
+        hint: &'static str,
     },
     /// Parsing a variable or a file failed.
     #[error("parse: {0}")]

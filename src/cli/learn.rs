@@ -118,9 +118,9 @@ fn resampling_units(
     method: Method,
 ) -> Result<adacred_causal::LaggedData> {
     if let Some(n) = args.folds {
-        return Ok(lagged
+        return lagged
             .with_contiguous_blocks(n)
-            .map_err(|e| anyhow::anyhow!("--folds {n}: {e}"))?);
+            .map_err(|e| anyhow::anyhow!("--folds {n}: {e}"));
     }
     let have = lagged.n_episodes();
     let need = units_needed(lagged.d());

@@ -57,7 +57,7 @@ impl Progress {
         }
         let tenth = done * 10 / total;
         if self.terminal {
-            if done % 64 == 0 || done == total {
+            if done.is_multiple_of(64) || done == total {
                 eprint!("\r{}: {done}/{total} d-separation queries", self.label);
             }
         } else if tenth > self.last_tenth {
@@ -116,18 +116,15 @@ pub fn run(args: &TruthArgs) -> Result<()> {
     if work > THEOREM1_MAX_WORK && !args.force {
         return Err(CausalError::TooExpensive {
             what: format!(
-                "the {} Theorem 1 checks on d = {} latents over horizon {h}",
+                "the {} Theorem 1 checks on d = {} latents over horizon {h} (up to ≈ {} s)",
                 cfgs.len(),
-                masks.d()
-            ),
-            estimate: format!(
-                "up to {work:.1e} graph visits (up to ≈ {} s)",
+                masks.d(),
                 work / THEOREM1_VISITS_PER_SECOND
             ),
-            limit: format!("{THEOREM1_MAX_WORK:.0e} visits"),
-            hint: "pass a smaller --horizon (the check needs at least twice the longest \
-                   path to r), or --force to run it anyway (progress is shown on stderr)"
-                .into(),
+            estimate: work,
+            limit: THEOREM1_MAX_WORK,
+            hint: "pass a smaller --horizon (the check needs at least twice the longest path \
+                   to r), or --force to run it anyway (progress is shown on stderr)",
         }
         .into());
     }
