@@ -56,6 +56,21 @@ pub enum CausalError {
     /// A numerical procedure failed (singular matrix, no convergence, ...).
     #[error("numerical: {0}")]
     Numerical(String),
+    /// A computation whose estimated cost is beyond its limit (refused before it starts).
+    #[error(
+        "{what}: estimated up to {estimate:.1e} graph visits, over the limit of {limit:.1e}; {hint}"
+    )]
+    TooExpensive {
+        /// What would run, with the time estimate
+        /// (`the 3 Theorem 1 checks on d = 300 latents over horizon 1204 (up to ≈ 260 s)`).
+        what: String,
+        /// The estimated work (an upper bound).
+        estimate: u64,
+        /// The limit.
+        limit: u64,
+        /// How to proceed (a smaller horizon, or the flag that overrides the limit).
+        hint: &'static str,
+    },
     /// Parsing a variable or a file failed.
     #[error("parse: {0}")]
     Parse(String),
