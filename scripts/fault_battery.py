@@ -502,7 +502,7 @@ def masks_cases():
         def setup_h(ctx):
             ctx.write("huge.json", huge_masks_bytes(3000))
         cases.append(Case("masks", f"{route}:huge_dims_d3000", routes[route]("huge.json"),
-                          setup=setup_h, expect="any", must=["huge.json"], timeout=60,
+                          setup=setup_h, expect="any", must=[("huge.json", "3000")], timeout=60,
                           silent_limit=15, progress_grace=10))
 
     def setup_hd(ctx):
@@ -1257,8 +1257,22 @@ def kill_cases(have_strace):
     def setup_missing_file(ctx):
         ctx.copy_base("ds", "ds")
         os.unlink(ctx.p("ds", "trajectories.npy"))
-    cases.append(Case("commits", "missing_listed_file", ["adacred", "recover", "--data", "ds"],
-                      setup=setup_missing_file, must=["trajectories.npy"]))
+    # a listed file the user deleted is not an interrupted write (the CSV copy remains): either way
+    cases.append(Case("commits", "missing_listed_npy_csv_remains", ["adacred", "recover", "--data", "ds"],
+                      setup=setup_missing_file, expect="any", must=["trajectories.npy"]))
+
+    def setup_missing_both(ctx):
+        ctx.copy_base("ds", "ds")
+        os.unlink(ctx.p("ds", "trajectories.npy"))
+        os.unlink(ctx.p("ds", "trajectories.csv"))
+    cases.append(Case("commits", "missing_both_trajectories", ["adacred", "recover", "--data", "ds"],
+                      setup=setup_missing_both, must=[("trajectories",)]))
+
+    def setup_missing_masks(ctx):
+        ctx.copy_base("ds", "ds")
+        os.unlink(ctx.p("ds", "masks.json"))
+    cases.append(Case("commits", "deleted_masks_reads_without_truth", ["adacred", "recover", "--data", "ds"],
+                      setup=setup_missing_masks, expect="any", must=["masks.json"]))
 
     def setup_badmanifest(ctx):
         ctx.copy_base("ds", "ds")
