@@ -43,6 +43,9 @@ pub struct RecoverArgs {
     /// Run the PC1 parent preselection (PCMCI) first, with this alpha_pc.
     #[arg(long)]
     pub preselect: Option<f64>,
+    /// G²: bin every continuous column into BINS equal-frequency levels (by rank) first.
+    #[arg(long, value_name = "BINS")]
+    pub discretize: Option<usize>,
     /// Seed of randomized tests (rcit).
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
@@ -77,6 +80,29 @@ pub fn fullci_params(
     Ok(params)
 }
 
+/// `--discretize` belongs to G² only.
+fn check_discretize(kind: TestKind, bins: Option<usize>) -> Result<()> {
+    if bins.is_some() && kind != TestKind::G2 {
+        anyhow::bail!("--discretize applies to --test g2 only (got --test {kind})");
+    }
+    Ok(())
+}
+
+/// The CI test of `kind` on the lagged view; G² with `--discretize` bins continuous columns.
+fn build_test(
+    kind: TestKind,
+    lagged: &adacred_causal::LaggedData,
+    data: &Dataset,
+    sem: Option<&adacred_causal::LinearGaussianSem>,
+    seed: u64,
+    bins: Option<usize>,
+) -> Result<Box<dyn CiTest>> {
+    Ok(match bins {
+        Some(b) => Box::new(adacred_causal::ci::G2::discretized(lagged, b)?),
+        None => kind.build(lagged, data.masks(), sem, seed)?,
+    })
+}
+
 /// Runs `adacred recover`.
 pub fn run_recover(args: &RecoverArgs) -> Result<()> {
     let kind: TestKind = args.test.parse()?;
@@ -91,12 +117,20 @@ pub fn run_recover(args: &RecoverArgs) -> Result<()> {
     // Fisher-z needs only the covariance: read the lagged rows straight from the dataset instead
     // of materializing the n × (2d + m + 2) lagged copy (≈ 2× the data), so peak memory stays at
     // the data plus O(p²) (issue 3). Same estimator, bit-identical test; other tests keep the view.
+    check_discretize(kind, args.discretize)?;
     let (test, n): (Box<dyn CiTest>, usize) = if kind == TestKind::FisherZ {
         let rows = data.lagged_rows()?;
         (Box::new(FisherZ::from_source(&rows)?), rows.n())
     } else {
         let lagged = data.lagged()?;
-        let test = kind.build(&lagged, data.masks(), sem.as_ref(), args.seed)?;
+        let test = build_test(
+            kind,
+            &lagged,
+            &data,
+            sem.as_ref(),
+            args.seed,
+            args.discretize,
+        )?;
         (test, lagged.n())
     };
     let (d, m) = (data.d(), data.m());
@@ -174,6 +208,9 @@ pub struct CiTestArgs {
     /// CI test: fisher-z, student-t, g2, rcit, oracle-dsep, oracle-pop.
     #[arg(long, default_value = "fisher-z")]
     pub test: String,
+    /// G²: bin every continuous column into BINS equal-frequency levels (by rank) first.
+    #[arg(long, value_name = "BINS")]
+    pub discretize: Option<usize>,
     /// Seed of randomized tests (rcit).
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
@@ -191,10 +228,18 @@ pub fn run_ci_test(args: &CiTestArgs) -> Result<()> {
         anyhow::bail!("--x and --y take exactly one variable each");
     };
     let z = parse_var_list(&args.given)?;
+    check_discretize(kind, args.discretize)?;
     let data = Dataset::load(&args.data)?;
     let lagged = data.lagged()?;
     let sem = sem_of(&data);
-    let test = kind.build(&lagged, data.masks(), sem.as_ref(), args.seed)?;
+    let test = build_test(
+        kind,
+        &lagged,
+        &data,
+        sem.as_ref(),
+        args.seed,
+        args.discretize,
+    )?;
     let r = test
         .test(x, y, &z)
         .with_context(|| format!("{} test of {x} vs {y}", kind))?;

@@ -716,7 +716,7 @@ impl GeneratorConfig {
         };
         cfg.validate().map_err(|e| SynthError::InFile {
             file: path.to_path_buf(),
-            source: Box::new(e),
+            error: Box::new(e),
         })?;
         Ok(cfg)
     }

@@ -72,12 +72,12 @@ pub enum SynthError {
     },
     /// An error found in a file the user gave (a config, a masks file): the file, then the
     /// error.
-    #[error("{}: {source}", file.display())]
+    #[error("{}: {error}", file.display())]
     InFile {
         /// The file.
         file: PathBuf,
         /// What is wrong in it.
-        source: Box<SynthError>,
+        error: Box<SynthError>,
     },
     /// An output directory already holds files and replacing them was not asked for.
     #[error(

@@ -632,7 +632,7 @@ fn read_masks_file(path: &Path) -> Result<Masks> {
     let text = std::fs::read_to_string(path).map_err(|e| SynthError::io(path, e))?;
     Masks::from_json(crate::io::strip_bom(&text)).map_err(|e| SynthError::InFile {
         file: path.to_path_buf(),
-        source: Box::new(SynthError::Causal(e)),
+        error: Box::new(SynthError::Causal(e)),
     })
 }
 

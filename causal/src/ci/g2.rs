@@ -59,7 +59,8 @@ fn integer_codes(v: Var, c: &[f64], max_levels: Option<usize>) -> Column {
                 "g2 is a test for discrete data: it needs integer codes 0..{} in every column it \
                  tests (discrete actions, or columns binned into integer levels before the file \
                  is read); column {v} has {x} at row {row}, so it is continuous: test it with \
-                 --test fisher-z, student-t or rcit, or write the data with binned columns",
+                 --test fisher-z, student-t or rcit, bin the columns with --discretize BINS, or \
+                 write the data with binned columns",
                 cap - 1
             ));
         }

@@ -171,24 +171,11 @@ impl Input {
     }
 }
 
-/// Reads and validates a generator config file (JSON, or TOML for `.toml`).
+/// Reads and validates a generator config file (JSON, or TOML for `.toml`), through
+/// [`GeneratorConfig::from_file`]: errors name the file and the line in it.
 ///
 /// # Errors
 /// I/O, syntax, unknown fields, out-of-range values; the message names the file and the field.
 pub fn read_config(path: &Path) -> Result<GeneratorConfig> {
-    let text =
-        std::fs::read_to_string(path).map_err(ExperimentsError::io("reading config file", path))?;
-    let json = if path.extension().is_some_and(|e| e == "toml") {
-        let t: toml::Table = toml::from_str(&text).map_err(|e| ExperimentsError::Syntax {
-            what: format!("config file {}: TOML syntax", path.display()),
-            source: Box::new(e),
-        })?;
-        serde_json::to_string(&t)?
-    } else {
-        text
-    };
-    GeneratorConfig::from_json(&json).map_err(|e| ExperimentsError::ConfigFile {
-        file: path.to_path_buf(),
-        source: Box::new(e),
-    })
+    Ok(GeneratorConfig::from_file(path)?)
 }

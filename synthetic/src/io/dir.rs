@@ -586,7 +586,7 @@ impl Dataset {
         };
         let in_file = |name: &str, e: SynthError| SynthError::InFile {
             file: dir.join(name),
-            source: Box::new(e),
+            error: Box::new(e),
         };
         let config: Option<GeneratorConfig> = match read_json(names::CONFIG)? {
             None => None,
