@@ -153,6 +153,18 @@ impl Masks {
         let gr = check_vec("g_to_r", &data.g_to_r, d, "d")?;
         let ar = check_vec("a_to_r", &data.a_to_r, m, "m")?;
         let gg = check_mat("g_to_g", &data.g_to_g, d, d, "d × d, d = len(g_to_r)")?;
+        // a_to_g rows of one common width that is not len(a_to_r): either block may be the
+        // wrong one, so name both
+        if let Some(first) = data.a_to_g.first()
+            && first.len() != m
+            && data.a_to_g.iter().all(|r| r.len() == first.len())
+        {
+            return Err(CausalError::MaskShape {
+                field: "a_to_r / a_to_g",
+                expected: format!("the same number m of actions in both (a_to_r has {m})"),
+                found: format!("a_to_g rows of {} entries", first.len()),
+            });
+        }
         let ag = check_mat("a_to_g", &data.a_to_g, d, m, "d × m, m = len(a_to_r)")?;
         let rg = check_vec("r_to_g", &data.r_to_g, d, "d")?;
         let go = check_vec("g_to_o", &data.g_to_o, d, "d")?;
@@ -203,7 +215,19 @@ impl Masks {
     /// # Errors
     /// [`CausalError::Parse`] with serde's message (which includes the validation error).
     pub fn from_json(s: &str) -> Result<Self> {
-        serde_json::from_str(s).map_err(|e| CausalError::Parse(format!("masks JSON: {e}")))
+        let de = &mut serde_json::Deserializer::from_str(s);
+        let masks: Masks = serde_path_to_error::deserialize(&mut *de).map_err(|e| {
+            let path = e.path().to_string();
+            let inner = e.into_inner();
+            CausalError::Parse(if path == "." {
+                format!("masks JSON: {inner}")
+            } else {
+                format!("masks JSON: field `{path}`: {inner}")
+            })
+        })?;
+        de.end()
+            .map_err(|e| CausalError::Parse(format!("masks JSON: {e}")))?;
+        Ok(masks)
     }
 
     /// The raw data form (for editing or serialization).

@@ -696,23 +696,10 @@ impl GeneratorConfig {
     /// the [`GeneratorConfig::validate`] error.
     pub fn from_file(path: &std::path::Path) -> Result<Self> {
         let raw = std::fs::read_to_string(path).map_err(|e| SynthError::io(path, e))?;
-        let text = crate::io::strip_bom(&raw);
-        let format = |line: usize, column: usize, message: String| SynthError::Format {
-            file: path.to_path_buf(),
-            line,
-            column: column.to_string(),
-            message,
-        };
         let cfg: GeneratorConfig = if path.extension().is_some_and(|e| e == "toml") {
-            toml::from_str(text).map_err(|e| {
-                let (line, column) = e
-                    .span()
-                    .map(|s| line_column(text, s.start))
-                    .unwrap_or((0, 0));
-                format(line, column, e.message().to_string())
-            })?
+            crate::io::parse_toml(path, &raw)?
         } else {
-            serde_json::from_str(text).map_err(|e| format(e.line(), e.column(), e.to_string()))?
+            crate::io::parse_json(path, &raw)?
         };
         cfg.validate().map_err(|e| SynthError::InFile {
             file: path.to_path_buf(),
@@ -725,12 +712,4 @@ impl GeneratorConfig {
     pub fn to_json_pretty(&self) -> String {
         serde_json::to_string_pretty(self).expect("config serializes")
     }
-}
-
-/// 1-based (line, column) of byte offset `at` in `text`.
-fn line_column(text: &str, at: usize) -> (usize, usize) {
-    let before = &text[..at.min(text.len())];
-    let line = before.matches('\n').count() + 1;
-    let column = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
-    (line, column)
 }

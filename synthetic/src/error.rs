@@ -51,7 +51,7 @@ pub enum SynthError {
         allowed: String,
     },
     /// A data file is malformed: the first problem found, with its place.
-    #[error("{}: line {line}, column {column}: {message}", file.display())]
+    #[error("{}", format_location(file, *line, column, message))]
     Format {
         /// The file.
         file: PathBuf,
@@ -127,6 +127,17 @@ impl SynthError {
             path: path.into(),
             message: e.to_string(),
         }
+    }
+}
+
+/// `file: line L, column C: message`, leaving out what is not known (line 0 = the whole file
+/// or its header, column `-` = the whole row).
+fn format_location(file: &std::path::Path, line: usize, column: &str, message: &str) -> String {
+    match (line, column) {
+        (0, "-" | "0" | "") => format!("{}: {message}", file.display()),
+        (0, c) => format!("{}: {c}: {message}", file.display()),
+        (l, "-" | "") => format!("{}: line {l}: {message}", file.display()),
+        (l, c) => format!("{}: line {l}, column {c}: {message}", file.display()),
     }
 }
 

@@ -16,7 +16,7 @@ use crate::io::atomic::{
 use crate::io::csv::{csv_header, csv_rows};
 use crate::io::fault::{self, FaultKind};
 use crate::io::npy::{npy_header, npy_rows, read_npy_matrix};
-use crate::io::strip_bom;
+use crate::io::{parse_json, strip_bom};
 use crate::observation::ObservationLayout;
 use crate::weights::Weights;
 
@@ -578,12 +578,6 @@ impl Dataset {
                 Err(e) => Err(SynthError::io(&p, e)),
             }
         };
-        let json_err = |name: &str, e: serde_json::Error| SynthError::Format {
-            file: dir.join(name),
-            line: e.line(),
-            column: format!("{}", e.column()),
-            message: e.to_string(),
-        };
         let in_file = |name: &str, e: SynthError| SynthError::InFile {
             file: dir.join(name),
             error: Box::new(e),
@@ -591,17 +585,16 @@ impl Dataset {
         let config: Option<GeneratorConfig> = match read_json(names::CONFIG)? {
             None => None,
             Some(s) => {
-                let c: GeneratorConfig =
-                    serde_json::from_str(&s).map_err(|e| json_err(names::CONFIG, e))?;
+                let c: GeneratorConfig = parse_json(&dir.join(names::CONFIG), &s)?;
                 c.validate().map_err(|e| in_file(names::CONFIG, e))?;
                 Some(c)
             }
         };
         let masks: Option<Masks> = read_json(names::MASKS)?
-            .map(|s| serde_json::from_str(&s).map_err(|e| json_err(names::MASKS, e)))
+            .map(|s| parse_json(&dir.join(names::MASKS), &s))
             .transpose()?;
         let weights: Option<Weights> = read_json(names::WEIGHTS)?
-            .map(|s| serde_json::from_str(&s).map_err(|e| json_err(names::WEIGHTS, e)))
+            .map(|s| parse_json(&dir.join(names::WEIGHTS), &s))
             .transpose()?;
         let levels = weights
             .as_ref()
@@ -653,8 +646,7 @@ impl Dataset {
         }
         let mut episodes = base.episodes().to_vec();
         if let Some(s) = read_json(names::EPISODES)? {
-            let table: Vec<EpisodeEntry> =
-                serde_json::from_str(&s).map_err(|e| json_err(names::EPISODES, e))?;
+            let table: Vec<EpisodeEntry> = parse_json(&dir.join(names::EPISODES), &s)?;
             if table.len() != episodes.len() {
                 return Err(SynthError::Format {
                     file: dir.join(names::EPISODES),
@@ -686,8 +678,7 @@ impl Dataset {
         let observations = match read_json(names::OBS_JSON)? {
             None => None,
             Some(s) => {
-                let layout: ObservationLayout =
-                    serde_json::from_str(&s).map_err(|e| json_err(names::OBS_JSON, e))?;
+                let layout: ObservationLayout = parse_json(&dir.join(names::OBS_JSON), &s)?;
                 let p = dir.join(names::OBS_NPY);
                 let (rows, cols, data) = read_npy_matrix(&p)?;
                 if rows != base.n_rows() || cols != layout.dim {

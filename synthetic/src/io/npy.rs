@@ -61,6 +61,18 @@ pub fn read_npy_matrix(path: &Path) -> Result<(usize, usize, Vec<f64>)> {
         column: "-".into(),
         message,
     };
+    let (header, file_len) = header_len(path)?;
+    if file_len < 10 || !file_has_magic(path)? {
+        return Err(fmt(
+            "not an NPY file (no \\x93NUMPY magic at the start; numpy.save writes one)".into(),
+        ));
+    }
+    if header == 0 || file_len < header {
+        return Err(fmt(format!(
+            "truncated header: the NPY header needs {} bytes, the file has {file_len}",
+            header.max(10)
+        )));
+    }
     let npy = npyz::NpyFile::new(BufReader::new(f)).map_err(|e| fmt(format!("not NPY: {e}")))?;
     let shape = npy.shape().to_vec();
     if shape.len() != 2 {
@@ -76,7 +88,6 @@ pub fn read_npy_matrix(path: &Path) -> Result<(usize, usize, Vec<f64>)> {
         )));
     }
     let (rows, cols) = (shape[0] as usize, shape[1] as usize);
-    let (header, file_len) = header_len(path)?;
     let want = (rows as u64)
         .checked_mul(cols as u64)
         .and_then(|n| n.checked_mul(8))
@@ -103,6 +114,14 @@ pub fn read_npy_matrix(path: &Path) -> Result<(usize, usize, Vec<f64>)> {
         )));
     }
     Ok((rows, cols, data))
+}
+
+/// Whether the file starts with the NPY magic `\x93NUMPY`.
+fn file_has_magic(path: &Path) -> Result<bool> {
+    use std::io::Read;
+    let mut b = [0u8; 6];
+    let mut f = File::open(path).map_err(|e| SynthError::io(path, e))?;
+    Ok(f.read_exact(&mut b).is_ok() && &b == b"\x93NUMPY")
 }
 
 /// (header length, file length) of an NPY file: magic, version, header size (2 bytes in

@@ -25,6 +25,17 @@ pub(crate) fn parse_header(file: &Path, names: &[String]) -> Result<(usize, usiz
             ),
         ));
     }
+    let last = names.len() - 1;
+    if names[last] != "r" {
+        return Err(err(
+            last,
+            format!(
+                "the last column must be `r`, found `{}` (header must be episode,t,g0..,a0..,r; \
+                 drop or move the extra column)",
+                names[last]
+            ),
+        ));
+    }
     // the last column is r: count g columns among the ones before it
     let d = names[2..names.len() - 1]
         .iter()
