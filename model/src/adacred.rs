@@ -34,13 +34,39 @@ use crate::params::{ParamGroup, ParamStore};
 
 /// Shape of the data a model was built for (saved with every run).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct DataShape {
-    /// Observation patches per step.
+    /// Observation patches per step (1..=4096).
     pub n_patches: usize,
-    /// Values per patch.
+    /// Values per patch (1..=4096).
     pub patch_dim: usize,
-    /// Action space.
+    /// Action space (width 1..=4096).
     pub action_space: ActionSpace,
+}
+
+impl DataShape {
+    /// Checks every size against its bound ([`MAX_DATA_WIDTH`](crate::MAX_DATA_WIDTH)), so a
+    /// model built for it cannot ask for an allocation that aborts the process.
+    ///
+    /// # Errors
+    /// [`ModelError::Config`] naming the field of `data_shape.json`, its value and the range.
+    pub fn check(&self) -> Result<()> {
+        let max = crate::config::MAX_DATA_WIDTH;
+        for (field, v) in [
+            ("data_shape.n_patches", self.n_patches),
+            ("data_shape.patch_dim", self.patch_dim),
+            ("data_shape.action_space", self.action_space.width()),
+        ] {
+            if !(1..=max).contains(&v) {
+                return Err(crate::error::ModelError::config(
+                    field,
+                    v,
+                    format!("1..={max}"),
+                ));
+            }
+        }
+        Ok(())
+    }
 }
 
 /// How token crediting runs in a forward pass.

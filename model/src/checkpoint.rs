@@ -2,27 +2,21 @@
 //!
 //! A checkpoint is one safetensors file holding the parameters (their own names), the optimizer
 //! moments (`optim.*`) and the training position (`meta.step`, `meta.stage`), so the file alone
-//! says where training resumes; it is written next to its final name and renamed, so a crash
-//! never leaves a half-written checkpoint.
+//! says where training resumes. Every file goes through the workspace's one atomic writer
+//! ([`adacred_synthetic::io::write_atomic`]: temp file in the same directory, fsync, rename,
+//! fsync of the directory), so a crash never leaves a half-written file, and files get the
+//! permissions of any other file the process creates (0666 minus the umask).
 
-use std::collections::{BTreeMap, HashMap};
-use std::path::{Path, PathBuf};
+use std::collections::BTreeMap;
+use std::path::Path;
 
 use candle_core::{Device, Tensor};
 use serde::Serialize;
+use sha2::{Digest, Sha256};
 
 use adacred_synthetic::SynthError;
 
 use crate::error::{ModelError, Result};
-
-fn tmp_path(path: &Path) -> PathBuf {
-    let mut name = path
-        .file_name()
-        .map(|s| s.to_os_string())
-        .unwrap_or_default();
-    name.push(format!(".tmp{}", std::process::id()));
-    path.with_file_name(name)
-}
 
 /// Writes `bytes` to `path` atomically: [`adacred_synthetic::io::write_atomic`] (temp file in
 /// the same directory, fsync, rename, fsync of the directory) with its error as this crate's.
@@ -33,7 +27,7 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     adacred_synthetic::io::write_atomic(path, bytes).map_err(|e| match e {
         SynthError::Io { path, message } => ModelError::Io {
             path,
-            source: std::io::Error::other(message),
+            error: std::io::Error::other(message),
         },
         other => ModelError::Synthetic(other),
     })
@@ -49,18 +43,65 @@ pub fn write_json_atomic<T: Serialize>(path: &Path, value: &T) -> Result<()> {
     write_atomic(path, s.as_bytes())
 }
 
-/// Saves named tensors as safetensors, atomically.
+/// As [`write_json_atomic`], but leaves the file alone if it already holds exactly these bytes
+/// (so rerunning a finished run rewrites nothing).
+///
+/// # Errors
+/// [`ModelError::Json`] or [`ModelError::Io`].
+pub fn write_json_if_changed<T: Serialize>(path: &Path, value: &T) -> Result<()> {
+    let mut s = serde_json::to_string_pretty(value)?;
+    s.push('\n');
+    if std::fs::read(path).is_ok_and(|old| old == s.as_bytes()) {
+        return Ok(());
+    }
+    write_atomic(path, s.as_bytes())
+}
+
+/// Saves named tensors as safetensors, atomically ([`write_atomic`]).
 ///
 /// # Errors
 /// [`ModelError::Candle`] or [`ModelError::Io`].
 pub fn save_tensors(path: &Path, tensors: &BTreeMap<String, Tensor>) -> Result<()> {
-    let tmp = tmp_path(path);
-    let map: HashMap<String, Tensor> = tensors
+    save_tensors_sha256(path, tensors).map(|_| ())
+}
+
+/// As [`save_tensors`], returning the SHA-256 (lower-case hex) of the bytes written, the
+/// identity that `summary.json` records of its checkpoint ([`file_sha256`] reads it back).
+///
+/// # Errors
+/// [`ModelError::Candle`] or [`ModelError::Io`].
+pub(crate) fn save_tensors_sha256(path: &Path, tensors: &BTreeMap<String, Tensor>) -> Result<String> {
+    let cpu: Vec<(String, Tensor)> = tensors
         .iter()
         .map(|(k, v)| Ok((k.clone(), v.to_device(&Device::Cpu)?.contiguous()?)))
         .collect::<Result<_>>()?;
-    candle_core::safetensors::save(&map, &tmp)?;
-    std::fs::rename(&tmp, path).map_err(|e| ModelError::io(path, e))
+    // candle's `Tensor` is a safetensors `View`; the same call `candle_core::safetensors::save`
+    // makes, but to bytes, so the file is written by the atomic writer
+    let bytes = safetensors::tensor::serialize(cpu, None).map_err(|e| ModelError::Checkpoint {
+        path: path.into(),
+        why: format!("serializing: {e}"),
+    })?;
+    write_atomic(path, &bytes)?;
+    Ok(sha256_hex(&bytes))
+}
+
+/// SHA-256 of `bytes`, lower-case hex.
+fn sha256_hex(bytes: &[u8]) -> String {
+    Sha256::digest(bytes)
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect()
+}
+
+/// SHA-256 (lower-case hex) of the file at `path`.
+///
+/// # Errors
+/// [`ModelError::Io`] naming the path.
+pub(crate) fn file_sha256(path: &Path) -> Result<String> {
+    let mut f = std::fs::File::open(path).map_err(|e| ModelError::io(path, e))?;
+    let mut h = Sha256::new();
+    std::io::copy(&mut f, &mut h).map_err(|e| ModelError::io(path, e))?;
+    Ok(h.finalize().iter().map(|b| format!("{b:02x}")).collect())
 }
 
 /// Loads a safetensors file onto `device`.

@@ -1,11 +1,38 @@
 //! Model and training configurations: plain serde structs with `Default` (paper appendix values,
 //! scaled down for CPU), validated once by `check()`.
+//!
+//! Every struct refuses unknown keys (a misspelt `"layerz"` is an error naming the key, the
+//! file, line and column, not a silent default), every size has a stated upper bound
+//! ([`RunConfig::check`]), and [`RunConfig::check_memory`] compares an estimate of the memory a
+//! run needs ([`RunConfig::memory_estimate`]) with what the machine has before anything is
+//! allocated.
+
+use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
+use crate::adacred::DataShape;
 use crate::device::DeviceKind;
 use crate::error::{ModelError, Result};
 use crate::optim::AdamWConfig;
+
+/// Largest token width (`model.spatial_dim`, `model.temporal_dim`).
+pub const MAX_DIM: usize = 4096;
+/// Most attention heads per block.
+pub const MAX_HEADS: usize = 64;
+/// Most layers.
+pub const MAX_LAYERS: usize = 48;
+/// Largest MLP width multiple.
+pub const MAX_MLP_RATIO: usize = 16;
+/// Longest context (steps per window).
+pub const MAX_CONTEXT: usize = 1024;
+/// Largest batch (windows per step).
+pub const MAX_BATCH: usize = 65_536;
+/// Most optimizer steps of a run (both stages) and largest step-valued setting. The checkpoint
+/// records the step as an f32 (`meta.step`), exact up to 2^24 = 16 777 216.
+pub const MAX_STEPS: usize = 10_000_000;
+/// Largest patch count, patch width and action width of the data a model is built for.
+pub const MAX_DATA_WIDTH: usize = 4096;
 
 /// Which sequence model to train.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -20,7 +47,7 @@ pub enum ModelKind {
 /// Token crediting (paper §3.2 "feature crediting"). `enabled = false` is the 100%-token
 /// baseline: stage 2 is then ordinary training with the action loss only.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct CreditConfig {
     /// Crediting on/off.
     pub enabled: bool,
@@ -49,25 +76,26 @@ impl Default for CreditConfig {
 /// Architecture (paper appendix: 6 layers, spatial 192-d / 8 heads, temporal 64-d / 4 heads,
 /// GELU, dropout 0.1; scaled here to 2 layers, 64-d, 4 heads, no dropout).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct ModelConfig {
     /// Model family.
     pub kind: ModelKind,
-    /// Spatial token width D_S.
+    /// Spatial token width D_S (1..=4096, a multiple of `spatial_heads`).
     pub spatial_dim: usize,
-    /// Temporal token width D_T (also the DT width).
+    /// Temporal token width D_T (also the DT width; 1..=4096, a multiple of `temporal_heads`).
     pub temporal_dim: usize,
-    /// Spatial attention heads.
+    /// Spatial attention heads (1..=64).
     pub spatial_heads: usize,
-    /// Temporal attention heads.
+    /// Temporal attention heads (1..=64).
     pub temporal_heads: usize,
-    /// Layers: spatial = temporal = `layers` (each temporal layer reads its spatial layer).
+    /// Layers: spatial = temporal = `layers` (each temporal layer reads its spatial layer;
+    /// 1..=48).
     pub layers: usize,
-    /// MLP hidden width as a multiple of the token width.
+    /// MLP hidden width as a multiple of the token width (1..=16).
     pub mlp_ratio: usize,
     /// Residual dropout (masks from the seeded RNG).
     pub dropout: f64,
-    /// Context length K (window of steps).
+    /// Context length K (window of steps; 1..=1024).
     pub context_len: usize,
     /// Condition on return-to-go (added to the pure-state tokens h⁰; DT: the R̂ token).
     pub rtg_conditioning: bool,
@@ -107,20 +135,20 @@ impl Default for ModelConfig {
 /// Optimization (paper appendix: lr 6e-4, betas (0.9, 0.95), clip 1.0, wd 0.1, linear warm-up
 /// and cosine decay).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct TrainConfig {
     /// Seed of initialization, batches, dropout and Gumbel noise.
     pub seed: u64,
-    /// Stage-1 steps (action loss, crediting off).
+    /// Stage-1 steps (action loss, crediting off); 1 <= stage1 + stage2 <= 10 000 000.
     pub stage1_steps: usize,
     /// Stage-2 steps (crediting on, L_action + α·L_eff); with crediting disabled these are
     /// more stage-1 steps, so baselines train equally long.
     pub stage2_steps: usize,
-    /// Windows per batch.
+    /// Windows per batch (1..=65536).
     pub batch_size: usize,
     /// AdamW settings.
     pub optim: AdamWConfig,
-    /// Warm-up steps of each stage's schedule.
+    /// Warm-up steps of each stage's schedule (0..=10 000 000).
     pub warmup_steps: usize,
     /// Final learning rate as a fraction of the peak.
     pub min_lr_frac: f64,
@@ -128,16 +156,16 @@ pub struct TrainConfig {
     pub gamma: f64,
     /// Multiplier applied to R̂ before it enters the model.
     pub rtg_scale: f64,
-    /// Write a checkpoint every this many steps (0: only at the end).
+    /// Write a checkpoint every this many steps (0: only at the end; 0..=10 000 000).
     pub checkpoint_every: usize,
-    /// Append a metrics line every this many steps.
+    /// Append a metrics line every this many steps (1..=10 000 000).
     pub log_every: usize,
     /// Show the progress bar.
     pub progress: bool,
     /// Compute device.
     pub device: DeviceKind,
     /// Stop this call after this many steps in total have been trained (0: no limit); a later
-    /// call on the same directory resumes. Not part of the run's identity.
+    /// call on the same directory resumes. Not part of the run's identity. 0..=10 000 000.
     pub stop_after: usize,
 }
 
@@ -164,7 +192,7 @@ impl Default for TrainConfig {
 
 /// Everything a run needs (written to `config.json` of the run directory).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct RunConfig {
     /// Architecture.
     pub model: ModelConfig,
@@ -176,45 +204,154 @@ fn bad(field: &'static str, v: impl ToString, allowed: &str) -> ModelError {
     ModelError::config(field, v, allowed)
 }
 
+/// `Err(Config)` unless `lo <= v <= hi`.
+fn within(field: &'static str, v: usize, lo: usize, hi: usize) -> Result<()> {
+    if (lo..=hi).contains(&v) {
+        Ok(())
+    } else {
+        Err(bad(field, v, &format!("{lo}..={hi}")))
+    }
+}
+
+/// The dotted name of an [`AdamWConfig`] field inside the run config.
+fn optim_field(f: &'static str) -> &'static str {
+    match f {
+        "lr" => "train.optim.lr",
+        "beta1" => "train.optim.beta1",
+        "beta2" => "train.optim.beta2",
+        "eps" => "train.optim.eps",
+        "weight_decay" => "train.optim.weight_decay",
+        "grad_clip" => "train.optim.grad_clip",
+        other => other,
+    }
+}
+
+/// Bytes of one f32.
+const F32: f64 = 4.0;
+
+/// The order-of-magnitude memory a training run needs ([`RunConfig::memory_estimate`]), in
+/// bytes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub struct MemoryEstimate {
+    /// Scalar parameters (an estimate, not the exact count of the built model).
+    pub parameters: u64,
+    /// Bytes of the parameters with their gradients, the two AdamW moments and the buffers of a
+    /// checkpoint being written: 10 f32 per parameter.
+    pub state: u64,
+    /// Bytes of the activations of one batch, forward and backward.
+    pub activations: u64,
+}
+
+impl MemoryEstimate {
+    /// `state + activations` (saturating).
+    pub fn total(&self) -> u64 {
+        self.state.saturating_add(self.activations)
+    }
+}
+
+/// Memory available to this process in bytes and where it was read: the smallest of
+/// `MemAvailable` of `/proc/meminfo` and the room left under a cgroup memory limit (v2
+/// `memory.max − memory.current`, v1 `memory.limit_in_bytes − memory.usage_in_bytes`).
+/// `None` where none of them can be read (not Linux): the memory check is then skipped.
+pub fn available_memory() -> Option<(u64, String)> {
+    let mut best: Option<(u64, String)> = None;
+    let mut offer = |bytes: u64, what: &str| {
+        if best.as_ref().is_none_or(|(b, _)| bytes < *b) {
+            best = Some((bytes, what.to_string()));
+        }
+    };
+    if let Ok(s) = std::fs::read_to_string("/proc/meminfo")
+        && let Some(kb) = s.lines().find_map(|l| {
+            l.strip_prefix("MemAvailable:")
+                .and_then(|r| r.trim().strip_suffix("kB"))
+                .and_then(|v| v.trim().parse::<u64>().ok())
+        })
+    {
+        offer(kb.saturating_mul(1024), "MemAvailable of /proc/meminfo");
+    }
+    let read_u64 = |p: &str| {
+        std::fs::read_to_string(p)
+            .ok()
+            .and_then(|s| s.trim().parse::<u64>().ok())
+    };
+    for (limit, usage, what) in [
+        (
+            "/sys/fs/cgroup/memory.max",
+            "/sys/fs/cgroup/memory.current",
+            "cgroup memory.max − memory.current",
+        ),
+        (
+            "/sys/fs/cgroup/memory/memory.limit_in_bytes",
+            "/sys/fs/cgroup/memory/memory.usage_in_bytes",
+            "cgroup memory.limit_in_bytes − memory.usage_in_bytes",
+        ),
+    ] {
+        // "max" (v2) does not parse: no limit
+        if let (Some(l), Some(u)) = (read_u64(limit), read_u64(usage)) {
+            offer(l.saturating_sub(u), what);
+        }
+    }
+    best
+}
+
 impl RunConfig {
-    /// Validates every field once.
+    /// Reads a run config from a JSON file and validates it ([`RunConfig::check`]). Missing keys
+    /// take their defaults; unknown keys are refused.
     ///
     /// # Errors
-    /// [`ModelError::Config`] naming the field (dotted) and its allowed range.
+    /// [`ModelError::Io`] if the file cannot be read; [`ModelError::ConfigSyntax`] naming the
+    /// file, line and column of a syntax error, a mistyped value or an unknown key;
+    /// [`ModelError::InFile`] wrapping the [`ModelError::Config`] of a field out of range.
+    ///
+    /// ```
+    /// let dir = std::env::temp_dir().join(format!("adacred-cfg-doc-{}", std::process::id()));
+    /// std::fs::create_dir_all(&dir).unwrap();
+    /// let p = dir.join("model.json");
+    /// std::fs::write(&p, r#"{"model": {"layers": 3}}"#).unwrap();
+    /// assert_eq!(adacred_model::RunConfig::from_file(&p).unwrap().model.layers, 3);
+    /// std::fs::write(&p, "{\"model\": {\n  \"layerz\": 3}}").unwrap();
+    /// let e = adacred_model::RunConfig::from_file(&p).unwrap_err().to_string();
+    /// assert!(e.contains("model.json line 2 column") && e.contains("`layerz`"), "{e}");
+    /// std::fs::remove_dir_all(&dir).unwrap();
+    /// ```
+    pub fn from_file(path: &Path) -> Result<Self> {
+        let text = std::fs::read_to_string(path).map_err(|e| ModelError::io(path, e))?;
+        let cfg: RunConfig = serde_json::from_str(&text).map_err(|e| syntax_error(path, &e))?;
+        cfg.check().map_err(|e| e.in_file(path))?;
+        Ok(cfg)
+    }
+
+    /// Validates every field once: ranges, and an upper bound on every size (so a config can
+    /// not ask for an allocation that aborts the process).
+    ///
+    /// # Errors
+    /// [`ModelError::Config`] naming the field (dotted), its value and its allowed range.
     pub fn check(&self) -> Result<()> {
         let m = &self.model;
-        if m.spatial_dim == 0
-            || m.spatial_heads == 0
-            || !m.spatial_dim.is_multiple_of(m.spatial_heads)
-        {
+        within("model.spatial_heads", m.spatial_heads, 1, MAX_HEADS)?;
+        within("model.temporal_heads", m.temporal_heads, 1, MAX_HEADS)?;
+        within("model.spatial_dim", m.spatial_dim, 1, MAX_DIM)?;
+        within("model.temporal_dim", m.temporal_dim, 1, MAX_DIM)?;
+        if !m.spatial_dim.is_multiple_of(m.spatial_heads) {
             return Err(bad(
                 "model.spatial_dim",
                 m.spatial_dim,
-                "> 0 and divisible by model.spatial_heads",
+                "1..=4096 and divisible by model.spatial_heads",
             ));
         }
-        if m.temporal_dim == 0
-            || m.temporal_heads == 0
-            || !m.temporal_dim.is_multiple_of(m.temporal_heads)
-        {
+        if !m.temporal_dim.is_multiple_of(m.temporal_heads) {
             return Err(bad(
                 "model.temporal_dim",
                 m.temporal_dim,
-                "> 0 and divisible by model.temporal_heads",
+                "1..=4096 and divisible by model.temporal_heads",
             ));
         }
-        if m.layers == 0 {
-            return Err(bad("model.layers", m.layers, ">= 1"));
-        }
-        if m.mlp_ratio == 0 {
-            return Err(bad("model.mlp_ratio", m.mlp_ratio, ">= 1"));
-        }
+        within("model.layers", m.layers, 1, MAX_LAYERS)?;
+        within("model.mlp_ratio", m.mlp_ratio, 1, MAX_MLP_RATIO)?;
         if !(0.0..1.0).contains(&m.dropout) {
             return Err(bad("model.dropout", m.dropout, "[0, 1)"));
         }
-        if m.context_len == 0 {
-            return Err(bad("model.context_len", m.context_len, ">= 1"));
-        }
+        within("model.context_len", m.context_len, 1, MAX_CONTEXT)?;
         let c = &m.credit;
         if !(c.spatial_keep > 0.0 && c.spatial_keep <= 1.0) {
             return Err(bad("model.credit.spatial_keep", c.spatial_keep, "(0, 1]"));
@@ -229,17 +366,30 @@ impl RunConfig {
             return Err(bad("model.credit.alpha", c.alpha, ">= 0"));
         }
         let t = &self.train;
-        if t.stage1_steps + t.stage2_steps == 0 {
+        within("train.stage1_steps", t.stage1_steps, 0, MAX_STEPS)?;
+        within("train.stage2_steps", t.stage2_steps, 0, MAX_STEPS)?;
+        let steps = t.stage1_steps + t.stage2_steps;
+        if !(1..=MAX_STEPS).contains(&steps) {
             return Err(bad(
                 "train.stage1_steps",
-                0,
-                "stage1_steps + stage2_steps >= 1",
+                t.stage1_steps,
+                "stage1_steps + stage2_steps in 1..=10000000",
             ));
         }
-        if t.batch_size == 0 {
-            return Err(bad("train.batch_size", 0, ">= 1"));
-        }
-        t.optim.check()?;
+        within("train.batch_size", t.batch_size, 1, MAX_BATCH)?;
+        t.optim.check().map_err(|e| match e {
+            ModelError::Config {
+                field,
+                value,
+                allowed,
+            } => ModelError::Config {
+                field: optim_field(field),
+                value,
+                allowed,
+            },
+            e => e,
+        })?;
+        within("train.warmup_steps", t.warmup_steps, 0, MAX_STEPS)?;
         if !(0.0..=1.0).contains(&t.min_lr_frac) {
             return Err(bad("train.min_lr_frac", t.min_lr_frac, "[0, 1]"));
         }
@@ -249,9 +399,98 @@ impl RunConfig {
         if !t.rtg_scale.is_finite() {
             return Err(bad("train.rtg_scale", t.rtg_scale, "finite"));
         }
-        if t.log_every == 0 {
-            return Err(bad("train.log_every", 0, ">= 1"));
-        }
+        within("train.checkpoint_every", t.checkpoint_every, 0, MAX_STEPS)?;
+        within("train.log_every", t.log_every, 1, MAX_STEPS)?;
+        within("train.stop_after", t.stop_after, 0, MAX_STEPS)?;
         Ok(())
+    }
+
+    /// An order-of-magnitude estimate of the memory that training this config on data of
+    /// `shape` needs (f32 everywhere; `N` patches of width `p`, action width `a`, widths `D_S`,
+    /// `D_T`, `H_S`, `H_T` heads, `L` layers, MLP ratio `r`, context `K`, batch `B`):
+    ///
+    /// * parameters `P ≈ L·((5 + 2r)·(D_S² + D_T²) + D_S·D_T) + (p + N + a + 4)·D_S
+    ///   + (N·p + 3K + a + 4)·D_T` (attention 4D² and MLP 2rD² per block, the crediting MLPs,
+    ///   the pooling, embeddings and positions of both models; the DT counts as its temporal
+    ///   part);
+    /// * `state = 10·4·P` bytes: weights, gradients and the two AdamW moments, and the tensors
+    ///   of a checkpoint being written (gathered, then serialized);
+    /// * `activations = 2·4·L·[B·K·(N+2)·((12 + 2r)·D_S + 2·H_S·(N+2))
+    ///   + B·3K·((12 + 2r)·D_T + 2·H_T·3K)]` bytes: per block and token, the q/k/v, attention
+    ///   output, residuals, norms and MLP hidden values kept for backward, and the attention
+    ///   scores and probabilities, for the spatial stream (N patches + action + reward tokens per
+    ///   step) and the temporal / DT stream (at most 3 tokens per step); doubled for the
+    ///   gradients of the backward pass.
+    ///
+    /// Computed in f64 and saturated, so no config overflows it.
+    pub fn memory_estimate(&self, shape: &DataShape) -> MemoryEstimate {
+        let m = &self.model;
+        let f = |v: usize| v as f64;
+        let (ds, dt, hs, ht) = (
+            f(m.spatial_dim),
+            f(m.temporal_dim),
+            f(m.spatial_heads),
+            f(m.temporal_heads),
+        );
+        let (l, r, k, b) = (
+            f(m.layers),
+            f(m.mlp_ratio),
+            f(m.context_len),
+            f(self.train.batch_size),
+        );
+        let (n, p, a) = (
+            f(shape.n_patches),
+            f(shape.patch_dim),
+            f(shape.action_space.width()),
+        );
+        let params = l * ((5.0 + 2.0 * r) * (ds * ds + dt * dt) + ds * dt)
+            + (p + n + a + 4.0) * ds
+            + (n * p + 3.0 * k + a + 4.0) * dt;
+        let spatial = b * k * (n + 2.0) * ((12.0 + 2.0 * r) * ds + 2.0 * hs * (n + 2.0));
+        let temporal = b * 3.0 * k * ((12.0 + 2.0 * r) * dt + 2.0 * ht * 3.0 * k);
+        let activations = 2.0 * F32 * l * (spatial + temporal);
+        // `as` saturates (and maps NaN to 0, which the finite inputs never give)
+        MemoryEstimate {
+            parameters: params as u64,
+            state: (10.0 * F32 * params) as u64,
+            activations: activations as u64,
+        }
+    }
+
+    /// Refuses a run whose [`memory_estimate`](RunConfig::memory_estimate) exceeds the memory
+    /// available ([`available_memory`]); passes where that cannot be read. `config` names the
+    /// config in the error (its file, or e.g. "the run config").
+    ///
+    /// # Errors
+    /// [`ModelError::OutOfMemory`] with the estimate, its parts and the memory available.
+    pub fn check_memory(&self, shape: &DataShape, config: &str) -> Result<MemoryEstimate> {
+        let est = self.memory_estimate(shape);
+        if let Some((available, source_of_available)) = available_memory()
+            && est.total() > available
+        {
+            return Err(ModelError::OutOfMemory {
+                config: config.to_string(),
+                estimate: est.total(),
+                state: est.state,
+                activations: est.activations,
+                available,
+                source_of_available,
+            });
+        }
+        Ok(est)
+    }
+}
+
+/// A serde_json error of config file `path` as [`ModelError::ConfigSyntax`] (its message
+/// without serde's own " at line L column C", which the variant carries).
+pub(crate) fn syntax_error(path: &Path, e: &serde_json::Error) -> ModelError {
+    let full = e.to_string();
+    let suffix = format!(" at line {} column {}", e.line(), e.column());
+    let message = full.strip_suffix(&suffix).unwrap_or(&full).to_string();
+    ModelError::ConfigSyntax {
+        path: path.into(),
+        line: e.line(),
+        column: e.column(),
+        message,
     }
 }

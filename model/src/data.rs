@@ -19,7 +19,7 @@ use crate::error::{ModelError, Result};
 
 /// Action space of a dataset.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
+#[serde(rename_all = "snake_case", deny_unknown_fields)]
 pub enum ActionSpace {
     /// `dim` real action components (loss: MSE).
     Continuous {

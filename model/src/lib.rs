@@ -55,8 +55,12 @@ pub use adapter::patch_latents;
 pub use attention::{Attention, Block, attention_composed, causal_bias, softmax_with_policy};
 pub use candle_core;
 pub use candle_nn;
-pub use checkpoint::{load_tensors, save_tensors};
-pub use config::{CreditConfig, ModelConfig, ModelKind, RunConfig, TrainConfig};
+pub use checkpoint::{load_tensors, save_tensors, write_json_if_changed};
+pub use config::{
+    CreditConfig, MAX_BATCH, MAX_CONTEXT, MAX_DATA_WIDTH, MAX_DIM, MAX_HEADS, MAX_LAYERS,
+    MAX_MLP_RATIO, MAX_STEPS, MemoryEstimate, ModelConfig, ModelKind, RunConfig, TrainConfig,
+    available_memory,
+};
 pub use credit::{CreditReport, auroc, credit_analysis, latent_auroc};
 pub use data::{ActionSpace, ActionTarget, Episode, TrajectoryData, WindowBatch, returns_to_go};
 pub use device::DeviceKind;
@@ -74,7 +78,7 @@ pub use run_dir::{
     DatasetRun, RunData, RunFile, SavedRun, load_run, read_run, train_on_dataset,
     write_dataset_files,
 };
-pub use train::{RunSummary, TrainedRun, train};
+pub use train::{RunSummary, TrainAction, TrainedRun, read_summary, train, train_with_action};
 pub use world_model::{
     GateMode, MaskedWorldModel, MaskedWorldModelFit, WorldModelConfig, fit_masked_world_model,
 };

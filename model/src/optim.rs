@@ -16,7 +16,7 @@ use crate::params::{Param, ParamGroup};
 
 /// Optimizer settings (defaults: the paper's appendix tables, DT/minGPT values).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct AdamWConfig {
     /// Peak learning rate.
     pub lr: f64,
@@ -71,7 +71,12 @@ impl AdamWConfig {
             self.beta2,
             "[0, 1)",
         )?;
-        chk(self.eps > 0.0, "eps", self.eps, "> 0")?;
+        chk(
+            self.eps > 0.0 && self.eps.is_finite(),
+            "eps",
+            self.eps,
+            "> 0",
+        )?;
         chk(
             self.weight_decay >= 0.0 && self.weight_decay.is_finite(),
             "weight_decay",

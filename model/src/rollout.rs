@@ -22,7 +22,7 @@ use crate::train::TrainedRun;
 
 /// Settings of a rollout evaluation.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct RolloutConfig {
     /// Episodes (≥ 1), reset with seeds `seed, seed + 1, …`.
     pub episodes: usize,

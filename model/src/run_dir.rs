@@ -15,12 +15,12 @@ use serde::{Deserialize, Serialize};
 
 use crate::adacred::DataShape;
 use crate::adapter::patch_latents;
-use crate::checkpoint::{load_tensors, write_json_atomic};
+use crate::checkpoint::{load_tensors, write_json_if_changed};
 use crate::config::RunConfig;
 use crate::data::TrajectoryData;
 use crate::error::{ModelError, Result};
 use crate::model::Model;
-use crate::train::{RunSummary, TrainedRun, train};
+use crate::train::{RunSummary, TrainAction, TrainedRun, preflight, train_with_action};
 
 /// One file of a run directory: the schema every writer and reader of a run shares.
 ///
@@ -115,7 +115,7 @@ impl fmt::Display for RunFile {
 }
 
 /// The [`ModelError::RunIncomplete`] error unless `file` exists in `dir`.
-fn require(dir: &Path, file: RunFile) -> Result<PathBuf> {
+pub(crate) fn require(dir: &Path, file: RunFile) -> Result<PathBuf> {
     let path = file.path(dir);
     if path.exists() {
         Ok(path)
@@ -128,7 +128,9 @@ fn require(dir: &Path, file: RunFile) -> Result<PathBuf> {
     }
 }
 
-fn read_json<T: serde::de::DeserializeOwned>(dir: &Path, file: RunFile) -> Result<T> {
+/// Reads JSON file `file` of run directory `dir` ([`ModelError::Checkpoint`] naming the file,
+/// with serde's message, line and column, if it does not parse).
+pub(crate) fn read_json<T: serde::de::DeserializeOwned>(dir: &Path, file: RunFile) -> Result<T> {
     let path = require(dir, file)?;
     let s = std::fs::read_to_string(&path).map_err(|e| ModelError::io(&path, e))?;
     serde_json::from_str(&s).map_err(|e| ModelError::Checkpoint {
@@ -226,14 +228,14 @@ fn check_holdout(holdout: f64) -> Result<()> {
 }
 
 /// Writes the dataset side of run directory `dir` (created if missing): `run_data.json` and
-/// `generator_config.json`, atomically.
+/// `generator_config.json`, atomically; a file that already has this content is left as it is.
 ///
 /// # Errors
 /// [`ModelError::Io`] on file errors.
 pub fn write_dataset_files(dir: &Path, data: &RunData, generator: &GeneratorConfig) -> Result<()> {
     std::fs::create_dir_all(dir).map_err(|e| ModelError::io(dir, e))?;
-    write_json_atomic(&RunFile::GeneratorConfig.path(dir), generator)?;
-    write_json_atomic(&RunFile::RunData.path(dir), data)
+    write_json_if_changed(&RunFile::GeneratorConfig.path(dir), generator)?;
+    write_json_if_changed(&RunFile::RunData.path(dir), data)
 }
 
 /// What [`train_on_dataset`] returns.
@@ -245,6 +247,8 @@ pub struct DatasetRun {
     pub run_data: RunData,
     /// The held-out episodes (`None` for `holdout == 0`).
     pub held_out: Option<TrajectoryData>,
+    /// What training did ([`TrainAction::UpToDate`]: the run was already trained).
+    pub action: TrainAction,
 }
 
 /// Trains `cfg` on the patch dataset `ds` and writes a complete run to `out_dir`: the dataset
@@ -254,8 +258,8 @@ pub struct DatasetRun {
 ///
 /// # Errors
 /// [`ModelError::Data`] if `ds` has no generator config or no patch observations;
-/// [`ModelError::Config`] on a holdout outside [0, 1) or an invalid `cfg`; the errors of
-/// [`train`](crate::train()).
+/// [`ModelError::Config`] on a holdout outside [0, 1), an invalid `cfg`, or an `out_dir`
+/// holding a run on other data or another split; the errors of [`train`](crate::train()).
 pub fn train_on_dataset(
     cfg: &RunConfig,
     ds: &Dataset,
@@ -273,12 +277,41 @@ pub fn train_on_dataset(
     })?;
     let run_data = RunData::from_dataset(ds, source, holdout, cfg.train.seed)?;
     let (train_data, held_out) = run_data.split(TrajectoryData::from_dataset(ds)?)?;
+    let rd_path = RunFile::RunData.path(out_dir);
+    if RunFile::Checkpoint.path(out_dir).exists() && rd_path.exists() {
+        // a run in progress (or finished) trained on the split that run_data.json records
+        let old: RunData = read_json(out_dir, RunFile::RunData)?;
+        if old != run_data {
+            return Err(ModelError::config(
+                "out_dir",
+                out_dir.display(),
+                format!(
+                    "a fresh directory, or one whose run trained on the same data and split \
+                     ({} records data {}, holdout {}, split seed {}; this call: data {}, \
+                     holdout {}, split seed {})",
+                    rd_path.display(),
+                    old.data.as_ref().map_or("(regenerated)".into(), |p| p.display().to_string()),
+                    old.holdout,
+                    old.split_seed,
+                    run_data
+                        .data
+                        .as_ref()
+                        .map_or("(regenerated)".into(), |p| p.display().to_string()),
+                    run_data.holdout,
+                    run_data.split_seed
+                ),
+            ));
+        }
+    }
+    // the checks of `train` (sizes, memory) come before any file is written
+    preflight(cfg, &train_data)?;
     write_dataset_files(out_dir, &run_data, generator)?;
-    let summary = train(cfg, &train_data, out_dir)?;
+    let (summary, action) = train_with_action(cfg, &train_data, out_dir)?;
     Ok(DatasetRun {
         summary,
         run_data,
         held_out,
+        action,
     })
 }
 
@@ -287,10 +320,17 @@ pub fn train_on_dataset(
 ///
 /// # Errors
 /// [`ModelError::RunIncomplete`] naming the first missing file; [`ModelError::Checkpoint`] /
-/// [`ModelError::Io`] if a file is unreadable or does not match.
+/// [`ModelError::Io`] if a file is unreadable or does not match; [`ModelError::InFile`] if
+/// `config.json` or `data_shape.json` has a value out of range.
 pub fn load_run(dir: &Path) -> Result<TrainedRun> {
     let config: RunConfig = read_json(dir, RunFile::Config)?;
+    config
+        .check()
+        .map_err(|e| e.in_file(RunFile::Config.path(dir)))?;
     let shape: DataShape = read_json(dir, RunFile::DataShape)?;
+    shape
+        .check()
+        .map_err(|e| e.in_file(RunFile::DataShape.path(dir)))?;
     let path = require(dir, RunFile::Model)
         .or_else(|e| require(dir, RunFile::Checkpoint).map_err(|_| e))?;
     let device = config.train.device.device()?;

@@ -60,7 +60,7 @@ pub enum GateMode {
 /// | `threshold` | 0.5 | σ(ℓ) above it is an edge | (0, 1) |
 /// | `gate_samples` | 8 | gate samples per step (row groups) | ≥ 1 |
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct WorldModelConfig {
     /// Hidden units per target MLP.
     pub hidden: usize,

@@ -7,14 +7,14 @@
 //! truth's g^min and policy-read latents when known), so `credit` analyses the same held-out
 //! episodes. `verify --with-model` writes the same files.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
 
 use adacred_model::{
-    RolloutConfig, RunConfig, RunData, TrajectoryData, credit_analysis, evaluate_run, latent_auroc,
-    read_run, train_on_dataset,
+    ModelError, RolloutConfig, RunConfig, RunData, TrainAction, TrajectoryData, credit_analysis,
+    evaluate_run, latent_auroc, read_run, train_on_dataset,
 };
 use adacred_synthetic::Dataset;
 
@@ -78,11 +78,6 @@ pub struct CreditArgs {
     pub json: bool,
 }
 
-fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T> {
-    let s = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-    serde_json::from_str(&s).with_context(|| format!("parsing {}", path.display()))
-}
-
 /// Runs `adacred train`.
 pub fn run_train(args: &TrainArgs) -> Result<()> {
     if args.print_default_config {
@@ -92,15 +87,34 @@ pub fn run_train(args: &TrainArgs) -> Result<()> {
     let (Some(data_dir), Some(out)) = (&args.data, &args.out) else {
         bail!("--data and --out are required");
     };
+    // unknown keys and out-of-range fields are refused, naming the file (and line / column)
     let cfg: RunConfig = match &args.config {
-        Some(p) => read_json(p)?,
+        Some(p) => RunConfig::from_file(p)?,
         None => RunConfig::default(),
     };
     cfg.check()?;
     let ds = Dataset::load(data_dir)?;
     // absolute, so `credit` finds the data from any working directory
     let source = std::fs::canonicalize(data_dir).unwrap_or_else(|_| data_dir.clone());
-    let run = train_on_dataset(&cfg, &ds, Some(source), args.holdout, out)?;
+    let run = train_on_dataset(&cfg, &ds, Some(source), args.holdout, out).map_err(|e| {
+        match (e, &args.config) {
+            // the memory estimate is the config file's doing: name it
+            (e @ ModelError::OutOfMemory { .. }, Some(p)) => e.in_file(p),
+            (e, _) => e,
+        }
+    })?;
+    match &run.action {
+        TrainAction::Trained { .. } => {}
+        TrainAction::UpToDate { step } => eprintln!(
+            "{}: already trained to step {step}; nothing to do (summary.json unchanged)",
+            out.display()
+        ),
+        TrainAction::Repaired { step, why } => eprintln!(
+            "{}: already trained to step {step}; rewrote summary.json from the checkpoint and \
+             metrics.jsonl ({why})",
+            out.display()
+        ),
+    }
     println!("{}", serde_json::to_string_pretty(&run.summary)?);
     Ok(())
 }

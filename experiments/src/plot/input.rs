@@ -13,13 +13,14 @@ use crate::sweep::{CellResult, SweepLine};
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum PlotError {
-    /// The file could not be read.
-    #[error("{}: {source}", file.display())]
+    /// The file could not be read. (The OS error is in the display and is not a `source()`:
+    /// `adacred plot` prints the error chain, and would print it twice.)
+    #[error("{}: {error}", file.display())]
     Io {
         /// The input file.
         file: PathBuf,
         /// The I/O error.
-        source: std::io::Error,
+        error: std::io::Error,
     },
     /// One line is malformed (not JSON, a missing or mistyped field).
     #[error("{} line {line}: {reason}", file.display())]
@@ -59,9 +60,9 @@ pub type Line = (usize, Value);
 /// # Errors
 /// [`PlotError::Io`], [`PlotError::BadLine`] naming the first bad line.
 pub fn read_jsonl(path: &Path) -> Result<Vec<Line>, PlotError> {
-    let text = std::fs::read_to_string(path).map_err(|source| PlotError::Io {
+    let text = std::fs::read_to_string(path).map_err(|error| PlotError::Io {
         file: path.into(),
-        source,
+        error,
     })?;
     let complete = text.ends_with('\n');
     let lines: Vec<&str> = text.lines().collect();

@@ -70,6 +70,52 @@ pub(crate) fn colour(i: usize) -> RGBAColor {
     RGBColor(r, g, b).to_rgba()
 }
 
+/// Largest magnitude of an axis end that [`axis_range`] returns (before widening a flat range):
+/// the width of any axis and plotters' arithmetic on it stay finite (its tick search loops
+/// forever on an infinite width, as `(-f64::MAX, f64::MAX)` gives).
+const AXIS_LIMIT: f64 = f64::MAX / 8.0;
+
+/// A drawable axis range from any pair of ends (infinite, NaN, reversed, equal, subnormal, or
+/// with an overflowing width): both ends finite and at most `1.05 · f64::MAX / 8` in magnitude,
+/// `lo < hi`, and `hi − lo` finite and at least `max(1e-9 · |ends|, 1e-300)`: a narrower range
+/// (a single point, a flat line) is widened around its centre by `max(5% of |ends|, 0.5)`.
+/// Valid ranges (`(0, 1.05)`, `(3, 7)`) are returned unchanged.
+///
+/// ```ignore
+/// let (lo, hi) = axis_range(-f64::MAX, f64::MAX);
+/// assert!(lo < hi && (hi - lo).is_finite());
+/// ```
+pub(crate) fn axis_range(lo: f64, hi: f64) -> (f64, f64) {
+    let fix = |v: f64, nan: f64| {
+        if v.is_nan() {
+            nan
+        } else {
+            v.clamp(-AXIS_LIMIT, AXIS_LIMIT)
+        }
+    };
+    let (a, b) = (fix(lo, 0.0), fix(hi, 1.0));
+    let (lo, hi) = if a <= b { (a, b) } else { (b, a) };
+    let mag = lo.abs().max(hi.abs());
+    if hi - lo >= (mag * 1e-9).max(1e-300) {
+        return (lo, hi);
+    }
+    let centre = lo / 2.0 + hi / 2.0;
+    let half = (mag * 0.05).max(0.5);
+    (centre - half, centre + half)
+}
+
+/// `range` extended by its width on either side: drawn coordinates clamped to it stay within a
+/// few panel sizes of the area whatever the data.
+fn widened((lo, hi): (f64, f64)) -> (f64, f64) {
+    let w = hi - lo;
+    (lo - w, hi + w)
+}
+
+/// `v` clamped to `(lo, hi)` (NaN: `lo`).
+fn clamp_to(v: f64, (lo, hi): (f64, f64)) -> f64 {
+    if v.is_nan() { lo } else { v.clamp(lo, hi) }
+}
+
 fn x_extent(series: &Series) -> (f64, f64) {
     series
         .values()
@@ -83,6 +129,7 @@ fn finish_panel<'a, DB, X>(
     chart: &mut ChartContext<'a, DB, Cartesian2d<X, RangedCoordf64>>,
     series: &Series,
     spec: &PanelSpec,
+    (y_range, x_clamp): ((f64, f64), (f64, f64)),
 ) -> Result<()>
 where
     DB: DrawingBackend + 'a,
@@ -102,13 +149,16 @@ where
         })
         .draw()
         .map_err(draw_err)?;
+    // drawn coordinates: x within `x_clamp`, y within the axis range widened by its width
+    let y_clamp = widened(y_range);
+    let at = |x: f64, y: f64| (clamp_to(x, x_clamp), clamp_to(y, y_clamp));
     for (i, (label, pts)) in series.iter().enumerate() {
         let colour = colour(i);
         if pts.iter().any(|p| p.band.0 != p.band.1) {
             let band: Vec<(f64, f64)> = pts
                 .iter()
-                .map(|p| (p.x, p.band.1))
-                .chain(pts.iter().rev().map(|p| (p.x, p.band.0)))
+                .map(|p| at(p.x, p.band.1))
+                .chain(pts.iter().rev().map(|p| at(p.x, p.band.0)))
                 .collect();
             chart
                 .draw_series(std::iter::once(Polygon::new(
@@ -117,7 +167,7 @@ where
                 )))
                 .map_err(draw_err)?;
         }
-        let line: Vec<(f64, f64)> = pts.iter().map(|p| (p.x, p.y)).collect();
+        let line: Vec<(f64, f64)> = pts.iter().map(|p| at(p.x, p.y)).collect();
         chart
             .draw_series(LineSeries::new(line.clone(), colour.stroke_width(2)))
             .map_err(draw_err)?
@@ -136,7 +186,7 @@ where
     for (y, label) in &spec.hlines {
         chart
             .draw_series(DashedLineSeries::new(
-                vec![(x_lo, *y), (x_hi, *y)],
+                vec![at(x_lo, *y), at(x_hi, *y)],
                 6,
                 4,
                 grey.stroke_width(1),
@@ -145,16 +195,16 @@ where
         chart
             .draw_series(std::iter::once(Text::new(
                 label.clone(),
-                (x_lo, *y),
+                at(x_lo, *y),
                 ("sans-serif", 13).into_font().color(&grey),
             )))
             .map_err(draw_err)?;
     }
-    let (y_lo, y_hi) = spec.y_range;
+    let (y_lo, y_hi) = y_range;
     for (x, label) in &spec.vlines {
         chart
             .draw_series(DashedLineSeries::new(
-                vec![(*x, y_lo), (*x, y_hi)],
+                vec![at(*x, y_lo), at(*x, y_hi)],
                 6,
                 4,
                 grey.stroke_width(1),
@@ -163,7 +213,7 @@ where
         chart
             .draw_series(std::iter::once(Text::new(
                 label.clone(),
-                (*x, y_hi),
+                at(*x, y_hi),
                 ("sans-serif", 13).into_font().color(&grey),
             )))
             .map_err(draw_err)?;
@@ -196,7 +246,10 @@ where
             spec.title
         )));
     }
-    let (y_lo, y_hi) = spec.y_range;
+    // every range through `axis_range`: plotters' tick search does not terminate on an
+    // infinite width, and a zero width divides by zero
+    let y_range = axis_range(spec.y_range.0, spec.y_range.1);
+    let (y_lo, y_hi) = y_range;
     let mut builder = ChartBuilder::on(area);
     builder
         .caption(spec.title.as_str(), ("sans-serif", 20))
@@ -205,21 +258,28 @@ where
         .y_label_area_size(60);
     match &spec.log_x_ticks {
         Some(ticks) => {
-            let (a, b) = ((x_lo * 0.8).max(f64::MIN_POSITIVE), x_hi * 1.25);
+            let a = (x_lo * 0.8).clamp(f64::MIN_POSITIVE, AXIS_LIMIT);
+            let b = (x_hi * 1.25).clamp(f64::MIN_POSITIVE, AXIS_LIMIT);
+            // a log axis needs b/a > 1 by a margin; points outside (x ≤ 0) are clamped to it
+            let b = if b > a * 1.5 { b } else { a * 10.0 };
             let mut chart = builder
                 .build_cartesian_2d(
                     (a..b).log_scale().with_key_points(ticks.clone()),
                     y_lo..y_hi,
                 )
                 .map_err(draw_err)?;
-            finish_panel(&mut chart, series, spec)
+            // x clamped within a decade of the axis, above 0 (where the log is finite)
+            let x_clamp = ((a / 10.0).max(f64::MIN_POSITIVE), b * 10.0);
+            finish_panel(&mut chart, series, spec, (y_range, x_clamp))
         }
         None => {
+            let (x_lo, x_hi) = axis_range(x_lo, x_hi);
             let pad = ((x_hi - x_lo) * 0.02).max(0.5);
+            let x_range = axis_range(x_lo - pad, x_hi + pad);
             let mut chart = builder
-                .build_cartesian_2d((x_lo - pad)..(x_hi + pad), y_lo..y_hi)
+                .build_cartesian_2d(x_range.0..x_range.1, y_lo..y_hi)
                 .map_err(draw_err)?;
-            finish_panel(&mut chart, series, spec)
+            finish_panel(&mut chart, series, spec, (y_range, widened(x_range)))
         }
     }
 }

@@ -19,7 +19,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use super::input::{Line, PlotError, bad_line};
-use super::render::{BandPoint, PanelSpec, Series, line_panel};
+use super::render::{BandPoint, PanelSpec, Series, axis_range, line_panel};
 use crate::error::Result;
 
 /// The curves of one training run, in step order.
@@ -166,7 +166,10 @@ impl super::render::Figure for Figure<'_> {
         let (lo, hi) = all.fold((0.0_f64, f64::NEG_INFINITY), |(a, b), y| {
             (a.min(y), b.max(y))
         });
-        let hi = if hi > lo { hi } else { lo + 1.0 };
+        // finite, non-empty and not overflowing whatever the losses (±f64::MAX included); 10%
+        // headroom above the highest loss (also when it is negative)
+        let (lo, hi) = axis_range(lo, hi);
+        let hi = hi + 0.1 * (hi - lo);
         let vlines: Vec<(f64, String)> = c
             .stage2_start
             .map(|s| (s as f64, "stage 2".to_string()))
@@ -181,7 +184,7 @@ impl super::render::Figure for Figure<'_> {
                 x_desc: "step".into(),
                 y_desc: "loss".into(),
                 log_x_ticks: None,
-                y_range: (lo, hi * 1.1),
+                y_range: (lo, hi),
                 legend: true,
                 hlines: vec![],
                 vlines: vlines.clone(),
