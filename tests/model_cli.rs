@@ -1,7 +1,9 @@
-//! End to end: `adacred generate` → `train` → `eval` → `credit --json` on a tiny patch dataset.
+//! End to end: `adacred generate` → `train` → `eval` → `credit --json` on a tiny patch dataset;
+//! rerunning `train` on a finished run, bad run configs (unknown keys, sizes, memory), file
+//! permissions, and `plot` of training logs (extreme values, a missing file).
 
 use std::path::Path;
-use std::process::Command;
+use std::process::{Command, Output};
 
 use adacred_model::RunConfig;
 use adacred_model::toy::{tiny_patch_mixture, tiny_run_config};
@@ -18,6 +20,221 @@ fn adacred(args: &[&str], dir: &Path) -> String {
         String::from_utf8_lossy(&out.stderr)
     );
     String::from_utf8(out.stdout).unwrap()
+}
+
+/// Runs the binary, returning its output whatever the exit status.
+fn adacred_output(args: &[&str], dir: &Path) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_adacred"))
+        .args(args)
+        .current_dir(dir)
+        .output()
+        .unwrap()
+}
+
+/// Runs the binary expecting a user error: exit status 2, no panic, the message printed once;
+/// returns stderr.
+fn adacred_fails(args: &[&str], dir: &Path) -> String {
+    let out = adacred_output(args, dir);
+    let err = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert_eq!(out.status.code(), Some(2), "adacred {args:?}: {err}");
+    assert!(
+        !err.contains("panicked") && !err.contains("backtrace"),
+        "{err}"
+    );
+    assert_eq!(err.matches("error:").count(), 1, "one error line: {err}");
+    err
+}
+
+/// A tiny patch dataset in `dir/data` and the tiny run config in `dir/model.json`.
+fn tiny_setup(dir: &Path) {
+    let g = tiny_patch_mixture().config();
+    std::fs::write(dir.join("gen.json"), serde_json::to_string(&g).unwrap()).unwrap();
+    adacred(&["generate", "--config", "gen.json", "--out", "data"], dir);
+    let rc = tiny_run_config();
+    std::fs::write(dir.join("model.json"), serde_json::to_string(&rc).unwrap()).unwrap();
+}
+
+const TRAIN: [&str; 7] = [
+    "train",
+    "--data",
+    "data",
+    "--config",
+    "model.json",
+    "--out",
+    "run",
+];
+
+/// Rerunning `train` on a finished run changes nothing (it used to rewrite summary.json with
+/// `final_loss: null` and keep rates 1) and says so.
+#[test]
+fn train_on_a_finished_run_is_a_no_op() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    tiny_setup(dir);
+    let first: serde_json::Value = serde_json::from_str(&adacred(&TRAIN, dir)).unwrap();
+    assert!(first["final_loss"].as_f64().unwrap().is_finite());
+    let run = dir.join("run");
+    let files = |d: &Path| -> Vec<(String, Vec<u8>)> {
+        let mut v: Vec<_> = std::fs::read_dir(d)
+            .unwrap()
+            .map(|e| {
+                let e = e.unwrap();
+                (
+                    e.file_name().to_string_lossy().into_owned(),
+                    std::fs::read(e.path()).unwrap(),
+                )
+            })
+            .collect();
+        v.sort();
+        v
+    };
+    let before = files(&run);
+    let out = adacred_output(&TRAIN, dir);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(err.contains("nothing to do"), "{err}");
+    assert_eq!(
+        files(&run),
+        before,
+        "summary.json and every other file unchanged"
+    );
+    let again: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(again, first, "prints the summary on disk");
+}
+
+/// Run configs that used to train with defaults (unknown keys), abort with exit 134 (sizes), or
+/// ask for more memory than there is: exit 2 with the file named, nothing written.
+#[test]
+fn bad_run_configs_are_user_errors_naming_the_file() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    tiny_setup(dir);
+    let cases = [
+        (
+            "{\"model\": {\"layerz\": 3}}",
+            vec!["`layerz`", "line 1 column"],
+        ),
+        (
+            "{\n  \"trian\": {\"seed\": 1}\n}",
+            vec!["`trian`", "line 2 column"],
+        ),
+        (
+            "{\"model\": {\"spatial_dim\": 100000000}}",
+            vec!["model.spatial_dim", "100000000", "1..=4096"],
+        ),
+        (
+            "{\"train\": {\"batch_size\": 100000000}}",
+            vec!["train.batch_size", "1..=65536"],
+        ),
+    ];
+    for (i, (text, needles)) in cases.iter().enumerate() {
+        let name = format!("bad{i}.json");
+        std::fs::write(dir.join(&name), text).unwrap();
+        let out = format!("run{i}");
+        let err = adacred_fails(
+            &["train", "--data", "data", "--config", &name, "--out", &out],
+            dir,
+        );
+        assert!(err.contains(&name), "{err}");
+        for n in needles {
+            assert!(err.contains(n), "{err} lacks {n}");
+        }
+        assert!(!dir.join(&out).exists(), "{out} created");
+    }
+    // every size at its bound: valid, but petabytes of memory
+    if adacred_model::available_memory().is_some() {
+        let huge = r#"{"model": {"spatial_dim": 4096, "temporal_dim": 4096, "spatial_heads": 64,
+            "temporal_heads": 64, "layers": 48, "mlp_ratio": 16, "context_len": 1024},
+            "train": {"batch_size": 65536, "progress": false}}"#;
+        std::fs::write(dir.join("huge.json"), huge).unwrap();
+        let err = adacred_fails(
+            &[
+                "train",
+                "--data",
+                "data",
+                "--config",
+                "huge.json",
+                "--out",
+                "big",
+            ],
+            dir,
+        );
+        for n in ["huge.json", "needs about", "available"] {
+            assert!(err.contains(n), "{err} lacks {n}");
+        }
+        assert!(!dir.join("big").exists());
+    }
+}
+
+/// Checkpoints were created 0600 by candle's writer; every file of a run and of a figure gets
+/// the permissions of any new file (0666 minus the umask).
+#[cfg(unix)]
+#[test]
+fn run_and_figure_files_respect_the_umask() {
+    use std::os::unix::fs::PermissionsExt;
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    tiny_setup(dir);
+    adacred(&TRAIN, dir);
+    adacred(&["plot", "--results", "run", "--out", "fig"], dir);
+    // the mode a new file of this process (and so of the child it starts) gets
+    std::fs::write(dir.join("probe"), b"").unwrap();
+    let mode = |p: &Path| std::fs::metadata(p).unwrap().permissions().mode() & 0o777;
+    let want = mode(&dir.join("probe"));
+    for f in [
+        "run/checkpoint.safetensors",
+        "run/model.safetensors",
+        "run/summary.json",
+        "fig/training.svg",
+        "fig/training.png",
+    ] {
+        assert_eq!(mode(&dir.join(f)), want, "{f}: {:o}", mode(&dir.join(f)));
+    }
+}
+
+/// A metrics log with losses of ±f64::MAX (and a flat, single-valued keep rate) used to hang
+/// `plot` in the axis tick search; now it draws.
+#[test]
+fn plot_draws_extreme_finite_losses() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    let rec = |step: usize, loss: f64, action: f64| {
+        serde_json::json!({"step": step, "stage": 1, "loss": loss, "action_loss": action,
+            "eff_loss": 0.0, "spatial_keep": 1.0, "temporal_keep": 1.0, "lr": 1e-3,
+            "grad_norm": 1.0, "elapsed_s": 0.0})
+        .to_string()
+    };
+    let logs = [
+        vec![rec(1, f64::MAX, -f64::MAX), rec(2, 1.0, 1.0)],
+        vec![rec(1, -f64::MAX, -f64::MAX)],
+        vec![rec(1, 5e-324, 0.0), rec(2, 1e-310, 5e-324)],
+        vec![rec(1, 1e300, 1e300), rec(2, 1e300, 1e300)],
+        vec![rec(1, -3.0, -3.0), rec(2, -2.0, -2.5)],
+    ];
+    for (i, lines) in logs.iter().enumerate() {
+        let name = format!("m{i}.jsonl");
+        std::fs::write(dir.join(&name), lines.join("\n") + "\n").unwrap();
+        let out = format!("fig{i}");
+        let printed = adacred(&["plot", "--results", &name, "--out", &out], dir);
+        assert!(printed.contains("training:"), "{printed}");
+        let svg = std::fs::read_to_string(dir.join(&out).join("training.svg")).unwrap();
+        assert!(svg.contains("training loss"), "{name}");
+        assert!(!svg.contains("NaN"), "{name}");
+        assert!(dir.join(&out).join("training.png").exists());
+    }
+}
+
+/// `plot` on a missing file printed its error twice (the I/O error was both in the message and
+/// its source).
+#[test]
+fn plot_of_a_missing_file_prints_the_error_once() {
+    let tmp = tempfile::tempdir().unwrap();
+    let err = adacred_fails(
+        &["plot", "--results", "none.jsonl", "--out", "fig"],
+        tmp.path(),
+    );
+    assert!(err.contains("none.jsonl"), "{err}");
+    assert_eq!(err.matches("No such file").count(), 1, "{err}");
 }
 
 #[test]

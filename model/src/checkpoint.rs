@@ -70,7 +70,10 @@ pub fn save_tensors(path: &Path, tensors: &BTreeMap<String, Tensor>) -> Result<(
 ///
 /// # Errors
 /// [`ModelError::Candle`] or [`ModelError::Io`].
-pub(crate) fn save_tensors_sha256(path: &Path, tensors: &BTreeMap<String, Tensor>) -> Result<String> {
+pub(crate) fn save_tensors_sha256(
+    path: &Path,
+    tensors: &BTreeMap<String, Tensor>,
+) -> Result<String> {
     let cpu: Vec<(String, Tensor)> = tensors
         .iter()
         .map(|(k, v)| Ok((k.clone(), v.to_device(&Device::Cpu)?.contiguous()?)))

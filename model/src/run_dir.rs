@@ -290,7 +290,9 @@ pub fn train_on_dataset(
                      ({} records data {}, holdout {}, split seed {}; this call: data {}, \
                      holdout {}, split seed {})",
                     rd_path.display(),
-                    old.data.as_ref().map_or("(regenerated)".into(), |p| p.display().to_string()),
+                    old.data
+                        .as_ref()
+                        .map_or("(regenerated)".into(), |p| p.display().to_string()),
                     old.holdout,
                     old.split_seed,
                     run_data

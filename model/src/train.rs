@@ -460,14 +460,13 @@ fn train_on_pool(
     };
     // the checkpoint on disk: (step, SHA-256)
     let mut saved: Option<(usize, String)> = None;
-    let diverged = |step: usize, what: String, saved: &Option<(usize, String)>| {
-        ModelError::Diverged {
+    let diverged =
+        |step: usize, what: String, saved: &Option<(usize, String)>| ModelError::Diverged {
             step,
             what,
             checkpoint: ck_path.clone(),
             kept: saved.as_ref().map(|s| s.0).or(resumed_from),
-        }
-    };
+        };
     for step in start..end {
         let st = stage_of(step);
         if st != stage {

@@ -32,6 +32,15 @@ pub struct PlotArgs {
     kind: PlotKind,
 }
 
+/// A loss to 4 decimals, or in scientific notation where that would print hundreds of digits.
+fn loss(v: f64) -> String {
+    if v.abs() >= 1e9 {
+        format!("{v:.4e}")
+    } else {
+        format!("{v:.4}")
+    }
+}
+
 fn print_report(r: &PlotReport) {
     if let Some(curves) = &r.sample_complexity {
         println!("sample complexity:");
@@ -68,12 +77,12 @@ fn print_report(r: &PlotReport) {
     if let Some(c) = &r.training {
         let last = c.steps.len() - 1;
         println!(
-            "training: {} records, steps {}..{}, loss {:.4} → {:.4}, keep S {:.2} / T {:.2} at the end{}",
+            "training: {} records, steps {}..{}, loss {} → {}, keep S {:.2} / T {:.2} at the end{}",
             c.steps.len(),
             c.steps[0],
             c.steps[last],
-            c.loss[0],
-            c.loss[last],
+            loss(c.loss[0]),
+            loss(c.loss[last]),
             c.spatial_keep[last],
             c.temporal_keep[last],
             c.stage2_start

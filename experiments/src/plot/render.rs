@@ -80,11 +80,6 @@ const AXIS_LIMIT: f64 = f64::MAX / 8.0;
 /// `lo < hi`, and `hi − lo` finite and at least `max(1e-9 · |ends|, 1e-300)`: a narrower range
 /// (a single point, a flat line) is widened around its centre by `max(5% of |ends|, 0.5)`.
 /// Valid ranges (`(0, 1.05)`, `(3, 7)`) are returned unchanged.
-///
-/// ```ignore
-/// let (lo, hi) = axis_range(-f64::MAX, f64::MAX);
-/// assert!(lo < hi && (hi - lo).is_finite());
-/// ```
 pub(crate) fn axis_range(lo: f64, hi: f64) -> (f64, f64) {
     let fix = |v: f64, nan: f64| {
         if v.is_nan() {
@@ -141,10 +136,21 @@ where
         .x_desc(spec.x_desc.as_str())
         .y_desc(spec.y_desc.as_str())
         .x_label_formatter(&|x| {
-            if x.abs() >= 100.0 {
+            if x.abs() >= 1e9 {
+                format!("{x:.3e}")
+            } else if x.abs() >= 100.0 {
                 format!("{x:.0}")
             } else {
                 format!("{x}")
+            }
+        })
+        .y_label_formatter(&|y| {
+            // plotters' own formatting, except for magnitudes it would print with hundreds of
+            // digits
+            if y.abs() >= 1e9 || (*y != 0.0 && y.abs() < 1e-6) {
+                format!("{y:.3e}")
+            } else {
+                <RangedCoordf64 as ValueFormatter<f64>>::format(y)
             }
         })
         .draw()
@@ -407,4 +413,65 @@ pub(crate) fn write_figure<F: Figure>(fig: &F, dir: &Path, stem: &str) -> Result
 pub(crate) fn write_json(path: &Path, v: &Value) -> Result<PathBuf> {
     crate::atomic_write(path, serde_json::to_string_pretty(v)?.as_bytes())?;
     Ok(path.into())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Ends no finite input may break: overflowing widths, infinities, NaN, zero widths,
+    /// subnormals, reversed ends.
+    fn adversarial() -> Vec<(f64, f64)> {
+        let vals = [
+            -f64::MAX,
+            f64::MAX,
+            f64::MAX * 1.1, // inf, as `hi * 1.1` gave it
+            f64::NEG_INFINITY,
+            f64::NAN,
+            0.0,
+            -0.0,
+            5e-324,
+            -5e-324,
+            f64::MIN_POSITIVE,
+            1e-300,
+            1.0,
+            1.0 + f64::EPSILON,
+            -3.0,
+            1e300,
+            1e300 * (1.0 + 1e-15),
+        ];
+        vals.iter()
+            .flat_map(|&a| vals.iter().map(move |&b| (a, b)))
+            .collect()
+    }
+
+    #[test]
+    fn axis_ranges_are_finite_ordered_and_wide_enough() {
+        for (a, b) in adversarial() {
+            let (lo, hi) = axis_range(a, b);
+            assert!(lo.is_finite() && hi.is_finite(), "{a}, {b} → {lo}, {hi}");
+            assert!(lo < hi, "{a}, {b} → {lo}, {hi}");
+            let w = hi - lo;
+            assert!(w.is_finite(), "{a}, {b} → width {w}");
+            assert!(w >= lo.abs().max(hi.abs()) * 1e-9, "{a}, {b} → {lo}, {hi}");
+            // the training panel's headroom and the clamping box stay finite too
+            let (cl, ch) = widened((lo, hi + 0.1 * w));
+            assert!(cl.is_finite() && ch.is_finite(), "{a}, {b}");
+        }
+        // ordinary ranges are left alone
+        assert_eq!(axis_range(0.0, 1.05), (0.0, 1.05));
+        assert_eq!(axis_range(7.0, 3.0), (3.0, 7.0));
+    }
+
+    /// plotters' tick search on the sanitized range ends, with a bounded number of ticks
+    /// (on `(-f64::MAX, inf)` it never returned).
+    #[test]
+    fn plotters_ticks_terminate_on_every_sanitized_range() {
+        for (a, b) in adversarial() {
+            let (lo, hi) = axis_range(a, b);
+            let ticks = RangedCoordf64::from(lo..hi).key_points(10);
+            assert!(ticks.len() <= 11, "{a}, {b}: {} ticks", ticks.len());
+            assert!(ticks.iter().all(|t| t.is_finite()), "{a}, {b}");
+        }
+    }
 }
