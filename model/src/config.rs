@@ -409,18 +409,18 @@ impl RunConfig {
     /// `shape` needs (f32 everywhere; `N` patches of width `p`, action width `a`, widths `D_S`,
     /// `D_T`, `H_S`, `H_T` heads, `L` layers, MLP ratio `r`, context `K`, batch `B`):
     ///
-    /// * parameters `P ≈ L·((5 + 2r)·(D_S² + D_T²) + D_S·D_T) + (p + N + a + 4)·D_S
-    ///   + (N·p + 3K + a + 4)·D_T` (attention 4D² and MLP 2rD² per block, the crediting MLPs,
+    /// * parameters `P ≈ L·((5 + 2r)·(D_S² + D_T²) + D_S·D_T) + (p + N + a + 4)·D_S +
+    ///   (N·p + 3K + a + 4)·D_T` (attention 4D² and MLP 2rD² per block, the crediting MLPs,
     ///   the pooling, embeddings and positions of both models; the DT counts as its temporal
     ///   part);
     /// * `state = 10·4·P` bytes: weights, gradients and the two AdamW moments, and the tensors
     ///   of a checkpoint being written (gathered, then serialized);
-    /// * `activations = 2·4·L·[B·K·(N+2)·((12 + 2r)·D_S + 2·H_S·(N+2))
-    ///   + B·3K·((12 + 2r)·D_T + 2·H_T·3K)]` bytes: per block and token, the q/k/v, attention
-    ///   output, residuals, norms and MLP hidden values kept for backward, and the attention
-    ///   scores and probabilities, for the spatial stream (N patches + action + reward tokens per
-    ///   step) and the temporal / DT stream (at most 3 tokens per step); doubled for the
-    ///   gradients of the backward pass.
+    /// * `activations = 2·4·L·(S + T)` bytes with `S = B·K·(N+2)·((12 + 2r)·D_S + 2·H_S·(N+2))`
+    ///   for the spatial stream (N patches, the action and the reward token per step) and
+    ///   `T = B·3K·((12 + 2r)·D_T + 2·H_T·3K)` for the temporal / DT stream (at most 3 tokens
+    ///   per step): per block and token the q/k/v, attention output, residuals, norms and MLP
+    ///   hidden values kept for backward, and the attention scores and probabilities; doubled
+    ///   for the gradients of the backward pass.
     ///
     /// Computed in f64 and saturated, so no config overflows it.
     pub fn memory_estimate(&self, shape: &DataShape) -> MemoryEstimate {
