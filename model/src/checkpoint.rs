@@ -43,8 +43,9 @@ pub fn write_json_atomic<T: Serialize>(path: &Path, value: &T) -> Result<()> {
     write_atomic(path, s.as_bytes())
 }
 
-/// As [`write_json_atomic`], but leaves the file alone if it already holds exactly these bytes
-/// (so rerunning a finished run rewrites nothing).
+/// Writes `value` as pretty JSON to `path` atomically (the workspace's one atomic writer,
+/// [`adacred_synthetic::io::write_atomic`]), but leaves the file alone if it already holds
+/// exactly these bytes (so rerunning a finished run rewrites nothing).
 ///
 /// # Errors
 /// [`ModelError::Json`] or [`ModelError::Io`].
@@ -57,7 +58,8 @@ pub fn write_json_if_changed<T: Serialize>(path: &Path, value: &T) -> Result<()>
     write_atomic(path, s.as_bytes())
 }
 
-/// Saves named tensors as safetensors, atomically ([`write_atomic`]).
+/// Saves named tensors as safetensors, atomically ([`adacred_synthetic::io::write_atomic`]:
+/// permissions of any new file, fsync of the file and of its directory).
 ///
 /// # Errors
 /// [`ModelError::Candle`] or [`ModelError::Io`].
