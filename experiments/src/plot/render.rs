@@ -70,6 +70,47 @@ pub(crate) fn colour(i: usize) -> RGBAColor {
     RGBColor(r, g, b).to_rgba()
 }
 
+/// Largest magnitude of an axis end that [`axis_range`] returns (before widening a flat range):
+/// the width of any axis and plotters' arithmetic on it stay finite (its tick search loops
+/// forever on an infinite width, as `(-f64::MAX, f64::MAX)` gives).
+const AXIS_LIMIT: f64 = f64::MAX / 8.0;
+
+/// A drawable axis range from any pair of ends (infinite, NaN, reversed, equal, subnormal, or
+/// with an overflowing width): both ends finite and at most `1.05 · f64::MAX / 8` in magnitude,
+/// `lo < hi`, and `hi − lo` finite and at least `max(1e-9 · |ends|, 1e-300)`: a narrower range
+/// (a single point, a flat line) is widened around its centre by `max(5% of |ends|, 0.5)`.
+/// Valid ranges (`(0, 1.05)`, `(3, 7)`) are returned unchanged.
+pub(crate) fn axis_range(lo: f64, hi: f64) -> (f64, f64) {
+    let fix = |v: f64, nan: f64| {
+        if v.is_nan() {
+            nan
+        } else {
+            v.clamp(-AXIS_LIMIT, AXIS_LIMIT)
+        }
+    };
+    let (a, b) = (fix(lo, 0.0), fix(hi, 1.0));
+    let (lo, hi) = if a <= b { (a, b) } else { (b, a) };
+    let mag = lo.abs().max(hi.abs());
+    if hi - lo >= (mag * 1e-9).max(1e-300) {
+        return (lo, hi);
+    }
+    let centre = lo / 2.0 + hi / 2.0;
+    let half = (mag * 0.05).max(0.5);
+    (centre - half, centre + half)
+}
+
+/// `range` extended by its width on either side: drawn coordinates clamped to it stay within a
+/// few panel sizes of the area whatever the data.
+fn widened((lo, hi): (f64, f64)) -> (f64, f64) {
+    let w = hi - lo;
+    (lo - w, hi + w)
+}
+
+/// `v` clamped to `(lo, hi)` (NaN: `lo`).
+fn clamp_to(v: f64, (lo, hi): (f64, f64)) -> f64 {
+    if v.is_nan() { lo } else { v.clamp(lo, hi) }
+}
+
 fn x_extent(series: &Series) -> (f64, f64) {
     series
         .values()
@@ -83,6 +124,7 @@ fn finish_panel<'a, DB, X>(
     chart: &mut ChartContext<'a, DB, Cartesian2d<X, RangedCoordf64>>,
     series: &Series,
     spec: &PanelSpec,
+    (y_range, x_clamp): ((f64, f64), (f64, f64)),
 ) -> Result<()>
 where
     DB: DrawingBackend + 'a,
@@ -94,21 +136,35 @@ where
         .x_desc(spec.x_desc.as_str())
         .y_desc(spec.y_desc.as_str())
         .x_label_formatter(&|x| {
-            if x.abs() >= 100.0 {
+            if x.abs() >= 1e9 {
+                format!("{x:.3e}")
+            } else if x.abs() >= 100.0 {
                 format!("{x:.0}")
             } else {
                 format!("{x}")
             }
         })
+        .y_label_formatter(&|y| {
+            // plotters' own formatting, except for magnitudes it would print with hundreds of
+            // digits
+            if y.abs() >= 1e9 || (*y != 0.0 && y.abs() < 1e-6) {
+                format!("{y:.3e}")
+            } else {
+                <RangedCoordf64 as ValueFormatter<f64>>::format(y)
+            }
+        })
         .draw()
         .map_err(draw_err)?;
+    // drawn coordinates: x within `x_clamp`, y within the axis range widened by its width
+    let y_clamp = widened(y_range);
+    let at = |x: f64, y: f64| (clamp_to(x, x_clamp), clamp_to(y, y_clamp));
     for (i, (label, pts)) in series.iter().enumerate() {
         let colour = colour(i);
         if pts.iter().any(|p| p.band.0 != p.band.1) {
             let band: Vec<(f64, f64)> = pts
                 .iter()
-                .map(|p| (p.x, p.band.1))
-                .chain(pts.iter().rev().map(|p| (p.x, p.band.0)))
+                .map(|p| at(p.x, p.band.1))
+                .chain(pts.iter().rev().map(|p| at(p.x, p.band.0)))
                 .collect();
             chart
                 .draw_series(std::iter::once(Polygon::new(
@@ -117,7 +173,7 @@ where
                 )))
                 .map_err(draw_err)?;
         }
-        let line: Vec<(f64, f64)> = pts.iter().map(|p| (p.x, p.y)).collect();
+        let line: Vec<(f64, f64)> = pts.iter().map(|p| at(p.x, p.y)).collect();
         chart
             .draw_series(LineSeries::new(line.clone(), colour.stroke_width(2)))
             .map_err(draw_err)?
@@ -136,7 +192,7 @@ where
     for (y, label) in &spec.hlines {
         chart
             .draw_series(DashedLineSeries::new(
-                vec![(x_lo, *y), (x_hi, *y)],
+                vec![at(x_lo, *y), at(x_hi, *y)],
                 6,
                 4,
                 grey.stroke_width(1),
@@ -145,16 +201,16 @@ where
         chart
             .draw_series(std::iter::once(Text::new(
                 label.clone(),
-                (x_lo, *y),
+                at(x_lo, *y),
                 ("sans-serif", 13).into_font().color(&grey),
             )))
             .map_err(draw_err)?;
     }
-    let (y_lo, y_hi) = spec.y_range;
+    let (y_lo, y_hi) = y_range;
     for (x, label) in &spec.vlines {
         chart
             .draw_series(DashedLineSeries::new(
-                vec![(*x, y_lo), (*x, y_hi)],
+                vec![at(*x, y_lo), at(*x, y_hi)],
                 6,
                 4,
                 grey.stroke_width(1),
@@ -163,7 +219,7 @@ where
         chart
             .draw_series(std::iter::once(Text::new(
                 label.clone(),
-                (*x, y_hi),
+                at(*x, y_hi),
                 ("sans-serif", 13).into_font().color(&grey),
             )))
             .map_err(draw_err)?;
@@ -196,7 +252,10 @@ where
             spec.title
         )));
     }
-    let (y_lo, y_hi) = spec.y_range;
+    // every range through `axis_range`: plotters' tick search does not terminate on an
+    // infinite width, and a zero width divides by zero
+    let y_range = axis_range(spec.y_range.0, spec.y_range.1);
+    let (y_lo, y_hi) = y_range;
     let mut builder = ChartBuilder::on(area);
     builder
         .caption(spec.title.as_str(), ("sans-serif", 20))
@@ -205,21 +264,28 @@ where
         .y_label_area_size(60);
     match &spec.log_x_ticks {
         Some(ticks) => {
-            let (a, b) = ((x_lo * 0.8).max(f64::MIN_POSITIVE), x_hi * 1.25);
+            let a = (x_lo * 0.8).clamp(f64::MIN_POSITIVE, AXIS_LIMIT);
+            let b = (x_hi * 1.25).clamp(f64::MIN_POSITIVE, AXIS_LIMIT);
+            // a log axis needs b/a > 1 by a margin; points outside (x ≤ 0) are clamped to it
+            let b = if b > a * 1.5 { b } else { a * 10.0 };
             let mut chart = builder
                 .build_cartesian_2d(
                     (a..b).log_scale().with_key_points(ticks.clone()),
                     y_lo..y_hi,
                 )
                 .map_err(draw_err)?;
-            finish_panel(&mut chart, series, spec)
+            // x clamped within a decade of the axis, above 0 (where the log is finite)
+            let x_clamp = ((a / 10.0).max(f64::MIN_POSITIVE), b * 10.0);
+            finish_panel(&mut chart, series, spec, (y_range, x_clamp))
         }
         None => {
+            let (x_lo, x_hi) = axis_range(x_lo, x_hi);
             let pad = ((x_hi - x_lo) * 0.02).max(0.5);
+            let x_range = axis_range(x_lo - pad, x_hi + pad);
             let mut chart = builder
-                .build_cartesian_2d((x_lo - pad)..(x_hi + pad), y_lo..y_hi)
+                .build_cartesian_2d(x_range.0..x_range.1, y_lo..y_hi)
                 .map_err(draw_err)?;
-            finish_panel(&mut chart, series, spec)
+            finish_panel(&mut chart, series, spec, (y_range, widened(x_range)))
         }
     }
 }
@@ -347,4 +413,65 @@ pub(crate) fn write_figure<F: Figure>(fig: &F, dir: &Path, stem: &str) -> Result
 pub(crate) fn write_json(path: &Path, v: &Value) -> Result<PathBuf> {
     crate::atomic_write(path, serde_json::to_string_pretty(v)?.as_bytes())?;
     Ok(path.into())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Ends no finite input may break: overflowing widths, infinities, NaN, zero widths,
+    /// subnormals, reversed ends.
+    fn adversarial() -> Vec<(f64, f64)> {
+        let vals = [
+            -f64::MAX,
+            f64::MAX,
+            f64::MAX * 1.1, // inf, as `hi * 1.1` gave it
+            f64::NEG_INFINITY,
+            f64::NAN,
+            0.0,
+            -0.0,
+            5e-324,
+            -5e-324,
+            f64::MIN_POSITIVE,
+            1e-300,
+            1.0,
+            1.0 + f64::EPSILON,
+            -3.0,
+            1e300,
+            1e300 * (1.0 + 1e-15),
+        ];
+        vals.iter()
+            .flat_map(|&a| vals.iter().map(move |&b| (a, b)))
+            .collect()
+    }
+
+    #[test]
+    fn axis_ranges_are_finite_ordered_and_wide_enough() {
+        for (a, b) in adversarial() {
+            let (lo, hi) = axis_range(a, b);
+            assert!(lo.is_finite() && hi.is_finite(), "{a}, {b} → {lo}, {hi}");
+            assert!(lo < hi, "{a}, {b} → {lo}, {hi}");
+            let w = hi - lo;
+            assert!(w.is_finite(), "{a}, {b} → width {w}");
+            assert!(w >= lo.abs().max(hi.abs()) * 1e-9, "{a}, {b} → {lo}, {hi}");
+            // the training panel's headroom and the clamping box stay finite too
+            let (cl, ch) = widened((lo, hi + 0.1 * w));
+            assert!(cl.is_finite() && ch.is_finite(), "{a}, {b}");
+        }
+        // ordinary ranges are left alone
+        assert_eq!(axis_range(0.0, 1.05), (0.0, 1.05));
+        assert_eq!(axis_range(7.0, 3.0), (3.0, 7.0));
+    }
+
+    /// plotters' tick search on the sanitized range ends, with a bounded number of ticks
+    /// (on `(-f64::MAX, inf)` it never returned).
+    #[test]
+    fn plotters_ticks_terminate_on_every_sanitized_range() {
+        for (a, b) in adversarial() {
+            let (lo, hi) = axis_range(a, b);
+            let ticks = RangedCoordf64::from(lo..hi).key_points(10);
+            assert!(ticks.len() <= 11, "{a}, {b}: {} ticks", ticks.len());
+            assert!(ticks.iter().all(|t| t.is_finite()), "{a}, {b}");
+        }
+    }
 }
