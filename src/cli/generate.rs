@@ -313,6 +313,18 @@ const DENSE_FLOPS_PER_S: f64 = 3.4e9;
 
 /// Refuses a config whose setup work is prohibitive, and says on stderr when it will be slow.
 fn check_cost(cfg: &GeneratorConfig, no_limit: bool) -> anyhow::Result<()> {
+    // a masks-file source: its d decides the cost (the file is read again by the generator)
+    let resolved;
+    let cfg = match &cfg.structure {
+        StructureSource::File { path } => {
+            let masks = super::dsep::load_masks(path)?;
+            let mut c = cfg.clone();
+            c.structure = StructureSource::Explicit { masks };
+            resolved = c;
+            &resolved
+        }
+        _ => cfg,
+    };
     let Some(flops) = cfg.dense_flops() else {
         return Ok(());
     };

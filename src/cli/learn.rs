@@ -3,7 +3,7 @@
 
 use std::path::PathBuf;
 
-use anyhow::Result;
+use anyhow::{Context, Result};
 use clap::Args;
 use serde_json::json;
 
@@ -38,7 +38,7 @@ pub struct LearnArgs {
     pub gamma: f64,
     /// Family-wise level of the Fisher-z confirmation of every Lasso edge given the target's
     /// other learned parents (Holm); the structural credit route reads the confirmed masks.
-    #[arg(long, default_value_t = 0.05)]
+    #[arg(long, value_parser = super::probability, default_value_t = 0.05)]
     pub confirm_alpha: f64,
     /// Skip the confirmation (raw Lasso masks).
     #[arg(long)]
@@ -147,101 +147,104 @@ pub fn run(args: &LearnArgs) -> Result<()> {
         .seed(args.seed)
         .build()?;
     let data = Dataset::load(&args.data)?;
-    let lagged = data.lagged()?;
-    let method = Method::parse(&args.method)?;
-    let lagged = resampling_units(lagged, args, method)?;
-    let learned = method.learner(&analysis).learn(&lagged)?;
-    let truth = data.masks();
-    if method == Method::MaskedMlp {
-        return print_masked_mlp(args, &lagged, truth, &learned);
-    }
-    let report = analysis.run_learned(&lagged, learned, None, truth)?;
-    let learned = report
-        .learned
-        .as_ref()
-        .ok_or_else(|| anyhow::anyhow!("the credit analysis lost the learned structure"))?;
-    let confirmation = report.confirmation.as_ref();
-    let masks = &report.masks;
-    let metrics = truth.map(|t| compare_masks(t, masks)).transpose()?;
-    let (structural, direct, rtg) = (&report.structural, &report.direct, &report.return_to_go);
-    if args.json {
-        let out = json!({
-            "method": learned.method,
-            "select": args.select,
-            "masks": masks,
-            "raw_lasso_masks": learned.masks,
-            "confirmation": confirmation.map(|c| json!({"alpha": args.confirm_alpha, "correction": "holm", "tests": c.tests})),
-            "scores": learned.scores,
-            "score_kind": learned.score_kind,
-            "targets": learned.targets,
-            "warnings": learned.warnings,
-            "metrics": metrics,
-            "credit": {
-                "structural": {"latents": structural.latents, "vs_g_min": structural.vs_g_min},
-                "direct": {"method": "multi-horizon: L1 (CV min) of r_(t+1+k) on g_t, r_t per k < d, joint episode-clustered Wald test per latent, Holm 0.01",
-                           "latents": direct.credit.latents, "first_horizon": direct.first_horizon,
-                           "tests": direct.credit.tests, "vs_g_min": direct.vs_g_min},
-                "return_to_go": {"gamma": rtg.gamma, "latents": rtg.credit.latents, "reward": rtg.credit.reward,
-                           "coef_g": rtg.credit.coef_g, "lambda": rtg.credit.lambda, "vs_g_min": rtg.vs_g_min},
-                "true_g_min": report.true_g_min,
+    (|| -> Result<()> {
+        let lagged = data.lagged()?;
+        let method = Method::parse(&args.method)?;
+        let lagged = resampling_units(lagged, args, method)?;
+        let learned = method.learner(&analysis).learn(&lagged)?;
+        let truth = data.masks();
+        if method == Method::MaskedMlp {
+            return print_masked_mlp(args, &lagged, truth, &learned);
+        }
+        let report = analysis.run_learned(&lagged, learned, None, truth)?;
+        let learned = report
+            .learned
+            .as_ref()
+            .ok_or_else(|| anyhow::anyhow!("the credit analysis lost the learned structure"))?;
+        let confirmation = report.confirmation.as_ref();
+        let masks = &report.masks;
+        let metrics = truth.map(|t| compare_masks(t, masks)).transpose()?;
+        let (structural, direct, rtg) = (&report.structural, &report.direct, &report.return_to_go);
+        if args.json {
+            let out = json!({
+                "method": learned.method,
+                "select": args.select,
+                "masks": masks,
+                "raw_lasso_masks": learned.masks,
+                "confirmation": confirmation.map(|c| json!({"alpha": args.confirm_alpha, "correction": "holm", "tests": c.tests})),
+                "scores": learned.scores,
+                "score_kind": learned.score_kind,
+                "targets": learned.targets,
+                "warnings": learned.warnings,
+                "metrics": metrics,
+                "credit": {
+                    "structural": {"latents": structural.latents, "vs_g_min": structural.vs_g_min},
+                    "direct": {"method": "multi-horizon: L1 (CV min) of r_(t+1+k) on g_t, r_t per k < d, joint episode-clustered Wald test per latent, Holm 0.01",
+                               "latents": direct.credit.latents, "first_horizon": direct.first_horizon,
+                               "tests": direct.credit.tests, "vs_g_min": direct.vs_g_min},
+                    "return_to_go": {"gamma": rtg.gamma, "latents": rtg.credit.latents, "reward": rtg.credit.reward,
+                               "coef_g": rtg.credit.coef_g, "lambda": rtg.credit.lambda, "vs_g_min": rtg.vs_g_min},
+                    "true_g_min": report.true_g_min,
+                },
+            });
+            println!("{}", serde_json::to_string_pretty(&out)?);
+            return Ok(());
+        }
+        println!(
+            "Lasso ({}{}) on {} transitions, d = {}, m = {}",
+            args.select,
+            match confirmation {
+                Some(c) => format!(
+                    ", {} of {} edges confirmed by Fisher-z at Holm α = {}",
+                    c.tests.iter().filter(|t| t.kept).count(),
+                    c.tests.len(),
+                    args.confirm_alpha
+                ),
+                None => String::new(),
             },
-        });
-        println!("{}", serde_json::to_string_pretty(&out)?);
-        return Ok(());
-    }
-    println!(
-        "Lasso ({}{}) on {} transitions, d = {}, m = {}",
-        args.select,
-        match confirmation {
+            lagged.n(),
+            lagged.d(),
+            lagged.m()
+        );
+        print_comparison(truth, masks, metrics.as_ref());
+        for w in &learned.warnings {
+            println!("warning: {w}");
+        }
+        let verdict = |m: &Option<SetMetrics>| match m {
             Some(c) => format!(
-                ", {} of {} edges confirmed by Fisher-z at Holm α = {}",
-                c.tests.iter().filter(|t| t.kept).count(),
-                c.tests.len(),
-                args.confirm_alpha
+                "{} (precision {:.2}, recall {:.2})",
+                if c.exact {
+                    "✓ = g^min"
+                } else {
+                    "✗ ≠ g^min"
+                },
+                c.precision,
+                c.recall
             ),
             None => String::new(),
-        },
-        lagged.n(),
-        lagged.d(),
-        lagged.m()
-    );
-    print_comparison(truth, masks, metrics.as_ref());
-    for w in &learned.warnings {
-        println!("warning: {w}");
-    }
-    let verdict = |m: &Option<SetMetrics>| match m {
-        Some(c) => format!(
-            "{} (precision {:.2}, recall {:.2})",
-            if c.exact {
-                "✓ = g^min"
-            } else {
-                "✗ ≠ g^min"
-            },
-            c.precision,
-            c.recall
-        ),
-        None => String::new(),
-    };
-    println!(
-        "credit, structural route (g^min of the learned masks): {:?} {}",
-        structural.latents,
-        verdict(&structural.vs_g_min)
-    );
-    println!(
-        "credit, direct route (multi-horizon L1 regressions of r_(t+1+k) on g_t, r_t, one joint clustered Wald test per latent, Holm 0.01): {:?} {}",
-        direct.credit.latents,
-        verdict(&direct.vs_g_min)
-    );
-    println!(
-        "credit, single return-to-go regression (γ = {}, λ by --select): {:?} {}",
-        args.gamma,
-        rtg.credit.latents,
-        verdict(&rtg.vs_g_min)
-    );
-    if let Some(t) = &report.true_g_min {
-        println!("true g^min: {t:?}");
-    }
-    Ok(())
+        };
+        println!(
+            "credit, structural route (g^min of the learned masks): {:?} {}",
+            structural.latents,
+            verdict(&structural.vs_g_min)
+        );
+        println!(
+            "credit, direct route (multi-horizon L1 regressions of r_(t+1+k) on g_t, r_t, one joint clustered Wald test per latent, Holm 0.01): {:?} {}",
+            direct.credit.latents,
+            verdict(&direct.vs_g_min)
+        );
+        println!(
+            "credit, single return-to-go regression (γ = {}, λ by --select): {:?} {}",
+            args.gamma,
+            rtg.credit.latents,
+            verdict(&rtg.vs_g_min)
+        );
+        if let Some(t) = &report.true_g_min {
+            println!("true g^min: {t:?}");
+        }
+        Ok(())
+    })()
+    .with_context(|| format!("data {}", args.data.display()))
 }
 
 /// `--method masked-mlp`: the nonlinear masked world model's masks (edges are σ(ℓ) > 0.5) and

@@ -32,7 +32,7 @@ pub struct RecoverArgs {
     #[arg(long, default_value = "fisher-z")]
     pub test: String,
     /// Decision level after correction.
-    #[arg(long, default_value_t = 0.05)]
+    #[arg(long, value_parser = super::probability, default_value_t = 0.05)]
     pub alpha: f64,
     /// Multiple-testing correction: none, bonferroni, holm, bh, by.
     #[arg(long, default_value = "holm")]
@@ -41,7 +41,7 @@ pub struct RecoverArgs {
     #[arg(long, default_value = "full")]
     pub conditioning: String,
     /// Run the PC1 parent preselection (PCMCI) first, with this alpha_pc.
-    #[arg(long)]
+    #[arg(long, value_parser = super::probability)]
     pub preselect: Option<f64>,
     /// G²: bin every continuous column into BINS equal-frequency levels (by rank) first.
     #[arg(long, value_name = "BINS")]
@@ -113,77 +113,80 @@ pub fn run_recover(args: &RecoverArgs) -> Result<()> {
         args.preselect,
     )?;
     let data = Dataset::load(&args.data)?;
-    let sem = sem_of(&data);
-    // Fisher-z needs only the covariance: read the lagged rows straight from the dataset instead
-    // of materializing the n × (2d + m + 2) lagged copy (≈ 2× the data), so peak memory stays at
-    // the data plus O(p²) (issue 3). Same estimator, bit-identical test; other tests keep the view.
-    check_discretize(kind, args.discretize)?;
-    let (test, n): (Box<dyn CiTest>, usize) = if kind == TestKind::FisherZ {
-        let rows = data.lagged_rows()?;
-        (Box::new(FisherZ::from_source(&rows)?), rows.n())
-    } else {
-        let lagged = data.lagged()?;
-        let test = build_test(
-            kind,
-            &lagged,
-            &data,
-            sem.as_ref(),
-            args.seed,
-            args.discretize,
-        )?;
-        (test, lagged.n())
-    };
-    let (d, m) = (data.d(), data.m());
-    let rec = full_ci(test.as_ref(), d, m, &params)?;
-    let metrics = data
-        .masks()
-        .map(|t| compare_masks(t, &rec.masks))
-        .transpose()?;
-    if args.json {
-        let out = json!({
-            "masks": rec.masks,
-            "p_values": rec.p_values.blocks(),
-            "adjusted_p_values": rec.adjusted.blocks(),
-            "effects": rec.effects.blocks(),
-            "test": rec.test,
-            "alpha": params.alpha,
-            "correction": params.correction,
-            "conditioning": params.conditioning,
-            "n": n,
-            "n_tests": rec.n_tests,
-            "metrics": metrics,
-        });
-        println!("{}", serde_json::to_string_pretty(&out)?);
-        return Ok(());
-    }
-    println!(
-        "FullCI on {} ({} transitions, d = {}, m = {}): test {}, alpha {}, correction {}, {} tests",
-        args.data.display(),
-        n,
-        d,
-        m,
-        rec.test,
-        params.alpha,
-        params.correction,
-        rec.n_tests
-    );
-    print!("{}", render_comparison(data.masks(), &rec.masks));
-    if let Some(m) = metrics {
+    (|| -> Result<()> {
+        let sem = sem_of(&data);
+        // Fisher-z needs only the covariance: read the lagged rows straight from the dataset instead
+        // of materializing the n × (2d + m + 2) lagged copy (≈ 2× the data), so peak memory stays at
+        // the data plus O(p²) (issue 3). Same estimator, bit-identical test; other tests keep the view.
+        check_discretize(kind, args.discretize)?;
+        let (test, n): (Box<dyn CiTest>, usize) = if kind == TestKind::FisherZ {
+            let rows = data.lagged_rows()?;
+            (Box::new(FisherZ::from_source(&rows)?), rows.n())
+        } else {
+            let lagged = data.lagged()?;
+            let test = build_test(
+                kind,
+                &lagged,
+                &data,
+                sem.as_ref(),
+                args.seed,
+                args.discretize,
+            )?;
+            (test, lagged.n())
+        };
+        let (d, m) = (data.d(), data.m());
+        let rec = full_ci(test.as_ref(), d, m, &params)?;
+        let metrics = data
+            .masks()
+            .map(|t| compare_masks(t, &rec.masks))
+            .transpose()?;
+        if args.json {
+            let out = json!({
+                "masks": rec.masks,
+                "p_values": rec.p_values.blocks(),
+                "adjusted_p_values": rec.adjusted.blocks(),
+                "effects": rec.effects.blocks(),
+                "test": rec.test,
+                "alpha": params.alpha,
+                "correction": params.correction,
+                "conditioning": params.conditioning,
+                "n": n,
+                "n_tests": rec.n_tests,
+                "metrics": metrics,
+            });
+            println!("{}", serde_json::to_string_pretty(&out)?);
+            return Ok(());
+        }
         println!(
-            "SHD {}  F1 {:.3}  precision {:.3}  recall {:.3}  exact {}  g^min {:?} vs true {:?} ({})",
-            m.shd,
-            m.overall.f1,
-            m.overall.precision,
-            m.overall.recall,
-            if m.exact { "✓" } else { "✗" },
-            m.g_min_estimated,
-            m.g_min_true,
-            if m.g_min_exact { "✓" } else { "✗" }
+            "FullCI on {} ({} transitions, d = {}, m = {}): test {}, alpha {}, correction {}, {} tests",
+            args.data.display(),
+            n,
+            d,
+            m,
+            rec.test,
+            params.alpha,
+            params.correction,
+            rec.n_tests
         );
-    } else {
-        println!("(no masks.json next to the data: no truth to compare with)");
-    }
-    Ok(())
+        print!("{}", render_comparison(data.masks(), &rec.masks));
+        if let Some(m) = metrics {
+            println!(
+                "SHD {}  F1 {:.3}  precision {:.3}  recall {:.3}  exact {}  g^min {:?} vs true {:?} ({})",
+                m.shd,
+                m.overall.f1,
+                m.overall.precision,
+                m.overall.recall,
+                if m.exact { "✓" } else { "✗" },
+                m.g_min_estimated,
+                m.g_min_true,
+                if m.g_min_exact { "✓" } else { "✗" }
+            );
+        } else {
+            println!("(no masks.json next to the data: no truth to compare with)");
+        }
+        Ok(())
+    })()
+    .with_context(|| format!("data {}", args.data.display()))
 }
 
 /// Run one conditional-independence test on a dataset's lagged view.
@@ -230,37 +233,40 @@ pub fn run_ci_test(args: &CiTestArgs) -> Result<()> {
     let z = parse_var_list(&args.given)?;
     check_discretize(kind, args.discretize)?;
     let data = Dataset::load(&args.data)?;
-    let lagged = data.lagged()?;
-    let sem = sem_of(&data);
-    let test = build_test(
-        kind,
-        &lagged,
-        &data,
-        sem.as_ref(),
-        args.seed,
-        args.discretize,
-    )?;
-    let r = test
-        .test(x, y, &z)
-        .with_context(|| format!("{} test of {x} vs {y}", kind))?;
-    if args.json {
-        println!(
-            "{}",
-            serde_json::to_string_pretty(
-                &json!({"test": kind, "x": x.to_string(), "y": y.to_string(), "given": z.iter().map(|v| v.to_string()).collect::<Vec<_>>(), "result": r})
-            )?
-        );
-    } else {
-        let zs: Vec<String> = z.iter().map(|v| v.to_string()).collect();
-        println!(
-            "{kind}: {x} ⟂ {y} | {{{}}}: statistic {:.4}, p-value {:.4e}, effect {:.4}, dof {}, n {}",
-            zs.join(", "),
-            r.statistic,
-            r.p_value,
-            r.effect,
-            r.dof,
-            r.n
-        );
-    }
-    Ok(())
+    (|| -> Result<()> {
+        let lagged = data.lagged()?;
+        let sem = sem_of(&data);
+        let test = build_test(
+            kind,
+            &lagged,
+            &data,
+            sem.as_ref(),
+            args.seed,
+            args.discretize,
+        )?;
+        let r = test
+            .test(x, y, &z)
+            .with_context(|| format!("{} test of {x} vs {y}", kind))?;
+        if args.json {
+            println!(
+                "{}",
+                serde_json::to_string_pretty(
+                    &json!({"test": kind, "x": x.to_string(), "y": y.to_string(), "given": z.iter().map(|v| v.to_string()).collect::<Vec<_>>(), "result": r})
+                )?
+            );
+        } else {
+            let zs: Vec<String> = z.iter().map(|v| v.to_string()).collect();
+            println!(
+                "{kind}: {x} ⟂ {y} | {{{}}}: statistic {:.4}, p-value {:.4e}, effect {:.4}, dof {}, n {}",
+                zs.join(", "),
+                r.statistic,
+                r.p_value,
+                r.effect,
+                r.dof,
+                r.n
+            );
+        }
+        Ok(())
+    })()
+    .with_context(|| format!("data {}", args.data.display()))
 }
