@@ -30,8 +30,8 @@ pub(crate) fn parse_header(file: &Path, names: &[String]) -> Result<(usize, usiz
         return Err(err(
             last,
             format!(
-                "the last column must be `r`, found `{}` (header must be episode,t,g0..,a0..,r; \
-                 drop or move the extra column)",
+                "expected `r` as the last column, found `{}` (header must be \
+                 episode,t,g0..,a0..,r; drop or move an extra column)",
                 names[last]
             ),
         ));
