@@ -339,3 +339,41 @@ fn generator_config_json_and_toml() {
         },
     );
 }
+
+#[test]
+fn run_config_json() {
+    let base = serde_json::to_vec_pretty(&adacred::model::RunConfig::default()).unwrap();
+    fuzz_file(
+        "run config",
+        base,
+        2000,
+        7,
+        |_| {},
+        "run.json",
+        |p| {
+            adacred::model::RunConfig::from_file(p)
+                .map(|_| ())
+                .map_err(|e| e.to_string())
+        },
+    );
+}
+
+#[test]
+fn sweep_grid_toml_and_json() {
+    let toml = std::fs::read(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/examples/sweep_grid.toml"
+    ))
+    .unwrap();
+    let json = br#"{"n": [2000, 5000], "d": 10, "mechanism": "linear", "noise": "gaussian",
+        "test": "fisher-z", "alpha": 0.05, "correction": "holm", "learner": ["fullci", "lasso"],
+        "seeds": 3}"#
+        .to_vec();
+    let parse = |p: &Path| {
+        adacred::experiments::sweep::Grid::from_file(p)
+            .map(|_| ())
+            .map_err(|e| format!("{e:#}"))
+    };
+    fuzz_file("grid toml", toml, 1500, 8, |_| {}, "grid.toml", parse);
+    fuzz_file("grid json", json, 1500, 9, |_| {}, "grid.json", parse);
+}

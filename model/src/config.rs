@@ -316,7 +316,19 @@ impl RunConfig {
     /// ```
     pub fn from_file(path: &Path) -> Result<Self> {
         let text = std::fs::read_to_string(path).map_err(|e| ModelError::io(path, e))?;
-        let cfg: RunConfig = serde_json::from_str(&text).map_err(|e| syntax_error(path, &e))?;
+        let text = adacred_synthetic::io::strip_bom(&text);
+        let de = &mut serde_json::Deserializer::from_str(text);
+        let cfg: RunConfig = serde_path_to_error::deserialize(&mut *de).map_err(|e| {
+            let field = e.path().to_string();
+            let mut err = syntax_error(path, e.inner());
+            if let ModelError::ConfigSyntax { message, .. } = &mut err
+                && field != "."
+            {
+                *message = format!("field `{field}`: {message}");
+            }
+            err
+        })?;
+        de.end().map_err(|e| syntax_error(path, &e))?;
         cfg.check().map_err(|e| e.in_file(path))?;
         Ok(cfg)
     }

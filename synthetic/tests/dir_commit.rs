@@ -9,8 +9,10 @@ use adacred_synthetic::io::fault::{self, FaultKind};
 use adacred_synthetic::{Dataset, Generator, GeneratorConfig, ObservationSpec, SynthError};
 
 fn dataset(seed: u64, patches: bool) -> Dataset {
-    let mut cfg = GeneratorConfig::default();
-    cfg.seed = seed;
+    let mut cfg = GeneratorConfig {
+        seed,
+        ..GeneratorConfig::default()
+    };
     cfg.episodes.n_episodes = 3;
     cfg.episodes.horizon = 12;
     if patches {

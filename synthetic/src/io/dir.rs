@@ -145,7 +145,7 @@ pub fn prepare_out_dir(dir: &Path, force: bool) -> Result<Vec<String>> {
             foreign.push(name);
         }
     }
-    if !force && !(owned.is_empty() && foreign.is_empty()) {
+    if !force && (!owned.is_empty() || !foreign.is_empty()) {
         let mut all: Vec<_> = owned.iter().chain(&foreign).cloned().collect();
         all.sort();
         let shown = if all.len() > 4 {
