@@ -690,13 +690,21 @@ def traj_cases():
         r = ctx.run(["adacred", "generate", "--seed", "1", "--episodes", "10", "--horizon", "20", "--out", "small"])
         if r.rc != 0:
             raise RuntimeError("generate failed: " + r.head())
-    for cmdname, cmd in (("recover", ["adacred", "recover", "--data", "small"]),
-                         ("learn-masks", ["adacred", "learn-masks", "--data", "small"]),
-                         ("learn-masks-cv", ["adacred", "learn-masks", "--data", "small", "--select", "cv"]),
-                         ("verify", ["adacred", "verify", "--data", "small", "--out", "rep"])):
+    # recover works; learn-masks (which resamples whole episodes: 10 < d + 1) refuses naming the
+    # flag that helps, and works with it; verify reports what it cannot compute and exits 1
+    cases.append(Case("trajectories", "small_10x20:recover", ["adacred", "recover", "--data", "small"],
+                      setup=setup_small, expect="ok"))
+    for cmdname, cmd in (("learn-masks", ["adacred", "learn-masks", "--data", "small"]),
+                         ("learn-masks-cv", ["adacred", "learn-masks", "--data", "small", "--select", "cv"])):
         cases.append(Case("trajectories", f"small_10x20:{cmdname}", cmd, setup=setup_small,
-                          expect="ok" if cmdname != "verify" else "any",
-                          must=[("check", "failed")]))
+                          expect="err", must=["--folds"]))
+    cases.append(Case("trajectories", "small_10x20:learn-masks-folds",
+                      ["adacred", "learn-masks", "--data", "small", "--folds", "40"],
+                      setup=setup_small, expect="ok"))
+
+    cases.append(Case("trajectories", "small_10x20:verify",
+                      ["adacred", "verify", "--data", "small", "--out", "rep"],
+                      setup=setup_small, expect="verify"))
 
     # ci-test on CSV
     csv_case("ci_test_bad_var", lambda c: base_csv(c), must=["g99"],

@@ -100,3 +100,24 @@ fn an_exactly_constant_column_is_still_constant_and_ordinary_data_unchanged() {
         .unwrap_err();
     assert!(e.to_string().contains("constant"), "{e}");
 }
+
+/// The Lasso learner as well: its design rescales a column of extreme magnitude by a power of
+/// two (exact), and the standardized problem does not see it, so the masks are identical
+/// (before, the 1e-200 column had variance 0 and was dropped as constant).
+#[test]
+fn lasso_masks_do_not_depend_on_the_units_of_a_column() {
+    use adacred_causal::{LassoLearner, LassoParams, MaskLearner, Selection};
+    let x = data();
+    let scaled = scale_latent(&x, &[(0, 1e-200), (1, 1e200)]);
+    let learner = LassoLearner::new(
+        LassoParams::new()
+            .selection(Selection::Bic)
+            .check()
+            .unwrap(),
+    );
+    let base = learner.learn(&x).unwrap();
+    let rec = learner.learn(&scaled).unwrap();
+    assert_eq!(rec.masks, base.masks);
+    // the unscaled data really do have edges of the rescaled latents to lose
+    assert!((0..x.d()).any(|i| base.masks.g_to_g(i, 0) || base.masks.g_to_g(i, 1)));
+}

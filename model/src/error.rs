@@ -165,7 +165,8 @@ fn on_disk(checkpoint: &std::path::Path, kept: &Option<usize>) -> String {
         ),
         None => format!(
             "no checkpoint was written yet ({} does not exist; train.checkpoint_every = 0 writes \
-             one only at the end): a rerun starts from scratch",
+             one only at the end): a rerun starts from scratch and, being deterministic, meets \
+             the same step again: change the config, e.g. lower train.optim.lr",
             checkpoint.display()
         ),
     }

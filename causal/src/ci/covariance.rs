@@ -175,7 +175,7 @@ pub fn covariance_of<S: ColumnSource + ?Sized>(src: &S) -> Result<DMatrix<f64>> 
     let (n, p) = (src.n_rows(), src.columns().len());
     if n < 2 {
         return Err(CausalError::Data(format!(
-            "covariance needs n >= 2, have n = {n}"
+            "covariance needs at least 2 rows (transitions), have {n}: too few rows for any test"
         )));
     }
     let means: Vec<f64> = (0..p)

@@ -99,6 +99,26 @@ pub(crate) struct StdProblem {
     pub dropped: Vec<usize>,
 }
 
+/// Magnitudes outside which a column is rescaled before its moments are taken: squares of
+/// |x| < 1e-100 approach underflow, of |x| > 1e100 overflow in sums over many rows.
+const UNIT_SCALE_RANGE: (f64, f64) = (1e-100, 1e100);
+
+/// The column itself, or (when its largest |value| is outside [`UNIT_SCALE_RANGE`]) the column
+/// times the power of two that brings that value into [1, 2): exact, and the standardized
+/// Lasso problem is invariant to it, so the masks do not depend on a column's units (a column
+/// of ~1e-200 would otherwise have variance 0 and be dropped as constant). Coefficients of
+/// such a column are then in the rescaled units.
+fn unit_scale(x: &[f64]) -> Cow<'_, [f64]> {
+    let max = x.iter().fold(0.0f64, |a, &v| a.max(v.abs()));
+    if max == 0.0 || !max.is_finite() || (UNIT_SCALE_RANGE.0..=UNIT_SCALE_RANGE.1).contains(&max) {
+        return Cow::Borrowed(x);
+    }
+    let e = max.log2().floor() as i32;
+    // 2^-e in two steps: a single factor may itself be out of range for |e| > 1022
+    let (a, b) = (2f64.powi(-e / 2), 2f64.powi(-e + e / 2));
+    Cow::Owned(x.iter().map(|&v| v * a * b).collect())
+}
+
 fn is_constant(mean: f64, var: f64) -> bool {
     let var = var.max(0.0);
     var == 0.0 || var.sqrt() <= CONSTANT_REL_TOL * (mean * mean + var).sqrt()
@@ -163,14 +183,14 @@ impl<'a> Design<'a> {
                         var: v,
                         level: None,
                     });
-                    cols.push(Cow::Borrowed(x));
+                    cols.push(unit_scale(x));
                 }
             }
         }
         let mut labels = Vec::with_capacity(targets.len());
         for &t in &targets {
             labels.push(t.to_string());
-            cols.push(Cow::Borrowed(data.column(t)?));
+            cols.push(unit_scale(data.column(t)?));
         }
         Ok(Self::assemble(
             features,
