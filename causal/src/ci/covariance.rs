@@ -97,7 +97,7 @@ const SAFE_VARIANCE: (f64, f64) = (1.2e-271, 8.5e270);
 
 /// The covariance of the columns rescaled by powers of two where their scale is extreme, and
 /// the scales: entry (i, j) is cov(x_i·s_i, x_j·s_j). Columns whose variance is within
-/// [`SAFE_VARIANCE`] (or that are exactly constant) keep s = 1, so for such data the matrix is
+/// [1.2e-271, 8.5e270] (or that are exactly constant) keep s = 1, so for such data the matrix is
 /// [`covariance_of`] bit for bit. A column of values ~1e−200 (variance 1e−400 underflows to 0)
 /// or ~1e200 (variance overflows) is brought to magnitude ~1, so correlations, and every rank
 /// or collinearity decision taken on them, do not depend on the units of a column.
