@@ -4,22 +4,12 @@
 //! SIGKILL at any moment leaves a directory readers take as the old dataset, the new one, or
 //! refuse, and a later run cleans the dead process's temporary files.
 
+mod common;
+
 use std::path::Path;
-use std::process::{Command, Output};
+use std::process::Command;
 
-const BIN: &str = env!("CARGO_BIN_EXE_adacred");
-
-fn adacred(args: &[&str]) -> Output {
-    Command::new(BIN).args(args).output().unwrap()
-}
-
-fn text(o: &Output) -> String {
-    format!(
-        "{}{}",
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    )
-}
+use common::{BIN, adacred, text};
 
 fn p(path: &Path) -> &str {
     path.to_str().unwrap()

@@ -3,24 +3,14 @@
 //! report; `learn-masks` on one episode names `--folds`, which then works; `truth` refuses a
 //! size known to take minutes and names `--force`; the G² error suggests a flag.
 
+mod common;
+
 use std::path::Path;
-use std::process::{Command, Output};
 
 use serde_json::Value;
 
-const BIN: &str = env!("CARGO_BIN_EXE_adacred");
-
-fn run(args: &[&str]) -> Output {
-    Command::new(BIN).args(args).output().unwrap()
-}
-
-fn text(o: &Output) -> String {
-    format!(
-        "{}{}",
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    )
-}
+use common::adacred as run;
+use common::text;
 
 fn generate(dir: &Path, episodes: &str, horizon: &str) {
     let o = run(&[
