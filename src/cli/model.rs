@@ -96,13 +96,18 @@ pub fn run_train(args: &TrainArgs) -> Result<()> {
     let ds = Dataset::load(data_dir)?;
     // absolute, so `credit` finds the data from any working directory
     let source = std::fs::canonicalize(data_dir).unwrap_or_else(|_| data_dir.clone());
-    let run = train_on_dataset(&cfg, &ds, Some(source), args.holdout, out).map_err(|e| {
-        match (e, &args.config) {
-            // the memory estimate is the config file's doing: name it
-            (e @ ModelError::OutOfMemory { .. }, Some(p)) => e.in_file(p),
-            (e, _) => e,
-        }
-    })?;
+    let run = train_on_dataset(&cfg, &ds, Some(source), args.holdout, out).map_err(
+        |e| -> anyhow::Error {
+            match (e, &args.config) {
+                // the memory estimate is the config file's doing: name it
+                (e @ ModelError::OutOfMemory { .. }, Some(p)) => e.in_file(p).into(),
+                // so is a divergence (e.g. a learning rate far too large): say which config
+                (e @ ModelError::Diverged { .. }, Some(p)) => anyhow::Error::from(e)
+                    .context(format!("training with the config {}", p.display())),
+                (e, _) => e.into(),
+            }
+        },
+    )?;
     match &run.action {
         TrainAction::Trained { .. } => {}
         TrainAction::UpToDate { step } => eprintln!(
