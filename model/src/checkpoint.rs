@@ -12,9 +12,9 @@ use std::path::Path;
 
 use candle_core::{Device, Tensor};
 use serde::Serialize;
-use sha2::{Digest, Sha256};
 
 use adacred_synthetic::SynthError;
+use adacred_synthetic::io::FileDigest;
 
 use crate::error::{ModelError, Result};
 
@@ -24,13 +24,18 @@ use crate::error::{ModelError, Result};
 /// # Errors
 /// [`ModelError::Io`] naming the path.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    adacred_synthetic::io::write_atomic(path, bytes).map_err(|e| match e {
+    adacred_synthetic::io::write_atomic(path, bytes).map_err(from_synth)
+}
+
+/// A synthetic-crate I/O error as this crate's [`ModelError::Io`] (others wrapped).
+fn from_synth(e: SynthError) -> ModelError {
+    match e {
         SynthError::Io { path, message } => ModelError::Io {
             path,
             error: std::io::Error::other(message),
         },
         other => ModelError::Synthetic(other),
-    })
+    }
 }
 
 /// Serializes `value` as pretty JSON to `path`, atomically.
@@ -87,26 +92,15 @@ pub(crate) fn save_tensors_sha256(
         why: format!("serializing: {e}"),
     })?;
     write_atomic(path, &bytes)?;
-    Ok(sha256_hex(&bytes))
+    Ok(FileDigest::of(&bytes).sha256)
 }
 
-/// SHA-256 of `bytes`, lower-case hex.
-fn sha256_hex(bytes: &[u8]) -> String {
-    Sha256::digest(bytes)
-        .iter()
-        .map(|b| format!("{b:02x}"))
-        .collect()
-}
-
-/// SHA-256 (lower-case hex) of the file at `path`.
+/// SHA-256 (lower-case hex) of the file at `path` (the dataset manifest's digest).
 ///
 /// # Errors
 /// [`ModelError::Io`] naming the path.
 pub(crate) fn file_sha256(path: &Path) -> Result<String> {
-    let mut f = std::fs::File::open(path).map_err(|e| ModelError::io(path, e))?;
-    let mut h = Sha256::new();
-    std::io::copy(&mut f, &mut h).map_err(|e| ModelError::io(path, e))?;
-    Ok(h.finalize().iter().map(|b| format!("{b:02x}")).collect())
+    Ok(FileDigest::of_file(path).map_err(from_synth)?.sha256)
 }
 
 /// Loads a safetensors file onto `device`.
