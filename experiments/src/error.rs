@@ -59,15 +59,6 @@ pub enum ExperimentsError {
         #[source]
         source: Box<dyn std::error::Error + Send + Sync>,
     },
-    /// A generator config file is invalid (unknown field, out-of-range value, …).
-    #[error("config file {}", file.display())]
-    ConfigFile {
-        /// The file.
-        file: PathBuf,
-        /// What is wrong with it (names the field).
-        #[source]
-        source: Box<SynthError>,
-    },
     /// Generating the dataset of a config file failed.
     #[error("generating from config file {}", file.display())]
     Generating {
@@ -229,14 +220,6 @@ pub enum ExperimentsError {
     /// A verify stage name that does not exist.
     #[error("unknown verify stage `{0}`")]
     UnknownStage(String),
-    /// A verify stage ran before the stage it needs.
-    #[error("{stage} stage before the {needs} stage")]
-    StageOrder {
-        /// The stage that ran.
-        stage: &'static str,
-        /// The stage it needs.
-        needs: &'static str,
-    },
     /// A verify stage could not be computed on its input (the reason says why).
     #[error("{stage} stage: {reason}")]
     Stage {

@@ -16,7 +16,7 @@ use crate::io::atomic::{
 use crate::io::csv::{csv_header, csv_rows};
 use crate::io::fault::{self, FaultKind};
 use crate::io::npy::{npy_header, npy_rows, read_npy_matrix};
-use crate::io::{parse_json, strip_bom};
+use crate::io::parse_json;
 use crate::observation::ObservationLayout;
 use crate::weights::Weights;
 
@@ -434,8 +434,7 @@ pub fn check_manifest(dir: &Path) -> Result<Option<Manifest>> {
         column,
         message,
     };
-    let man: Manifest = serde_json::from_str(strip_bom(&text))
-        .map_err(|e| fmt(e.line(), e.column().to_string(), e.to_string()))?;
+    let man: Manifest = parse_json(&path, &text)?;
     if man.format != MANIFEST_FORMAT {
         return Err(fmt(
             0,
@@ -573,7 +572,8 @@ impl Dataset {
         let read_json = |name: &str| -> Result<Option<String>> {
             let p = dir.join(name);
             match std::fs::read_to_string(&p) {
-                Ok(s) => Ok(Some(strip_bom(&s).to_string())),
+                // parse_json strips a byte-order mark
+                Ok(s) => Ok(Some(s)),
                 Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
                 Err(e) => Err(SynthError::io(&p, e)),
             }
