@@ -186,9 +186,28 @@ fn sigkill_at_any_moment_never_leaves_a_mix_and_the_next_run_cleans_up() {
     let mut old_args = vec!["generate", "--seed", "1", "--out", p(&out)];
     old_args.extend(base);
     assert!(adacred(&old_args).status.success());
-    let old_config = std::fs::read(out.join("config.json")).unwrap();
+    // reference copies of the two datasets, to tell a whole dataset from a mix
+    let new_ref = tmp.path().join("new_ref");
+    let mut ref_args = vec!["generate", "--seed", "2", "--out", p(&new_ref)];
+    ref_args.extend(base);
+    assert!(adacred(&ref_args).status.success());
+    let files = |dir: &Path| -> Vec<(String, Vec<u8>)> {
+        let mut v: Vec<_> = std::fs::read_dir(dir)
+            .unwrap()
+            .map(|e| e.unwrap())
+            .filter(|e| !e.file_name().to_string_lossy().contains(".tmp-"))
+            .map(|e| {
+                let name = e.file_name().to_string_lossy().into_owned();
+                (name, std::fs::read(e.path()).unwrap())
+            })
+            .collect();
+        v.sort();
+        v
+    };
+    let (old_files, new_files) = (files(&out), files(&new_ref));
+    assert_ne!(old_files, new_files);
     // kill the rewrite after increasing delays: whatever the moment, a reader sees the old
-    // dataset (seed 1), the new one (seed 2), or a refusal; never seed-2 config over seed-1 data
+    // dataset (seed 1), the new one (seed 2), or a refusal; never files of both
     for delay_ms in [5u64, 40, 120, 250, 400, 700] {
         let mut new_args = vec!["generate", "--seed", "2", "--force", "--out", p(&out)];
         new_args.extend(base);
@@ -202,11 +221,12 @@ fn sigkill_at_any_moment_never_leaves_a_mix_and_the_next_run_cleans_up() {
         let _ = child.wait();
         let rec = adacred(&["recover", "--data", p(&out)]);
         let msg = text(&rec);
-        let config = std::fs::read(out.join("config.json")).unwrap_or_default();
         if rec.status.success() {
-            // read as a whole: the config is consistent with what was graded
+            // what was graded is one whole dataset, file for file
+            let now = files(&out);
             assert!(
-                config == old_config || String::from_utf8_lossy(&config).contains("\"seed\": 2")
+                now == old_files || now == new_files,
+                "delay {delay_ms} ms: recover read a directory that is neither dataset"
             );
         } else {
             assert!(msg.contains("incomplete"), "delay {delay_ms} ms: {msg}");
