@@ -1,21 +1,23 @@
-//! Sample covariance of all columns of a [`LaggedData`], blocked over rows and parallel.
+//! Sample covariance of all columns of a [`LaggedData`] (or any [`ColumnSource`], or rows
+//! streamed from a file through [`CovAccumulator`]), blocked over rows and parallel.
 //!
-//! A two-pass estimator (exact column means first, then Σ_i (x_i − μ)(x_i − μ)ᵀ / (n − 1),
-//! the one behind [`LaggedData::covariance`] too); the centered copy is made one block of
-//! [`COV_BLOCK_ROWS`] rows at a time (it stays in cache and nothing of size n × p is
-//! allocated), each block's gram runs through nalgebra's gemm on a rayon thread, and the block
-//! grams are summed in block order, so the result is bit-identical for any thread count.
-//!
-//! The estimator reads its input through [`ColumnSource`], so a dataset stored per time step can
-//! feed it lagged rows on the fly ([`covariance_of`]) and Fisher-z then needs no n × p lagged
-//! copy, only O(p²) beyond the loaded data (issue 3 memory bar).
+//! One pass over the rows in blocks of [`block_rows`]`(p)` rows: each block is centred on its
+//! own mean and its Gram XᵀX taken by faer's lower-triangular matmul (a syrk: half the flops of
+//! a gemm), blocks of a batch run in parallel (rayon), and the block moments are merged in block
+//! order with the pairwise update of Chan, Golub & LeVeque (1979): for blocks a, b with
+//! δ = μ_b − μ_a, M2 = M2_a + M2_b + δδᵀ·n_a·n_b / (n_a + n_b). The partition and the merge order
+//! depend only on n and p, so the result is bit-identical for any thread count and for any two
+//! sources holding the same values (a materialized [`LaggedData`], a dataset's lagged rows read
+//! on the fly, a trajectories file streamed from disk). Memory: one batch of blocks
+//! (2 · threads · ~32 MB) plus O(p²) per block in flight; nothing of size n × p.
 
 use std::ops::Range;
 
+use faer::linalg::matmul::triangular::{BlockStructure, matmul as tri_matmul};
 use nalgebra::DMatrix;
 use rayon::prelude::*;
 
-use crate::data::{LaggedData, gram};
+use crate::data::LaggedData;
 use crate::error::{CausalError, Result};
 use crate::var::Var;
 
@@ -107,40 +109,285 @@ const SAFE_VARIANCE: (f64, f64) = (1.2e-271, 8.5e270);
 pub fn scale_free_covariance_of<S: ColumnSource + ?Sized>(
     src: &S,
 ) -> Result<(DMatrix<f64>, Vec<f64>)> {
-    let c = covariance_of(src)?;
-    let (n, p) = (src.n_rows(), src.columns().len());
-    let extreme = |j: usize| {
-        let v = c[(j, j)];
-        let safe = (SAFE_VARIANCE.0..=SAFE_VARIANCE.1).contains(&v);
-        !safe && !src.column_is_constant(j)
-    };
-    if !(0..p).any(extreme) {
-        return Ok((c, vec![1.0; p]));
-    }
-    let scale: Vec<f64> = (0..p)
-        .map(|j| {
-            if !extreme(j) {
-                return 1.0;
-            }
-            let mut col = Vec::with_capacity(n);
-            src.extend_centered(j, 0..n, 0.0, &mut col);
-            let max = col.iter().fold(0.0f64, |a, &x| a.max(x.abs()));
-            if max > 0.0 && max.is_finite() {
-                pow2(-(max.log2().floor() as i32))
-            } else {
-                1.0
-            }
-        })
-        .collect();
-    let scaled = Scaled {
-        src,
-        scale: scale.clone(),
-    };
-    Ok((covariance_of(&scaled)?, scale))
+    let (m, scale) = scale_free_moments_of(src)?;
+    Ok((m.cov, scale))
 }
 
-/// Rows per block (8192 × p doubles: 6.8 MB at p = 104).
+/// [`Moments`] of a [`ColumnSource`] with the rescaling of [`scale_free_covariance_of`]: a
+/// second pass over the data only when some column's variance is extreme
+/// ([`Moments::extreme_scales`]).
+///
+/// # Errors
+/// [`CausalError::Data`] if n < 2.
+pub fn scale_free_moments_of<S: ColumnSource + ?Sized>(src: &S) -> Result<(Moments, Vec<f64>)> {
+    let m = moments_of(src)?;
+    match m.extreme_scales() {
+        None => {
+            let p = m.mean.len();
+            Ok((m, vec![1.0; p]))
+        }
+        Some(scale) => {
+            let scaled = Scaled {
+                src,
+                scale: scale.clone(),
+            };
+            let mut again = moments_of(&scaled)?;
+            // constant flags and magnitudes describe the data as given
+            again.max_abs = m.max_abs;
+            Ok((again, scale))
+        }
+    }
+}
+
+/// Rows per block for p columns: about 4 Mi values (32 MB) per block, between 256 and 8192 rows
+/// (8192 × 104 at d = 50; 2093 × 2004 at d = 1000). Part of the estimator's definition: the
+/// block partition fixes the rounding, so every source uses this rule.
+pub fn block_rows(p: usize) -> usize {
+    ((1usize << 22) / p.max(1)).clamp(256, 8192)
+}
+
+/// Upper bound of [`block_rows`] (the block size of narrow tables).
 pub const COV_BLOCK_ROWS: usize = 8192;
+
+/// The first two moments of n rows × p columns: the sample covariance (divisor n − 1, exactly
+/// symmetric) and what the CI tests and the scale rule need besides.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Moments {
+    /// Number of rows.
+    pub n: usize,
+    /// Column means.
+    pub mean: Vec<f64>,
+    /// Sample covariance, p × p.
+    pub cov: DMatrix<f64>,
+    /// Whether every value of column j equals its first (an exactly constant column).
+    pub constant: Vec<bool>,
+    /// max_r |x_{r,j}| per column (of the values as given, before any rescaling).
+    pub max_abs: Vec<f64>,
+}
+
+impl Moments {
+    /// Power-of-two scales for the columns whose variance is outside [1.2e-271, 8.5e270] and
+    /// that are not constant (1 for the others), or `None` when every column is of ordinary
+    /// scale: the rule of [`scale_free_covariance_of`]. A caller that streams its rows passes
+    /// them to [`CovAccumulator::with_scale`] for a second pass.
+    pub fn extreme_scales(&self) -> Option<Vec<f64>> {
+        let p = self.mean.len();
+        let extreme = |j: usize| {
+            let v = self.cov[(j, j)];
+            !(SAFE_VARIANCE.0..=SAFE_VARIANCE.1).contains(&v) && !self.constant[j]
+        };
+        if !(0..p).any(extreme) {
+            return None;
+        }
+        Some(
+            (0..p)
+                .map(|j| {
+                    let max = self.max_abs[j];
+                    if extreme(j) && max > 0.0 && max.is_finite() {
+                        pow2(-(max.log2().floor() as i32))
+                    } else {
+                        1.0
+                    }
+                })
+                .collect(),
+        )
+    }
+}
+
+/// Moments of one block: centred on the block mean, Gram in the lower triangle.
+struct BlockMoments {
+    n: usize,
+    mean: Vec<f64>,
+    m2: faer::Mat<f64>,
+    first: Vec<f64>,
+    constant: Vec<bool>,
+    max_abs: Vec<f64>,
+}
+
+/// Centres a column-major `len` × p block in place and takes its moments.
+fn block_moments(mut x: Vec<f64>, len: usize, p: usize, scale: Option<&[f64]>) -> BlockMoments {
+    let mut mean = Vec::with_capacity(p);
+    let mut first = Vec::with_capacity(p);
+    let mut constant = Vec::with_capacity(p);
+    let mut max_abs = Vec::with_capacity(p);
+    for (j, col) in x.chunks_exact_mut(len).enumerate() {
+        first.push(col[0]);
+        constant.push(col.iter().all(|&v| v == col[0]));
+        max_abs.push(col.iter().fold(0.0f64, |a, &v| a.max(v.abs())));
+        if let Some(s) = scale {
+            for v in col.iter_mut() {
+                *v *= s[j];
+            }
+        }
+        let mu = col.iter().sum::<f64>() / len as f64;
+        for v in col.iter_mut() {
+            *v -= mu;
+        }
+        mean.push(mu);
+    }
+    let xm = faer::MatRef::from_column_major_slice(&x, len, p);
+    let mut m2 = faer::Mat::<f64>::zeros(p, p);
+    tri_matmul(
+        m2.as_mut(),
+        BlockStructure::TriangularLower,
+        faer::Accum::Replace,
+        xm.transpose(),
+        BlockStructure::Rectangular,
+        xm,
+        BlockStructure::Rectangular,
+        1.0,
+        faer::Par::Seq,
+    );
+    BlockMoments {
+        n: len,
+        mean,
+        m2,
+        first,
+        constant,
+        max_abs,
+    }
+}
+
+/// Streams rows into the covariance: push column-major blocks of [`block_rows`]`(p)` rows (the
+/// last may be shorter) in row order, then [`CovAccumulator::finish`]. Blocks are queued and
+/// processed a batch at a time in parallel; the merge is in block order, so the result does not
+/// depend on the thread count. A caller holding all its rows uses [`moments_of`] instead.
+///
+/// ```
+/// use adacred_causal::ci::covariance::CovAccumulator;
+/// // two columns (1, 2, 4) and (1, 3, 8), pushed as one block
+/// let mut acc = CovAccumulator::new(2);
+/// acc.push(vec![1.0, 2.0, 4.0, 1.0, 3.0, 8.0], 3).unwrap();
+/// let m = acc.finish().unwrap();
+/// assert!((m.cov[(0, 1)] - 5.5).abs() < 1e-12 && (m.cov[(1, 1)] - 13.0).abs() < 1e-12);
+/// ```
+pub struct CovAccumulator {
+    p: usize,
+    scale: Option<Vec<f64>>,
+    pending: Vec<(Vec<f64>, usize)>,
+    merged: Option<BlockMoments>,
+}
+
+impl CovAccumulator {
+    /// An empty accumulator of p columns.
+    pub fn new(p: usize) -> Self {
+        CovAccumulator {
+            p,
+            scale: None,
+            pending: Vec::new(),
+            merged: None,
+        }
+    }
+
+    /// As [`CovAccumulator::new`], with column j of every pushed block multiplied by
+    /// `scale[j]` (powers of two from [`Moments::extreme_scales`]: exact).
+    pub fn with_scale(scale: Vec<f64>) -> Self {
+        let mut a = CovAccumulator::new(scale.len());
+        a.scale = Some(scale);
+        a
+    }
+
+    /// Number of columns.
+    pub fn p(&self) -> usize {
+        self.p
+    }
+
+    /// Queues a column-major block of `len` rows (`block.len() == len · p`); every block but
+    /// the last must hold [`block_rows`]`(p)` rows, so that the partition, and with it the
+    /// rounding, is the same for every source.
+    ///
+    /// # Errors
+    /// [`CausalError::InvalidParam`] for a block of the wrong shape.
+    pub fn push(&mut self, block: Vec<f64>, len: usize) -> Result<()> {
+        if len == 0 || block.len() != len * self.p || len > block_rows(self.p) {
+            return Err(CausalError::InvalidParam {
+                name: "block",
+                value: format!("{} values for {len} rows × {} columns", block.len(), self.p),
+                allowed: format!(
+                    "len · p values, 1 <= len <= {} rows per block",
+                    block_rows(self.p)
+                ),
+            });
+        }
+        self.pending.push((block, len));
+        if self.pending.len() >= 2 * rayon::current_num_threads() {
+            self.flush();
+        }
+        Ok(())
+    }
+
+    fn flush(&mut self) {
+        let (p, scale) = (self.p, self.scale.as_deref());
+        let done: Vec<BlockMoments> = std::mem::take(&mut self.pending)
+            .into_par_iter()
+            .map(|(x, len)| block_moments(x, len, p, scale))
+            .collect();
+        for b in done {
+            self.merged = Some(match self.merged.take() {
+                None => b,
+                Some(a) => merge(a, b),
+            });
+        }
+    }
+
+    /// The moments of every row pushed.
+    ///
+    /// # Errors
+    /// [`CausalError::Data`] if fewer than 2 rows were pushed.
+    pub fn finish(mut self) -> Result<Moments> {
+        self.flush();
+        let n = self.merged.as_ref().map_or(0, |m| m.n);
+        if n < 2 {
+            return Err(CausalError::Data(format!(
+                "covariance needs at least 2 rows (transitions), have {n}: too few rows for any test"
+            )));
+        }
+        let b = self.merged.expect("n >= 2 rows were merged");
+        let p = self.p;
+        let div = (n - 1) as f64;
+        let mut cov = DMatrix::zeros(p, p);
+        for j in 0..p {
+            for i in j..p {
+                let v = b.m2[(i, j)] / div;
+                cov[(i, j)] = v;
+                cov[(j, i)] = v;
+            }
+        }
+        Ok(Moments {
+            n,
+            mean: b.mean,
+            cov,
+            constant: b.constant,
+            max_abs: b.max_abs,
+        })
+    }
+}
+
+/// The pairwise update (Chan, Golub & LeVeque 1979) of two blocks' moments, a before b.
+fn merge(mut a: BlockMoments, b: BlockMoments) -> BlockMoments {
+    let n = a.n + b.n;
+    let f = a.n as f64 * b.n as f64 / n as f64;
+    let w = b.n as f64 / n as f64;
+    let delta: Vec<f64> = b.mean.iter().zip(&a.mean).map(|(y, x)| y - x).collect();
+    let p = delta.len();
+    for j in 0..p {
+        let fj = f * delta[j];
+        let col_a = a.m2.col_as_slice_mut(j);
+        let col_b = b.m2.col_as_slice(j);
+        for i in j..p {
+            col_a[i] += col_b[i] + fj * delta[i];
+        }
+    }
+    for (mu, d) in a.mean.iter_mut().zip(&delta) {
+        *mu += d * w;
+    }
+    for j in 0..p {
+        a.constant[j] = a.constant[j] && b.constant[j] && a.first[j] == b.first[j];
+        a.max_abs[j] = a.max_abs[j].max(b.max_abs[j]);
+    }
+    a.n = n;
+    a
+}
 
 /// Sample covariance (divisor n − 1), p × p, exactly symmetric.
 ///
@@ -148,7 +395,8 @@ pub const COV_BLOCK_ROWS: usize = 8192;
 /// [`CausalError::Data`] if n < 2.
 ///
 /// # Complexity
-/// O(n p²) flops in ⌈n / 8192⌉ parallel gemm blocks; O(threads · 8192 · p + blocks · p²) memory.
+/// O(n p² / 2) flops (syrk) in ⌈n / [`block_rows`]`(p)`⌉ parallel blocks; memory one batch of
+/// blocks (≈ 2 · threads · 32 MB) plus O(p²) per block.
 ///
 /// ```
 /// use adacred_causal::{LaggedData, Var, ci::covariance::sample_covariance};
@@ -163,8 +411,8 @@ pub fn sample_covariance(data: &LaggedData) -> Result<DMatrix<f64>> {
     covariance_of(data)
 }
 
-/// [`sample_covariance`] of any [`ColumnSource`]: the same two-pass blocked estimator, so a
-/// source with the same values as a [`LaggedData`] gives a bit-identical matrix.
+/// [`sample_covariance`] of any [`ColumnSource`]: the same blocked estimator, so a source with
+/// the same values as a [`LaggedData`] gives a bit-identical matrix.
 ///
 /// # Errors
 /// [`CausalError::Data`] if n < 2.
@@ -172,40 +420,36 @@ pub fn sample_covariance(data: &LaggedData) -> Result<DMatrix<f64>> {
 /// # Complexity
 /// As [`sample_covariance`]; nothing of size n × p is allocated.
 pub fn covariance_of<S: ColumnSource + ?Sized>(src: &S) -> Result<DMatrix<f64>> {
+    Ok(moments_of(src)?.cov)
+}
+
+/// [`Moments`] of any [`ColumnSource`]: each batch's blocks are gathered and reduced in
+/// parallel, then merged in order ([`CovAccumulator`]).
+///
+/// # Errors
+/// [`CausalError::Data`] if n < 2.
+pub fn moments_of<S: ColumnSource + ?Sized>(src: &S) -> Result<Moments> {
     let (n, p) = (src.n_rows(), src.columns().len());
-    if n < 2 {
-        return Err(CausalError::Data(format!(
-            "covariance needs at least 2 rows (transitions), have {n}: too few rows for any test"
-        )));
-    }
-    let means: Vec<f64> = (0..p)
-        .into_par_iter()
-        .map(|j| src.column_sum(j) / n as f64)
-        .collect();
-    let blocks = n.div_ceil(COV_BLOCK_ROWS);
-    let grams: Vec<DMatrix<f64>> = (0..blocks)
-        .into_par_iter()
-        .map(|b| {
-            let r0 = b * COV_BLOCK_ROWS;
-            let len = COV_BLOCK_ROWS.min(n - r0);
-            let mut buf = Vec::with_capacity(len * p);
-            for (j, &mu) in means.iter().enumerate() {
-                src.extend_centered(j, r0..r0 + len, mu, &mut buf);
-            }
-            gram(&buf, len, p)
-        })
-        .collect();
-    let mut c = DMatrix::zeros(p, p);
-    for g in &grams {
-        c += g;
-    }
-    c /= (n - 1) as f64;
-    for i in 0..p {
-        for j in 0..i {
-            let v = 0.5 * (c[(i, j)] + c[(j, i)]);
-            c[(i, j)] = v;
-            c[(j, i)] = v;
+    let rows = block_rows(p);
+    let mut acc = CovAccumulator::new(p);
+    let batch = 2 * rayon::current_num_threads();
+    let blocks = n.div_ceil(rows);
+    for b0 in (0..blocks).step_by(batch) {
+        let bufs: Vec<(Vec<f64>, usize)> = (b0..(b0 + batch).min(blocks))
+            .into_par_iter()
+            .map(|b| {
+                let r0 = b * rows;
+                let len = rows.min(n - r0);
+                let mut buf = Vec::with_capacity(len * p);
+                for j in 0..p {
+                    src.extend_centered(j, r0..r0 + len, 0.0, &mut buf);
+                }
+                (buf, len)
+            })
+            .collect();
+        for (buf, len) in bufs {
+            acc.push(buf, len)?;
         }
     }
-    Ok(c)
+    acc.finish()
 }

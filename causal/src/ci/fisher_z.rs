@@ -10,7 +10,7 @@
 use nalgebra::DMatrix;
 use statrs::function::erf::erfc;
 
-use crate::ci::covariance::ColumnSource;
+use crate::ci::covariance::{ColumnSource, Moments};
 use crate::ci::partial_corr::{CovEngine, check_n};
 use crate::ci::{CiResult, CiTest};
 use crate::data::LaggedData;
@@ -45,16 +45,6 @@ pub struct FisherZ {
     n: usize,
 }
 
-/// Marks columns whose values are all equal (exactly constant).
-pub(crate) fn constant_columns(data: &LaggedData) -> Vec<bool> {
-    (0..data.p())
-        .map(|j| {
-            let c = data.col(j);
-            c.iter().all(|&v| v == c[0])
-        })
-        .collect()
-}
-
 impl FisherZ {
     /// Builds the test from lagged data: one covariance over all columns (O(n p²) gemm, blocked
     /// and parallel: [`crate::ci::covariance::sample_covariance`]).
@@ -74,15 +64,27 @@ impl FisherZ {
     pub fn from_source<S: ColumnSource + ?Sized>(src: &S) -> Result<Self> {
         // columns of extreme scale (1e-200, 1e200) are rescaled by powers of two: correlations
         // are scale free, and the variances of such columns under- or overflow
-        let (cov, _) = crate::ci::covariance::scale_free_covariance_of(src)?;
-        let constant = (0..src.columns().len())
-            .map(|j| src.column_is_constant(j))
-            .collect();
-        let engine = CovEngine::new(src.columns().to_vec(), cov, Some(constant))?;
-        Ok(FisherZ {
-            engine,
-            n: src.n_rows(),
-        })
+        let (m, _) = crate::ci::covariance::scale_free_moments_of(src)?;
+        Self::from_moments(src.columns().to_vec(), m)
+    }
+
+    /// Builds the test from the [`Moments`] of the columns `vars` (e.g. accumulated while
+    /// streaming a trajectories file through [`crate::ci::covariance::CovAccumulator`], with
+    /// the second, rescaled pass where [`Moments::extreme_scales`] asks for one): the same test
+    /// [`FisherZ::from_source`] builds from the same values, bit for bit.
+    ///
+    /// # Errors
+    /// [`CausalError::InvalidParam`] if `vars` does not match the moments or repeats a variable;
+    /// [`CausalError::Data`] if n < 2.
+    pub fn from_moments(vars: Vec<Var>, m: Moments) -> Result<Self> {
+        if m.n < 2 {
+            return Err(CausalError::Data(format!(
+                "covariance needs at least 2 rows (transitions), have {}",
+                m.n
+            )));
+        }
+        let engine = CovEngine::new(vars, m.cov, Some(m.constant))?;
+        Ok(FisherZ { engine, n: m.n })
     }
 
     /// Builds the test from a covariance matrix (rows/columns tagged by `vars`) estimated from
@@ -163,6 +165,27 @@ impl CiTest for FisherZ {
         rs.iter()
             .zip(candidates)
             .map(|(&r, &x)| self.result(r, x, y, k))
+            .collect()
+    }
+
+    /// One Cholesky of the candidates' correlation matrix for every target.
+    fn full_conditional_all(
+        &self,
+        targets: &[Var],
+        candidates: &[Var],
+    ) -> Result<Vec<Vec<CiResult>>> {
+        let all = self
+            .engine
+            .checked_full_conditional_all("fisher-z", self.n, 3, targets, candidates)?;
+        let k = candidates.len() - 1;
+        all.iter()
+            .zip(targets)
+            .map(|(rs, &y)| {
+                rs.iter()
+                    .zip(candidates)
+                    .map(|(&r, &x)| self.result(r, x, y, k))
+                    .collect()
+            })
             .collect()
     }
 }

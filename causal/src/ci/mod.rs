@@ -78,4 +78,26 @@ pub trait CiTest: Send + Sync {
             })
             .collect()
     }
+
+    /// [`CiTest::full_conditional`] of every target in `targets` over the same `candidates`
+    /// (FullCI's lagged set is shared by all targets). Results are in target order, each in
+    /// candidate order; the error, if any, is the first target's (in order) that has one.
+    ///
+    /// The default runs [`CiTest::full_conditional`] per target in parallel (rayon); linear
+    /// tests override it with one factorization of the candidates for all targets.
+    ///
+    /// # Errors
+    /// As [`CiTest::full_conditional`].
+    fn full_conditional_all(
+        &self,
+        targets: &[Var],
+        candidates: &[Var],
+    ) -> Result<Vec<Vec<CiResult>>> {
+        use rayon::prelude::*;
+        let per: Vec<Result<Vec<CiResult>>> = targets
+            .par_iter()
+            .map(|&y| self.full_conditional(y, candidates))
+            .collect();
+        per.into_iter().collect()
+    }
 }

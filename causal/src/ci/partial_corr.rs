@@ -348,6 +348,157 @@ impl CovEngine {
             .collect())
     }
 
+    /// The full-conditional queries of many targets over ONE candidate set, validated as
+    /// [`CovEngine::checked_full_conditional`] (the first target's errors are exactly the
+    /// per-target ones), with one factorization for all targets:
+    /// [`CovEngine::full_conditional_all`].
+    pub(crate) fn checked_full_conditional_all(
+        &self,
+        name: &str,
+        n: usize,
+        reserve: usize,
+        targets: &[Var],
+        candidates: &[Var],
+    ) -> Result<Vec<Vec<f64>>> {
+        let Some(&first) = targets.first() else {
+            return Ok(Vec::new());
+        };
+        check_full_conditional_query(first, candidates)?;
+        self.check_known(&[first])?;
+        self.check_known(candidates)?;
+        check_n(name, n, candidates[0], first, candidates.len() - 1, reserve)?;
+        self.full_conditional_all(targets, candidates)
+    }
+
+    /// ρ(Y, X_j | candidates \ {X_j}) for every target Y in `targets` and every candidate X_j,
+    /// from ONE Cholesky R_LL = L·Lᵀ of the candidates' correlation matrix (FullCI's lagged set
+    /// is the same for every target). With c = corr(candidates, Y), w = L⁻¹c, the residual
+    /// fraction s = 1 − ‖w‖², β = L⁻ᵀw and A = R_LL⁻¹, the block inverse of
+    /// [[R_LL, c], [cᵀ, 1]] gives P_yy = 1/s, P_jy = −β_j/s, P_jj = A_jj + β_j²/s, hence
+    /// ρ_j = −P_jy/√(P_yy·P_jj) = β_j / √(s·A_jj + β_j²) (Lauritzen 1996, §5.1.3).
+    ///
+    /// Results equal [`CovEngine::full_conditional`] per target up to rounding; a target that is
+    /// (nearly) a linear function of the candidates (s below [`PIVOT_TOL`]) takes the per-target
+    /// path, so degenerate cases are decided exactly as there. Errors are those of the first
+    /// target in order that has one.
+    ///
+    /// # Complexity
+    /// O(k³/3) for the factorization plus O(k²·T) for the triangular solves and one gemm, for
+    /// k candidates and T targets, instead of O(T·k³/3) for one factorization per target.
+    pub(crate) fn full_conditional_all(
+        &self,
+        targets: &[Var],
+        candidates: &[Var],
+    ) -> Result<Vec<Vec<f64>>> {
+        use rayon::prelude::*;
+        use std::collections::{HashMap, HashSet};
+        if targets.is_empty() {
+            return Ok(Vec::new());
+        }
+        check_full_conditional_query(targets[0], candidates)?;
+        let cand_set: HashSet<Var> = candidates.iter().copied().collect();
+        let pos: HashMap<Var, usize> = self.vars.iter().enumerate().map(|(i, &v)| (v, i)).collect();
+        let idx = self.indices(candidates)?;
+        // target 0's own checks come before the factorization, as in the per-target path
+        let target_index = |y: Var| -> Result<usize> {
+            if cand_set.contains(&y) {
+                check_full_conditional_query(y, candidates)?;
+            }
+            let i = *pos.get(&y).ok_or_else(|| CausalError::UnknownVariable {
+                var: y,
+                why: "not among the variables of this CI test".into(),
+            })?;
+            if self.constant[i] {
+                return Err(CausalError::Data(format!(
+                    "column {y} is constant (zero variance): no correlation with it is defined"
+                )));
+            }
+            Ok(i)
+        };
+        target_index(targets[0])?;
+        let k = idx.len();
+        let mut l = self.corr_sub(&idx);
+        cholesky(&mut l, k, false).map_err(|f| self.collinear(candidates, &f, k))?;
+        let iy: Vec<usize> = targets
+            .iter()
+            .map(|&y| target_index(y))
+            .collect::<Result<_>>()?;
+        let t = targets.len();
+        // Right-hand sides [C | I] (k × (T + k)), solved by forward substitution L·X = RHS in
+        // column blocks (independent, in parallel): W = L⁻¹C and Linv = L⁻¹.
+        const BLOCK: usize = 128;
+        let cols = t + k;
+        let blocks: Vec<(usize, Vec<f64>)> = (0..cols.div_ceil(BLOCK))
+            .into_par_iter()
+            .map(|b| {
+                let c0 = b * BLOCK;
+                let w = BLOCK.min(cols - c0);
+                let mut x = vec![0.0; k * w];
+                for (c, col) in (c0..c0 + w).enumerate() {
+                    if col < t {
+                        let j = iy[col];
+                        for (r, &i) in idx.iter().enumerate() {
+                            x[r * w + c] = self.cov[(i, j)] / (self.sd[i] * self.sd[j]);
+                        }
+                    } else {
+                        x[(col - t) * w + c] = 1.0;
+                    }
+                }
+                for r in 0..k {
+                    let (done, rest) = x.split_at_mut(r * w);
+                    let row = &mut rest[..w];
+                    for (p, &lrp) in l[r * k..r * k + r].iter().enumerate() {
+                        if lrp != 0.0 {
+                            let src = &done[p * w..p * w + w];
+                            for (a, &s) in row.iter_mut().zip(src) {
+                                *a -= lrp * s;
+                            }
+                        }
+                    }
+                    let inv = 1.0 / l[r * k + r];
+                    for a in row.iter_mut() {
+                        *a *= inv;
+                    }
+                }
+                (w, x)
+            })
+            .collect();
+        let mut wmat = DMatrix::<f64>::zeros(k, t);
+        let mut linv = DMatrix::<f64>::zeros(k, k);
+        for (b, (w, x)) in blocks.iter().enumerate() {
+            for c in 0..*w {
+                let col = b * BLOCK + c;
+                for r in 0..k {
+                    let v = x[r * w + c];
+                    if col < t {
+                        wmat[(r, col)] = v;
+                    } else {
+                        linv[(r, col - t)] = v;
+                    }
+                }
+            }
+        }
+        // A_jj = Σ_i Linv_ij², β = Linvᵀ W (one gemm), s = 1 − ‖w‖² per target.
+        let a_diag: Vec<f64> = (0..k).map(|j| linv.column(j).norm_squared()).collect();
+        let beta = linv.transpose() * &wmat;
+        let out: Vec<Result<Vec<f64>>> = (0..t)
+            .into_par_iter()
+            .map(|c| {
+                let s = 1.0 - wmat.column(c).norm_squared();
+                if s.is_nan() || s < PIVOT_TOL {
+                    return self.full_conditional(targets[c], candidates);
+                }
+                Ok((0..k)
+                    .map(|j| {
+                        let b = beta[(j, c)];
+                        (b / (s * a_diag[j] + b * b).sqrt()).clamp(-1.0, 1.0)
+                    })
+                    .collect())
+            })
+            .collect();
+        out.into_iter().collect()
+    }
+
     /// Regression coefficients of `y` on `xs` (original units): Σ_xx⁻¹ Σ_xy.
     pub(crate) fn regression(&self, y: Var, xs: &[Var]) -> Result<Vec<f64>> {
         check_full_conditional_query(y, xs)?;

@@ -118,4 +118,17 @@ impl CiTest for PopulationOracle {
         let rs = self.engine.full_conditional(y, candidates)?;
         Ok(rs.into_iter().map(|r| self.result(r)).collect())
     }
+
+    /// One factorization for every target (as Fisher-z).
+    fn full_conditional_all(
+        &self,
+        targets: &[Var],
+        candidates: &[Var],
+    ) -> Result<Vec<Vec<CiResult>>> {
+        let all = self.engine.full_conditional_all(targets, candidates)?;
+        Ok(all
+            .into_iter()
+            .map(|rs| rs.into_iter().map(|r| self.result(r)).collect())
+            .collect())
+    }
 }

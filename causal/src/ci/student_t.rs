@@ -8,7 +8,7 @@
 use nalgebra::DMatrix;
 use statrs::distribution::{ContinuousCDF, StudentsT};
 
-use crate::ci::fisher_z::{RHO_MAX, constant_columns};
+use crate::ci::fisher_z::RHO_MAX;
 use crate::ci::partial_corr::{CovEngine, check_n};
 use crate::ci::{CiResult, CiTest};
 use crate::data::LaggedData;
@@ -39,12 +39,24 @@ impl StudentT {
     /// # Errors
     /// [`CausalError::Data`] if n < 2.
     pub fn new(data: &LaggedData) -> Result<Self> {
-        let (cov, _) = crate::ci::covariance::scale_free_covariance_of(data)?;
-        let engine = CovEngine::new(data.columns().to_vec(), cov, Some(constant_columns(data)))?;
-        Ok(StudentT {
-            engine,
-            n: data.n(),
-        })
+        let (m, _) = crate::ci::covariance::scale_free_moments_of(data)?;
+        Self::from_moments(data.columns().to_vec(), m)
+    }
+
+    /// Builds the test from the [`crate::ci::covariance::Moments`] of the columns `vars`, as
+    /// [`crate::FisherZ::from_moments`].
+    ///
+    /// # Errors
+    /// As [`crate::FisherZ::from_moments`].
+    pub fn from_moments(vars: Vec<Var>, m: crate::ci::covariance::Moments) -> Result<Self> {
+        if m.n < 2 {
+            return Err(CausalError::Data(format!(
+                "covariance needs at least 2 rows (transitions), have {}",
+                m.n
+            )));
+        }
+        let engine = CovEngine::new(vars, m.cov, Some(m.constant))?;
+        Ok(StudentT { engine, n: m.n })
     }
 
     /// Builds the test from a covariance estimated from `n` samples.
@@ -109,6 +121,31 @@ impl CiTest for StudentT {
         rs.iter()
             .zip(candidates)
             .map(|(&r, &x)| self.result(r, x, y, k))
+            .collect()
+    }
+
+    /// One Cholesky of the candidates' correlation matrix for every target.
+    fn full_conditional_all(
+        &self,
+        targets: &[Var],
+        candidates: &[Var],
+    ) -> Result<Vec<Vec<CiResult>>> {
+        let all = self.engine.checked_full_conditional_all(
+            "student-t",
+            self.n,
+            2,
+            targets,
+            candidates,
+        )?;
+        let k = candidates.len() - 1;
+        all.iter()
+            .zip(targets)
+            .map(|(rs, &y)| {
+                rs.iter()
+                    .zip(candidates)
+                    .map(|(&r, &x)| self.result(r, x, y, k))
+                    .collect()
+            })
             .collect()
     }
 }

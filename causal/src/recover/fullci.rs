@@ -129,7 +129,9 @@ fn candidates(d: usize, m: usize, cond: Conditioning) -> Vec<Var> {
 /// Invalid parameters, or the first CI-test error (which names the variables).
 ///
 /// # Complexity
-/// (d + 1) · (d + m + 1) tests; with Fisher-z one factorization per target.
+/// (d + 1) · (d + m + 1) tests; with a linear test (Fisher-z, Student-t, the population
+/// oracle) and no preselection, one factorization of the lagged set for all targets
+/// ([`CiTest::full_conditional_all`]): O(p³) after the covariance, p = d + m + 1.
 pub fn full_ci(test: &dyn CiTest, d: usize, m: usize, params: &FullCiParams) -> Result<Recovery> {
     params.check()?;
     if d == 0 {
@@ -144,24 +146,28 @@ pub fn full_ci(test: &dyn CiTest, d: usize, m: usize, params: &FullCiParams) -> 
         .map(|i| Var::g(i, 0))
         .chain(std::iter::once(Var::r(0)))
         .collect();
-    let per_target: Vec<Result<Vec<(Var, CiResult)>>> = targets
-        .par_iter()
-        .map(|&y| {
-            let selected = match &params.preselect {
-                None => cands.clone(),
-                Some(p) => {
-                    let mut s = pc1(test, y, &cands, p)?;
-                    s.sort();
-                    s
+    let per_target: Vec<Result<Vec<(Var, CiResult)>>> = match &params.preselect {
+        // every target conditions on the same lagged set: one factorization serves them all
+        None => match test.full_conditional_all(&targets, &cands) {
+            Ok(all) => all
+                .into_iter()
+                .map(|res| Ok(cands.iter().copied().zip(res).collect()))
+                .collect(),
+            Err(e) => vec![Err(e)],
+        },
+        Some(p) => targets
+            .par_iter()
+            .map(|&y| {
+                let mut selected = pc1(test, y, &cands, p)?;
+                selected.sort();
+                if selected.is_empty() {
+                    return Ok(Vec::new());
                 }
-            };
-            if selected.is_empty() {
-                return Ok(Vec::new());
-            }
-            let res = test.full_conditional(y, &selected)?;
-            Ok(selected.into_iter().zip(res).collect())
-        })
-        .collect();
+                let res = test.full_conditional(y, &selected)?;
+                Ok(selected.into_iter().zip(res).collect())
+            })
+            .collect(),
+    };
 
     let mut p_values = EdgeMatrix::filled(d, m, 1.0);
     let mut effects = EdgeMatrix::filled(d, m, 0.0);

@@ -105,87 +105,103 @@ impl Dataset {
     /// # Ok(()) }
     /// ```
     pub fn read_csv(path: &Path, action_levels: Option<usize>) -> Result<Dataset> {
-        let f = File::open(path).map_err(|e| SynthError::io(path, e))?;
-        let mut rd = BufReader::with_capacity(1 << 20, f);
-        let mut line = String::new();
-        let fmt = |line: usize, column: &str, message: String| SynthError::Format {
-            file: path.to_path_buf(),
-            line,
-            column: column.into(),
-            message,
-        };
+        let asm = scan_csv(path, action_levels, true, None, |_| Ok(()))?;
+        asm.into_dataset(action_levels)
+    }
+}
+
+/// Reads a trajectories CSV row by row: validates the header and every row (as
+/// [`Dataset::read_csv`]) and calls `each` with the row's d + m + 3 values after validation. The
+/// returned assembler holds the values when `store` (else only the episodes); `hash`, when
+/// given, sees every byte of the file.
+///
+/// # Errors
+/// [`SynthError::Io`], [`SynthError::Format`] naming the line and column; errors of `each`.
+pub(crate) fn scan_csv(
+    path: &Path,
+    action_levels: Option<usize>,
+    store: bool,
+    mut hash: Option<&mut sha2::Sha256>,
+    mut each: impl FnMut(&[f64]) -> Result<()>,
+) -> Result<Assembler> {
+    use sha2::Digest;
+    let f = File::open(path).map_err(|e| SynthError::io(path, e))?;
+    let mut rd = BufReader::with_capacity(1 << 20, f);
+    let mut line = String::new();
+    let fmt = |line: usize, column: &str, message: String| SynthError::Format {
+        file: path.to_path_buf(),
+        line,
+        column: column.into(),
+        message,
+    };
+    let n = rd
+        .read_line(&mut line)
+        .map_err(|e| SynthError::io(path, e))?;
+    if n == 0 {
+        return Err(fmt(1, "-", "empty file: expected a header".into()));
+    }
+    if let Some(h) = hash.as_deref_mut() {
+        h.update(line.as_bytes());
+    }
+    let names: Vec<String> = crate::io::strip_bom(&line)
+        .trim_end_matches(['\n', '\r'])
+        .split(',')
+        .map(|s| s.trim().trim_matches('"').to_string())
+        .collect();
+    let (d, m) = parse_header(path, &names)?;
+    let p = d + m + 3;
+    let mut asm = if store {
+        let mut a = Assembler::new(path, d, m, action_levels);
+        if let Ok(meta) = std::fs::metadata(path) {
+            // ~ (p · 20 bytes) per row: reserve close to the final size, never more than 2×
+            a.reserve((meta.len() as usize / (p * 20)).max(16));
+        }
+        a
+    } else {
+        Assembler::validating(path, d, m, action_levels)
+    };
+    let mut values = vec![0.0; p];
+    let mut lineno = 1;
+    loop {
+        line.clear();
         let n = rd
             .read_line(&mut line)
             .map_err(|e| SynthError::io(path, e))?;
         if n == 0 {
-            return Err(fmt(1, "-", "empty file: expected a header".into()));
+            break;
         }
-        let names: Vec<String> = crate::io::strip_bom(&line)
-            .trim_end_matches(['\n', '\r'])
-            .split(',')
-            .map(|s| s.trim().trim_matches('"').to_string())
-            .collect();
-        let (d, m) = parse_header(path, &names)?;
-        let p = d + m + 3;
-        let mut asm = Assembler::new(path, d, m, action_levels);
-        if let Ok(meta) = std::fs::metadata(path) {
-            // ~ (p · 20 bytes) per row: reserve close to the final size, never more than 2×
-            asm.reserve((meta.len() as usize / (p * 20)).max(16));
+        if let Some(h) = hash.as_deref_mut() {
+            h.update(line.as_bytes());
         }
-        let mut values = vec![0.0; p];
-        let mut lineno = 1;
-        loop {
-            line.clear();
-            let n = rd
-                .read_line(&mut line)
-                .map_err(|e| SynthError::io(path, e))?;
-            if n == 0 {
-                break;
-            }
-            lineno += 1;
-            let s = line.trim_end_matches(['\n', '\r']);
-            if s.trim().is_empty() {
+        lineno += 1;
+        let s = line.trim_end_matches(['\n', '\r']);
+        if s.trim().is_empty() {
+            continue;
+        }
+        let mut count = 0;
+        for (j, field) in s.split(',').enumerate() {
+            if j >= p {
+                count = j + 1;
                 continue;
             }
-            let mut count = 0;
-            for (j, field) in s.split(',').enumerate() {
-                if j >= p {
-                    count = j + 1;
-                    continue;
-                }
-                let field = field.trim();
-                values[j] = field.parse::<f64>().map_err(|_| {
-                    asm.error(lineno, Some(j), format!("`{field}` is not a number"))
-                })?;
-                count = j + 1;
-            }
-            if count != p {
-                return Err(asm.error(
-                    lineno,
-                    None,
-                    format!("row has {count} fields, the header has {p}"),
-                ));
-            }
-            asm.push(lineno, &values)?;
+            let field = field.trim();
+            values[j] = field
+                .parse::<f64>()
+                .map_err(|_| asm.error(lineno, Some(j), format!("`{field}` is not a number")))?;
+            count = j + 1;
         }
-        if asm.r.is_empty() {
-            return Err(fmt(lineno, "-", "no data rows after the header".into()));
+        if count != p {
+            return Err(asm.error(
+                lineno,
+                None,
+                format!("row has {count} fields, the header has {p}"),
+            ));
         }
-        asm.g.shrink_to_fit();
-        asm.a.shrink_to_fit();
-        asm.r.shrink_to_fit();
-        Dataset::from_parts(
-            d,
-            m,
-            action_levels,
-            asm.g,
-            asm.a,
-            asm.r,
-            asm.episodes,
-            None,
-            None,
-            None,
-            None,
-        )
+        asm.push(lineno, &values)?;
+        each(&values)?;
     }
+    if asm.rows() == 0 {
+        return Err(fmt(lineno, "-", "no data rows after the header".into()));
+    }
+    Ok(asm)
 }

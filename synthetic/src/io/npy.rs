@@ -54,6 +54,21 @@ pub fn npy_rows(
 /// # Errors
 /// [`SynthError::Io`] / [`SynthError::Format`] (line 0 = header).
 pub fn read_npy_matrix(path: &Path) -> Result<(usize, usize, Vec<f64>)> {
+    let (rows, cols, _) = npy_layout(path)?;
+    let mut data = Vec::with_capacity(rows * cols);
+    scan_npy_values(path, None, |chunk| {
+        data.extend_from_slice(chunk);
+        Ok(())
+    })?;
+    Ok((rows, cols, data))
+}
+
+/// Validates the header of a 2-D `<f8` C-order NPY file against its length: (rows, cols,
+/// header bytes).
+///
+/// # Errors
+/// [`SynthError::Io`] / [`SynthError::Format`] (line 0 = header).
+pub(crate) fn npy_layout(path: &Path) -> Result<(usize, usize, u64)> {
     let f = File::open(path).map_err(|e| SynthError::io(path, e))?;
     let fmt = |message: String| SynthError::Format {
         file: path.to_path_buf(),
@@ -104,16 +119,122 @@ pub fn read_npy_matrix(path: &Path) -> Result<(usize, usize, Vec<f64>)> {
             }
         )));
     }
-    let data: Vec<f64> = npy
-        .into_vec()
-        .map_err(|e| fmt(format!("expected dtype <f8: {e}")))?;
-    if data.len() != rows * cols {
-        return Err(fmt(format!(
-            "{} values for shape ({rows}, {cols})",
-            data.len()
-        )));
+    Ok((rows, cols, header))
+}
+
+/// Streams the values of a validated NPY file ([`npy_layout`]) in row-major chunks of whole
+/// 8-byte values (≈ 8 MB each) to `each`; `hash`, when given, sees every byte of the file.
+///
+/// # Errors
+/// [`SynthError::Io`] (also for a file that shrank while being read); errors of `each`.
+pub(crate) fn scan_npy_values(
+    path: &Path,
+    mut hash: Option<&mut sha2::Sha256>,
+    mut each: impl FnMut(&[f64]) -> Result<()>,
+) -> Result<()> {
+    use sha2::Digest;
+    use std::io::Read;
+    let (rows, cols, header) = npy_layout(path)?;
+    let mut f = File::open(path).map_err(|e| SynthError::io(path, e))?;
+    let mut head = vec![0u8; header as usize];
+    f.read_exact(&mut head)
+        .map_err(|e| SynthError::io(path, e))?;
+    if let Some(h) = hash.as_deref_mut() {
+        h.update(&head);
     }
-    Ok((rows, cols, data))
+    let total = rows * cols;
+    let chunk = (1usize << 20).min(total.max(1));
+    let mut bytes = vec![0u8; chunk * 8];
+    let mut vals = Vec::with_capacity(chunk);
+    let mut done = 0;
+    while done < total {
+        let k = chunk.min(total - done);
+        let buf = &mut bytes[..k * 8];
+        f.read_exact(buf).map_err(|e| SynthError::io(path, e))?;
+        if let Some(h) = hash.as_deref_mut() {
+            h.update(&*buf);
+        }
+        vals.clear();
+        vals.extend(
+            buf.chunks_exact(8)
+                .map(|b| f64::from_le_bytes(b.try_into().expect("8-byte chunk"))),
+        );
+        each(&vals)?;
+        done += k;
+    }
+    Ok(())
+}
+
+/// Reads a trajectories NPY row by row: validates the header, the shape against the column
+/// names and every row (as [`Dataset::read_npy`]) and calls `each` with the row's d + m + 3
+/// values after validation; `store` and `hash` as for the CSV scanner.
+///
+/// # Errors
+/// [`SynthError::Io`], [`SynthError::Format`]; errors of `each`.
+pub(crate) fn scan_npy(
+    path: &Path,
+    action_levels: Option<usize>,
+    store: bool,
+    hash: Option<&mut sha2::Sha256>,
+    mut each: impl FnMut(&[f64]) -> Result<()>,
+) -> Result<Assembler> {
+    let cols_path = path.with_extension("columns.json");
+    let text = std::fs::read_to_string(&cols_path).map_err(|e| SynthError::io(&cols_path, e))?;
+    let names: Vec<String> =
+        serde_json::from_str(crate::io::strip_bom(&text)).map_err(|e| SynthError::Format {
+            file: cols_path.clone(),
+            line: e.line(),
+            column: "-".into(),
+            message: format!("expected a JSON array of column names: {e}"),
+        })?;
+    let (d, m) = parse_header(&cols_path, &names)?;
+    let (rows, cols, _) = npy_layout(path)?;
+    if cols != d + m + 3 {
+        return Err(SynthError::Format {
+            file: path.to_path_buf(),
+            line: 0,
+            column: "-".into(),
+            message: format!(
+                "{cols} columns, but {} names in {}",
+                d + m + 3,
+                cols_path.display()
+            ),
+        });
+    }
+    if rows == 0 {
+        return Err(SynthError::Format {
+            file: path.to_path_buf(),
+            line: 0,
+            column: "-".into(),
+            message: "no rows".into(),
+        });
+    }
+    let mut asm = if store {
+        let mut a = Assembler::new(path, d, m, action_levels);
+        a.reserve(rows);
+        a
+    } else {
+        Assembler::validating(path, d, m, action_levels)
+    };
+    // chunks hold whole values but not whole rows: carry a partial row over
+    let mut row = Vec::with_capacity(cols);
+    let mut line = 0;
+    scan_npy_values(path, hash, |chunk| {
+        let mut rest = chunk;
+        while !rest.is_empty() {
+            let take = (cols - row.len()).min(rest.len());
+            row.extend_from_slice(&rest[..take]);
+            rest = &rest[take..];
+            if row.len() == cols {
+                line += 1;
+                asm.push(line, &row)?;
+                each(&row)?;
+                row.clear();
+            }
+        }
+        Ok(())
+    })?;
+    Ok(asm)
 }
 
 /// Whether the file starts with the NPY magic `\x93NUMPY`.
@@ -173,55 +294,6 @@ impl Dataset {
     /// # Errors
     /// [`SynthError::Io`], [`SynthError::Format`].
     pub fn read_npy(path: &Path, action_levels: Option<usize>) -> Result<Dataset> {
-        let cols_path = path.with_extension("columns.json");
-        let text =
-            std::fs::read_to_string(&cols_path).map_err(|e| SynthError::io(&cols_path, e))?;
-        let names: Vec<String> = serde_json::from_str(&text).map_err(|e| SynthError::Format {
-            file: cols_path.clone(),
-            line: e.line(),
-            column: "-".into(),
-            message: format!("expected a JSON array of column names: {e}"),
-        })?;
-        let (d, m) = parse_header(&cols_path, &names)?;
-        let (rows, cols, data) = read_npy_matrix(path)?;
-        if cols != d + m + 3 {
-            return Err(SynthError::Format {
-                file: path.to_path_buf(),
-                line: 0,
-                column: "-".into(),
-                message: format!(
-                    "{cols} columns, but {} names in {}",
-                    d + m + 3,
-                    cols_path.display()
-                ),
-            });
-        }
-        if rows == 0 {
-            return Err(SynthError::Format {
-                file: path.to_path_buf(),
-                line: 0,
-                column: "-".into(),
-                message: "no rows".into(),
-            });
-        }
-        let mut asm = Assembler::new(path, d, m, action_levels);
-        asm.reserve(rows);
-        for (i, row) in data.chunks_exact(cols).enumerate() {
-            asm.push(i + 1, row)?;
-        }
-        drop(data);
-        Dataset::from_parts(
-            d,
-            m,
-            action_levels,
-            asm.g,
-            asm.a,
-            asm.r,
-            asm.episodes,
-            None,
-            None,
-            None,
-            None,
-        )
+        scan_npy(path, action_levels, true, None, |_| Ok(()))?.into_dataset(action_levels)
     }
 }

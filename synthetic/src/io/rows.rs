@@ -73,6 +73,9 @@ pub(crate) struct Assembler {
     pub episodes: Vec<EpisodeInfo>,
     seen: HashSet<u32>,
     last_t: i64,
+    /// Whether rows are kept (`g`, `a`, `r`) or only validated (streaming readers).
+    store: bool,
+    rows: usize,
 }
 
 impl Assembler {
@@ -89,7 +92,22 @@ impl Assembler {
             episodes: vec![],
             seen: HashSet::new(),
             last_t: 0,
+            store: true,
+            rows: 0,
         }
+    }
+
+    /// An assembler that validates rows and tracks episodes but keeps no values (for readers
+    /// that stream the rows elsewhere).
+    pub(crate) fn validating(file: &Path, d: usize, m: usize, levels: Option<usize>) -> Self {
+        let mut a = Assembler::new(file, d, m, levels);
+        a.store = false;
+        a
+    }
+
+    /// Rows pushed so far.
+    pub(crate) fn rows(&self) -> usize {
+        self.rows
     }
 
     pub(crate) fn reserve(&mut self, rows: usize) {
@@ -179,7 +197,7 @@ impl Assembler {
                 }
                 self.episodes.push(EpisodeInfo {
                     id,
-                    start: self.r.len(),
+                    start: self.rows,
                     len: 1,
                     t0: t,
                     kind: EpisodeKind::Unknown,
@@ -187,9 +205,42 @@ impl Assembler {
             }
         }
         self.last_t = t;
-        self.g.extend_from_slice(&values[2..2 + d]);
-        self.a.extend_from_slice(&values[2 + d..2 + d + m]);
-        self.r.push(values[2 + d + m]);
+        self.rows += 1;
+        if self.store {
+            self.g.extend_from_slice(&values[2..2 + d]);
+            self.a.extend_from_slice(&values[2 + d..2 + d + m]);
+            self.r.push(values[2 + d + m]);
+        }
         Ok(())
+    }
+
+    /// The dataset of the stored rows (no truth attached).
+    pub(crate) fn into_dataset(mut self, action_levels: Option<usize>) -> Result<crate::Dataset> {
+        self.g.shrink_to_fit();
+        self.a.shrink_to_fit();
+        self.r.shrink_to_fit();
+        crate::Dataset::from_parts(
+            self.d,
+            self.m,
+            action_levels,
+            self.g,
+            self.a,
+            self.r,
+            self.episodes,
+            None,
+            None,
+            None,
+            None,
+        )
+    }
+
+    /// Number of latents and action columns of the header.
+    pub(crate) fn dims(&self) -> (usize, usize) {
+        (self.d, self.m)
+    }
+
+    /// Episodes seen so far.
+    pub(crate) fn episodes(&self) -> &[EpisodeInfo] {
+        &self.episodes
     }
 }
