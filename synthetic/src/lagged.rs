@@ -1,12 +1,14 @@
 //! The lagged-sample view of a dataset for `adacred-causal` (DESIGN §3, Theorem 2).
 
 use std::ops::Range;
+use std::path::{Path, PathBuf};
 
-use adacred_causal::ci::covariance::ColumnSource;
-use adacred_causal::{CausalError, LaggedData, Var};
+use adacred_causal::ci::covariance::{ColumnSource, CovAccumulator, Moments, block_rows};
+use adacred_causal::{CausalError, LaggedData, Masks, Var};
 
 use crate::dataset::Dataset;
-use crate::error::Result;
+use crate::error::{Result, SynthError};
+use crate::io::dir::{check_manifest_hashing, names};
 
 /// The lagged view of a [`Dataset`] read on the fly, without the n × p copy of
 /// [`Dataset::lagged`]: the same columns in the same order and the same row order, each value
@@ -239,4 +241,309 @@ impl Dataset {
             self.action_levels(),
         )?)
     }
+}
+
+/// The moments of the lagged view of a trajectories file (or a dataset directory's
+/// trajectories), computed while the file streams past: memory holds a few blocks of rows and
+/// the p × p covariance, never the data, so a covariance-based test (Fisher-z, Student-t) runs
+/// on files larger than RAM (corrected Theorem 2 needs nothing else).
+#[derive(Debug, Clone)]
+pub struct LaggedMoments {
+    /// Columns in the order of [`Dataset::lagged`]: g@-1, a@-1, r@-1, g@0, r@0.
+    pub columns: Vec<Var>,
+    /// Moments of those columns over all transitions (bit-identical to
+    /// [`adacred_causal::ci::covariance::scale_free_moments_of`] of the loaded dataset's
+    /// [`Dataset::lagged_rows`]).
+    pub moments: Moments,
+    /// Number of latents.
+    pub d: usize,
+    /// Number of action dimensions.
+    pub m: usize,
+    /// Number of episodes.
+    pub episodes: usize,
+    /// The true masks, when `masks.json` is in the dataset directory.
+    pub masks: Option<Masks>,
+    /// The trajectories file that was read.
+    pub file: PathBuf,
+}
+
+/// The lagged columns for d latents and m actions ([`Dataset::lagged`] order).
+fn lagged_columns(d: usize, m: usize) -> Vec<Var> {
+    let mut columns: Vec<Var> = (0..d).map(|i| Var::g(i, -1)).collect();
+    columns.extend((0..m).map(|k| Var::a(k, -1)));
+    columns.push(Var::r(-1));
+    columns.extend((0..d).map(|i| Var::g(i, 0)));
+    columns.push(Var::r(0));
+    columns
+}
+
+/// Turns validated per-time-step rows (episode, t, g.., a.., r) into blocks of lagged rows.
+struct LaggedBlocks {
+    d: usize,
+    m: usize,
+    p: usize,
+    rows: usize,
+    prev: Vec<f64>,
+    prev_episode: Option<f64>,
+    block: Vec<f64>,
+    fill: usize,
+}
+
+impl LaggedBlocks {
+    fn new(d: usize, m: usize) -> Self {
+        let p = 2 * d + m + 2;
+        let rows = block_rows(p);
+        LaggedBlocks {
+            d,
+            m,
+            p,
+            rows,
+            prev: Vec::with_capacity(d + m + 1),
+            prev_episode: None,
+            block: vec![0.0; rows * p],
+            fill: 0,
+        }
+    }
+
+    /// Adds one row; returns a full block (column-major, `rows` × p) when one completes.
+    fn row(&mut self, v: &[f64]) -> Option<(Vec<f64>, usize)> {
+        let (d, m, p) = (self.d, self.m, self.p);
+        let cur = &v[2..];
+        let mut out = None;
+        if self.prev_episode == Some(v[0]) {
+            let at = self.fill * p;
+            let dst = &mut self.block[at..at + p];
+            dst[..d + m + 1].copy_from_slice(&self.prev);
+            dst[d + m + 1..d + m + 1 + d].copy_from_slice(&cur[..d]);
+            dst[p - 1] = cur[d + m];
+            self.fill += 1;
+            if self.fill == self.rows {
+                out = self.take();
+            }
+        }
+        self.prev.clear();
+        self.prev.extend_from_slice(cur);
+        self.prev_episode = Some(v[0]);
+        out
+    }
+
+    /// The partial block (column-major), if any rows are in it.
+    fn take(&mut self) -> Option<(Vec<f64>, usize)> {
+        let (len, p) = (self.fill, self.p);
+        if len == 0 {
+            return None;
+        }
+        // row-major rows → column-major block, in tiles that stay in cache
+        let mut col = vec![0.0; len * p];
+        const TILE: usize = 32;
+        for r0 in (0..len).step_by(TILE) {
+            for c0 in (0..p).step_by(TILE) {
+                for r in r0..(r0 + TILE).min(len) {
+                    for c in c0..(c0 + TILE).min(p) {
+                        col[c * len + r] = self.block[r * p + c];
+                    }
+                }
+            }
+        }
+        self.fill = 0;
+        Some((col, len))
+    }
+}
+
+impl LaggedMoments {
+    /// Streams `path` — a dataset directory (its `trajectories.npy`, else its
+    /// `trajectories.csv`, checked against `manifest.json`, with `masks.json` as the truth when
+    /// present), a trajectories `.npy` (with its `.columns.json`) or a `.csv` — validating every
+    /// row as the loaders do, and accumulates the covariance of the lagged rows. A reader
+    /// thread parses while the blocks of the previous batch are reduced in parallel. A column
+    /// of extreme scale (variance outside [1.2e-271, 8.5e270]) costs a second pass
+    /// ([`Moments::extreme_scales`]).
+    ///
+    /// # Errors
+    /// Every error of [`Dataset::load`] for the same path (file, line, column); a trajectories
+    /// file whose SHA-256 differs from the manifest's; [`SynthError::Causal`] with fewer than 2
+    /// transitions.
+    ///
+    /// # Complexity
+    /// O(n·p²/2) flops, O(threads · 32 MB + p²) memory, one pass over the file.
+    ///
+    /// ```
+    /// # fn main() -> Result<(), Box<dyn std::error::Error>> {
+    /// use adacred_causal::ci::covariance::scale_free_moments_of;
+    /// use adacred_synthetic::{Dataset, Generator, GeneratorConfig, LaggedMoments};
+    /// let mut cfg = GeneratorConfig::default();
+    /// cfg.episodes.n_episodes = 3;
+    /// let ds = Generator::new(&cfg)?.generate()?;
+    /// let dir = tempfile::tempdir()?;
+    /// ds.write_dir(dir.path())?;
+    /// let streamed = LaggedMoments::read(dir.path())?;
+    /// let (loaded, _) = scale_free_moments_of(&ds.lagged_rows()?)?;
+    /// assert_eq!(streamed.moments, loaded); // bit for bit
+    /// assert_eq!(streamed.masks.as_ref(), ds.masks());
+    /// # Ok(()) }
+    /// ```
+    pub fn read(path: &Path) -> Result<LaggedMoments> {
+        let (file, expected, masks) = if path.is_dir() {
+            let npy = path.join(names::NPY);
+            let csv = path.join(names::CSV);
+            let file = if npy.exists() {
+                npy
+            } else if csv.exists() {
+                csv
+            } else {
+                // the loader's message for a directory without trajectories
+                return Err(Dataset::read_dir(path).err().unwrap_or_else(|| {
+                    SynthError::io(path, "not a dataset directory")
+                }));
+            };
+            let name = file
+                .file_name()
+                .and_then(|n| n.to_str())
+                .unwrap_or_default()
+                .to_string();
+            let manifest = check_manifest_hashing(path, &[name.as_str()])?;
+            let expected = manifest.and_then(|m| {
+                m.files
+                    .into_iter()
+                    .find(|e| e.name == name)
+                    .map(|e| e.sha256)
+            });
+            let masks_path = path.join(names::MASKS);
+            let masks: Option<Masks> = match std::fs::read_to_string(&masks_path) {
+                Ok(s) => Some(crate::io::parse_json(&masks_path, &s)?),
+                Err(e) if e.kind() == std::io::ErrorKind::NotFound => None,
+                Err(e) => return Err(SynthError::io(&masks_path, e)),
+            };
+            (file, expected, masks)
+        } else {
+            if !path.exists() {
+                return Err(SynthError::io(path, "no such file or directory"));
+            }
+            (path.to_path_buf(), None, None)
+        };
+        let csv = match file.extension().and_then(|e| e.to_str()) {
+            Some("csv") => true,
+            Some("npy") => false,
+            _ => {
+                return Err(SynthError::config(
+                    "data",
+                    file.display(),
+                    "a dataset directory, a .csv or a .npy trajectories file",
+                ));
+            }
+        };
+        let (mut moments, d, m, episodes, digest) =
+            stream_pass(&file, csv, CovAccumulator::new, expected.is_some())?;
+        if let (Some(want), Some(got)) = (&expected, &digest)
+            && want != got
+        {
+            return Err(SynthError::Format {
+                file: file.clone(),
+                line: 0,
+                column: "-".into(),
+                message: "SHA-256 differs from manifest.json: the file changed after the \
+                          dataset was written. Write the dataset again, or delete manifest.json \
+                          to read the files as they are"
+                    .into(),
+            });
+        }
+        if let Some(scale) = moments.extreme_scales() {
+            let (again, ..) = stream_pass(
+                &file,
+                csv,
+                |_| CovAccumulator::with_scale(scale.clone()),
+                false,
+            )?;
+            let max_abs = std::mem::take(&mut moments.max_abs);
+            moments = Moments { max_abs, ..again };
+        }
+        if let Some(t) = &masks
+            && (t.d() != d || t.m() != m)
+        {
+            return Err(SynthError::Format {
+                file: path.join(names::MASKS),
+                line: 0,
+                column: "-".into(),
+                message: format!(
+                    "masks for d = {}, m = {}, but the trajectories have d = {d}, m = {m}",
+                    t.d(),
+                    t.m()
+                ),
+            });
+        }
+        Ok(LaggedMoments {
+            columns: lagged_columns(d, m),
+            moments,
+            d,
+            m,
+            episodes,
+            masks,
+            file,
+        })
+    }
+
+    /// Number of transitions (lagged rows).
+    pub fn n(&self) -> usize {
+        self.moments.n
+    }
+}
+
+/// One pass over a trajectories file: (moments, d, m, episodes, SHA-256 when `hash`).
+fn stream_pass(
+    file: &Path,
+    csv: bool,
+    make: impl Fn(usize) -> CovAccumulator,
+    hash: bool,
+) -> Result<(Moments, usize, usize, usize, Option<String>)> {
+    use std::sync::mpsc::sync_channel;
+    let (tx, rx) = sync_channel::<(Vec<f64>, usize)>(2 * rayon::current_num_threads());
+    std::thread::scope(|scope| {
+        let reader = scope.spawn(move || -> Result<(usize, usize, usize, Option<String>)> {
+            let mut hasher = hash.then(sha2::Sha256::default);
+            let mut blocks: Option<LaggedBlocks> = None;
+            let mut each = |asm: &crate::io::rows::Assembler, v: &[f64]| -> Result<()> {
+                let b = blocks.get_or_insert_with(|| {
+                    let (d, m) = asm.dims();
+                    LaggedBlocks::new(d, m)
+                });
+                if let Some(full) = b.row(v) {
+                    tx.send(full).map_err(|_| {
+                        SynthError::io(file, "the covariance stopped reading (an earlier error)")
+                    })?;
+                }
+                Ok(())
+            };
+            let asm = if csv {
+                crate::io::csv::scan_csv(file, None, false, hasher.as_mut(), &mut each)?
+            } else {
+                crate::io::npy::scan_npy(file, None, false, hasher.as_mut(), &mut each)?
+            };
+            let (d, m) = asm.dims();
+            if let Some(last) = blocks.as_mut().and_then(LaggedBlocks::take) {
+                tx.send(last).map_err(|_| {
+                    SynthError::io(file, "the covariance stopped reading (an earlier error)")
+                })?;
+            }
+            drop(tx);
+            Ok((d, m, asm.episodes().len(), hasher.map(crate::io::atomic::sha256_hex)))
+        });
+        let mut acc: Option<CovAccumulator> = None;
+        let mut failed: Option<SynthError> = None;
+        for (block, len) in rx.iter() {
+            let a = acc.get_or_insert_with(|| make(block.len() / len));
+            if let Err(e) = a.push(block, len) {
+                failed = Some(e.into());
+                break;
+            }
+        }
+        let read = reader
+            .join()
+            .map_err(|_| SynthError::io(file, "the reader thread panicked"))?;
+        if let Some(e) = failed {
+            return Err(e);
+        }
+        let (d, m, episodes, digest) = read?;
+        let acc = acc.unwrap_or_else(|| make(2 * d + m + 2));
+        Ok((acc.finish()?, d, m, episodes, digest))
+    })
 }

@@ -48,6 +48,11 @@ impl FileDigest {
     }
 }
 
+/// Lower-case hex of a finished SHA-256 (as `sha256sum` prints it).
+pub(crate) fn sha256_hex(h: Sha256) -> String {
+    hex(&h.finalize())
+}
+
 fn hex(b: &[u8]) -> String {
     b.iter().map(|x| format!("{x:02x}")).collect()
 }

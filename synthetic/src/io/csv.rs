@@ -105,13 +105,13 @@ impl Dataset {
     /// # Ok(()) }
     /// ```
     pub fn read_csv(path: &Path, action_levels: Option<usize>) -> Result<Dataset> {
-        let asm = scan_csv(path, action_levels, true, None, |_| Ok(()))?;
+        let asm = scan_csv(path, action_levels, true, None, |_, _| Ok(()))?;
         asm.into_dataset(action_levels)
     }
 }
 
 /// Reads a trajectories CSV row by row: validates the header and every row (as
-/// [`Dataset::read_csv`]) and calls `each` with the row's d + m + 3 values after validation. The
+/// [`Dataset::read_csv`]) and calls `each` with the assembler and the row's d + m + 3 values after validation. The
 /// returned assembler holds the values when `store` (else only the episodes); `hash`, when
 /// given, sees every byte of the file.
 ///
@@ -122,7 +122,7 @@ pub(crate) fn scan_csv(
     action_levels: Option<usize>,
     store: bool,
     mut hash: Option<&mut sha2::Sha256>,
-    mut each: impl FnMut(&[f64]) -> Result<()>,
+    mut each: impl FnMut(&Assembler, &[f64]) -> Result<()>,
 ) -> Result<Assembler> {
     use sha2::Digest;
     let f = File::open(path).map_err(|e| SynthError::io(path, e))?;
@@ -198,7 +198,7 @@ pub(crate) fn scan_csv(
             ));
         }
         asm.push(lineno, &values)?;
-        each(&values)?;
+        each(&asm, &values)?;
     }
     if asm.rows() == 0 {
         return Err(fmt(lineno, "-", "no data rows after the header".into()));

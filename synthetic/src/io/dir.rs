@@ -422,6 +422,16 @@ fn commit_dir(dir: &Path, mut pending: Vec<Pending>) -> Result<()> {
 /// file the manifest does not list;
 /// [`SynthError::Format`] for a malformed manifest or a file whose size / hash differs.
 pub fn check_manifest(dir: &Path) -> Result<Option<Manifest>> {
+    check_manifest_hashing(dir, &[])
+}
+
+/// [`check_manifest`] without hashing the files named in `unhashed` (their size is still
+/// checked): for a reader that hashes a large file while it streams it and compares the digest
+/// with the manifest's entry at the end (`crate::lagged::LaggedMoments::read`).
+///
+/// # Errors
+/// As [`check_manifest`].
+pub fn check_manifest_hashing(dir: &Path, unhashed: &[&str]) -> Result<Option<Manifest>> {
     let path = dir.join(names::MANIFEST);
     let text = match std::fs::read_to_string(&path) {
         Ok(s) => s,
@@ -492,7 +502,7 @@ pub fn check_manifest(dir: &Path) -> Result<Option<Manifest>> {
                 e.bytes
             )));
         }
-        if FileDigest::of_file(&p)?.sha256 != e.sha256 {
+        if !unhashed.contains(&e.name.as_str()) && FileDigest::of_file(&p)?.sha256 != e.sha256 {
             return Err(changed("SHA-256".into()));
         }
     }

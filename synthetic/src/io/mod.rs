@@ -27,7 +27,7 @@ pub mod dir;
 pub mod fault;
 pub mod load;
 pub mod npy;
-mod rows;
+pub(crate) mod rows;
 
 pub use atomic::{AtomicFile, FileDigest, remove_stale_temps, write_atomic};
 pub use rows::MAX_MAGNITUDE;

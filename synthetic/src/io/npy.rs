@@ -166,7 +166,7 @@ pub(crate) fn scan_npy_values(
 }
 
 /// Reads a trajectories NPY row by row: validates the header, the shape against the column
-/// names and every row (as [`Dataset::read_npy`]) and calls `each` with the row's d + m + 3
+/// names and every row (as [`Dataset::read_npy`]) and calls `each` with the assembler and the row's d + m + 3
 /// values after validation; `store` and `hash` as for the CSV scanner.
 ///
 /// # Errors
@@ -176,7 +176,7 @@ pub(crate) fn scan_npy(
     action_levels: Option<usize>,
     store: bool,
     hash: Option<&mut sha2::Sha256>,
-    mut each: impl FnMut(&[f64]) -> Result<()>,
+    mut each: impl FnMut(&Assembler, &[f64]) -> Result<()>,
 ) -> Result<Assembler> {
     let cols_path = path.with_extension("columns.json");
     let text = std::fs::read_to_string(&cols_path).map_err(|e| SynthError::io(&cols_path, e))?;
@@ -228,7 +228,7 @@ pub(crate) fn scan_npy(
             if row.len() == cols {
                 line += 1;
                 asm.push(line, &row)?;
-                each(&row)?;
+                each(&asm, &row)?;
                 row.clear();
             }
         }
@@ -294,6 +294,6 @@ impl Dataset {
     /// # Errors
     /// [`SynthError::Io`], [`SynthError::Format`].
     pub fn read_npy(path: &Path, action_levels: Option<usize>) -> Result<Dataset> {
-        scan_npy(path, action_levels, true, None, |_| Ok(()))?.into_dataset(action_levels)
+        scan_npy(path, action_levels, true, None, |_, _| Ok(()))?.into_dataset(action_levels)
     }
 }
