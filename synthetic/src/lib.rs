@@ -29,6 +29,7 @@ mod lqr;
 mod noise;
 mod observation;
 pub mod quadratic;
+mod radius;
 pub mod rng;
 mod sem;
 mod simulator;

@@ -1,5 +1,6 @@
-//! Small dense linear-algebra helpers: spectral radius, the discrete Lyapunov equation, and a
-//! PSD square root for drawing correlated Gaussians.
+//! Small dense linear-algebra helpers: spectral radius (dense, and by strongly connected
+//! components for large sparse matrices), the discrete Lyapunov equation, and a PSD square
+//! root for drawing correlated Gaussians.
 
 use nalgebra::{DMatrix, SymmetricEigen};
 
@@ -8,6 +9,8 @@ use crate::error::{Result, SynthError};
 /// Spectral radius max |λ| of a square matrix: the one implementation,
 /// [`adacred_causal::population::spectral_radius`] (real Schur form, Gelfand fallback).
 pub use adacred_causal::population::spectral_radius;
+
+pub use crate::radius::{DENSE_SCHUR_MAX, component_spectral_radius};
 
 /// Solves the discrete Lyapunov equation Σ = A Σ Aᵀ + Q for stable A (doubling / Smith 1968;
 /// delegates to [`adacred_causal::population::solve_discrete_lyapunov`], which checks the

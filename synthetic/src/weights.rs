@@ -14,7 +14,7 @@ use crate::config::{
     RewardFamily,
 };
 use crate::error::{Result, SynthError};
-use crate::linalg::spectral_radius;
+use crate::linalg::{component_spectral_radius, spectral_radius};
 use crate::lqr::solve_dare;
 use crate::noise::NoiseFamily;
 use crate::observation::ObservationParams;
@@ -317,14 +317,20 @@ impl Weights {
                 }
             }
         }
+        // ρ of W (|W| for nonlinear mechanisms) after the rescale, for the stability check
+        let mut scaled_radius = None;
         if let Some(target) = mech.spectral_radius {
             let rho = if nonlinear {
-                spectral_radius(&w.abs())?
+                component_spectral_radius(&w.abs())?
             } else {
-                spectral_radius(&w)?
+                component_spectral_radius(&w)?
             };
             if rho > 0.0 {
-                w *= target / rho;
+                let f = target / rho;
+                w *= f;
+                scaled_radius = Some(rho * f);
+            } else {
+                scaled_radius = Some(0.0);
             }
         }
         // a → g
@@ -564,7 +570,7 @@ impl Weights {
             lqr,
             observation,
         };
-        weights.check_stability()?;
+        weights.check_stability_known(scaled_radius)?;
         Ok((weights, masks))
     }
 
@@ -576,6 +582,20 @@ impl Weights {
     /// [`SynthError::Unstable`] naming the matrix and what to change;
     /// [`SynthError::NotApplicable`] for quadratic reward with r→g edges (no global bound).
     pub fn check_stability(&self) -> Result<()> {
+        self.check_stability_known(None)
+    }
+
+    /// [`Weights::check_stability`], given `w_radius` = ρ(W) (ρ(|W|) for a nonlinear
+    /// mechanism) when the caller already computed it (the spectral-radius rescale). Then the
+    /// matrices that equal W (or |W|) — no r→g edges and a zero policy gain, i.e. exogenous or
+    /// discrete actions and the random episodes of a mixture — are not decomposed again.
+    ///
+    /// The rescale computed ρ(W₀) for the drawn W₀ and set W = fl(f·W₀) with f = target / ρ(W₀);
+    /// the radius passed is fl(ρ(W₀)·f). Each entry of W is f·W₀ up to a relative rounding of
+    /// one unit in the last place, far below the backward error (≈ d·ε·‖W‖) of any eigenvalue
+    /// computation of W itself, so it is as exact as a second decomposition would be. A value
+    /// within 1e-9 of 1 is still checked by a decomposition.
+    fn check_stability_known(&self, w_radius: Option<f64>) -> Result<()> {
         let d = self.d;
         let feedback = self.r_to_g.iter().any(|&x| x != 0.0);
         if feedback && self.reward == RewardFamily::Quadratic {
@@ -640,7 +660,13 @@ impl Weights {
             } else {
                 (mat.abs(), format!("the Lipschitz bound |·| of {what}"))
             };
-            let rho = spectral_radius(&mat)?;
+            let reuse = w_radius.filter(|&r| {
+                !feedback && r < 1.0 - 1e-9 && (g.is_empty() || g.iter().all(|&x| x == 0.0))
+            });
+            let rho = match reuse {
+                Some(r) => r,
+                None => component_spectral_radius(&mat)?,
+            };
             if rho.is_nan() || rho >= 1.0 {
                 return Err(SynthError::Unstable {
                     what,
