@@ -9,6 +9,7 @@ mod common;
 use std::path::Path;
 use std::process::Command;
 
+use adacred::synthetic::Dataset;
 use common::{BIN, adacred, text};
 
 fn p(path: &Path) -> &str {
@@ -148,10 +149,12 @@ fn config_files_in_toml_and_json_report_their_own_lines() {
 fn a_prohibitive_size_is_refused_with_its_estimate() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("big");
+    // one eigenvalues-only QR of the 6001 × 6001 matrix, ≈ 2.2e12 flops (d = 3000, 2.7e11, is
+    // no longer refused: the setup no longer does two full Schur forms)
     let o = adacred(&[
         "generate",
         "--d",
-        "3000",
+        "6000",
         "--episodes",
         "2",
         "--horizon",
@@ -166,6 +169,72 @@ fn a_prohibitive_size_is_refused_with_its_estimate() {
         "{msg}"
     );
     assert!(!out.exists(), "refused before anything is written");
+}
+
+#[test]
+fn format_npy_or_csv_alone_reads_back_as_the_same_dataset() {
+    let tmp = tempfile::tempdir().unwrap();
+    let run = |fmt: &str, dir: &Path, extra: &[&str]| {
+        let mut argv = vec![
+            "generate",
+            "--seed",
+            "5",
+            "--episodes",
+            "4",
+            "--horizon",
+            "12",
+            "--format",
+            fmt,
+            "--out",
+            p(dir),
+        ];
+        argv.extend_from_slice(extra);
+        let o = adacred(&argv);
+        assert!(o.status.success(), "{}", text(&o));
+    };
+    let (both, npy, csv) = (
+        tmp.path().join("both"),
+        tmp.path().join("npy"),
+        tmp.path().join("csv"),
+    );
+    run("both", &both, &[]);
+    run("npy", &npy, &["--stream"]);
+    run("csv", &csv, &[]);
+    assert!(both.join("trajectories.csv").exists() && both.join("trajectories.npy").exists());
+    assert!(!npy.join("trajectories.csv").exists());
+    assert!(
+        npy.join("trajectories.npy").exists() && npy.join("trajectories.columns.json").exists()
+    );
+    assert!(
+        !csv.join("trajectories.npy").exists() && !csv.join("trajectories.columns.json").exists()
+    );
+    // the files both formats share are byte-identical (streamed or not)
+    for name in ["config.json", "masks.json", "weights.json", "episodes.json"] {
+        let b = std::fs::read(both.join(name)).unwrap();
+        assert_eq!(b, std::fs::read(npy.join(name)).unwrap(), "{name}");
+        assert_eq!(b, std::fs::read(csv.join(name)).unwrap(), "{name}");
+    }
+    assert_eq!(
+        std::fs::read(both.join("trajectories.npy")).unwrap(),
+        std::fs::read(npy.join("trajectories.npy")).unwrap()
+    );
+    // every directory passes its manifest check and reads back as the same dataset
+    let d0 = Dataset::read_dir(&both).unwrap();
+    assert_eq!(Dataset::read_dir(&npy).unwrap(), d0);
+    assert_eq!(Dataset::read_dir(&csv).unwrap(), d0);
+    // --force from both to npy removes the stale CSV (the manifest would refuse it)
+    run("npy", &both, &["--force"]);
+    assert!(!both.join("trajectories.csv").exists());
+    assert_eq!(Dataset::read_dir(&both).unwrap(), d0);
+    // an unknown format is a usage error
+    let o = adacred(&[
+        "generate",
+        "--format",
+        "parquet",
+        "--out",
+        p(&tmp.path().join("x")),
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
 }
 
 #[cfg(unix)]

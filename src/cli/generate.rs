@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use adacred_synthetic::{
     ActionSpec, Generator, GeneratorConfig, InitialState, MechanismKind, NoiseFamily,
-    ObservationSpec, PolicySpec, RewardFamily, StructureSource,
+    ObservationSpec, PolicySpec, RewardFamily, StructureSource, TrajectoryFormat,
 };
 use anyhow::bail;
 use clap::{Args, ValueEnum};
@@ -12,13 +12,15 @@ use clap::{Args, ValueEnum};
 /// Generate a synthetic latent-MDP dataset with known masks.
 ///
 /// Starts from `--config FILE` (or the embedded default, see `--print-default-config`), applies
-/// the flags given, and writes config.json, masks.json, weights.json, trajectories.csv,
-/// trajectories.npy (+ trajectories.columns.json), episodes.json and, for patch or mixing
-/// observations, observations.npy/json into DIR. Same config + seed ⇒ byte-identical files.
+/// the flags given, and writes config.json, masks.json, weights.json, trajectories.csv and/or
+/// trajectories.npy (+ trajectories.columns.json; `--format`), episodes.json and, for patch or
+/// mixing observations, observations.npy/json into DIR. Same config + seed ⇒ byte-identical
+/// files.
 #[derive(Debug, Args)]
 #[command(after_help = "Examples:
   adacred generate --seed 1 --out data/default
   adacred generate --d 50 --m 2 --distractors 10 --episodes 10000 --horizon 100 --seed 3 --out data/big --stream
+  adacred generate --d 1000 --m 2 --distractors 10 --density-gg 0.01 --episodes 10000 --horizon 101 --stream --format npy --out data/d1000
   adacred generate --reward quadratic --policy lqr --seed 2 --out data/lqr
   adacred generate --print-default-config > my.json && adacred generate --config my.json --out data/mine")]
 pub struct GenerateArgs {
@@ -48,6 +50,11 @@ pub struct GenerateArgs {
     /// Stream episodes to disk (constant memory) instead of holding the dataset.
     #[arg(long)]
     pub stream: bool,
+    /// Trajectory files to write: `csv` (trajectories.csv), `npy` (trajectories.npy +
+    /// trajectories.columns.json, 8 bytes a value, ≈ 40 % of the CSV) or `both`. Every reader
+    /// takes a directory with either one.
+    #[arg(long, value_enum, default_value_t = Format::Both)]
+    pub format: Format,
     /// Explicit masks (masks.json schema) instead of the structure sampler.
     #[arg(long, value_name = "FILE")]
     pub masks: Option<PathBuf>,
@@ -114,6 +121,27 @@ pub struct GenerateArgs {
     /// Start episodes from the stationary distribution (linear-Gaussian models).
     #[arg(long)]
     pub stationary: bool,
+}
+
+/// Trajectory file formats (`--format`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum Format {
+    /// trajectories.csv only.
+    Csv,
+    /// trajectories.npy (+ .columns.json) only.
+    Npy,
+    /// Both files.
+    Both,
+}
+
+impl From<Format> for TrajectoryFormat {
+    fn from(f: Format) -> Self {
+        match f {
+            Format::Csv => TrajectoryFormat::Csv,
+            Format::Npy => TrajectoryFormat::Npy,
+            Format::Both => TrajectoryFormat::Both,
+        }
+    }
 }
 
 /// Mechanism families.
@@ -303,12 +331,14 @@ pub fn build_config(args: &GenerateArgs) -> anyhow::Result<GeneratorConfig> {
     Ok(cfg)
 }
 
-/// Dense setup work refused without `--no-cost-limit`: 1e12 flops, about 5 minutes at the
-/// ≈ 3.4 GFLOP/s nalgebra's Schur decomposition reaches on one AMD EPYC core (AVX2), i.e.
-/// d ≳ 2700 (d ≳ 1600 with an LQR policy).
+/// Dense setup work ([`GeneratorConfig::dense_flops`]) refused without `--no-cost-limit`:
+/// 1e12 flops, about 5 minutes at [`DENSE_FLOPS_PER_S`], i.e. d ≳ 4600 with an exogenous
+/// policy (one eigenvalues-only QR of the largest component, counted as d + 1), d ≳ 1500 for a
+/// linear-quadratic model (the Riccati iteration is dense).
 pub const MAX_DENSE_FLOPS: f64 = 1e12;
-/// Measured speed of the setup's dense linear algebra (flops per second, one core), for the
-/// time estimate in messages.
+/// Speed of the setup's dense linear algebra (flops per second, one AMD EPYC core, AVX2) for
+/// the time estimate in messages: nalgebra's Schur form reaches ≈ 3.4e9, the eigenvalues-only
+/// QR about the same per flop.
 const DENSE_FLOPS_PER_S: f64 = 3.4e9;
 
 /// Refuses a config whose setup work is prohibitive, and says on stderr when it will be slow.
@@ -332,16 +362,17 @@ fn check_cost(cfg: &GeneratorConfig, no_limit: bool) -> anyhow::Result<()> {
     let (d, _) = cfg.dims().expect("dense_flops implies dims");
     if flops > MAX_DENSE_FLOPS && !no_limit {
         bail!(
-            "d = {d}: the generator's setup needs ≈ {flops:.1e} flops of dense linear algebra \
-             (Schur decompositions of the {d} × {d} transition matrix), about {} on one core; \
-             the limit is {MAX_DENSE_FLOPS:.0e}. Lower --d, or pass --no-cost-limit to run it anyway",
+            "d = {d}: the generator's setup needs up to ≈ {flops:.1e} flops of dense linear \
+             algebra (eigenvalues of the {d} × {d} transition matrix, Riccati / Lyapunov \
+             equations), about {} on one core; the limit is {MAX_DENSE_FLOPS:.0e}. Lower --d, \
+             or pass --no-cost-limit to run it anyway",
             human_secs(secs)
         );
     }
     if secs > 5.0 {
         eprintln!(
-            "generate: d = {d}: setting up the dynamics (Schur decompositions, ≈ {flops:.1e} \
-             flops) takes about {} before the first row",
+            "generate: d = {d}: setting up the dynamics (dense linear algebra, up to ≈ \
+             {flops:.1e} flops) takes up to about {} before the first row",
             human_secs(secs)
         );
     }
@@ -378,7 +409,9 @@ pub fn run(args: &GenerateArgs) -> anyhow::Result<()> {
     let cfg = build_config(args)?;
     let out = args.out.as_ref().expect("clap requires --out");
     check_cost(&cfg, args.no_cost_limit)?;
+    let started = std::time::Instant::now();
     let generator = Generator::new(&cfg).map_err(|e| from_config_file(args, e))?;
+    let setup = started.elapsed().as_secs_f64();
     let kept = adacred_synthetic::io::dir::prepare_out_dir(out, args.force)?;
     if !kept.is_empty() {
         eprintln!(
@@ -389,6 +422,17 @@ pub fn run(args: &GenerateArgs) -> anyhow::Result<()> {
         );
     }
     let total_rows = cfg.n_rows();
+    let values = total_rows as f64 * (generator.d() + generator.m() + 3) as f64;
+    // progress on stderr when the run takes more than a few seconds: ≳ 2e8 values
+    let long = values > 2e8 || setup > 5.0;
+    if long {
+        eprintln!(
+            "generate: setup (masks, weights, stability) took {setup:.1} s; {total_rows} rows \
+             × {} values (≈ {:.1} GB as NPY) to go",
+            generator.d() + generator.m() + 3,
+            values * 8.0 / 1e9
+        );
+    }
     if total_rows > 20_000_000 && !args.stream {
         eprintln!(
             "generate: {total_rows} rows held in memory (≈ {:.1} GB); --stream writes them with \
@@ -396,19 +440,34 @@ pub fn run(args: &GenerateArgs) -> anyhow::Result<()> {
             (total_rows * (generator.d() + generator.m() + 1) * 8) as f64 / 1e9
         );
     }
+    let format = TrajectoryFormat::from(args.format);
     let rows = if args.stream {
         // a line per 10 % when the run is long enough to wonder
         let mut shown = 0;
-        generator.stream_to_dir_with(out, |done, total| {
+        let t0 = std::time::Instant::now();
+        generator.stream_to_dir_as(out, format, |done, total| {
             let tenth = done * 10 / total;
-            if total_rows > 5_000_000 && tenth > shown {
+            if long && tenth > shown {
                 shown = tenth;
-                eprintln!("generate: {done}/{total} episodes ({}0 %)", tenth);
+                let el = t0.elapsed().as_secs_f64();
+                eprintln!(
+                    "generate: {done}/{total} episodes ({tenth}0 %), {el:.0} s, ≈ {:.0} s left",
+                    el * (total - done) as f64 / done as f64
+                );
             }
         })?
     } else {
+        let t0 = std::time::Instant::now();
         let ds = generator.generate()?;
-        ds.write_dir(out)?;
+        if long {
+            eprintln!(
+                "generate: {} rows generated in {:.1} s; writing {}",
+                ds.n_rows(),
+                t0.elapsed().as_secs_f64(),
+                out.display()
+            );
+        }
+        ds.write_dir_as(out, format)?;
         ds.n_rows()
     };
     println!(

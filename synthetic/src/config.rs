@@ -653,21 +653,70 @@ impl GeneratorConfig {
     }
 
     /// Floating-point work of the dense linear algebra [`crate::Generator::new`] does before
-    /// the first row: two real Schur decompositions of the d × d transition matrix (the
-    /// spectral-radius rescaling and the stability check, ≈ 25·d³ flops each, Golub & Van Loan
-    /// §7.5.6), the LQR Riccati iteration for an `lqr` policy (counted as ten more). `None`
-    /// for a masks-file source (d unknown until the file is read). This is what makes large d
-    /// slow: the rows themselves cost O(rows · edges).
+    /// the first row, an upper bound (the setup cost model of `adacred generate`):
+    ///
+    /// * the spectral radius of the transition matrix, for the rescale to
+    ///   `mechanism.spectral_radius` and for the stability check. Above
+    ///   [`crate::linalg::DENSE_SCHUR_MAX`] it is computed per strongly connected component
+    ///   ([`crate::linalg::component_spectral_radius`]) with an eigenvalues-only Hessenberg QR
+    ///   of ≈ 10·c³ flops on a component of c latents (Golub & Van Loan §7.5); the largest
+    ///   component is not known before the masks are drawn, so c = d + 1 is counted. Up to
+    ///   that size the real Schur form with vectors, ≈ 25·d³. One such computation for the
+    ///   rescale, none more for the check when it checks W itself (exogenous or discrete
+    ///   actions, no r→g edges; it reuses the rescale's radius), one per policy gain otherwise;
+    /// * the LQR Riccati iteration when the model is linear-quadratic with continuous actions
+    ///   (it is solved then, whatever the policy), counted as ten Schur forms, and the
+    ///   stationary initial state (Lyapunov equation and a symmetric square root), counted as
+    ///   two.
+    ///
+    /// `None` for a masks-file source (d unknown until the file is read). The rows themselves
+    /// cost O(rows · edges).
+    ///
+    /// ```
+    /// use adacred_synthetic::{GeneratorConfig, StructureSource, StructureSpec};
+    /// let mut cfg = GeneratorConfig::default();
+    /// cfg.structure = StructureSource::Sampled(StructureSpec { d: 1000, ..Default::default() });
+    /// // one eigenvalues-only QR of the 1001 × 1001 matrix: ≈ 1e10 flops
+    /// assert!((cfg.dense_flops().unwrap() / 1e10 - 1.003).abs() < 0.01);
+    /// ```
     pub fn dense_flops(&self) -> Option<f64> {
         let (d, _) = self.dims()?;
         let n = d as f64 + 1.0;
-        let decompositions = 2.0
-            + if matches!(self.policy, PolicySpec::Lqr { .. }) {
-                10.0
-            } else {
-                0.0
-            };
-        Some(decompositions * 25.0 * n * n * n)
+        let radius = if d > crate::linalg::DENSE_SCHUR_MAX {
+            10.0 * n * n * n
+        } else {
+            25.0 * n * n * n
+        };
+        let schur = 25.0 * n * n * n;
+        let feedback = match &self.structure {
+            StructureSource::Sampled(s) => s.n_r_to_g > 0,
+            StructureSource::Explicit { masks } => masks.has_reward_feedback(),
+            StructureSource::File { .. } => true,
+        };
+        let rescale = self.mechanism.spectral_radius.is_some();
+        // the policy gains the stability check looks at, and how many of them are zero
+        let (gains, zero) = match (&self.actions, &self.policy) {
+            (ActionSpec::Discrete { .. }, _) => (1.0, 1.0),
+            (_, PolicySpec::Exogenous { .. }) => (1.0, 1.0),
+            (_, PolicySpec::Mixture { .. }) => (3.0, 1.0),
+            _ => (1.0, 0.0),
+        };
+        let checks = if rescale && !feedback {
+            gains - zero
+        } else {
+            gains
+        };
+        let lqr = self.mechanism.kind == MechanismKind::Linear
+            && self.reward.family == RewardFamily::Quadratic
+            && matches!(self.actions, ActionSpec::Continuous);
+        let mut flops = (f64::from(u8::from(rescale)) + checks) * radius;
+        if lqr {
+            flops += 10.0 * schur;
+        }
+        if self.episodes.initial == InitialState::Stationary {
+            flops += 2.0 * schur;
+        }
+        Some(flops)
     }
 
     /// Total rows N·T.

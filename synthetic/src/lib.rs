@@ -47,7 +47,7 @@ pub use config::{
 pub use dataset::{Dataset, DatasetSummary, EpisodeInfo, EpisodeRef, Observations, describe_truth};
 pub use error::{Result, SynthError};
 pub use generator::{EpisodeKind, Generator};
-pub use io::dir::TrajectoryWriter;
+pub use io::dir::{TrajectoryFormat, TrajectoryWriter};
 pub use lagged::LaggedRows;
 pub use lq::{E3_DISCOUNT, LqModel, autonomous, e3_model, gain_support, lqr_gain};
 pub use lqr::{LqrSolution, RICCATI_TOLERANCE, solve_dare};

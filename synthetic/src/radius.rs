@@ -503,6 +503,45 @@ mod tests {
     }
 
     #[test]
+    fn sampled_structures_agree_with_the_dense_schur_form() {
+        use crate::config::StructureSpec;
+        // the generator's own structures (self-loops, a spanning forest to the reward,
+        // distractors), signed weights as the rescale sees them, and |W| for nonlinear models
+        for (d, density, seed) in [
+            (40, 0.1, 1),
+            (100, 0.02, 2),
+            (300, 0.01, 3),
+            (300, 0.003, 4),
+        ] {
+            let spec = StructureSpec {
+                d,
+                n_distractors: d / 10,
+                density_gg: density,
+                ..Default::default()
+            };
+            let masks = crate::sample_structure(&spec, seed).unwrap();
+            let mut rng = ChaCha8Rng::seed_from_u64(seed);
+            let w = DMatrix::from_fn(d, d, |i, j| {
+                if masks.g_to_g(i, j) {
+                    rng.random_range(0.5..1.0) * if rng.random::<bool>() { 1.0 } else { -1.0 }
+                } else {
+                    0.0
+                }
+            });
+            for m in [w.clone(), w.abs()] {
+                let dense = spectral_radius(&m).unwrap();
+                let comp = component_spectral_radius(&m).unwrap();
+                assert!(
+                    close(dense, comp),
+                    "d = {d}: Schur {dense} vs components {comp}"
+                );
+                let qr = hessenberg_qr_radius(&m).unwrap();
+                assert!(close(dense, qr), "d = {d}: Schur {dense} vs QR {qr}");
+            }
+        }
+    }
+
+    #[test]
     fn tarjan_finds_cycles_and_singletons() {
         // 0 → 1 → 2 → 0, 2 → 3, 3 → 4 → 3, 5 alone
         let edges = [(0, 1), (1, 2), (2, 0), (2, 3), (3, 4), (4, 3)];

@@ -6,7 +6,9 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use adacred_synthetic::{Generator, GeneratorConfig, ObservationSpec, PolicySpec};
+use adacred_synthetic::{
+    Generator, GeneratorConfig, ObservationSpec, PolicySpec, TrajectoryFormat,
+};
 
 fn files(dir: &Path) -> BTreeMap<String, Vec<u8>> {
     std::fs::read_dir(dir)
@@ -111,4 +113,38 @@ fn thread_count_does_not_change_the_data() {
         .unwrap()
         .install(|| generator.generate().unwrap());
     assert_eq!(one, three);
+}
+
+#[test]
+fn streaming_in_batches_gives_the_same_bytes_for_any_thread_count_and_format() {
+    let mut cfg = small(11);
+    cfg.episodes.n_episodes = 37; // not a multiple of any batch size
+    let generator = Generator::new(&cfg).unwrap();
+    let tmp = tempfile::tempdir().unwrap();
+    let run = |threads: usize, name: &str, format: TrajectoryFormat| {
+        let dir = tmp.path().join(name);
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| generator.stream_to_dir_as(&dir, format, |_, _| {}).unwrap());
+        files(&dir)
+    };
+    let one = run(1, "one", TrajectoryFormat::Both);
+    let three = run(3, "three", TrajectoryFormat::Both);
+    assert_eq!(one, three);
+    let npy = run(3, "npy", TrajectoryFormat::Npy);
+    assert!(!npy.contains_key("trajectories.csv"));
+    for (name, bytes) in &npy {
+        if name != "manifest.json" {
+            assert_eq!(bytes, &one[name], "{name}");
+        }
+    }
+    let csv = run(2, "csv", TrajectoryFormat::Csv);
+    assert!(
+        !csv.contains_key("trajectories.npy") && !csv.contains_key("trajectories.columns.json")
+    );
+    assert_eq!(csv["trajectories.csv"], one["trajectories.csv"]);
+    let back = adacred_synthetic::Dataset::read_dir(&tmp.path().join("csv")).unwrap();
+    assert_eq!(back, generator.generate().unwrap());
 }

@@ -162,6 +162,54 @@ pub fn prepare_out_dir(dir: &Path, force: bool) -> Result<Vec<String>> {
     Ok(foreign)
 }
 
+/// Which trajectory files a dataset write produces. Readers ([`Dataset::read_dir`]) take the
+/// CSV when it is there and the NPY otherwise, so a directory with either one is complete.
+///
+/// ```
+/// use adacred_synthetic::io::dir::TrajectoryFormat;
+/// assert_eq!(TrajectoryFormat::default(), TrajectoryFormat::Both);
+/// assert_eq!("npy".parse::<TrajectoryFormat>().unwrap(), TrajectoryFormat::Npy);
+/// assert!("parquet".parse::<TrajectoryFormat>().is_err());
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TrajectoryFormat {
+    /// `trajectories.csv` only (text, ≈ 2.5× the NPY's size at d ≥ 50).
+    Csv,
+    /// `trajectories.npy` + `trajectories.columns.json` only (8 bytes a value).
+    Npy,
+    /// Both (the default).
+    #[default]
+    Both,
+}
+
+impl TrajectoryFormat {
+    /// Whether `trajectories.csv` is written.
+    pub fn csv(self) -> bool {
+        matches!(self, TrajectoryFormat::Csv | TrajectoryFormat::Both)
+    }
+    /// Whether `trajectories.npy` (and its `.columns.json`) is written.
+    pub fn npy(self) -> bool {
+        matches!(self, TrajectoryFormat::Npy | TrajectoryFormat::Both)
+    }
+}
+
+impl std::str::FromStr for TrajectoryFormat {
+    type Err = SynthError;
+    fn from_str(s: &str) -> Result<Self> {
+        match s {
+            "csv" => Ok(TrajectoryFormat::Csv),
+            "npy" => Ok(TrajectoryFormat::Npy),
+            "both" => Ok(TrajectoryFormat::Both),
+            _ => Err(SynthError::InvalidArgument {
+                name: "format",
+                value: s.into(),
+                allowed: "csv, npy or both".into(),
+            }),
+        }
+    }
+}
+
 /// A file waiting in a [`TrajectoryWriter`]'s commit.
 enum Pending {
     Bytes(&'static str, Vec<u8>),
@@ -177,8 +225,8 @@ pub struct TrajectoryWriter {
     d: usize,
     m: usize,
     discrete: bool,
-    csv: AtomicFile,
-    npy: AtomicFile,
+    csv: Option<AtomicFile>,
+    npy: Option<AtomicFile>,
     obs: Option<(AtomicFile, ObservationLayout)>,
     episodes: Vec<EpisodeEntry>,
     rows_expected: usize,
@@ -201,12 +249,38 @@ impl TrajectoryWriter {
         rows: usize,
         obs: Option<ObservationLayout>,
     ) -> Result<Self> {
+        Self::with_format(dir, d, m, discrete, rows, obs, TrajectoryFormat::Both)
+    }
+
+    /// [`TrajectoryWriter::new`] writing only the trajectory files of `format`.
+    ///
+    /// # Errors
+    /// [`SynthError::Io`].
+    pub fn with_format(
+        dir: &Path,
+        d: usize,
+        m: usize,
+        discrete: bool,
+        rows: usize,
+        obs: Option<ObservationLayout>,
+        format: TrajectoryFormat,
+    ) -> Result<Self> {
         std::fs::create_dir_all(dir).map_err(|e| SynthError::io(dir, e))?;
         remove_stale_temps(dir)?;
-        let mut csv = AtomicFile::create(&dir.join(names::CSV))?;
-        csv.write_all(csv_header(d, m).as_bytes())?;
-        let mut npy = AtomicFile::create(&dir.join(names::NPY))?;
-        npy.write_all(&npy_header(rows, d + m + 3))?;
+        let csv = if format.csv() {
+            let mut f = AtomicFile::create(&dir.join(names::CSV))?;
+            f.write_all(csv_header(d, m).as_bytes())?;
+            Some(f)
+        } else {
+            None
+        };
+        let npy = if format.npy() {
+            let mut f = AtomicFile::create(&dir.join(names::NPY))?;
+            f.write_all(&npy_header(rows, d + m + 3))?;
+            Some(f)
+        } else {
+            None
+        };
         let obs = match obs {
             None => None,
             Some(layout) => {
@@ -250,12 +324,16 @@ impl TrajectoryWriter {
                 allowed: format!("at most the announced {}", self.rows_expected),
             });
         }
-        self.buf.clear();
-        csv_rows(&mut self.buf, info, g, a, r, self.d, self.m, self.discrete);
-        self.csv.write_all(&self.buf)?;
-        self.buf.clear();
-        npy_rows(&mut self.buf, info, g, a, r, self.d, self.m);
-        self.npy.write_all(&self.buf)?;
+        if let Some(csv) = &mut self.csv {
+            self.buf.clear();
+            csv_rows(&mut self.buf, info, g, a, r, self.d, self.m, self.discrete);
+            csv.write_all(&self.buf)?;
+        }
+        if let Some(npy) = &mut self.npy {
+            self.buf.clear();
+            npy_rows(&mut self.buf, info, g, a, r, self.d, self.m);
+            npy.write_all(&self.buf)?;
+        }
         match (&mut self.obs, o) {
             (Some((f, _)), Some(o)) => {
                 self.buf.clear();
@@ -322,17 +400,23 @@ impl TrajectoryWriter {
         if let Some(w) = weights {
             pending.push(Pending::Bytes(names::WEIGHTS, json_pretty(w)));
         }
-        pending.push(Pending::Bytes(
-            names::COLUMNS,
-            json_pretty(&column_names(self.d, self.m)),
-        ));
+        if self.npy.is_some() {
+            pending.push(Pending::Bytes(
+                names::COLUMNS,
+                json_pretty(&column_names(self.d, self.m)),
+            ));
+        }
         pending.push(Pending::Bytes(names::EPISODES, json_pretty(&self.episodes)));
         if let Some((f, layout)) = self.obs {
             pending.push(Pending::Bytes(names::OBS_JSON, json_pretty(&layout)));
             pending.push(Pending::File(names::OBS_NPY, f));
         }
-        pending.push(Pending::File(names::NPY, self.npy));
-        pending.push(Pending::File(names::CSV, self.csv));
+        if let Some(f) = self.npy {
+            pending.push(Pending::File(names::NPY, f));
+        }
+        if let Some(f) = self.csv {
+            pending.push(Pending::File(names::CSV, f));
+        }
         commit_dir(&dir, pending)
     }
 }
@@ -519,14 +603,38 @@ impl Dataset {
     /// # Errors
     /// [`SynthError::Io`].
     pub fn write_dir(&self, dir: &Path) -> Result<()> {
+        self.write_dir_as(dir, TrajectoryFormat::Both)
+    }
+
+    /// [`Dataset::write_dir`] with only the trajectory files of `format` (the other files are
+    /// the same); the directory reads back as the same dataset.
+    ///
+    /// # Errors
+    /// [`SynthError::Io`].
+    ///
+    /// ```
+    /// # fn main() -> Result<(), Box<dyn std::error::Error>> {
+    /// use adacred_synthetic::io::dir::TrajectoryFormat;
+    /// use adacred_synthetic::{Dataset, Generator, GeneratorConfig};
+    /// let mut cfg = GeneratorConfig::default();
+    /// cfg.episodes.n_episodes = 2;
+    /// let ds = Generator::new(&cfg)?.generate()?;
+    /// let dir = tempfile::tempdir()?;
+    /// ds.write_dir_as(dir.path(), TrajectoryFormat::Npy)?;
+    /// assert!(!dir.path().join("trajectories.csv").exists());
+    /// assert_eq!(Dataset::read_dir(dir.path())?, ds);
+    /// # Ok(()) }
+    /// ```
+    pub fn write_dir_as(&self, dir: &Path, format: TrajectoryFormat) -> Result<()> {
         let obs = self.observations().map(|o| o.layout.clone());
-        let mut w = TrajectoryWriter::new(
+        let mut w = TrajectoryWriter::with_format(
             dir,
             self.d(),
             self.m(),
             self.action_levels().is_some(),
             self.n_rows(),
             obs,
+            format,
         )?;
         for e in self.iter_episodes() {
             w.episode(

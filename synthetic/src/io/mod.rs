@@ -13,6 +13,10 @@
 //!
 //! | `manifest.json` | size and SHA-256 of every file above, written last ([`dir::Manifest`]) |
 //!
+//! One of the two trajectory files may be left out ([`dir::TrajectoryFormat`], `adacred
+//! generate --format csv|npy|both`; the NPY's `.columns.json` goes with it): readers take the
+//! CSV when it is there, the NPY otherwise.
+//!
 //! Every file is written atomically (temp file + rename), and the directory as a whole: a
 //! write marks `manifest.json` incomplete, renames its files into place, then writes the
 //! complete manifest, so a reader sees the old dataset or the new one, or refuses an
