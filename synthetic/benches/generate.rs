@@ -76,5 +76,27 @@ fn bench_write(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, bench_generate, bench_write);
+/// `Generator::new` at large d (structure, weights, spectral-radius rescale and stability
+/// check): the model of `adacred generate --d D --m 2 --distractors 10 --density-gg 0.01`.
+fn bench_setup(c: &mut Criterion) {
+    let mut group = c.benchmark_group("setup");
+    group.sample_size(10);
+    for d in [200, 500, 1000] {
+        let mut cfg = GeneratorConfig::default();
+        cfg.structure = StructureSource::Sampled(StructureSpec {
+            d,
+            m: 2,
+            density_gg: 0.01,
+            n_distractors: 10,
+            ..Default::default()
+        });
+        cfg.episodes.n_episodes = 1;
+        group.bench_function(format!("generator_new_d{d}_density0.01"), |b| {
+            b.iter(|| Generator::new(&cfg).unwrap())
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, bench_generate, bench_write, bench_setup);
 criterion_main!(benches);

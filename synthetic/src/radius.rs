@@ -270,14 +270,29 @@ fn reflect(
     rows: std::ops::RangeInclusive<usize>,
 ) {
     let len = v.len();
-    for j in cols {
-        let mut s = 0.0;
-        for (i, &vi) in v.iter().enumerate() {
-            s += vi * h[(k + i) * n + j];
+    // rows k..k+len as separate slices, so the column loop vectorizes
+    let (c0, c1) = (*cols.start(), *cols.end() + 1);
+    let (r0, rest) = h[k * n..].split_at_mut(n);
+    let (r1, rest) = rest.split_at_mut(n);
+    if len == 3 {
+        let r2 = &mut rest[..n];
+        let (v0, v1, v2) = (v[0], v[1], v[2]);
+        for ((a, b), c) in r0[c0..c1]
+            .iter_mut()
+            .zip(&mut r1[c0..c1])
+            .zip(&mut r2[c0..c1])
+        {
+            let f = beta * (v0 * *a + v1 * *b + v2 * *c);
+            *a -= f * v0;
+            *b -= f * v1;
+            *c -= f * v2;
         }
-        let f = beta * s;
-        for (i, &vi) in v.iter().enumerate() {
-            h[(k + i) * n + j] -= f * vi;
+    } else {
+        let (v0, v1) = (v[0], v[1]);
+        for (a, b) in r0[c0..c1].iter_mut().zip(&mut r1[c0..c1]) {
+            let f = beta * (v0 * *a + v1 * *b);
+            *a -= f * v0;
+            *b -= f * v1;
         }
     }
     for i in rows {
