@@ -6,12 +6,13 @@ use anyhow::{Context, Result};
 use clap::Args;
 use serde_json::json;
 
+use adacred_causal::ci::student_t::StudentT;
 use adacred_causal::recover::{
     Conditioning, FullCiParams, Pc1Params, compare_masks, full_ci, render_comparison,
 };
 use adacred_causal::{CiTest, Correction, FisherZ, TestKind, parse_var_list};
 
-use adacred_synthetic::Dataset;
+use adacred_synthetic::{Dataset, LaggedMoments};
 
 /// The population oracle's SEM when the dataset's weights are linear-Gaussian with exogenous
 /// actions (None otherwise: `oracle-pop` then reports what is missing).
@@ -112,81 +113,119 @@ pub fn run_recover(args: &RecoverArgs) -> Result<()> {
         &args.conditioning,
         args.preselect,
     )?;
+    check_discretize(kind, args.discretize)?;
+    if matches!(kind, TestKind::FisherZ | TestKind::StudentT) {
+        // a covariance test needs only the lagged covariance: stream the file through it
+        // (constant memory, one pass, data larger than RAM) instead of loading the dataset
+        let lm = LaggedMoments::read(&args.data)?;
+        return (|| -> Result<()> {
+            let n = lm.n();
+            let test: Box<dyn CiTest> = if kind == TestKind::FisherZ {
+                Box::new(FisherZ::from_moments(
+                    lm.columns.clone(),
+                    lm.moments.clone(),
+                )?)
+            } else {
+                Box::new(StudentT::from_moments(
+                    lm.columns.clone(),
+                    lm.moments.clone(),
+                )?)
+            };
+            report_recovery(
+                args,
+                &params,
+                test.as_ref(),
+                lm.d,
+                lm.m,
+                n,
+                lm.masks.as_ref(),
+            )
+        })()
+        .with_context(|| format!("data {}", args.data.display()));
+    }
     let data = Dataset::load(&args.data)?;
     (|| -> Result<()> {
         let sem = sem_of(&data);
-        // Fisher-z needs only the covariance: read the lagged rows straight from the dataset instead
-        // of materializing the n × (2d + m + 2) lagged copy (≈ 2× the data), so peak memory stays at
-        // the data plus O(p²) (issue 3). Same estimator, bit-identical test; other tests keep the view.
-        check_discretize(kind, args.discretize)?;
-        let (test, n): (Box<dyn CiTest>, usize) = if kind == TestKind::FisherZ {
-            let rows = data.lagged_rows()?;
-            (Box::new(FisherZ::from_source(&rows)?), rows.n())
-        } else {
-            let lagged = data.lagged()?;
-            let test = build_test(
-                kind,
-                &lagged,
-                &data,
-                sem.as_ref(),
-                args.seed,
-                args.discretize,
-            )?;
-            (test, lagged.n())
-        };
-        let (d, m) = (data.d(), data.m());
-        let rec = full_ci(test.as_ref(), d, m, &params)?;
-        let metrics = data
-            .masks()
-            .map(|t| compare_masks(t, &rec.masks))
-            .transpose()?;
-        if args.json {
-            let out = json!({
-                "masks": rec.masks,
-                "p_values": rec.p_values.blocks(),
-                "adjusted_p_values": rec.adjusted.blocks(),
-                "effects": rec.effects.blocks(),
-                "test": rec.test,
-                "alpha": params.alpha,
-                "correction": params.correction,
-                "conditioning": params.conditioning,
-                "n": n,
-                "n_tests": rec.n_tests,
-                "metrics": metrics,
-            });
-            println!("{}", serde_json::to_string_pretty(&out)?);
-            return Ok(());
-        }
-        println!(
-            "FullCI on {} ({} transitions, d = {}, m = {}): test {}, alpha {}, correction {}, {} tests",
-            args.data.display(),
-            n,
-            d,
-            m,
-            rec.test,
-            params.alpha,
-            params.correction,
-            rec.n_tests
-        );
-        print!("{}", render_comparison(data.masks(), &rec.masks));
-        if let Some(m) = metrics {
-            println!(
-                "SHD {}  F1 {:.3}  precision {:.3}  recall {:.3}  exact {}  g^min {:?} vs true {:?} ({})",
-                m.shd,
-                m.overall.f1,
-                m.overall.precision,
-                m.overall.recall,
-                if m.exact { "✓" } else { "✗" },
-                m.g_min_estimated,
-                m.g_min_true,
-                if m.g_min_exact { "✓" } else { "✗" }
-            );
-        } else {
-            println!("(no masks.json next to the data: no truth to compare with)");
-        }
-        Ok(())
+        let lagged = data.lagged()?;
+        let test = build_test(
+            kind,
+            &lagged,
+            &data,
+            sem.as_ref(),
+            args.seed,
+            args.discretize,
+        )?;
+        report_recovery(
+            args,
+            &params,
+            test.as_ref(),
+            data.d(),
+            data.m(),
+            lagged.n(),
+            data.masks(),
+        )
     })()
     .with_context(|| format!("data {}", args.data.display()))
+}
+
+/// Runs FullCI with `test` and prints the estimate (text or JSON) against the truth, if any.
+fn report_recovery(
+    args: &RecoverArgs,
+    params: &FullCiParams,
+    test: &dyn CiTest,
+    d: usize,
+    m: usize,
+    n: usize,
+    truth: Option<&adacred_causal::Masks>,
+) -> Result<()> {
+    let data = &args.data;
+    let rec = full_ci(test, d, m, params)?;
+    let metrics = truth.map(|t| compare_masks(t, &rec.masks)).transpose()?;
+    if args.json {
+        let out = json!({
+            "masks": rec.masks,
+            "p_values": rec.p_values.blocks(),
+            "adjusted_p_values": rec.adjusted.blocks(),
+            "effects": rec.effects.blocks(),
+            "test": rec.test,
+            "alpha": params.alpha,
+            "correction": params.correction,
+            "conditioning": params.conditioning,
+            "n": n,
+            "n_tests": rec.n_tests,
+            "metrics": metrics,
+        });
+        println!("{}", serde_json::to_string_pretty(&out)?);
+        return Ok(());
+    }
+    println!(
+        "FullCI on {} ({} transitions, d = {}, m = {}): test {}, alpha {}, correction {}, {} tests",
+        data.display(),
+        n,
+        d,
+        m,
+        rec.test,
+        params.alpha,
+        params.correction,
+        rec.n_tests
+    );
+    print!("{}", render_comparison(truth, &rec.masks));
+    if let Some(m) = metrics {
+        println!(
+            "SHD {}  F1 {:.3}  precision {:.3}  recall {:.3}  exact {}  g^min {:?} vs true {:?} ({})",
+            m.shd,
+            m.overall.f1,
+            m.overall.precision,
+            m.overall.recall,
+            if m.exact { "✓" } else { "✗" },
+            m.g_min_estimated,
+            m.g_min_true,
+            if m.g_min_exact { "✓" } else { "✗" }
+        );
+    } else {
+        println!("(no masks.json next to the data: no truth to compare with)");
+    }
+    Ok(())
 }
 
 /// Run one conditional-independence test on a dataset's lagged view.

@@ -392,9 +392,9 @@ impl LaggedMoments {
                 csv
             } else {
                 // the loader's message for a directory without trajectories
-                return Err(Dataset::read_dir(path).err().unwrap_or_else(|| {
-                    SynthError::io(path, "not a dataset directory")
-                }));
+                return Err(Dataset::read_dir(path)
+                    .err()
+                    .unwrap_or_else(|| SynthError::io(path, "not a dataset directory")));
             };
             let name = file
                 .file_name()
@@ -525,7 +525,12 @@ fn stream_pass(
                 })?;
             }
             drop(tx);
-            Ok((d, m, asm.episodes().len(), hasher.map(crate::io::atomic::sha256_hex)))
+            Ok((
+                d,
+                m,
+                asm.episodes().len(),
+                hasher.map(crate::io::atomic::sha256_hex),
+            ))
         });
         let mut acc: Option<CovAccumulator> = None;
         let mut failed: Option<SynthError> = None;

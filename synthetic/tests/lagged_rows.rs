@@ -120,3 +120,131 @@ fn constant_columns_and_empty_views_behave_the_same() {
         none.lagged().unwrap_err().to_string()
     );
 }
+
+/// `LaggedMoments::read` streams a file through the covariance: the same moments, bit for bit,
+/// as the loaded dataset's lagged rows, from a directory (NPY preferred, CSV when it is the
+/// only one), a bare NPY and a bare CSV; the truth comes along from a directory.
+#[test]
+fn streamed_moments_equal_the_loaded_ones_for_every_file_form() {
+    use adacred_causal::ci::covariance::scale_free_moments_of;
+    use adacred_synthetic::{LaggedMoments, TrajectoryFormat};
+    let ds = generated();
+    let (want, _) = scale_free_moments_of(&ds.lagged_rows().unwrap()).unwrap();
+    let tmp = tempfile::tempdir().unwrap();
+    let both = tmp.path().join("both");
+    ds.write_dir(&both).unwrap();
+    let csv_only = tmp.path().join("csv");
+    ds.write_dir_as(&csv_only, TrajectoryFormat::Csv).unwrap();
+    for path in [
+        both.clone(),
+        csv_only.clone(),
+        both.join("trajectories.npy"),
+        both.join("trajectories.csv"),
+    ] {
+        let got = LaggedMoments::read(&path).unwrap();
+        assert_eq!(got.moments, want, "{}", path.display());
+        assert_eq!((got.d, got.m, got.n(), got.episodes), (6, 2, 10_000, 100));
+        assert_eq!(got.columns, ds.lagged().unwrap().columns());
+        assert_eq!(got.masks.is_some(), path.is_dir(), "{}", path.display());
+    }
+    assert_eq!(
+        LaggedMoments::read(&both).unwrap().masks.as_ref(),
+        ds.masks()
+    );
+    // FullCI on the streamed moments is the loaded dataset's FullCI
+    let streamed = LaggedMoments::read(&both).unwrap();
+    let a = FisherZ::from_moments(streamed.columns.clone(), streamed.moments).unwrap();
+    let b = FisherZ::new(&ds.lagged().unwrap()).unwrap();
+    assert_eq!(a, b);
+}
+
+#[test]
+fn streamed_reads_refuse_what_the_loader_refuses() {
+    use adacred_synthetic::LaggedMoments;
+    let ds = generated();
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("ds");
+    ds.write_dir(&dir).unwrap();
+    // one value changed in place (same size): only the streamed hash can see it
+    let npy = dir.join("trajectories.npy");
+    let mut bytes = std::fs::read(&npy).unwrap();
+    let at = bytes.len() - 9;
+    bytes[at] ^= 0x01;
+    std::fs::write(&npy, &bytes).unwrap();
+    let err = LaggedMoments::read(&dir).unwrap_err().to_string();
+    assert!(
+        err.contains("SHA-256") && err.contains("trajectories.npy"),
+        "{err}"
+    );
+    assert_eq!(
+        Dataset::read_dir(&dir).is_err(),
+        true,
+        "the loader refuses the same directory"
+    );
+    // a bad row: the loader's message, line and column
+    let csv = tmp.path().join("bad.csv");
+    std::fs::write(
+        &csv,
+        "episode,t,g0,a0,r\n0,0,1.5,0,0\n0,1,2.0e-1,1,3\n0,3,1,1,1\n",
+    )
+    .unwrap();
+    assert_eq!(
+        LaggedMoments::read(&csv).unwrap_err().to_string(),
+        Dataset::load(&csv).unwrap_err().to_string()
+    );
+    let nan = tmp.path().join("nan.csv");
+    std::fs::write(&nan, "episode,t,g0,a0,r\n0,0,1.5,0,0\n0,1,NaN,1,3\n").unwrap();
+    assert_eq!(
+        LaggedMoments::read(&nan).unwrap_err().to_string(),
+        Dataset::load(&nan).unwrap_err().to_string()
+    );
+    // a single transition is too few for a covariance; a missing path is named
+    let one = tmp.path().join("one.csv");
+    std::fs::write(&one, "episode,t,g0,a0,r\n0,0,1.5,0,0\n0,1,2,1,3\n").unwrap();
+    assert!(
+        LaggedMoments::read(&one)
+            .unwrap_err()
+            .to_string()
+            .contains("at least 2")
+    );
+    let missing = tmp.path().join("nope.npy");
+    assert!(
+        LaggedMoments::read(&missing)
+            .unwrap_err()
+            .to_string()
+            .contains("nope.npy")
+    );
+    let txt = tmp.path().join("x.txt");
+    std::fs::write(&txt, "hello").unwrap();
+    assert!(
+        LaggedMoments::read(&txt)
+            .unwrap_err()
+            .to_string()
+            .contains(".npy")
+    );
+}
+
+/// A column of values ~1e-200 (its variance underflows): the streamed read takes the second,
+/// rescaled pass and gives the loader's moments.
+#[test]
+fn streamed_extreme_scale_column_takes_the_rescaled_pass() {
+    use adacred_causal::ci::covariance::scale_free_moments_of;
+    use adacred_synthetic::LaggedMoments;
+    let g: Vec<f64> = (0..40).map(|t| ((t * 7) % 11) as f64 * 1e-200).collect();
+    let ds = tiny(g, &[20, 20]);
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("tiny");
+    ds.write_dir(&dir).unwrap();
+    let got = LaggedMoments::read(&dir).unwrap();
+    let (want, scale) = scale_free_moments_of(&ds.lagged_rows().unwrap()).unwrap();
+    assert!(
+        scale.iter().any(|&s| s != 1.0),
+        "the case must need rescaling"
+    );
+    assert_eq!(got.moments, want);
+    assert!(
+        got.moments.cov[(0, 0)] > 1e-3,
+        "{}",
+        got.moments.cov[(0, 0)]
+    );
+}
