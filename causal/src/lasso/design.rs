@@ -20,6 +20,7 @@
 //! (or exactly zero) is dropped from that fit with a warning; its coefficient is 0, never NaN.
 
 use std::borrow::Cow;
+use std::sync::{Arc, OnceLock};
 
 use nalgebra::{DMatrix, DMatrixView};
 
@@ -80,6 +81,10 @@ pub(crate) struct Moments {
     pub n: usize,
     pub mean: Vec<f64>,
     pub cov: DMatrix<f64>,
+    /// The standardized feature Gram over all non-constant features, built by the first
+    /// [`Moments::standardized`] call on every feature and shared by every target after it
+    /// (it does not depend on the target): one p × p matrix per moments, not one per target.
+    pub gram_cache: OnceLock<Arc<DMatrix<f64>>>,
 }
 
 /// A per-target standardized problem cut out of [`Moments`].
@@ -293,10 +298,6 @@ impl<'a> Design<'a> {
     pub fn column(&self, j: usize) -> &[f64] {
         &self.cols[j]
     }
-    fn n_cols(&self) -> usize {
-        self.features.len() + self.targets.len()
-    }
-
     /// Moments over all rows.
     pub(crate) fn full_moments(&self) -> Moments {
         let b = self.stats_of_rows(None);
@@ -314,62 +315,20 @@ impl<'a> Design<'a> {
             n: self.n,
             mean: self.shift.iter().zip(&m).map(|(a, b)| a + b).collect(),
             cov,
+            gram_cache: OnceLock::new(),
         }
     }
 
-    /// Statistics of the centered columns over `rows` (all rows if `None`): row chunks of a
-    /// fixed size are centered into per-thread buffers, multiplied by gemm ([`partial_gram`])
-    /// and summed in chunk order, so the result does not depend on the thread count.
+    /// Statistics of the centered columns over `rows` (all rows if `None`): see
+    /// [`column_stats`].
     pub(crate) fn stats_of_rows(&self, rows: Option<&[usize]>) -> BlockStats {
-        use rayon::prelude::*;
-        let p = self.n_cols();
-        let nf = self.features.len();
-        let total = rows.map_or(self.n, <[usize]>::len);
-        let chunks: Vec<(usize, usize)> = (0..total.div_ceil(GRAM_CHUNK_ROWS))
-            .map(|c| (c * GRAM_CHUNK_ROWS, ((c + 1) * GRAM_CHUNK_ROWS).min(total)))
-            .collect();
-        let parts: Vec<(Vec<f64>, DMatrix<f64>)> = chunks
-            .par_iter()
-            .map_init(
-                || vec![0.0; GRAM_CHUNK_ROWS * p],
-                |buf, &(lo, hi)| {
-                    let len = hi - lo;
-                    let buf = &mut buf[..len * p];
-                    let mut sum = Vec::with_capacity(p);
-                    for j in 0..p {
-                        let (c, mu) = (&self.cols[j], self.shift[j]);
-                        let out = &mut buf[j * len..(j + 1) * len];
-                        match rows {
-                            None => {
-                                for (o, v) in out.iter_mut().zip(&c[lo..hi]) {
-                                    *o = v - mu;
-                                }
-                            }
-                            Some(r) => {
-                                for (o, &ri) in out.iter_mut().zip(&r[lo..hi]) {
-                                    *o = c[ri] - mu;
-                                }
-                            }
-                        }
-                        sum.push(out.iter().sum::<f64>());
-                    }
-                    (sum, partial_gram(buf, len, p, nf))
-                },
-            )
-            .collect();
-        let mut sum = vec![0.0; p];
-        let mut cross = DMatrix::zeros(p, p);
-        for (s, c) in &parts {
-            for (a, b) in sum.iter_mut().zip(s) {
-                *a += b;
-            }
-            cross += c;
-        }
-        BlockStats {
-            n: total,
-            sum,
-            cross,
-        }
+        let cols: Vec<&[f64]> = self.cols.iter().map(|c| &c[..]).collect();
+        column_stats(&cols, &self.shift, self.features.len(), self.n, rows)
+    }
+
+    /// The centering shift of every column (features then targets).
+    pub(crate) fn shift(&self) -> &[f64] {
+        &self.shift
     }
 
     /// Block statistics: `block[row]` in 0..n_blocks. Blocks are processed in index order.
@@ -381,69 +340,134 @@ impl<'a> Design<'a> {
         rows.iter().map(|rs| self.stats_of_rows(Some(rs))).collect()
     }
 
-    /// Moments of the union of the given blocks.
-    pub(crate) fn moments_of(&self, blocks: &[&BlockStats]) -> Moments {
-        let p = self.n_cols();
-        let mut n = 0usize;
-        let mut s = vec![0.0; p];
-        let mut c = DMatrix::zeros(p, p);
-        for b in blocks {
-            n += b.n;
-            for (a, x) in s.iter_mut().zip(&b.sum) {
-                *a += x;
-            }
-            c += &b.cross;
+}
+
+/// Statistics of the shifted columns `cols[j] − shift[j]` (each of length `n`; the first `nf`
+/// are features) over `rows` (all rows if `None`): row chunks of a fixed size are centered into
+/// per-thread buffers, multiplied by gemm ([`partial_gram`]) and summed in chunk order, so the
+/// result does not depend on the thread count.
+pub(crate) fn column_stats(
+    cols: &[&[f64]],
+    shift: &[f64],
+    nf: usize,
+    n: usize,
+    rows: Option<&[usize]>,
+) -> BlockStats {
+    use rayon::prelude::*;
+    let p = cols.len();
+    let total = rows.map_or(n, <[usize]>::len);
+    let chunks: Vec<(usize, usize)> = (0..total.div_ceil(GRAM_CHUNK_ROWS))
+        .map(|c| (c * GRAM_CHUNK_ROWS, ((c + 1) * GRAM_CHUNK_ROWS).min(total)))
+        .collect();
+    let parts: Vec<(Vec<f64>, DMatrix<f64>)> = chunks
+        .par_iter()
+        .map_init(
+            || vec![0.0; GRAM_CHUNK_ROWS * p],
+            |buf, &(lo, hi)| {
+                let len = hi - lo;
+                let buf = &mut buf[..len * p];
+                let mut sum = Vec::with_capacity(p);
+                for j in 0..p {
+                    let (c, mu) = (cols[j], shift[j]);
+                    let out = &mut buf[j * len..(j + 1) * len];
+                    match rows {
+                        None => {
+                            for (o, v) in out.iter_mut().zip(&c[lo..hi]) {
+                                *o = v - mu;
+                            }
+                        }
+                        Some(r) => {
+                            for (o, &ri) in out.iter_mut().zip(&r[lo..hi]) {
+                                *o = c[ri] - mu;
+                            }
+                        }
+                    }
+                    sum.push(out.iter().sum::<f64>());
+                }
+                (sum, partial_gram(buf, len, p, nf))
+            },
+        )
+        .collect();
+    let mut sum = vec![0.0; p];
+    let mut cross = DMatrix::zeros(p, p);
+    for (s, c) in &parts {
+        for (a, b) in sum.iter_mut().zip(s) {
+            *a += b;
         }
-        let nf = n.max(1) as f64;
-        let m: Vec<f64> = s.iter().map(|x| x / nf).collect();
-        c /= nf;
-        for j in 0..p {
-            for i in 0..p {
-                c[(i, j)] -= m[i] * m[j];
-            }
+        cross += c;
+    }
+    BlockStats {
+        n: total,
+        sum,
+        cross,
+    }
+}
+
+/// Moments of the union of the given blocks of columns shifted by `shift`.
+pub(crate) fn moments_of_blocks(shift: &[f64], blocks: &[&BlockStats]) -> Moments {
+    let p = shift.len();
+    let mut n = 0usize;
+    let mut s = vec![0.0; p];
+    let mut c = DMatrix::zeros(p, p);
+    for b in blocks {
+        n += b.n;
+        for (a, x) in s.iter_mut().zip(&b.sum) {
+            *a += x;
         }
-        symmetrize(&mut c);
-        Moments {
-            n,
-            mean: self.shift.iter().zip(&m).map(|(a, b)| a + b).collect(),
-            cov: c,
+        c += &b.cross;
+    }
+    let nf = n.max(1) as f64;
+    let m: Vec<f64> = s.iter().map(|x| x / nf).collect();
+    c /= nf;
+    for j in 0..p {
+        for i in 0..p {
+            c[(i, j)] -= m[i] * m[j];
         }
     }
+    symmetrize(&mut c);
+    Moments {
+        n,
+        mean: shift.iter().zip(&m).map(|(a, b)| a + b).collect(),
+        cov: c,
+        gram_cache: OnceLock::new(),
+    }
+}
 
-    /// Sum of squared residuals over a block of y_t − b0 − Σ_j coef_j x_j (original scale).
-    pub(crate) fn block_sse(
-        &self,
-        b: &BlockStats,
-        target: usize,
-        feats: &[usize],
-        coef: &[f64],
-        intercept: f64,
-    ) -> f64 {
-        let t = self.features.len() + target;
-        // e = wᵀz + c0 with z the globally centered columns.
-        let mut w: Vec<(usize, f64)> = feats
+/// Sum of squared residuals over a block of y_t − b0 − Σ_j coef_j x_j (original scale), for
+/// columns shifted by `shift` of which the first `nf` are features.
+pub(crate) fn block_sse(
+    shift: &[f64],
+    nf: usize,
+    b: &BlockStats,
+    target: usize,
+    feats: &[usize],
+    coef: &[f64],
+    intercept: f64,
+) -> f64 {
+    let t = nf + target;
+    // e = wᵀz + c0 with z the globally centered columns.
+    let mut w: Vec<(usize, f64)> = feats
+        .iter()
+        .zip(coef)
+        .filter(|(_, c)| **c != 0.0)
+        .map(|(&j, &c)| (j, -c))
+        .collect();
+    w.push((t, 1.0));
+    let c0 = shift[t]
+        - intercept
+        - feats
             .iter()
             .zip(coef)
-            .filter(|(_, c)| **c != 0.0)
-            .map(|(&j, &c)| (j, -c))
-            .collect();
-        w.push((t, 1.0));
-        let c0 = self.shift[t]
-            - intercept
-            - feats
-                .iter()
-                .zip(coef)
-                .map(|(&j, &c)| c * self.shift[j])
-                .sum::<f64>();
-        let mut quad = 0.0;
-        for &(i, wi) in &w {
-            for &(j, wj) in &w {
-                quad += wi * wj * b.cross[(i, j)];
-            }
+            .map(|(&j, &c)| c * shift[j])
+            .sum::<f64>();
+    let mut quad = 0.0;
+    for &(i, wi) in &w {
+        for &(j, wj) in &w {
+            quad += wi * wj * b.cross[(i, j)];
         }
-        let lin: f64 = w.iter().map(|&(i, wi)| wi * b.sum[i]).sum();
-        (quad + 2.0 * c0 * lin + b.n as f64 * c0 * c0).max(0.0)
     }
+    let lin: f64 = w.iter().map(|&(i, wi)| wi * b.sum[i]).sum();
+    (quad + 2.0 * c0 * lin + b.n as f64 * c0 * c0).max(0.0)
 }
 
 /// Rows per chunk of the Gram: a fixed size (not the thread count), so the summation order
@@ -519,24 +543,42 @@ impl Moments {
             return Ok(None);
         }
         let scale: Vec<f64> = kept.iter().map(|&j| self.cov[(j, j)].sqrt()).collect();
-        let p = kept.len();
-        let mut g = DMatrix::zeros(p, p);
-        for (b, &j) in kept.iter().enumerate() {
-            for (a, &i) in kept.iter().enumerate() {
-                g[(a, b)] = if a == b {
-                    1.0
-                } else {
-                    self.cov[(i, j)] / (scale[a] * scale[b])
-                };
+        let build = || {
+            let p = kept.len();
+            let mut g = DMatrix::zeros(p, p);
+            for (b, &j) in kept.iter().enumerate() {
+                for (a, &i) in kept.iter().enumerate() {
+                    g[(a, b)] = if a == b {
+                        1.0
+                    } else {
+                        self.cov[(i, j)] / (scale[a] * scale[b])
+                    };
+                }
             }
-        }
-        let c = kept
+            g
+        };
+        let c: Vec<f64> = kept
             .iter()
             .zip(&scale)
             .map(|(&j, s)| self.cov[(j, t)] / s)
             .collect();
+        // every feature a candidate: the kept set (and so G) is the same for every target
+        let problem = if cand.len() == n_features && cand.iter().enumerate().all(|(a, &j)| a == j)
+        {
+            let g = match self.gram_cache.get() {
+                Some(g) => g.clone(),
+                None => {
+                    let g = build();
+                    GramProblem::check_gram(&g)?;
+                    // a racing target built the same matrix: either copy serves
+                    self.gram_cache.get_or_init(|| Arc::new(g)).clone()
+                }
+            };
+            GramProblem::with_checked_gram(g, c, var_y)?
+        } else {
+            GramProblem::new(build(), c, var_y)?
+        };
         let mean_x = kept.iter().map(|&j| self.mean[j]).collect();
-        let problem = GramProblem::new(g, c, var_y)?;
         Ok(Some(StdProblem {
             problem,
             kept,
@@ -644,7 +686,7 @@ mod moment_tests {
         let rows: Vec<usize> = (0..n).filter(|r| r % 3 != 0).collect();
         let b = d.stats_of_rows(Some(&rows));
         let sub = data.select_rows(&rows).unwrap();
-        let mb = d.moments_of(&[&b]);
+        let mb = moments_of_blocks(d.shift(), &[&b]);
         let cs = sub.covariance().unwrap();
         let sc = (rows.len() - 1) as f64 / rows.len() as f64;
         for i in 0..3 {

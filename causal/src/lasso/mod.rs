@@ -300,12 +300,43 @@ fn zero_fit(target: &str, nf: usize, mean: f64, kind: ScoreKind) -> TargetFit {
 }
 
 /// Precomputed sufficient statistics for the selection rule.
-struct Prepared {
-    full: Moments,
+pub(crate) struct Prepared {
+    pub(crate) full: Moments,
     /// CV: (train moments, test block) per fold.
-    cv: Vec<(Moments, BlockStats)>,
+    pub(crate) cv: Vec<(Moments, BlockStats)>,
     /// Stability: moments of each half-sample.
-    halves: Vec<Moments>,
+    pub(crate) halves: Vec<Moments>,
+}
+
+/// How the selection rule cuts the rows into blocks: CV folds by episode, stability
+/// subsampling blocks, or one block (BIC / EBIC).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub(crate) struct BlockPlan {
+    /// Block of every row.
+    pub(crate) row_block: Vec<usize>,
+    /// Number of blocks.
+    pub(crate) n_blocks: usize,
+    /// Stability: the blocks of each half-sample.
+    halves: Vec<Vec<usize>>,
+}
+
+/// What a target fit reads besides the moments: feature and target names and the centering
+/// shift of every column (features then targets) the block statistics were taken around.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct FitContext<'a> {
+    pub(crate) features: &'a [Feature],
+    pub(crate) targets: &'a [String],
+    pub(crate) shift: &'a [f64],
+}
+
+impl<'a> FitContext<'a> {
+    fn of(design: &'a Design<'_>) -> Self {
+        FitContext {
+            features: design.features(),
+            targets: design.targets(),
+            shift: design.shift(),
+        }
+    }
 }
 
 impl LassoLearner {
@@ -366,14 +397,52 @@ impl LassoLearner {
         })
     }
 
-    fn prepare(&self, design: &Design) -> Result<Prepared> {
+    /// The row blocks the selection rule needs on data with these episode ids (one per row).
+    ///
+    /// # Errors
+    /// As [`select::blocks_by_episode`] and [`stability::plan`] (too few episodes).
+    pub(crate) fn block_plan(&self, episodes: &[u32]) -> Result<BlockPlan> {
         match self.params.selection() {
-            Selection::CrossValidation { folds, seed, .. } => {
-                let fold = select::blocks_by_episode(design.episodes(), *folds, *seed, "cv.folds")?;
-                let stats = design.block_stats(&fold, *folds);
-                let all: Vec<&BlockStats> = stats.iter().collect();
-                let full = design.moments_of(&all);
-                let cv = (0..*folds)
+            Selection::CrossValidation { folds, seed, .. } => Ok(BlockPlan {
+                row_block: select::blocks_by_episode(episodes, *folds, *seed, "cv.folds")?,
+                n_blocks: *folds,
+                halves: Vec::new(),
+            }),
+            Selection::Stability(sp) => {
+                let plan = stability::plan(episodes, sp)?;
+                Ok(BlockPlan {
+                    row_block: plan.row_block,
+                    n_blocks: plan.n_blocks,
+                    halves: plan.halves,
+                })
+            }
+            _ => Ok(BlockPlan {
+                row_block: vec![0; episodes.len()],
+                n_blocks: 1,
+                halves: Vec::new(),
+            }),
+        }
+    }
+
+    /// The selection rule's moments from the statistics of every block of `plan` (columns
+    /// shifted by `shift`): the full moments, and the CV train/test splits or the stability
+    /// half-samples.
+    pub(crate) fn prepared_from_blocks(
+        &self,
+        shift: &[f64],
+        stats: &[BlockStats],
+        plan: &BlockPlan,
+    ) -> Prepared {
+        let all: Vec<&BlockStats> = stats.iter().collect();
+        let full = design::moments_of_blocks(shift, &all);
+        let mut prep = Prepared {
+            full,
+            cv: Vec::new(),
+            halves: Vec::new(),
+        };
+        match self.params.selection() {
+            Selection::CrossValidation { folds, .. } => {
+                prep.cv = (0..*folds)
                     .map(|k| {
                         let train: Vec<&BlockStats> = stats
                             .iter()
@@ -381,33 +450,31 @@ impl LassoLearner {
                             .filter(|(i, _)| *i != k)
                             .map(|(_, b)| b)
                             .collect();
-                        (design.moments_of(&train), stats[k].clone())
+                        (design::moments_of_blocks(shift, &train), stats[k].clone())
                     })
                     .collect();
-                Ok(Prepared {
-                    full,
-                    cv,
-                    halves: Vec::new(),
-                })
             }
-            Selection::Stability(sp) => {
-                let plan = stability::plan(design.episodes(), sp)?;
-                let stats = design.block_stats(&plan.row_block, plan.n_blocks);
-                let all: Vec<&BlockStats> = stats.iter().collect();
-                let full = design.moments_of(&all);
-                let halves = plan
+            Selection::Stability(_) => {
+                prep.halves = plan
                     .halves
                     .par_iter()
                     .map(|h| {
                         let bs: Vec<&BlockStats> = h.iter().map(|&b| &stats[b]).collect();
-                        design.moments_of(&bs)
+                        design::moments_of_blocks(shift, &bs)
                     })
                     .collect();
-                Ok(Prepared {
-                    full,
-                    cv: Vec::new(),
-                    halves,
-                })
+            }
+            _ => {}
+        }
+        prep
+    }
+
+    fn prepare(&self, design: &Design) -> Result<Prepared> {
+        match self.params.selection() {
+            Selection::CrossValidation { .. } | Selection::Stability(_) => {
+                let plan = self.block_plan(design.episodes())?;
+                let stats = design.block_stats(&plan.row_block, plan.n_blocks);
+                Ok(self.prepared_from_blocks(design.shift(), &stats, &plan))
             }
             _ => Ok(Prepared {
                 full: design.full_moments(),
@@ -415,6 +482,29 @@ impl LassoLearner {
                 halves: Vec::new(),
             }),
         }
+    }
+
+    /// The warnings [`LassoLearner::fit_design`] puts on its first target: collinear feature
+    /// pairs of the full moments (a property of the features, reported once).
+    pub(crate) fn collinearity_warnings(
+        &self,
+        features: &[Feature],
+        full: &Moments,
+    ) -> Result<Vec<String>> {
+        let nf = features.len();
+        let mut common = Vec::new();
+        let all: Vec<usize> = (0..nf).collect();
+        if let Some(sp) = full.standardized(nf, 0, &all)? {
+            for (a, b) in collinear_pairs(sp.problem.gram()) {
+                common.push(format!(
+                    "features {} and {} are collinear (|corr| > 1 - 1e-10): the Lasso solution \
+                     is not unique (only the sum of their coefficients is); coordinate descent \
+                     returns a deterministic split",
+                    features[sp.kept[a]], features[sp.kept[b]]
+                ));
+            }
+        }
+        Ok(common)
     }
 
     /// Fits every target of a design (the data-source-agnostic entry point; the direct credit
@@ -425,24 +515,11 @@ impl LassoLearner {
     /// more folds than episodes); [`CausalError::Numerical`] if a solver quantity is not finite.
     pub fn fit_design(&self, design: &Design) -> Result<Vec<TargetFit>> {
         let prep = self.prepare(design)?;
-        let nf = design.features().len();
-        let mut common = Vec::new();
-        // Collinearity is a property of the features: report it once.
-        let all: Vec<usize> = (0..nf).collect();
-        if let Some(sp) = prep.full.standardized(nf, 0, &all)? {
-            for (a, b) in collinear_pairs(sp.problem.gram()) {
-                common.push(format!(
-                    "features {} and {} are collinear (|corr| > 1 - 1e-10): the Lasso solution \
-                     is not unique (only the sum of their coefficients is); coordinate descent \
-                     returns a deterministic split",
-                    design.features()[sp.kept[a]],
-                    design.features()[sp.kept[b]]
-                ));
-            }
-        }
+        let common = self.collinearity_warnings(design.features(), &prep.full)?;
+        let ctx = FitContext::of(design);
         let fits: Vec<Result<TargetFit>> = (0..design.targets().len())
             .into_par_iter()
-            .map(|t| self.fit_target(design, &prep, t))
+            .map(|t| self.fit_target(&ctx, &prep, t))
             .collect();
         let mut out = Vec::with_capacity(fits.len());
         for (i, f) in fits.into_iter().enumerate() {
@@ -493,11 +570,18 @@ impl LassoLearner {
         Ok(Some(w))
     }
 
-    fn fit_target(&self, design: &Design, prep: &Prepared, t: usize) -> Result<TargetFit> {
+    /// Fits target `t` of `ctx` on prepared moments (the common core of
+    /// [`LassoLearner::fit_design`] and the multi-horizon credit route).
+    pub(crate) fn fit_target(
+        &self,
+        ctx: &FitContext<'_>,
+        prep: &Prepared,
+        t: usize,
+    ) -> Result<TargetFit> {
         let params = &self.params;
         let opts = SolverOptions::from(params);
-        let nf = design.features().len();
-        let label = design.targets()[t].clone();
+        let nf = ctx.features.len();
+        let label = ctx.targets[t].clone();
         let stability = matches!(params.selection(), Selection::Stability(_));
         let kind = if stability {
             ScoreKind::SelectionProbability
@@ -526,7 +610,7 @@ impl LassoLearner {
         for &j in &full.sp.dropped {
             warnings.push(format!(
                 "target {label}: feature {} is constant, dropped (coefficient 0)",
-                design.features()[j]
+                ctx.features[j]
             ));
         }
         let n_bad = full.sol.converged.iter().filter(|c| !**c).count();
@@ -599,27 +683,45 @@ impl LassoLearner {
                 one_se: use_1se,
                 ..
             } => {
-                let mut sse = vec![vec![0.0; kpath]; *folds];
-                let mut nte = vec![0usize; *folds];
-                for (f, (train, test)) in prep.cv.iter().enumerate() {
-                    nte[f] = test.n;
-                    let s = solve_on(
-                        train,
-                        nf,
-                        t,
-                        weights.as_deref(),
-                        Lambdas::Absolute(&lambdas),
-                        &opts,
-                    )?;
-                    for (k, e) in sse[f].iter_mut().enumerate() {
-                        *e = match &s {
-                            None => design.block_sse(test, t, &[], &[], train.mean[nf + t]),
-                            Some(s) => {
-                                let (coef, b0) = s.to_original(&s.beta_std(k));
-                                design.block_sse(test, t, &s.sp.kept, &coef, b0)
-                            }
-                        };
-                    }
+                // folds in parallel, collected in fold order (bit-identical for any thread count)
+                let per_fold: Vec<Result<(usize, Vec<f64>)>> = prep
+                    .cv
+                    .par_iter()
+                    .map(|(train, test)| {
+                        let s = solve_on(
+                            train,
+                            nf,
+                            t,
+                            weights.as_deref(),
+                            Lambdas::Absolute(&lambdas),
+                            &opts,
+                        )?;
+                        let sse = (0..kpath)
+                            .map(|k| match &s {
+                                None => design::block_sse(
+                                    ctx.shift,
+                                    nf,
+                                    test,
+                                    t,
+                                    &[],
+                                    &[],
+                                    train.mean[nf + t],
+                                ),
+                                Some(s) => {
+                                    let (coef, b0) = s.to_original(&s.beta_std(k));
+                                    design::block_sse(ctx.shift, nf, test, t, &s.sp.kept, &coef, b0)
+                                }
+                            })
+                            .collect();
+                        Ok((test.n, sse))
+                    })
+                    .collect();
+                let mut sse = Vec::with_capacity(*folds);
+                let mut nte = Vec::with_capacity(*folds);
+                for r in per_fold {
+                    let (nt, e) = r?;
+                    nte.push(nt);
+                    sse.push(e);
                 }
                 let ntot: usize = nte.iter().sum();
                 for k in 0..kpath {
@@ -647,18 +749,27 @@ impl LassoLearner {
                     .count()
                     .max(1);
                 let sub_l = &lambdas[..kmax];
+                // half-samples in parallel; supports collected in order, counts summed after
+                let supports: Vec<Result<Option<Vec<Vec<usize>>>>> = prep
+                    .halves
+                    .par_iter()
+                    .map(|half| {
+                        Ok(solve_on(
+                            half,
+                            nf,
+                            t,
+                            weights.as_deref(),
+                            Lambdas::Absolute(sub_l),
+                            &opts,
+                        )?
+                        .map(|s| (0..kmax).map(|k| support_at(&s, k)).collect()))
+                    })
+                    .collect();
                 let mut counts = vec![vec![0u32; nf]; kmax];
-                for half in &prep.halves {
-                    if let Some(s) = solve_on(
-                        half,
-                        nf,
-                        t,
-                        weights.as_deref(),
-                        Lambdas::Absolute(sub_l),
-                        &opts,
-                    )? {
-                        for (k, ck) in counts.iter_mut().enumerate() {
-                            for j in support_at(&s, k) {
+                for sup in supports {
+                    if let Some(sup) = sup? {
+                        for (ck, sk) in counts.iter_mut().zip(sup) {
+                            for j in sk {
                                 ck[j] += 1;
                             }
                         }
@@ -742,7 +853,7 @@ impl LassoLearner {
         if let Some((prob, _)) = &stable {
             score.clone_from(prob);
         }
-        let path = self.make_path(design, &prep.full.mean, t, &full);
+        let path = self.make_path(ctx, &prep.full.mean, t, &full);
         Ok(TargetFit {
             target: label,
             lambda: chosen.map(|k| lambdas[k]),
@@ -760,8 +871,8 @@ impl LassoLearner {
         })
     }
 
-    fn make_path(&self, design: &Design, mean: &[f64], t: usize, s: &Solved) -> LassoPath {
-        let nf = design.features().len();
+    fn make_path(&self, ctx: &FitContext<'_>, mean: &[f64], t: usize, s: &Solved) -> LassoPath {
+        let nf = ctx.features.len();
         let k = s.sol.lambdas.len();
         let mut coef_std = Vec::with_capacity(k);
         let mut coef = Vec::with_capacity(k);
@@ -786,8 +897,8 @@ impl LassoLearner {
             x_scale[j] = s.sp.scale[a];
         }
         LassoPath {
-            target: design.targets()[t].clone(),
-            features: design.features().to_vec(),
+            target: ctx.targets[t].clone(),
+            features: ctx.features.to_vec(),
             lambdas: s.sol.lambdas.clone(),
             coef_std,
             coef,
@@ -823,12 +934,13 @@ pub fn lasso_paths(design: &Design, params: &LassoValidParams) -> Result<Vec<Opt
     let nf = design.features().len();
     let ratios = params.ratios();
     let opts = SolverOptions::from(params);
+    let ctx = FitContext::of(design);
     (0..design.targets().len())
         .into_par_iter()
         .map(|t| {
             Ok(
                 solve_on(&full, nf, t, None, Lambdas::Ratios(&ratios), &opts)?
-                    .map(|s| learner.make_path(design, &full.mean, t, &s)),
+                    .map(|s| learner.make_path(&ctx, &full.mean, t, &s)),
             )
         })
         .collect()

@@ -28,6 +28,8 @@
 //! gap_sk = n·gap. P(β) − P(β*) ≤ gap, and ½‖β − β*‖²_G ≤ P(β) − P(β*), so every
 //! |h_j − h*_j| ≤ √(2·gap) (G_jj = 1): the KKT conditions hold to √(2·gap).
 
+use std::sync::Arc;
+
 use nalgebra::DMatrix;
 
 use crate::error::{CausalError, Result};
@@ -40,7 +42,9 @@ use crate::lasso::hyperparams::LassoValidParams;
 /// candidates); [`GramProblem::from_data`] builds it from a design used as given.
 #[derive(Debug, Clone, PartialEq)]
 pub struct GramProblem {
-    gram: DMatrix<f64>,
+    /// Shared between the targets of one design (the standardized feature Gram does not depend
+    /// on the target), so a learner with many targets holds one p × p matrix, not one each.
+    gram: Arc<DMatrix<f64>>,
     xty: Vec<f64>,
     yty: f64,
 }
@@ -56,10 +60,52 @@ impl GramProblem {
     /// [`CausalError::Data`] if G is not square p × p with p = len(c), has a non-finite entry, a
     /// diagonal entry ≤ 0, or is not symmetric (relative 1e-10); or if yy is not finite and ≥ 0.
     pub fn new(gram: DMatrix<f64>, xty: Vec<f64>, yty: f64) -> Result<Self> {
+        Self::new_shared(Arc::new(gram), xty, yty)
+    }
+
+    /// As [`GramProblem::new`] with a Gram matrix shared with other problems (e.g. every
+    /// target of one design); the checks of [`GramProblem::new`] run on it.
+    ///
+    /// # Errors
+    /// As [`GramProblem::new`].
+    pub fn new_shared(gram: Arc<DMatrix<f64>>, xty: Vec<f64>, yty: f64) -> Result<Self> {
+        Self::check_gram(&gram)?;
+        Self::with_checked_gram(gram, xty, yty)
+    }
+
+    /// As [`GramProblem::new_shared`] for a Gram matrix that already passed
+    /// [`GramProblem::check_gram`]: only the shapes, c and yy are checked (O(p), not O(p²)).
+    pub(crate) fn with_checked_gram(
+        gram: Arc<DMatrix<f64>>,
+        xty: Vec<f64>,
+        yty: f64,
+    ) -> Result<Self> {
         let p = xty.len();
         if gram.nrows() != p || gram.ncols() != p {
             return Err(CausalError::Data(format!(
                 "Gram matrix is {}×{}, expected {p}×{p} (len of Xᵀy)",
+                gram.nrows(),
+                gram.ncols()
+            )));
+        }
+        if let Some(j) = xty.iter().position(|x| !x.is_finite()) {
+            return Err(CausalError::Data(format!("Xᵀy[{j}] is not finite")));
+        }
+        if !(yty.is_finite() && yty >= 0.0) {
+            return Err(CausalError::Data(format!(
+                "yᵀy/n = {yty}: must be finite and >= 0"
+            )));
+        }
+        Ok(GramProblem { gram, xty, yty })
+    }
+
+    /// The matrix checks of [`GramProblem::new`]: square, finite, positive diagonal, symmetric
+    /// (relative 1e-10).
+    pub(crate) fn check_gram(gram: &DMatrix<f64>) -> Result<()> {
+        let p = gram.nrows();
+        if gram.ncols() != p {
+            return Err(CausalError::Data(format!(
+                "Gram matrix is {}×{}: not square",
                 gram.nrows(),
                 gram.ncols()
             )));
@@ -69,14 +115,6 @@ impl GramProblem {
                 "Gram entry ({}, {}) is not finite",
                 k % p,
                 k / p
-            )));
-        }
-        if let Some(j) = xty.iter().position(|x| !x.is_finite()) {
-            return Err(CausalError::Data(format!("Xᵀy[{j}] is not finite")));
-        }
-        if !(yty.is_finite() && yty >= 0.0) {
-            return Err(CausalError::Data(format!(
-                "yᵀy/n = {yty}: must be finite and >= 0"
             )));
         }
         for j in 0..p {
@@ -96,7 +134,7 @@ impl GramProblem {
                 }
             }
         }
-        Ok(GramProblem { gram, xty, yty })
+        Ok(())
     }
 
     /// The problem of a design `x` (column-major n × p, used exactly as given: no centering or
