@@ -8,7 +8,9 @@
 
 use serde::Serialize;
 
-use super::horizons::{HorizonCredit, HorizonScreen, default_horizons, direct_credit_horizons};
+use super::horizons::{
+    HorizonCredit, HorizonScreen, default_horizons, direct_credit_horizons, horizon_bound,
+};
 use super::routes::{DirectCredit, SetMetrics, direct_credit, returns_to_go, structural_credit};
 use crate::ci::{CiTest, FisherZ};
 use crate::confirm::{Confirmation, confirm_edges};
@@ -29,7 +31,7 @@ use crate::var::Var;
 /// | `rtg_selection` | = `selection` | λ rule of the return-to-go regression alone | [`SelectionRule`] |
 /// | `gamma` | 0.5 | discount of the return-to-go | [0, 1] |
 /// | `confirm_alpha` | `Some(0.05)` | Holm level of the Fisher-z confirmation (`None`: raw masks) | (0, 1) |
-/// | `horizons` | `None` (= d) | horizons H of the multi-horizon direct route | 1..=1000 |
+/// | `horizons` | `None` (= [`horizon_bound`] of the confirmed masks) | horizons H of the multi-horizon direct route | 1..=1000 |
 /// | `horizon_alpha` | 0.01 | Holm level of its joint clustered Wald tests | (0, 1) |
 /// | `seed` | 0 | CV folds and stability subsamples | any |
 #[derive(Debug, Clone, PartialEq)]
@@ -80,7 +82,8 @@ impl CreditAnalysisBuilder {
         self.confirm_alpha = alpha;
         self
     }
-    /// Horizons H of the multi-horizon direct route (`None`: [`default_horizons`] of d).
+    /// Horizons H of the multi-horizon direct route (`None`: [`horizon_bound`] of the masks
+    /// the structural route reads, min(d, L̂ + 2); `Some(h)`: exactly h).
     pub fn horizons(mut self, horizons: Option<usize>) -> Self {
         self.horizons = horizons;
         self
@@ -268,7 +271,7 @@ impl CreditAnalysis {
         let horizons = self
             .settings
             .horizons
-            .unwrap_or_else(|| default_horizons(d));
+            .unwrap_or_else(|| horizon_bound(masks).min(default_horizons(d)));
         let alpha = self.settings.horizon_alpha;
         let credit = direct_credit_horizons(
             data,
@@ -328,7 +331,7 @@ pub struct StructuralRoute {
 /// The multi-horizon direct route with joint episode-clustered Wald tests.
 #[derive(Debug, Clone, Serialize)]
 pub struct DirectRoute {
-    /// Horizons H requested.
+    /// Horizons H fitted (requested, or the [`horizon_bound`] of the masks).
     pub horizons: usize,
     /// Holm level of the joint tests.
     pub alpha: f64,

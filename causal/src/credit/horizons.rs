@@ -3,10 +3,14 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::routes::{DirectCredit, SetMetrics, direct_credit_columns, returns_to_go};
+use nalgebra::DMatrix;
+
+use super::routes::{DirectCredit, SetMetrics, direct_from_fit, returns_to_go};
 use crate::data::LaggedData;
 use crate::error::{CausalError, Result};
-use crate::lasso::LassoValidParams;
+use crate::lasso::design::{BlockStats, column_stats};
+use crate::lasso::{FitContext, LassoLearner, LassoValidParams};
+use crate::lasso::Feature;
 use crate::masks::Masks;
 use crate::stats::cluster::{cluster_robust_pvalues, joint_cluster_pvalues};
 use crate::theory::g_min;
@@ -31,7 +35,7 @@ use crate::var::{Node, Var};
 /// [`CausalError::InvalidParam`] (`horizons`) unless 1 ≤ H ≤ 1000, (`alpha`) unless
 /// 0 < α < 1; [`CausalError::Data`] if
 /// the view has no r@0 or g@0 column or its episodes are not contiguous; as
-/// [`direct_credit_columns`] otherwise.
+/// [`super::direct_credit_columns`] otherwise.
 pub fn direct_credit_horizons(
     data: &LaggedData,
     horizons: usize,
@@ -70,29 +74,26 @@ pub fn direct_credit_horizons(
     tags.push(Var::r(0));
     cols.push(r0);
     let n = data.n();
-    let mut per_horizon = Vec::with_capacity(horizons);
+    let d = data.d();
+    let after = rows_after(episodes);
+    // usable rows of horizon k: after[i] ≥ k + 1 (the row t + 1 + k is in the same episode)
+    let usable = |k: usize| after.iter().filter(|&&s| s > k).count();
+    let fitted = (0..horizons).take_while(|&k| usable(k) >= 2).count();
+    let mut warnings: Vec<String> = (fitted..horizons)
+        .map(|k| {
+            format!(
+                "horizon {k}: {} usable rows (episodes too short); skipped",
+                usable(k)
+            )
+        })
+        .collect();
+    let fits = fit_horizons(&cols, &tags, r0, episodes, &after, fitted, d, params)?;
+    let mut per_horizon: Vec<(usize, DirectCredit)> = fits.into_iter().enumerate().collect();
     let mut union = Vec::new();
-    let mut warnings = Vec::new();
     let mut tests: Vec<HorizonTest> = Vec::new();
     let mut joint_support = vec![false; tags.len()];
-    for k in 0..horizons {
-        let rows: Vec<usize> = (0..n)
-            .filter(|&i| i + 1 + k < n && episodes[i + 1 + k] == episodes[i])
-            .collect();
-        if rows.len() < 2 {
-            warnings.push(format!(
-                "horizon {k}: {} usable rows (episodes too short); skipped",
-                rows.len()
-            ));
-            continue;
-        }
-        let mut x = Vec::with_capacity(rows.len() * cols.len());
-        for c in &cols {
-            x.extend(rows.iter().map(|&i| c[i]));
-        }
-        let y: Vec<f64> = rows.iter().map(|&i| r0[i + 1 + k]).collect();
-        let ep: Vec<u32> = rows.iter().map(|&i| episodes[i]).collect();
-        let fit = direct_credit_columns(&x, &tags, &ep, &y, data.d(), params)?;
+    for (k, fit) in &per_horizon {
+        let k = *k;
         let subset: Vec<usize> = match screen {
             HorizonScreen::None => Vec::new(),
             HorizonScreen::LassoThenCluster { .. } => {
@@ -106,7 +107,12 @@ pub fn direct_credit_horizons(
             }
         };
         if !subset.is_empty() {
-            let pv = cluster_robust_pvalues(&x, tags.len(), &y, &ep, &subset)?;
+            let rows: Vec<usize> = (0..n).filter(|&i| after[i] > k).collect();
+            let x = gather(&cols, &subset, &rows);
+            let y: Vec<f64> = rows.iter().map(|&i| r0[i + 1 + k]).collect();
+            let ep: Vec<u32> = rows.iter().map(|&i| episodes[i]).collect();
+            let all: Vec<usize> = (0..subset.len()).collect();
+            let pv = cluster_robust_pvalues(&x, subset.len(), &y, &ep, &all)?;
             for (j, p) in subset.iter().zip(pv) {
                 if let Node::Latent(i) = tags[*j].node {
                     tests.push(HorizonTest {
@@ -122,32 +128,27 @@ pub fn direct_credit_horizons(
         if screen == HorizonScreen::None {
             union.extend_from_slice(&fit.latents);
         }
-        per_horizon.push((k, fit));
     }
     if let HorizonScreen::JointCluster { .. } = screen {
         // common rows: usable at every fitted horizon (episodes are contiguous)
         let hmax = per_horizon.last().map_or(0, |(k, _)| *k);
-        let rows: Vec<usize> = (0..n)
-            .filter(|&i| i + 1 + hmax < n && episodes[i + 1 + hmax] == episodes[i])
-            .collect();
+        let rows: Vec<usize> = (0..n).filter(|&i| after[i] > hmax).collect();
         let subset: Vec<usize> = (0..tags.len())
             .filter(|&j| joint_support[j] && tags[j].is_latent())
             .collect();
         if !subset.is_empty() && rows.len() > subset.len() + 1 {
-            let mut x = Vec::with_capacity(rows.len() * cols.len());
-            for c in &cols {
-                x.extend(rows.iter().map(|&i| c[i]));
-            }
-            let ks: Vec<usize> = per_horizon.iter().map(|(k, _)| *k).collect();
-            let ys: Vec<Vec<f64>> = ks
-                .iter()
-                .map(|k| rows.iter().map(|&i| r0[i + 1 + k]).collect())
-                .collect();
-            let ep: Vec<u32> = rows.iter().map(|&i| episodes[i]).collect();
-            // the refit keeps every latent any horizon selected, plus r_t
+            // the refit keeps every latent any horizon selected, plus r_t; only those columns
+            // are copied (the test reads nothing else)
             let mut design: Vec<usize> = subset.clone();
             design.push(tags.len() - 1);
-            let pv = joint_cluster_pvalues(&x, tags.len(), &ys, &ep, &design)?;
+            let x = gather(&cols, &design, &rows);
+            let ys: Vec<Vec<f64>> = per_horizon
+                .iter()
+                .map(|(k, _)| rows.iter().map(|&i| r0[i + 1 + k]).collect())
+                .collect();
+            let ep: Vec<u32> = rows.iter().map(|&i| episodes[i]).collect();
+            let all: Vec<usize> = (0..design.len()).collect();
+            let pv = joint_cluster_pvalues(&x, design.len(), &ys, &ep, &all)?;
             for (j, p) in subset.iter().zip(pv) {
                 if let Node::Latent(i) = tags[*j].node {
                     tests.push(HorizonTest {
@@ -178,12 +179,232 @@ pub fn direct_credit_horizons(
     }
     union.sort_unstable();
     union.dedup();
+    per_horizon.shrink_to_fit();
+    warnings.shrink_to_fit();
     Ok(HorizonCredit {
         latents: union,
         per_horizon,
         tests,
         warnings,
     })
+}
+
+/// Rows after each row in its episode (episodes contiguous): `after[i]` = #{j > i : same
+/// episode}, so row i has a target r_{t+1+k} exactly when k < `after[i]`.
+fn rows_after(episodes: &[u32]) -> Vec<usize> {
+    let n = episodes.len();
+    let mut after = vec![0; n];
+    for i in (0..n.saturating_sub(1)).rev() {
+        if episodes[i + 1] == episodes[i] {
+            after[i] = after[i + 1] + 1;
+        }
+    }
+    after
+}
+
+/// Column-major copy of the columns `which` of `cols` at `rows`.
+fn gather(cols: &[&[f64]], which: &[usize], rows: &[usize]) -> Vec<f64> {
+    let mut x = Vec::with_capacity(rows.len() * which.len());
+    for &j in which {
+        x.extend(rows.iter().map(|&i| cols[j][i]));
+    }
+    x
+}
+
+/// Per-block statistics of the features (g_t, r_t) over the rows of the current horizon,
+/// carried from horizon k + 1 down to k: the rows of horizon k are those of k + 1 plus the rows
+/// with exactly k + 1 rows after them, so only those are added.
+struct FeatureBlocks {
+    /// Block of every row (`usize::MAX`: not a row of the horizon).
+    block_of: Vec<usize>,
+    n_blocks: usize,
+    stats: Vec<BlockStats>,
+}
+
+impl FeatureBlocks {
+    /// Statistics of `rows` grouped by `block_of`.
+    fn of_rows(
+        cols: &[&[f64]],
+        shift: &[f64],
+        n: usize,
+        rows: &[usize],
+        block_of: &[usize],
+        n_blocks: usize,
+    ) -> Vec<BlockStats> {
+        let mut by_block: Vec<Vec<usize>> = vec![Vec::new(); n_blocks];
+        for &i in rows {
+            by_block[block_of[i]].push(i);
+        }
+        by_block
+            .iter()
+            .map(|r| column_stats(cols, shift, cols.len(), n, Some(r)))
+            .collect()
+    }
+}
+
+/// The Lasso fit of every horizon k < `fitted` (target r_{t+1+k} on the rows with
+/// `after[i] > k`), from one pass over the data for the feature Gram.
+///
+/// The features and the centering shift are the same at every horizon, and the rows of
+/// horizon k are those of horizon k + 1 plus the rows with exactly k + 1 rows after them
+/// (nested sets). So the horizons are processed from the last down, and each block's
+/// feature cross products are updated by the added rows only: O(n p²) in all instead of
+/// O(n p²) per horizon. A horizon's target cross products Xᵀy are O(n p). The block plan (CV
+/// folds, stability blocks) is recomputed per horizon from the episodes of its rows exactly as
+/// [`LassoLearner::fit_design`] would; when it differs from the previous horizon's on a common
+/// row (episodes of different lengths drop out, which re-deals the folds), the block statistics
+/// are rebuilt from the horizon's rows. Each fit is then the selection rule on moments
+/// (λ path with warm starts along λ, coordinate descent in covariance form, Friedman, Hastie &
+/// Tibshirani 2010), as `fit_design` on a copy of the horizon's rows would compute it.
+#[allow(clippy::too_many_arguments)]
+fn fit_horizons(
+    cols: &[&[f64]],
+    tags: &[Var],
+    r0: &[f64],
+    episodes: &[u32],
+    after: &[usize],
+    fitted: usize,
+    d: usize,
+    params: &LassoValidParams,
+) -> Result<Vec<DirectCredit>> {
+    let n = episodes.len();
+    let p = cols.len();
+    let learner = LassoLearner::new(params.clone());
+    // centering shift as `Design` takes it: the mean of the first ≤ 4096 rows; the targets
+    // (the reward at later times) share the reward column's shift
+    let k0 = n.min(4096);
+    let mut shift: Vec<f64> = cols
+        .iter()
+        .map(|c| c[..k0].iter().sum::<f64>() / k0 as f64)
+        .collect();
+    let ty = shift[p - 1];
+    shift.push(ty);
+    let features: Vec<Feature> = tags
+        .iter()
+        .map(|&var| Feature { var, level: None })
+        .collect();
+    let targets = vec!["R@1".to_string()];
+    let ctx = FitContext {
+        features: &features,
+        targets: &targets,
+        shift: &shift,
+    };
+    let mut out: Vec<Option<DirectCredit>> = (0..fitted).map(|_| None).collect();
+    let mut acc: Option<FeatureBlocks> = None;
+    for k in (0..fitted).rev() {
+        let rows: Vec<usize> = (0..n).filter(|&i| after[i] > k).collect();
+        let ep: Vec<u32> = rows.iter().map(|&i| episodes[i]).collect();
+        let plan = learner.block_plan(&ep)?;
+        let mut block_of = vec![usize::MAX; n];
+        for (pos, &i) in rows.iter().enumerate() {
+            block_of[i] = plan.row_block[pos];
+        }
+        let fb = match acc.take() {
+            Some(mut a)
+                if a.n_blocks == plan.n_blocks
+                    && a
+                        .block_of
+                        .iter()
+                        .zip(&block_of)
+                        .all(|(&o, &b)| o == usize::MAX || o == b) =>
+            {
+                let added: Vec<usize> = (0..n).filter(|&i| after[i] == k + 1).collect();
+                let more = FeatureBlocks::of_rows(
+                    cols,
+                    &shift[..p],
+                    n,
+                    &added,
+                    &block_of,
+                    plan.n_blocks,
+                );
+                for (s, m) in a.stats.iter_mut().zip(more) {
+                    s.n += m.n;
+                    for (x, y) in s.sum.iter_mut().zip(&m.sum) {
+                        *x += y;
+                    }
+                    s.cross += &m.cross;
+                }
+                a.block_of = block_of;
+                a
+            }
+            _ => FeatureBlocks {
+                stats: FeatureBlocks::of_rows(
+                    cols,
+                    &shift[..p],
+                    n,
+                    &rows,
+                    &block_of,
+                    plan.n_blocks,
+                ),
+                block_of,
+                n_blocks: plan.n_blocks,
+            },
+        };
+        let stats = with_target(cols, &shift, r0, k, &rows, &plan.row_block, &fb.stats);
+        let prep = learner.prepared_from_blocks(&shift, &stats, &plan);
+        let mut fit = learner.fit_target(&ctx, &prep, 0)?;
+        let common = learner.collinearity_warnings(&features, &prep.full)?;
+        fit.warnings.splice(0..0, common);
+        out[k] = Some(direct_from_fit(fit, tags, d));
+        acc = Some(fb);
+    }
+    Ok(out.into_iter().flatten().collect())
+}
+
+/// Block statistics over the features and the target y_i = r0[i + 1 + k] (shifted by the last
+/// entry of `shift`): the feature part is `feat`, the target sums and cross products are one
+/// O(rows · p) pass.
+fn with_target(
+    cols: &[&[f64]],
+    shift: &[f64],
+    r0: &[f64],
+    k: usize,
+    rows: &[usize],
+    row_block: &[usize],
+    feat: &[BlockStats],
+) -> Vec<BlockStats> {
+    use rayon::prelude::*;
+    let p = cols.len();
+    let nb = feat.len();
+    let ty = shift[p];
+    let y: Vec<f64> = rows.iter().map(|&i| r0[i + 1 + k] - ty).collect();
+    let mut sy = vec![0.0; nb];
+    let mut syy = vec![0.0; nb];
+    for (pos, &v) in y.iter().enumerate() {
+        sy[row_block[pos]] += v;
+        syy[row_block[pos]] += v * v;
+    }
+    // xy[j][b] = Σ_{rows of block b} (x_j − shift_j)·(y − shift_y), each column in row order
+    let xy: Vec<Vec<f64>> = (0..p)
+        .into_par_iter()
+        .map(|j| {
+            let (c, mu) = (cols[j], shift[j]);
+            let mut acc = vec![0.0; nb];
+            for (pos, &i) in rows.iter().enumerate() {
+                acc[row_block[pos]] += (c[i] - mu) * y[pos];
+            }
+            acc
+        })
+        .collect();
+    feat.iter()
+        .enumerate()
+        .map(|(b, f)| {
+            let mut cross = DMatrix::zeros(p + 1, p + 1);
+            cross.view_mut((0, 0), (p, p)).copy_from(&f.cross);
+            for j in 0..p {
+                cross[(j, p)] = xy[j][b];
+                cross[(p, j)] = xy[j][b];
+            }
+            cross[(p, p)] = syy[b];
+            let mut sum = f.sum.clone();
+            sum.push(sy[b]);
+            BlockStats {
+                n: f.n,
+                sum,
+                cross,
+            }
+        })
+        .collect()
 }
 
 /// One episode-clustered Wald test of the multi-horizon direct route.
@@ -226,6 +447,55 @@ pub enum HorizonScreen {
 /// most d − 1 of them, so every latent of g^min has a nonzero β_k at some k < d).
 pub fn default_horizons(d: usize) -> usize {
     d.clamp(1, 1000)
+}
+
+/// The horizon bound of the multi-horizon route read off learned masks: H = min(d, L̂ + 2),
+/// where L̂ is the longest shortest directed g→g path from a latent of g^min(`masks`) to a
+/// latent with a g→r edge (L̂ = 0 when every latent of g^min is a reward parent, or when
+/// g^min is empty).
+///
+/// Why it suffices (Theorem 1 / DESIGN §4, the linear-Gaussian DBN g_{t+1} = A g_t + …,
+/// r_{t+1} = w_grᵀ g_t + …): the horizon-k coefficient of g_{i,t} on r_{t+1+k} is
+/// β_{k,i} = ((Aᵀ)^k w_gr)_i, which is nonzero only if some walk of exactly k g→g edges leads
+/// from i to a reward parent; so a latent first enters at k = L_i, its shortest path length,
+/// and β_{L_i,i} ≠ 0 generically. Every latent of g^min therefore has signal at some horizon
+/// k ≤ L* = max_i L_i, and no horizon beyond L* can add a latent outside what horizons
+/// 0..=L* already reach: H = L* + 1 horizons recover ∪_k supp β_k. The bound uses the learned
+/// masks' L̂ in place of the unknown L*, plus one horizon (k = L̂ + 1) of margin, where a
+/// latent one missed edge beyond the learned structure would first appear. It never reads the
+/// truth. It also keeps the common rows of the joint test (usable at every fitted horizon)
+/// many: with H = d, horizons past the episode length leave almost none.
+///
+/// ```
+/// use adacred_causal::Masks;
+/// use adacred_causal::credit::horizon_bound;
+/// // g2 → g1 → g0 → r: L̂ = 2, so H = 4 (capped by d = 6)
+/// let mut m = Masks::empty(6, 0).unwrap();
+/// m.set_g_to_r(0, true).unwrap();
+/// m.set_g_to_g(0, 1, true).unwrap();
+/// m.set_g_to_g(1, 2, true).unwrap();
+/// assert_eq!(horizon_bound(&m), 4);
+/// assert_eq!(horizon_bound(&Masks::empty(6, 0).unwrap()), 2);
+/// ```
+pub fn horizon_bound(masks: &Masks) -> usize {
+    let d = masks.d();
+    // breadth-first from the reward parents backwards along g→g edges (child l, parent j)
+    let mut dist = vec![usize::MAX; d];
+    let mut queue: std::collections::VecDeque<usize> =
+        (0..d).filter(|&i| masks.g_to_r(i)).collect();
+    for &i in &queue {
+        dist[i] = 0;
+    }
+    while let Some(l) = queue.pop_front() {
+        for j in 0..d {
+            if masks.g_to_g(l, j) && dist[j] == usize::MAX {
+                dist[j] = dist[l] + 1;
+                queue.push_back(j);
+            }
+        }
+    }
+    let longest = dist.iter().filter(|&&x| x != usize::MAX).max().copied();
+    (longest.unwrap_or(0) + 2).min(default_horizons(d))
 }
 
 /// The multi-horizon direct route with the project's defaults, as `verify` and `learn-masks`

@@ -12,7 +12,8 @@
 //! - **Multi-horizon direct route**: one L1 regression per horizon of r_{t+1+k} on (g_t, r_t),
 //!   k < H, screened by episode-clustered (joint) Wald tests with Holm; the credit mask is the
 //!   selected latents,
-//!   [`direct_credit_horizons`]. It removes the γ^k shrinkage that makes the RTG regression
+//!   [`direct_credit_horizons`]; all horizons share one pass over the data (nested row sets),
+//!   and [`CreditAnalysis`] fits H = [`horizon_bound`] of the learned masks by default. It removes the γ^k shrinkage that makes the RTG regression
 //!   miss distant ancestors of r (the default in `verify` and `learn-masks`).
 //! - [`SetMetrics`]: exact match, precision, recall of an estimated set against the truth.
 //! - [`CreditAnalysis`]: the whole pipeline (Lasso → confirmation → the three routes → metrics
@@ -35,7 +36,7 @@ pub use analysis::{
 };
 pub use horizons::{
     HorizonCredit, HorizonScreen, HorizonTest, default_horizons, direct_credit_default,
-    direct_credit_horizons,
+    direct_credit_horizons, horizon_bound,
 };
 pub use population::{
     population_horizon_coefficients, population_rtg_coefficients,

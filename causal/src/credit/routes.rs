@@ -122,18 +122,18 @@ pub fn direct_credit(
     params: &LassoValidParams,
 ) -> Result<DirectCredit> {
     let mut tags = Vec::new();
-    let mut x = Vec::new();
+    let mut x: Vec<&[f64]> = Vec::new();
     for i in 0..data.d() {
         if let Ok(c) = data.column(Var::g(i, 0)) {
             tags.push(Var::g(i, 0));
-            x.extend_from_slice(c);
+            x.push(c);
         }
     }
     if let Ok(c) = data.column(Var::r(0)) {
         tags.push(Var::r(0));
-        x.extend_from_slice(c);
+        x.push(c);
     }
-    direct_credit_columns(&x, &tags, data.episodes(), rtg, data.d(), params)
+    direct_credit_slices(x, &tags, data.episodes(), rtg, data.d(), params)
 }
 
 /// Direct route on plain columns: `features` column-major n × len(tags), tags naming latents
@@ -144,6 +144,31 @@ pub fn direct_credit(
 /// that is an action / a latent ≥ d; as [`LassoLearner::fit_design`] otherwise.
 pub fn direct_credit_columns(
     features: &[f64],
+    tags: &[Var],
+    episodes: &[u32],
+    rtg: &[f64],
+    d: usize,
+    params: &LassoValidParams,
+) -> Result<DirectCredit> {
+    let n = episodes.len();
+    if features.len() != n * tags.len() {
+        return Err(CausalError::Data(format!(
+            "features have {} values, expected n × tags = {n} × {}",
+            features.len(),
+            tags.len()
+        )));
+    }
+    let cols: Vec<&[f64]> = if n == 0 {
+        vec![&[][..]; tags.len()]
+    } else {
+        features.chunks(n).collect()
+    };
+    direct_credit_slices(cols, tags, episodes, rtg, d, params)
+}
+
+/// [`direct_credit_columns`] with one slice per feature column (nothing is copied).
+fn direct_credit_slices(
+    cols: Vec<&[f64]>,
     tags: &[Var],
     episodes: &[u32],
     rtg: &[f64],
@@ -187,17 +212,23 @@ pub fn direct_credit_columns(
         .iter()
         .map(|&var| Feature { var, level: None })
         .collect();
-    let design = Design::from_columns(
+    let design = Design::from_column_slices(
         feats,
-        features,
+        cols,
         vec!["R@1".to_string()],
-        rtg,
+        vec![rtg],
         episodes.to_vec(),
     )?;
-    let mut fit = LassoLearner::new(params.clone())
+    let fit = LassoLearner::new(params.clone())
         .fit_design(&design)?
         .pop()
         .ok_or_else(|| CausalError::Numerical("no fit returned for the return-to-go".into()))?;
+    Ok(direct_from_fit(fit, tags, d))
+}
+
+/// The credit mask of one fitted regression on (g_t, r_t) features named by `tags`: the
+/// selected latents, their coefficients and scores, the coefficient of r_t.
+pub(crate) fn direct_from_fit(mut fit: TargetFit, tags: &[Var], d: usize) -> DirectCredit {
     let mut warnings = std::mem::take(&mut fit.warnings);
     let mut coef_g = vec![0.0; d];
     let mut score_g = vec![0.0; d];
@@ -228,7 +259,7 @@ pub fn direct_credit_columns(
         }
     }
     fit.warnings.clone_from(&warnings);
-    Ok(DirectCredit {
+    DirectCredit {
         latents,
         reward,
         coef_g,
@@ -238,7 +269,7 @@ pub fn direct_credit_columns(
         score_g,
         fit,
         warnings,
-    })
+    }
 }
 
 /// Discounted return-to-go per row: `rtg[row] = Σ_{k≥0} γ^k rewards[row + 1 + k]` over the

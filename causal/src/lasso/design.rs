@@ -253,6 +253,59 @@ impl<'a> Design<'a> {
         ))
     }
 
+    /// As [`Design::from_columns`] with every column its own slice (borrowed, not copied):
+    /// `x[j]` is feature j, `y[t]` target t, each of length n = len(episodes).
+    ///
+    /// # Errors
+    /// As [`Design::from_columns`].
+    pub fn from_column_slices(
+        features: Vec<Feature>,
+        x: Vec<&'a [f64]>,
+        targets: Vec<String>,
+        y: Vec<&'a [f64]>,
+        episodes: Vec<u32>,
+    ) -> Result<Self> {
+        let n = episodes.len();
+        if n < 2 {
+            return Err(CausalError::Data(format!("need n >= 2 rows, have {n}")));
+        }
+        if features.is_empty() || targets.is_empty() {
+            return Err(CausalError::Data(
+                "need at least one feature and one target".into(),
+            ));
+        }
+        if x.len() != features.len() || y.len() != targets.len() {
+            return Err(CausalError::Data(format!(
+                "{} feature columns for {} features, {} target columns for {} targets",
+                x.len(),
+                features.len(),
+                y.len(),
+                targets.len()
+            )));
+        }
+        let cols: Vec<Cow<'a, [f64]>> = x.into_iter().chain(y).map(Cow::Borrowed).collect();
+        for (j, c) in cols.iter().enumerate() {
+            if c.len() != n {
+                return Err(CausalError::Data(format!(
+                    "column {j} has {} values, expected n = {n}",
+                    c.len()
+                )));
+            }
+            if let Some(r) = c.iter().position(|v| !v.is_finite()) {
+                return Err(CausalError::Data(format!(
+                    "non-finite value in column {j}, row {r}"
+                )));
+            }
+        }
+        Ok(Self::assemble(
+            features,
+            targets,
+            n,
+            cols,
+            Cow::Owned(episodes),
+        ))
+    }
+
     fn assemble(
         features: Vec<Feature>,
         targets: Vec<String>,
