@@ -151,12 +151,15 @@ pub fn run(args: &LearnArgs) -> Result<()> {
         let lagged = data.lagged()?;
         let method = Method::parse(&args.method)?;
         let lagged = resampling_units(lagged, args, method)?;
-        let learned = method.learner(&analysis).learn(&lagged)?;
         let truth = data.masks();
-        if method == Method::MaskedMlp {
-            return print_masked_mlp(args, &lagged, truth, &learned);
-        }
-        let report = analysis.run_learned(&lagged, learned, None, truth)?;
+        let report = match method {
+            Method::MaskedMlp => {
+                let learned = method.learner(&analysis).learn(&lagged)?;
+                return print_masked_mlp(args, &lagged, truth, &learned);
+            }
+            // the Lasso and the confirmation's Fisher-z share one pass over the data
+            Method::Lasso => analysis.run(&lagged, truth)?,
+        };
         let learned = report
             .learned
             .as_ref()
@@ -179,7 +182,8 @@ pub fn run(args: &LearnArgs) -> Result<()> {
                 "metrics": metrics,
                 "credit": {
                     "structural": {"latents": structural.latents, "vs_g_min": structural.vs_g_min},
-                    "direct": {"method": "multi-horizon: L1 (CV min) of r_(t+1+k) on g_t, r_t per k < d, joint episode-clustered Wald test per latent, Holm 0.01",
+                    "direct": {"method": "multi-horizon: L1 (CV min) of r_(t+1+k) on g_t, r_t per k < H (H = min(d, L+2), L the longest shortest g->r path of the masks), joint episode-clustered Wald test per latent, Holm 0.01",
+                               "horizons": direct.horizons,
                                "latents": direct.credit.latents, "first_horizon": direct.first_horizon,
                                "tests": direct.credit.tests, "vs_g_min": direct.vs_g_min},
                     "return_to_go": {"gamma": rtg.gamma, "latents": rtg.credit.latents, "reward": rtg.credit.reward,

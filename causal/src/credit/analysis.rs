@@ -197,9 +197,21 @@ impl CreditAnalysis {
     ///
     /// # Errors
     /// As [`LassoLearner::fit`], [`FisherZ::new`], [`confirm_edges`] and [`Self::routes`].
+    ///
+    /// The confirmation's Fisher-z test is built from the Lasso design's covariance
+    /// ([`LassoLearner::fit_with_fisher_z`]): one pass over the data serves both (a new
+    /// [`FisherZ`] on `data` only for discrete actions).
     pub fn run(&self, data: &LaggedData, truth: Option<&Masks>) -> Result<CreditAnalysisReport> {
-        let learned = LassoLearner::new(self.lasso.clone()).learn(data)?;
-        self.run_learned(data, learned, None, truth)
+        let learner = LassoLearner::new(self.lasso.clone());
+        if self.settings.confirm_alpha.is_none() {
+            let learned = learner.learn(data)?;
+            return self.run_learned(data, learned, None, truth);
+        }
+        let (fit, fz) = learner.fit_with_fisher_z(data)?;
+        match &fz {
+            Some(t) => self.run_learned(data, fit.structure, Some(t), truth),
+            None => self.run_learned(data, fit.structure, None, truth),
+        }
     }
 
     /// As [`Self::run`], the confirmation by `test` (e.g. a Fisher-z engine shared with FullCI,

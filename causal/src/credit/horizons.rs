@@ -8,9 +8,9 @@ use nalgebra::DMatrix;
 use super::routes::{DirectCredit, SetMetrics, direct_from_fit, returns_to_go};
 use crate::data::LaggedData;
 use crate::error::{CausalError, Result};
+use crate::lasso::Feature;
 use crate::lasso::design::{BlockStats, column_stats};
 use crate::lasso::{FitContext, LassoLearner, LassoValidParams};
-use crate::lasso::Feature;
 use crate::masks::Masks;
 use crate::stats::cluster::{cluster_robust_pvalues, joint_cluster_pvalues};
 use crate::theory::g_min;
@@ -302,21 +302,14 @@ fn fit_horizons(
         let fb = match acc.take() {
             Some(mut a)
                 if a.n_blocks == plan.n_blocks
-                    && a
-                        .block_of
+                    && a.block_of
                         .iter()
                         .zip(&block_of)
                         .all(|(&o, &b)| o == usize::MAX || o == b) =>
             {
                 let added: Vec<usize> = (0..n).filter(|&i| after[i] == k + 1).collect();
-                let more = FeatureBlocks::of_rows(
-                    cols,
-                    &shift[..p],
-                    n,
-                    &added,
-                    &block_of,
-                    plan.n_blocks,
-                );
+                let more =
+                    FeatureBlocks::of_rows(cols, &shift[..p], n, &added, &block_of, plan.n_blocks);
                 for (s, m) in a.stats.iter_mut().zip(more) {
                     s.n += m.n;
                     for (x, y) in s.sum.iter_mut().zip(&m.sum) {
@@ -367,23 +360,27 @@ fn with_target(
     let p = cols.len();
     let nb = feat.len();
     let ty = shift[p];
-    let y: Vec<f64> = rows.iter().map(|&i| r0[i + 1 + k] - ty).collect();
-    let mut sy = vec![0.0; nb];
-    let mut syy = vec![0.0; nb];
-    for (pos, &v) in y.iter().enumerate() {
-        sy[row_block[pos]] += v;
-        syy[row_block[pos]] += v * v;
+    // rows grouped by block (each group in row order): independent running sums per block
+    let mut by_block: Vec<Vec<usize>> = vec![Vec::new(); nb];
+    for (pos, &i) in rows.iter().enumerate() {
+        by_block[row_block[pos]].push(i);
     }
-    // xy[j][b] = Σ_{rows of block b} (x_j − shift_j)·(y − shift_y), each column in row order
+    let y: Vec<Vec<f64>> = by_block
+        .iter()
+        .map(|r| r.iter().map(|&i| r0[i + 1 + k] - ty).collect())
+        .collect();
+    let sy: Vec<f64> = y.iter().map(|v| v.iter().sum()).collect();
+    let syy: Vec<f64> = y.iter().map(|v| v.iter().map(|a| a * a).sum()).collect();
+    // xy[j][b] = Σ_{rows of block b} (x_j − shift_j)·(y − shift_y), each block in row order
     let xy: Vec<Vec<f64>> = (0..p)
         .into_par_iter()
         .map(|j| {
             let (c, mu) = (cols[j], shift[j]);
-            let mut acc = vec![0.0; nb];
-            for (pos, &i) in rows.iter().enumerate() {
-                acc[row_block[pos]] += (c[i] - mu) * y[pos];
-            }
-            acc
+            by_block
+                .iter()
+                .zip(&y)
+                .map(|(r, yb)| r.iter().zip(yb).map(|(&i, v)| (c[i] - mu) * v).sum())
+                .collect()
         })
         .collect();
     feat.iter()
@@ -398,11 +395,7 @@ fn with_target(
             cross[(p, p)] = syy[b];
             let mut sum = f.sum.clone();
             sum.push(sy[b]);
-            BlockStats {
-                n: f.n,
-                sum,
-                cross,
-            }
+            BlockStats { n: f.n, sum, cross }
         })
         .collect()
 }

@@ -392,7 +392,6 @@ impl<'a> Design<'a> {
         }
         rows.iter().map(|rs| self.stats_of_rows(Some(rs))).collect()
     }
-
 }
 
 /// Statistics of the shifted columns `cols[j] − shift[j]` (each of length `n`; the first `nf`
@@ -616,8 +615,7 @@ impl Moments {
             .map(|(&j, s)| self.cov[(j, t)] / s)
             .collect();
         // every feature a candidate: the kept set (and so G) is the same for every target
-        let problem = if cand.len() == n_features && cand.iter().enumerate().all(|(a, &j)| a == j)
-        {
+        let problem = if cand.len() == n_features && cand.iter().enumerate().all(|(a, &j)| a == j) {
             let g = match self.gram_cache.get() {
                 Some(g) => g.clone(),
                 None => {

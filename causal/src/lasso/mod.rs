@@ -358,8 +358,43 @@ impl LassoLearner {
     /// # Errors
     /// As [`Design::from_lagged`] and [`LassoLearner::fit_design`].
     pub fn fit(&self, data: &LaggedData) -> Result<LassoFit> {
+        Ok(self.fit_moments(data)?.0)
+    }
+
+    /// As [`LassoLearner::fit`], plus a Fisher-z test built from the same pass over the data
+    /// ([`crate::FisherZ::from_covariance`] on the design's covariance of the lagged features
+    /// with every column), so a confirmation of the learned edges needs no second covariance.
+    /// `None` when an action is discrete (the design holds its dummies, not the column): then
+    /// build [`crate::FisherZ::new`] on the data.
+    ///
+    /// The covariance has divisor n (the Fisher-z engine's own has n − 1); partial correlations
+    /// do not depend on it. Entries between two time-0 targets are not computed (0): no
+    /// confirmation query reads them (the child is the only time-0 variable of a test).
+    ///
+    /// # Errors
+    /// As [`LassoLearner::fit`] and [`crate::FisherZ::from_covariance`].
+    pub fn fit_with_fisher_z(
+        &self,
+        data: &LaggedData,
+    ) -> Result<(LassoFit, Option<crate::ci::FisherZ>)> {
+        let (fit, full) = self.fit_moments(data)?;
+        if fit.features.iter().any(|f| f.level.is_some()) {
+            return Ok((fit, None));
+        }
+        let vars: Vec<crate::var::Var> = fit
+            .features
+            .iter()
+            .map(|f| f.var)
+            .chain(data.targets())
+            .collect();
+        let fz = crate::ci::FisherZ::from_covariance(vars, full.cov, data.n())?;
+        Ok((fit, Some(fz)))
+    }
+
+    /// [`LassoLearner::fit`] and the full-data moments of its design.
+    fn fit_moments(&self, data: &LaggedData) -> Result<(LassoFit, Moments)> {
         let design = Design::from_lagged(data)?;
-        let fits = self.fit_design(&design)?;
+        let (fits, full) = self.fit_design_moments(&design)?;
         let kind = fits
             .first()
             .map_or(ScoreKind::CoefficientMagnitude, |f| f.score_kind);
@@ -390,11 +425,14 @@ impl LassoLearner {
             });
         }
         let structure = b.finish(self.name());
-        Ok(LassoFit {
-            structure,
-            features: design.features().to_vec(),
-            fits,
-        })
+        Ok((
+            LassoFit {
+                structure,
+                features: design.features().to_vec(),
+                fits,
+            },
+            full,
+        ))
     }
 
     /// The row blocks the selection rule needs on data with these episode ids (one per row).
@@ -514,6 +552,11 @@ impl LassoLearner {
     /// [`CausalError::InvalidParam`] for CV/stability settings the data cannot support (e.g.
     /// more folds than episodes); [`CausalError::Numerical`] if a solver quantity is not finite.
     pub fn fit_design(&self, design: &Design) -> Result<Vec<TargetFit>> {
+        Ok(self.fit_design_moments(design)?.0)
+    }
+
+    /// [`LassoLearner::fit_design`] and the full-data moments it fitted on.
+    fn fit_design_moments(&self, design: &Design) -> Result<(Vec<TargetFit>, Moments)> {
         let prep = self.prepare(design)?;
         let common = self.collinearity_warnings(design.features(), &prep.full)?;
         let ctx = FitContext::of(design);
@@ -529,7 +572,7 @@ impl LassoLearner {
             }
             out.push(f);
         }
-        Ok(out)
+        Ok((out, prep.full))
     }
 
     fn adaptive_weights(

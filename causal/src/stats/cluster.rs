@@ -129,7 +129,13 @@ pub fn joint_cluster_pvalues(
         }
     });
     let y = DMatrix::from_fn(n, h, |i, k| ys[k][i]);
-    let xtx = x.tr_mul(&x);
+    // XᵀX by gemm on a transposed view (nalgebra's `tr_mul` is one dot product per entry, and
+    // its small-matrix path mis-indexes strided views, see `lasso::design::partial_gram`)
+    let xtx = if n <= 5 || q <= 5 {
+        x.tr_mul(&x)
+    } else {
+        nalgebra::DMatrixView::from_slice_with_strides(x.as_slice(), q, n, n, 1) * &x
+    };
     let chol = xtx.cholesky().ok_or_else(|| {
         CausalError::Numerical("joint clustered test: the design is singular".into())
     })?;
