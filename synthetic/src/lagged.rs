@@ -251,9 +251,10 @@ impl Dataset {
 pub struct LaggedMoments {
     /// Columns in the order of [`Dataset::lagged`]: g@-1, a@-1, r@-1, g@0, r@0.
     pub columns: Vec<Var>,
-    /// Moments of those columns over all transitions (bit-identical to
-    /// [`adacred_causal::ci::covariance::scale_free_moments_of`] of the loaded dataset's
-    /// [`Dataset::lagged_rows`]).
+    /// Moments of those columns over all transitions, of the blocks FullCI reads
+    /// ([`CovAccumulator::targets_from`]: not the covariances between two targets), equal to
+    /// rounding to [`adacred_causal::ci::covariance::scale_free_moments_of`] of the loaded
+    /// dataset's [`Dataset::lagged_rows`], and bit-identical for the CSV and the NPY.
     pub moments: Moments,
     /// Number of latents.
     pub d: usize,
@@ -378,7 +379,10 @@ impl LaggedMoments {
     /// ds.write_dir(dir.path())?;
     /// let streamed = LaggedMoments::read(dir.path())?;
     /// let (loaded, _) = scale_free_moments_of(&ds.lagged_rows()?)?;
-    /// assert_eq!(streamed.moments, loaded); // bit for bit
+    /// // g1@-1 with g0@0: one of the blocks FullCI reads, equal to rounding
+    /// let (i, j) = (1, ds.d() + ds.m() + 1);
+    /// assert!((streamed.moments.cov[(i, j)] - loaded.cov[(i, j)]).abs() < 1e-12);
+    /// assert_eq!(streamed.moments.targets_from, Some(ds.d() + ds.m() + 1));
     /// assert_eq!(streamed.masks.as_ref(), ds.masks());
     /// # Ok(()) }
     /// ```
@@ -401,7 +405,8 @@ impl LaggedMoments {
                 .and_then(|n| n.to_str())
                 .unwrap_or_default()
                 .to_string();
-            let manifest = check_manifest_hashing(path, &[name.as_str()])?;
+            // the file read is hashed as it streams; its twin in the other format is not read
+            let manifest = check_manifest_hashing(path, &[names::CSV, names::NPY])?;
             let expected = manifest.and_then(|m| {
                 m.files
                     .into_iter()
@@ -432,26 +437,26 @@ impl LaggedMoments {
                 ));
             }
         };
-        let (mut moments, d, m, episodes, digest) =
-            stream_pass(&file, csv, CovAccumulator::new, expected.is_some())?;
-        if let (Some(want), Some(got)) = (&expected, &digest)
-            && want != got
-        {
-            return Err(SynthError::Format {
-                file: file.clone(),
-                line: 0,
-                column: "-".into(),
-                message: "SHA-256 differs from manifest.json: the file changed after the \
-                          dataset was written. Write the dataset again, or delete manifest.json \
-                          to read the files as they are"
-                    .into(),
-            });
+        // FullCI reads each target's covariance with the lagged slice, never two targets'
+        let lagged_only =
+            |p: usize, targets: usize| CovAccumulator::new(p).targets_from(p - targets);
+        let first = stream_pass(&file, csv, |p, t| Ok(lagged_only(p, t)), expected.is_some());
+        if let Some(want) = &expected {
+            let digest = match &first {
+                Ok((.., Some(d))) => d.clone(),
+                // the pass stopped early: hash the whole file to tell an edit from a bad row
+                _ => crate::io::FileDigest::of_file(&file)?.sha256,
+            };
+            if &digest != want {
+                return Err(crate::io::dir::changed_since_written(&file));
+            }
         }
+        let (mut moments, d, m, episodes, _) = first?;
         if let Some(scale) = moments.extreme_scales() {
             let (again, ..) = stream_pass(
                 &file,
                 csv,
-                |_| CovAccumulator::with_scale(scale.clone()),
+                |p, t| Ok(lagged_only(p, t).scaled(scale.clone())?),
                 false,
             )?;
             let max_abs = std::mem::take(&mut moments.max_abs);
@@ -492,11 +497,12 @@ impl LaggedMoments {
 fn stream_pass(
     file: &Path,
     csv: bool,
-    make: impl Fn(usize) -> CovAccumulator,
+    make: impl Fn(usize, usize) -> Result<CovAccumulator>,
     hash: bool,
 ) -> Result<(Moments, usize, usize, usize, Option<String>)> {
     use std::sync::mpsc::sync_channel;
-    let (tx, rx) = sync_channel::<(Vec<f64>, usize)>(2 * rayon::current_num_threads());
+    // blocks travel with the number of target columns (d + 1) of their layout
+    let (tx, rx) = sync_channel::<(Vec<f64>, usize, usize)>(2 * rayon::current_num_threads());
     std::thread::scope(|scope| {
         let reader = scope.spawn(move || -> Result<(usize, usize, usize, Option<String>)> {
             let mut hasher = hash.then(sha2::Sha256::default);
@@ -506,8 +512,8 @@ fn stream_pass(
                     let (d, m) = asm.dims();
                     LaggedBlocks::new(d, m)
                 });
-                if let Some(full) = b.row(v) {
-                    tx.send(full).map_err(|_| {
+                if let Some((full, len)) = b.row(v) {
+                    tx.send((full, len, b.d + 1)).map_err(|_| {
                         SynthError::io(file, "the covariance stopped reading (an earlier error)")
                     })?;
                 }
@@ -519,8 +525,8 @@ fn stream_pass(
                 crate::io::npy::scan_npy(file, None, false, hasher.as_mut(), &mut each)?
             };
             let (d, m) = asm.dims();
-            if let Some(last) = blocks.as_mut().and_then(LaggedBlocks::take) {
-                tx.send(last).map_err(|_| {
+            if let Some((last, len)) = blocks.as_mut().and_then(LaggedBlocks::take) {
+                tx.send((last, len, d + 1)).map_err(|_| {
                     SynthError::io(file, "the covariance stopped reading (an earlier error)")
                 })?;
             }
@@ -534,9 +540,17 @@ fn stream_pass(
         });
         let mut acc: Option<CovAccumulator> = None;
         let mut failed: Option<SynthError> = None;
-        for (block, len) in rx.iter() {
-            let a = acc.get_or_insert_with(|| make(block.len() / len));
-            if let Err(e) = a.push(block, len) {
+        for (block, len, targets) in rx.iter() {
+            if acc.is_none() {
+                match make(block.len() / len, targets) {
+                    Ok(a) => acc = Some(a),
+                    Err(e) => {
+                        failed = Some(e);
+                        break;
+                    }
+                }
+            }
+            if let Some(Err(e)) = acc.as_mut().map(|a| a.push(block, len)) {
                 failed = Some(e.into());
                 break;
             }
@@ -548,7 +562,10 @@ fn stream_pass(
             return Err(e);
         }
         let (d, m, episodes, digest) = read?;
-        let acc = acc.unwrap_or_else(|| make(2 * d + m + 2));
+        let acc = match acc {
+            Some(a) => a,
+            None => make(2 * d + m + 2, d + 1)?,
+        };
         Ok((acc.finish()?, d, m, episodes, digest))
     })
 }

@@ -122,8 +122,22 @@ fn a_changed_or_stale_file_is_detected_through_the_manifest() {
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path();
     let ds = dataset(3, false);
+    // a directory with both formats reads (and hashes) the NPY: an edited value is caught
     ds.write_dir(dir).unwrap();
-    // an edited trajectories.csv (same size: one digit changed)
+    let npy = dir.join("trajectories.npy");
+    let mut bytes = std::fs::read(&npy).unwrap();
+    let at = bytes.len() - 3;
+    bytes[at] ^= 0x10;
+    std::fs::write(&npy, &bytes).unwrap();
+    let err = Dataset::read_dir(dir).unwrap_err().to_string();
+    assert!(
+        err.contains("trajectories.npy") && err.contains("SHA-256") && err.contains("manifest"),
+        "{err}"
+    );
+    // a CSV-only directory: an edited trajectories.csv (same size: one digit changed)
+    std::fs::remove_dir_all(dir).unwrap();
+    ds.write_dir_as(dir, adacred_synthetic::TrajectoryFormat::Csv)
+        .unwrap();
     let p = dir.join("trajectories.csv");
     let mut text = std::fs::read(&p).unwrap();
     let i = text

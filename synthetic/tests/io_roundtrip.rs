@@ -82,7 +82,9 @@ fn discrete_actions_and_patch_observations_round_trip() {
     let broken = bad.replacen(&line2, &fields.join(","), 1);
     std::fs::write(tmp.path().join("trajectories.csv"), broken).unwrap();
     // the manifest would refuse the edited file first; without it the CSV itself is checked
+    // (and it is the file read once the NPY, which a directory reads first, is gone)
     std::fs::remove_file(tmp.path().join("manifest.json")).unwrap();
+    std::fs::remove_file(tmp.path().join("trajectories.npy")).unwrap();
     let e = Dataset::read_dir(tmp.path()).unwrap_err().to_string();
     assert!(e.contains("line 3") && e.contains("a0 (#12)"), "{e}");
 }

@@ -135,6 +135,8 @@ fn streamed_moments_equal_the_loaded_ones_for_every_file_form() {
     ds.write_dir(&both).unwrap();
     let csv_only = tmp.path().join("csv");
     ds.write_dir_as(&csv_only, TrajectoryFormat::Csv).unwrap();
+    let first = LaggedMoments::read(&both).unwrap();
+    assert_same_blocks(&first.moments, &want, 6 + 2 + 1);
     for path in [
         both.clone(),
         csv_only.clone(),
@@ -142,7 +144,8 @@ fn streamed_moments_equal_the_loaded_ones_for_every_file_form() {
         both.join("trajectories.csv"),
     ] {
         let got = LaggedMoments::read(&path).unwrap();
-        assert_eq!(got.moments, want, "{}", path.display());
+        // every form gives the same bits (same values, same blocks)
+        assert_eq!(got.moments, first.moments, "{}", path.display());
         assert_eq!((got.d, got.m, got.n(), got.episodes), (6, 2, 10_000, 100));
         assert_eq!(got.columns, ds.lagged().unwrap().columns());
         assert_eq!(got.masks.is_some(), path.is_dir(), "{}", path.display());
@@ -155,7 +158,52 @@ fn streamed_moments_equal_the_loaded_ones_for_every_file_form() {
     let streamed = LaggedMoments::read(&both).unwrap();
     let a = FisherZ::from_moments(streamed.columns.clone(), streamed.moments).unwrap();
     let b = FisherZ::new(&ds.lagged().unwrap()).unwrap();
-    assert_eq!(a, b);
+    let params = FullCiParams::default();
+    let (ra, rb) = (
+        full_ci(&a, 6, 2, &params).unwrap(),
+        full_ci(&b, 6, 2, &params).unwrap(),
+    );
+    assert_eq!(ra.masks, rb.masks);
+    for (x, y) in ra.p_values.values().iter().zip(rb.p_values.values().iter()) {
+        assert!((x - y).abs() < 1e-10, "{x} vs {y}");
+    }
+    // a query with two current-slice variables needs the skipped block: refused, named
+    let err = a
+        .test(Var::g(0, 0), Var::g(1, 0), &[])
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("g0@0") && err.contains("g1@0") && err.contains("not computed"),
+        "{err}"
+    );
+    assert!(b.test(Var::g(0, 0), Var::g(1, 0), &[]).is_ok());
+}
+
+/// The streamed moments (lagged block, targets × lagged, target variances) against the full
+/// loaded ones: the same estimator on the same blocks, summed by different gemm calls, so equal
+/// to rounding (1e-12 relative to the variances, which are O(1) here).
+fn assert_same_blocks(
+    got: &adacred_causal::ci::covariance::Moments,
+    want: &adacred_causal::ci::covariance::Moments,
+    q: usize,
+) {
+    assert_eq!(got.targets_from, Some(q));
+    assert_eq!((got.n, &got.constant), (want.n, &want.constant));
+    let p = want.mean.len();
+    for i in 0..p {
+        assert!((got.mean[i] - want.mean[i]).abs() < 1e-12);
+        for j in 0..p {
+            let (a, b) = (got.cov[(i, j)], want.cov[(i, j)]);
+            if i >= q && j >= q && i != j {
+                assert_eq!(a, 0.0, "({i}, {j}) is not computed");
+            } else {
+                assert!(
+                    (a - b).abs() < 1e-12 * (1.0 + b.abs()),
+                    "({i}, {j}): {a} vs {b}"
+                );
+            }
+        }
+    }
 }
 
 #[test]
@@ -241,7 +289,7 @@ fn streamed_extreme_scale_column_takes_the_rescaled_pass() {
         scale.iter().any(|&s| s != 1.0),
         "the case must need rescaling"
     );
-    assert_eq!(got.moments, want);
+    assert_same_blocks(&got.moments, &want, 1 + 2 + 1);
     assert!(
         got.moments.cov[(0, 0)] > 1e-3,
         "{}",

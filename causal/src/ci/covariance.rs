@@ -163,13 +163,17 @@ pub struct Moments {
     pub constant: Vec<bool>,
     /// max_r |x_{r,j}| per column (of the values as given, before any rescaling).
     pub max_abs: Vec<f64>,
+    /// `Some(q)` when only the blocks FullCI reads were accumulated
+    /// ([`CovAccumulator::targets_from`]): for i ≠ j both ≥ q, `cov[(i, j)]` was not computed
+    /// (it holds 0) and a CI test built on these moments refuses queries that need it.
+    pub targets_from: Option<usize>,
 }
 
 impl Moments {
     /// Power-of-two scales for the columns whose variance is outside [1.2e-271, 8.5e270] and
     /// that are not constant (1 for the others), or `None` when every column is of ordinary
     /// scale: the rule of [`scale_free_covariance_of`]. A caller that streams its rows passes
-    /// them to [`CovAccumulator::with_scale`] for a second pass.
+    /// them to [`CovAccumulator::scaled`] for a second pass.
     pub fn extreme_scales(&self) -> Option<Vec<f64>> {
         let p = self.mean.len();
         let extreme = |j: usize| {
@@ -204,8 +208,15 @@ struct BlockMoments {
     max_abs: Vec<f64>,
 }
 
-/// Centres a column-major `len` × p block in place and takes its moments.
-fn block_moments(mut x: Vec<f64>, len: usize, p: usize, scale: Option<&[f64]>) -> BlockMoments {
+/// Centres a column-major `len` × p block in place and takes its moments; with
+/// `targets_from = Some(q)`, the Gram of columns ≥ q among themselves is only its diagonal.
+fn block_moments(
+    mut x: Vec<f64>,
+    len: usize,
+    p: usize,
+    scale: Option<&[f64]>,
+    targets_from: Option<usize>,
+) -> BlockMoments {
     let mut mean = Vec::with_capacity(p);
     let mut first = Vec::with_capacity(p);
     let mut constant = Vec::with_capacity(p);
@@ -227,17 +238,33 @@ fn block_moments(mut x: Vec<f64>, len: usize, p: usize, scale: Option<&[f64]>) -
     }
     let xm = faer::MatRef::from_column_major_slice(&x, len, p);
     let mut m2 = faer::Mat::<f64>::zeros(p, p);
+    let q = targets_from.unwrap_or(p);
+    let (xl, xt) = (xm.subcols(0, q), xm.subcols(q, p - q));
     tri_matmul(
-        m2.as_mut(),
+        m2.as_mut().submatrix_mut(0, 0, q, q),
         BlockStructure::TriangularLower,
         faer::Accum::Replace,
-        xm.transpose(),
+        xl.transpose(),
         BlockStructure::Rectangular,
-        xm,
+        xl,
         BlockStructure::Rectangular,
         1.0,
         faer::Par::Seq,
     );
+    if q < p {
+        faer::linalg::matmul::matmul(
+            m2.as_mut().submatrix_mut(q, 0, p - q, q),
+            faer::Accum::Replace,
+            xt.transpose(),
+            xl,
+            1.0,
+            faer::Par::Seq,
+        );
+        for j in q..p {
+            let c = &x[j * len..(j + 1) * len];
+            m2[(j, j)] = c.iter().map(|v| v * v).sum();
+        }
+    }
     BlockMoments {
         n: len,
         mean,
@@ -264,6 +291,7 @@ fn block_moments(mut x: Vec<f64>, len: usize, p: usize, scale: Option<&[f64]>) -
 pub struct CovAccumulator {
     p: usize,
     scale: Option<Vec<f64>>,
+    targets_from: Option<usize>,
     pending: Vec<(Vec<f64>, usize)>,
     merged: Option<BlockMoments>,
 }
@@ -274,17 +302,38 @@ impl CovAccumulator {
         CovAccumulator {
             p,
             scale: None,
+            targets_from: None,
             pending: Vec::new(),
             merged: None,
         }
     }
 
-    /// As [`CovAccumulator::new`], with column j of every pushed block multiplied by
-    /// `scale[j]` (powers of two from [`Moments::extreme_scales`]: exact).
-    pub fn with_scale(scale: Vec<f64>) -> Self {
-        let mut a = CovAccumulator::new(scale.len());
-        a.scale = Some(scale);
-        a
+    /// Column j of every pushed block multiplied by `scale[j]` (powers of two from
+    /// [`Moments::extreme_scales`]: exact).
+    ///
+    /// # Errors
+    /// [`CausalError::InvalidParam`] unless there is one scale per column.
+    pub fn scaled(mut self, scale: Vec<f64>) -> Result<Self> {
+        if scale.len() != self.p {
+            return Err(CausalError::InvalidParam {
+                name: "scale",
+                value: format!("{} scales", scale.len()),
+                allowed: format!("{} (one per column)", self.p),
+            });
+        }
+        self.scale = Some(scale);
+        Ok(self)
+    }
+
+    /// Accumulates only what FullCI reads when columns ≥ `q` are the targets: the lagged
+    /// block (columns < q) in full, the targets' covariances with it, and the targets'
+    /// variances, but not the covariances between two targets. At d = 1000 that is 3/4 of the
+    /// flops of the full Gram. The moments say so ([`Moments::targets_from`]).
+    pub fn targets_from(mut self, q: usize) -> Self {
+        if q < self.p {
+            self.targets_from = Some(q);
+        }
+        self
     }
 
     /// Number of columns.
@@ -317,15 +366,15 @@ impl CovAccumulator {
     }
 
     fn flush(&mut self) {
-        let (p, scale) = (self.p, self.scale.as_deref());
+        let (p, scale, tf) = (self.p, self.scale.as_deref(), self.targets_from);
         let done: Vec<BlockMoments> = std::mem::take(&mut self.pending)
             .into_par_iter()
-            .map(|(x, len)| block_moments(x, len, p, scale))
+            .map(|(x, len)| block_moments(x, len, p, scale, tf))
             .collect();
         for b in done {
             self.merged = Some(match self.merged.take() {
                 None => b,
-                Some(a) => merge(a, b),
+                Some(a) => merge(a, b, tf.unwrap_or(p)),
             });
         }
     }
@@ -346,8 +395,12 @@ impl CovAccumulator {
         let p = self.p;
         let div = (n - 1) as f64;
         let mut cov = DMatrix::zeros(p, p);
+        let q = self.targets_from.unwrap_or(p);
         for j in 0..p {
             for i in j..p {
+                if j >= q && i != j {
+                    continue;
+                }
                 let v = b.m2[(i, j)] / div;
                 cov[(i, j)] = v;
                 cov[(j, i)] = v;
@@ -359,12 +412,14 @@ impl CovAccumulator {
             cov,
             constant: b.constant,
             max_abs: b.max_abs,
+            targets_from: self.targets_from,
         })
     }
 }
 
-/// The pairwise update (Chan, Golub & LeVeque 1979) of two blocks' moments, a before b.
-fn merge(mut a: BlockMoments, b: BlockMoments) -> BlockMoments {
+/// The pairwise update (Chan, Golub & LeVeque 1979) of two blocks' moments, a before b; columns
+/// ≥ q keep only their diagonal among themselves.
+fn merge(mut a: BlockMoments, b: BlockMoments, q: usize) -> BlockMoments {
     let n = a.n + b.n;
     let f = a.n as f64 * b.n as f64 / n as f64;
     let w = b.n as f64 / n as f64;
@@ -374,7 +429,8 @@ fn merge(mut a: BlockMoments, b: BlockMoments) -> BlockMoments {
         let fj = f * delta[j];
         let col_a = a.m2.col_as_slice_mut(j);
         let col_b = b.m2.col_as_slice(j);
-        for i in j..p {
+        let end = if j >= q { j + 1 } else { p };
+        for i in j..end {
             col_a[i] += col_b[i] + fj * delta[i];
         }
     }

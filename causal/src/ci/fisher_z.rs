@@ -83,7 +83,8 @@ impl FisherZ {
                 m.n
             )));
         }
-        let engine = CovEngine::new(vars, m.cov, Some(m.constant))?;
+        let engine =
+            CovEngine::new(vars, m.cov, Some(m.constant))?.with_targets_from(m.targets_from);
         Ok(FisherZ { engine, n: m.n })
     }
 

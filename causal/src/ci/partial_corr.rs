@@ -31,6 +31,9 @@ pub(crate) struct CovEngine {
     cov: DMatrix<f64>,
     sd: Vec<f64>,
     constant: Vec<bool>,
+    /// Columns from this index on are targets whose mutual covariances were not computed
+    /// ([`crate::ci::covariance::Moments::targets_from`]).
+    targets_from: Option<usize>,
 }
 
 /// Where a Cholesky factorization stopped: pivot index and its residual fraction.
@@ -197,7 +200,15 @@ impl CovEngine {
             cov,
             sd,
             constant,
+            targets_from: None,
         })
+    }
+
+    /// Marks the columns from `q` on as targets without mutual covariances: a query that needs
+    /// one is refused (see [`CovEngine::indices`]).
+    pub(crate) fn with_targets_from(mut self, q: Option<usize>) -> Self {
+        self.targets_from = q;
+        self
     }
 
     /// The variables, in covariance order.
@@ -228,6 +239,16 @@ impl CovEngine {
 
     fn indices(&self, vs: &[Var]) -> Result<Vec<usize>> {
         let idx: Vec<usize> = vs.iter().map(|&v| self.index(v)).collect::<Result<_>>()?;
+        if let Some(q) = self.targets_from {
+            let mut t = idx.iter().zip(vs).filter(|(i, _)| **i >= q);
+            if let (Some((_, a)), Some((_, b))) = (t.next(), t.next()) {
+                return Err(CausalError::InvalidQuery(format!(
+                    "the covariance of {a} and {b} was not computed: these statistics were \
+                     streamed for FullCI (each target with the lagged slice only); a query with \
+                     two current-slice variables needs the loaded dataset"
+                )));
+            }
+        }
         for (&i, &v) in idx.iter().zip(vs) {
             if self.constant[i] {
                 return Err(CausalError::Data(format!(

@@ -55,7 +55,8 @@ impl StudentT {
                 m.n
             )));
         }
-        let engine = CovEngine::new(vars, m.cov, Some(m.constant))?;
+        let engine =
+            CovEngine::new(vars, m.cov, Some(m.constant))?.with_targets_from(m.targets_from);
         Ok(StudentT { engine, n: m.n })
     }
 

@@ -658,11 +658,13 @@ impl Dataset {
         w.finish(self.config(), self.masks(), self.weights())
     }
 
-    /// Reads a dataset directory: `trajectories.csv` (or `trajectories.npy` when there is no
-    /// CSV), plus whichever of `config.json`, `masks.json`, `weights.json`, `episodes.json`,
+    /// Reads a dataset directory: `trajectories.npy` (or `trajectories.csv` when there is no
+    /// NPY), plus whichever of `config.json`, `masks.json`, `weights.json`, `episodes.json`,
     /// `observations.*` exist; every file is validated and must agree with the others. When
     /// the directory has a `manifest.json`, it is checked first ([`check_manifest`]): an
-    /// interrupted write is refused, never read as a mix of two datasets.
+    /// interrupted write is refused, never read as a mix of two datasets. The trajectories file
+    /// is hashed while it is read (one pass) and compared with the manifest at the end; its
+    /// twin in the other format, which is not read, is checked by size only.
     ///
     /// # Errors
     /// [`SynthError::Io`], [`SynthError::Incomplete`], [`SynthError::Format`] naming the file
@@ -672,7 +674,9 @@ impl Dataset {
         if !dir.is_dir() {
             return Err(SynthError::io(dir, "not a directory"));
         }
-        check_manifest(dir)?;
+        // the trajectories file is hashed while it is read (below), and its twin in the other
+        // format is not read at all: neither is hashed here (sizes still are)
+        let manifest = check_manifest_hashing(dir, &[names::CSV, names::NPY])?;
         let csv = dir.join(names::CSV);
         let npy = dir.join(names::NPY);
         if !csv.exists() && !npy.exists() {
@@ -721,12 +725,14 @@ impl Dataset {
                 crate::config::ActionSpec::Discrete { levels } => Some(levels),
                 crate::config::ActionSpec::Continuous => None,
             }));
-        let base = if csv.exists() {
-            Dataset::read_csv(&csv, levels)?
-        } else {
-            Dataset::read_npy(&npy, levels)?
-        };
-        let data_file = if csv.exists() { names::CSV } else { names::NPY };
+        // the NPY when there is one (8 bytes a value, no float parsing), else the CSV: the same
+        // values either way (the CSV holds shortest round-trip decimals)
+        let data_file = if npy.exists() { names::NPY } else { names::CSV };
+        let recorded = manifest
+            .as_ref()
+            .and_then(|m| m.files.iter().find(|e| e.name == data_file))
+            .map(|e| e.sha256.clone());
+        let base = read_trajectories_checked(&dir.join(data_file), levels, recorded.as_deref())?;
         let disagree = |name: &str, what: String| SynthError::Format {
             file: dir.join(name),
             line: 0,
@@ -838,5 +844,47 @@ impl Dataset {
             masks,
             weights,
         )
+    }
+}
+
+/// Reads a trajectories file, hashing it on the way when the manifest recorded its SHA-256: a
+/// differing digest is the manifest's "changed after the dataset was written" error, also when
+/// the changed bytes made a row unreadable (the digest decides which error is reported).
+fn read_trajectories_checked(
+    path: &Path,
+    levels: Option<usize>,
+    recorded: Option<&str>,
+) -> Result<Dataset> {
+    let csv = path.extension().and_then(|e| e.to_str()) == Some("csv");
+    let mut hasher = recorded.map(|_| sha2::Sha256::default());
+    let scanned = if csv {
+        crate::io::csv::scan_csv(path, levels, true, hasher.as_mut(), |_, _| Ok(()))
+    } else {
+        crate::io::npy::scan_npy(path, levels, true, hasher.as_mut(), |_, _| Ok(()))
+    };
+    let Some(want) = recorded else {
+        return scanned?.into_dataset(levels);
+    };
+    let digest = match (&scanned, hasher) {
+        (Ok(_), Some(h)) => crate::io::atomic::sha256_hex(h),
+        // the scan stopped early: hash the whole file to tell an edit from a bad row
+        _ => FileDigest::of_file(path)?.sha256,
+    };
+    if digest != want {
+        return Err(changed_since_written(path));
+    }
+    scanned?.into_dataset(levels)
+}
+
+/// The error for a dataset file whose SHA-256 differs from the manifest's.
+pub(crate) fn changed_since_written(path: &Path) -> SynthError {
+    SynthError::Format {
+        file: path.to_path_buf(),
+        line: 0,
+        column: "-".into(),
+        message: "SHA-256 differs from manifest.json: the file changed after the dataset was \
+                  written. Write the dataset again, or delete manifest.json to read the files \
+                  as they are"
+            .into(),
     }
 }
