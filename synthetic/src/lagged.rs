@@ -306,8 +306,8 @@ impl LaggedBlocks {
         }
     }
 
-    /// Adds one row; returns a full block (column-major, `rows` × p) when one completes.
-    fn row(&mut self, v: &[f64]) -> Option<(Vec<f64>, usize)> {
+    /// Adds one row; says when the block is full ([`LaggedBlocks::take`] it then).
+    fn row(&mut self, v: &[f64]) -> Option<()> {
         let (d, m, p) = (self.d, self.m, self.p);
         let cur = &v[2..];
         let mut out = None;
@@ -319,7 +319,7 @@ impl LaggedBlocks {
             dst[p - 1] = cur[d + m];
             self.fill += 1;
             if self.fill == self.rows {
-                out = self.take();
+                out = Some(());
             }
         }
         self.prev.clear();
@@ -328,26 +328,22 @@ impl LaggedBlocks {
         out
     }
 
-    /// The partial block (column-major), if any rows are in it.
-    fn take(&mut self) -> Option<(Vec<f64>, usize)> {
-        let (len, p) = (self.fill, self.p);
+    /// The block filled so far (row-major, `fill` rows), if any rows are in it; a spare buffer
+    /// from `spare` (blocks already reduced) takes its place when one is there.
+    fn take(&mut self, spare: Option<Vec<f64>>) -> Option<(Vec<f64>, usize)> {
+        let len = self.fill;
         if len == 0 {
             return None;
         }
-        // row-major rows → column-major block, in tiles that stay in cache
-        let mut col = vec![0.0; len * p];
-        const TILE: usize = 32;
-        for r0 in (0..len).step_by(TILE) {
-            for c0 in (0..p).step_by(TILE) {
-                for r in r0..(r0 + TILE).min(len) {
-                    for c in c0..(c0 + TILE).min(p) {
-                        col[c * len + r] = self.block[r * p + c];
-                    }
-                }
-            }
-        }
+        let full = self.rows * self.p;
+        let next = match spare {
+            Some(b) if b.len() == full => b,
+            _ => vec![0.0; full],
+        };
+        let mut block = std::mem::replace(&mut self.block, next);
+        block.truncate(len * self.p);
         self.fill = 0;
-        Some((col, len))
+        Some((block, len))
     }
 }
 
@@ -503,6 +499,9 @@ fn stream_pass(
     use std::sync::mpsc::sync_channel;
     // blocks travel with the number of target columns (d + 1) of their layout
     let (tx, rx) = sync_channel::<(Vec<f64>, usize, usize)>(2 * rayon::current_num_threads());
+    // reduced blocks' buffers go back to the reader, so pages are not allocated (and zeroed)
+    // per block
+    let (spare_tx, spare_rx) = std::sync::mpsc::channel::<Vec<f64>>();
     std::thread::scope(|scope| {
         let reader = scope.spawn(move || -> Result<(usize, usize, usize, Option<String>)> {
             let mut hasher = hash.then(sha2::Sha256::default);
@@ -512,7 +511,8 @@ fn stream_pass(
                     let (d, m) = asm.dims();
                     LaggedBlocks::new(d, m)
                 });
-                if let Some((full, len)) = b.row(v) {
+                if b.row(v).is_some() {
+                    let (full, len) = b.take(spare_rx.try_recv().ok()).expect("a full block");
                     tx.send((full, len, b.d + 1)).map_err(|_| {
                         SynthError::io(file, "the covariance stopped reading (an earlier error)")
                     })?;
@@ -525,7 +525,7 @@ fn stream_pass(
                 crate::io::npy::scan_npy(file, None, false, hasher.as_mut(), &mut each)?
             };
             let (d, m) = asm.dims();
-            if let Some((last, len)) = blocks.as_mut().and_then(LaggedBlocks::take) {
+            if let Some((last, len)) = blocks.as_mut().and_then(|b| b.take(None)) {
                 tx.send((last, len, d + 1)).map_err(|_| {
                     SynthError::io(file, "the covariance stopped reading (an earlier error)")
                 })?;
@@ -550,9 +550,15 @@ fn stream_pass(
                     }
                 }
             }
-            if let Some(Err(e)) = acc.as_mut().map(|a| a.push(block, len)) {
-                failed = Some(e.into());
-                break;
+            if let Some(a) = acc.as_mut() {
+                if let Err(e) = a.push_rows(block, len) {
+                    failed = Some(e.into());
+                    break;
+                }
+                while let Some(b) = a.spare_block() {
+                    // the reader may have finished: a spare it never takes is just dropped
+                    let _ = spare_tx.send(b);
+                }
             }
         }
         let read = reader

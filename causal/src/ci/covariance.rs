@@ -208,36 +208,89 @@ struct BlockMoments {
     max_abs: Vec<f64>,
 }
 
-/// Centres a column-major `len` × p block in place and takes its moments; with
-/// `targets_from = Some(q)`, the Gram of columns ≥ q among themselves is only its diagonal.
-fn block_moments(
-    mut x: Vec<f64>,
+/// A queued block: its values, its rows, and whether it is stored row by row.
+struct Pending {
+    x: Vec<f64>,
     len: usize,
+    row_major: bool,
+}
+
+/// Centres a `len` × p block in place (column- or row-major) and takes its moments into `m2`
+/// (a reused p × p buffer: only the entries the block defines are written); with
+/// `targets_from = Some(q)`, the Gram of columns ≥ q among themselves is only its diagonal.
+/// Every per-column statistic adds the rows in row order, whatever the layout.
+fn block_moments(
+    b: Pending,
     p: usize,
     scale: Option<&[f64]>,
     targets_from: Option<usize>,
-) -> BlockMoments {
-    let mut mean = Vec::with_capacity(p);
-    let mut first = Vec::with_capacity(p);
-    let mut constant = Vec::with_capacity(p);
-    let mut max_abs = Vec::with_capacity(p);
-    for (j, col) in x.chunks_exact_mut(len).enumerate() {
-        first.push(col[0]);
-        constant.push(col.iter().all(|&v| v == col[0]));
-        max_abs.push(col.iter().fold(0.0f64, |a, &v| a.max(v.abs())));
-        if let Some(s) = scale {
-            for v in col.iter_mut() {
-                *v *= s[j];
+    mut m2: faer::Mat<f64>,
+) -> (BlockMoments, Vec<f64>) {
+    let Pending {
+        mut x,
+        len,
+        row_major,
+    } = b;
+    let (rs, cs) = if row_major { (p, 1) } else { (1, len) };
+    let at = |r: usize, j: usize| r * rs + j * cs;
+    let first: Vec<f64> = (0..p).map(|j| x[at(0, j)]).collect();
+    let mut constant = vec![true; p];
+    let mut max_abs = vec![0.0f64; p];
+    let mut sum = vec![0.0f64; p];
+    if let Some(s) = scale {
+        for r in 0..len {
+            for j in 0..p {
+                let v = x[at(r, j)];
+                constant[j] &= v == first[j];
+                max_abs[j] = max_abs[j].max(v.abs());
+                x[at(r, j)] = v * s[j];
             }
         }
-        let mu = col.iter().sum::<f64>() / len as f64;
-        for v in col.iter_mut() {
-            *v -= mu;
-        }
-        mean.push(mu);
     }
-    let xm = faer::MatRef::from_column_major_slice(&x, len, p);
-    let mut m2 = faer::Mat::<f64>::zeros(p, p);
+    if row_major {
+        for row in x.chunks_exact(p) {
+            if scale.is_none() {
+                for ((c, m), (&v, &f)) in constant
+                    .iter_mut()
+                    .zip(max_abs.iter_mut())
+                    .zip(row.iter().zip(&first))
+                {
+                    *c &= v == f;
+                    *m = m.max(v.abs());
+                }
+            }
+            for (a, &v) in sum.iter_mut().zip(row) {
+                *a += v;
+            }
+        }
+    } else {
+        for (j, col) in x.chunks_exact(len).enumerate() {
+            if scale.is_none() {
+                constant[j] = col.iter().all(|&v| v == first[j]);
+                max_abs[j] = col.iter().fold(0.0f64, |a, &v| a.max(v.abs()));
+            }
+            sum[j] = col.iter().sum::<f64>();
+        }
+    }
+    let mean: Vec<f64> = sum.iter().map(|s| s / len as f64).collect();
+    if row_major {
+        for row in x.chunks_exact_mut(p) {
+            for (v, mu) in row.iter_mut().zip(&mean) {
+                *v -= mu;
+            }
+        }
+    } else {
+        for (col, mu) in x.chunks_exact_mut(len).zip(&mean) {
+            for v in col.iter_mut() {
+                *v -= mu;
+            }
+        }
+    }
+    let xm = if row_major {
+        faer::MatRef::from_row_major_slice(&x, len, p)
+    } else {
+        faer::MatRef::from_column_major_slice(&x, len, p)
+    };
     let q = targets_from.unwrap_or(p);
     let (xl, xt) = (xm.subcols(0, q), xm.subcols(q, p - q));
     tri_matmul(
@@ -260,19 +313,28 @@ fn block_moments(
             1.0,
             faer::Par::Seq,
         );
-        for j in q..p {
-            let c = &x[j * len..(j + 1) * len];
-            m2[(j, j)] = c.iter().map(|v| v * v).sum();
+        let mut sq = vec![0.0f64; p - q];
+        for r in 0..len {
+            for (a, j) in sq.iter_mut().zip(q..p) {
+                let v = x[at(r, j)];
+                *a += v * v;
+            }
+        }
+        for (a, j) in sq.into_iter().zip(q..p) {
+            m2[(j, j)] = a;
         }
     }
-    BlockMoments {
-        n: len,
-        mean,
-        m2,
-        first,
-        constant,
-        max_abs,
-    }
+    (
+        BlockMoments {
+            n: len,
+            mean,
+            m2,
+            first,
+            constant,
+            max_abs,
+        },
+        x,
+    )
 }
 
 /// Streams rows into the covariance: push column-major blocks of [`block_rows`]`(p)` rows (the
@@ -292,8 +354,12 @@ pub struct CovAccumulator {
     p: usize,
     scale: Option<Vec<f64>>,
     targets_from: Option<usize>,
-    pending: Vec<(Vec<f64>, usize)>,
+    pending: Vec<Pending>,
     merged: Option<BlockMoments>,
+    /// p × p Gram buffers of merged blocks, reused (fresh pages would be zeroed by the kernel).
+    spare_grams: Vec<faer::Mat<f64>>,
+    /// Value buffers of reduced blocks, for the caller to refill ([`CovAccumulator::spare_block`]).
+    spare_blocks: Vec<Vec<f64>>,
 }
 
 impl CovAccumulator {
@@ -305,6 +371,8 @@ impl CovAccumulator {
             targets_from: None,
             pending: Vec::new(),
             merged: None,
+            spare_grams: Vec::new(),
+            spare_blocks: Vec::new(),
         }
     }
 
@@ -348,17 +416,36 @@ impl CovAccumulator {
     /// # Errors
     /// [`CausalError::InvalidParam`] for a block of the wrong shape.
     pub fn push(&mut self, block: Vec<f64>, len: usize) -> Result<()> {
-        if len == 0 || block.len() != len * self.p || len > block_rows(self.p) {
+        self.queue(block, len, false)
+    }
+
+    /// As [`CovAccumulator::push`] for a row-major block (row r at `block[r·p..(r+1)·p]`): what
+    /// a reader of row-oriented files fills without a transpose.
+    ///
+    /// # Errors
+    /// As [`CovAccumulator::push`].
+    pub fn push_rows(&mut self, block: Vec<f64>, len: usize) -> Result<()> {
+        self.queue(block, len, true)
+    }
+
+    /// A value buffer of an already reduced block (its contents are stale), to fill with the
+    /// next block instead of allocating one.
+    pub fn spare_block(&mut self) -> Option<Vec<f64>> {
+        self.spare_blocks.pop()
+    }
+
+    fn queue(&mut self, x: Vec<f64>, len: usize, row_major: bool) -> Result<()> {
+        if len == 0 || x.len() != len * self.p || len > block_rows(self.p) {
             return Err(CausalError::InvalidParam {
                 name: "block",
-                value: format!("{} values for {len} rows × {} columns", block.len(), self.p),
+                value: format!("{} values for {len} rows × {} columns", x.len(), self.p),
                 allowed: format!(
                     "len · p values, 1 <= len <= {} rows per block",
                     block_rows(self.p)
                 ),
             });
         }
-        self.pending.push((block, len));
+        self.pending.push(Pending { x, len, row_major });
         if self.pending.len() >= 2 * rayon::current_num_threads() {
             self.flush();
         }
@@ -367,14 +454,32 @@ impl CovAccumulator {
 
     fn flush(&mut self) {
         let (p, scale, tf) = (self.p, self.scale.as_deref(), self.targets_from);
-        let done: Vec<BlockMoments> = std::mem::take(&mut self.pending)
-            .into_par_iter()
-            .map(|(x, len)| block_moments(x, len, p, scale, tf))
+        let jobs: Vec<(Pending, faer::Mat<f64>)> = std::mem::take(&mut self.pending)
+            .into_iter()
+            .map(|b| {
+                let m2 = self
+                    .spare_grams
+                    .pop()
+                    .unwrap_or_else(|| faer::Mat::zeros(p, p));
+                (b, m2)
+            })
             .collect();
-        for b in done {
+        let done: Vec<(BlockMoments, Vec<f64>)> = jobs
+            .into_par_iter()
+            .map(|(b, m2)| block_moments(b, p, scale, tf, m2))
+            .collect();
+        for (b, x) in done {
+            // a few spares serve a caller that refills them; more would hold the data
+            if self.spare_blocks.len() < 2 * rayon::current_num_threads() {
+                self.spare_blocks.push(x);
+            }
             self.merged = Some(match self.merged.take() {
                 None => b,
-                Some(a) => merge(a, b, tf.unwrap_or(p)),
+                Some(a) => {
+                    let (m, spare) = merge(a, b, tf.unwrap_or(p));
+                    self.spare_grams.push(spare);
+                    m
+                }
             });
         }
     }
@@ -419,7 +524,7 @@ impl CovAccumulator {
 
 /// The pairwise update (Chan, Golub & LeVeque 1979) of two blocks' moments, a before b; columns
 /// ≥ q keep only their diagonal among themselves.
-fn merge(mut a: BlockMoments, b: BlockMoments, q: usize) -> BlockMoments {
+fn merge(mut a: BlockMoments, b: BlockMoments, q: usize) -> (BlockMoments, faer::Mat<f64>) {
     let n = a.n + b.n;
     let f = a.n as f64 * b.n as f64 / n as f64;
     let w = b.n as f64 / n as f64;
@@ -442,7 +547,7 @@ fn merge(mut a: BlockMoments, b: BlockMoments, q: usize) -> BlockMoments {
         a.max_abs[j] = a.max_abs[j].max(b.max_abs[j]);
     }
     a.n = n;
-    a
+    (a, b.m2)
 }
 
 /// Sample covariance (divisor n − 1), p × p, exactly symmetric.
