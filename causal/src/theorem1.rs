@@ -33,9 +33,9 @@ use std::fmt;
 
 use serde::{Deserialize, Serialize};
 
-use crate::dsep::DsepResult;
+use crate::dsep::sweep::{NONE, Sweep};
 use crate::error::{CausalError, Result};
-use crate::graph::Unrolled;
+use crate::graph::{Dag, Unrolled};
 use crate::masks::Masks;
 use crate::theory::{SufficientSet, g_min, g_min_mask, sufficient_set};
 use crate::var::Var;
@@ -458,51 +458,147 @@ pub fn theorem1_with_progress(
     let assumption_holds = policy_reads.iter().all(|&j| gm_mask[j]);
 
     let kmax = h - t;
+    let (d, m) = (masks.d(), masks.m());
+    let w = d + m + 1;
+    let dag = u.dag();
+    let n = dag.n();
+    // node numbering of `Unrolled` (first slice 0): slice s, local l -> s·w + l
+    let r_at = |s: usize| s * w + d + m;
+    let is_action = |v: usize| (d..d + m).contains(&(v % w));
+    let mut in_cond = vec![false; n];
+    for &v in &cond {
+        in_cond[u.index_of(v)?] = true;
+    }
+    let (reach1, reach2) = cond_reach(dag, &in_cond);
+    // no policy edge in the checked graph: actions are roots
+    let exogenous = policy_reads.is_empty();
+    let mut min_act: Option<Vec<u32>> = None;
+    let mut sweep = Sweep::new();
+    let path_vars = |p: Vec<usize>| -> Vec<Var> { p.into_iter().map(|i| u.var_at(i)).collect() };
+
     let mut tests = 0;
     let mut violations = Vec::new();
-    for j in (0..masks.d()).filter(|&j| !gm_mask[j]) {
+    for j in (0..d).filter(|&j| !gm_mask[j]) {
         let x = Var::g(j, ti);
+        let xi = u.index_of(x)?;
+        // one sweep given S_t answers every r_{t+k} of the variant without actions
+        let mut first = vec![NONE; kmax + 1];
+        let mut left = kmax;
+        sweep.run(
+            dag,
+            xi,
+            n,
+            |v| in_cond[v],
+            |v| reach1[v] != NONE,
+            |v, s| {
+                if v % w == d + m && v / w > t && first[v / w - t] == NONE {
+                    first[v / w - t] = s;
+                    left -= 1;
+                    return left == 0;
+                }
+                false
+            },
+        );
+        let plain: Vec<Option<Vec<usize>>> = (1..=kmax)
+            .map(|k| (first[k] != NONE).then(|| sweep.path(first[k])))
+            .collect();
         for k in 1..=kmax {
             let y = Var::r(ti + k as i64);
+            tests += 1;
+            done += 1;
+            progress(done, total);
+            if let Some(p) = &plain[k - 1] {
+                let w = path_vars(p.clone());
+                violations.push(SufficiencyViolation {
+                    latent: j,
+                    k,
+                    actions: ActionConditioning::None,
+                    x,
+                    y,
+                    witness_text: u.format_path(&w),
+                    witness: w,
+                    given: cond.clone(),
+                });
+            }
             // with m = 0 both variants are the same query
-            let variants: &[ActionConditioning] = if masks.m() == 0 {
-                &[ActionConditioning::None]
-            } else {
-                &[ActionConditioning::None, ActionConditioning::All]
-            };
-            for &actions in variants {
-                let mut given = cond.clone();
-                if actions == ActionConditioning::All {
-                    for s in ti..ti + k as i64 {
-                        given.extend((0..masks.m()).map(|l| Var::a(l, s)));
+            if m == 0 {
+                continue;
+            }
+            let mut given = cond.clone();
+            for s in ti..ti + k as i64 {
+                given.extend((0..m).map(|l| Var::a(l, s)));
+            }
+            tests += 1;
+            done += 1;
+            progress(done, total);
+            // exogenous actions are roots: conditioning on them only blocks paths, so a
+            // separation without them is one with them
+            if exogenous && plain[k - 1].is_none() {
+                continue;
+            }
+            let ma = min_act.get_or_insert_with(|| min_action_slice(dag, w, d, m, t));
+            let hi = t + k - 1;
+            let target = r_at(t + k);
+            let mut found = NONE;
+            sweep.run(
+                dag,
+                xi,
+                (t + k + 1) * w,
+                |v| in_cond[v] || (is_action(v) && (t..=hi).contains(&(v / w))),
+                |v| reach1[v] != NONE || (ma[v] as usize) <= hi,
+                |v, s| {
+                    if v == target {
+                        found = s;
+                        return true;
                     }
-                }
-                tests += 1;
-                let r = u.d_separated(&[x], &[y], &given)?;
-                done += 1;
-                progress(done, total);
-                if let DsepResult {
-                    separated: false,
-                    witness: Some(w),
-                } = r
-                {
-                    violations.push(SufficiencyViolation {
-                        latent: j,
-                        k,
-                        actions,
-                        x,
-                        y,
-                        witness_text: u.format_path(&w),
-                        witness: w,
-                        given,
-                    });
-                }
+                    false
+                },
+            );
+            if found != NONE {
+                let w = path_vars(sweep.path(found));
+                violations.push(SufficiencyViolation {
+                    latent: j,
+                    k,
+                    actions: ActionConditioning::All,
+                    x,
+                    y,
+                    witness_text: u.format_path(&w),
+                    witness: w,
+                    given,
+                });
             }
         }
+    }
+
+    // Necessity. g_{i,t} is d-connected to y = r_{t+k} given S_t \ {g_{i,t}} iff the sweep
+    // from y given all of S_t discovers g_{i,t} (see `necessity_by_reverse_sweeps`), so one
+    // sweep per lag finds the smallest k of every i; the witness is then the forward search
+    // from g_{i,t}, stopped at r_{t+k}, exactly as a single query would return it.
+    let mut smallest = vec![0usize; d];
+    let mut unresolved = gm.len();
+    let mut k = 1;
+    while unresolved > 0 && k <= kmax {
+        sweep.run(
+            dag,
+            r_at(t + k),
+            (t + k + 1) * w,
+            |v| in_cond[v],
+            |v| reach1[v] != NONE,
+            |v, _| {
+                if v / w == t && v % w < d && in_cond[v] && smallest[v % w] == 0 {
+                    smallest[v % w] = k;
+                    unresolved -= 1;
+                    return unresolved == 0;
+                }
+                false
+            },
+        );
+        k += 1;
     }
     let mut necessity = Vec::new();
     for &i in &gm {
         let x = Var::g(i, ti);
+        let xi = u.index_of(x)?;
         let given: Vec<Var> = cond.iter().copied().filter(|&v| v != x).collect();
         let mut check = NecessityCheck {
             latent: i,
@@ -511,16 +607,41 @@ pub fn theorem1_with_progress(
             witness: None,
             witness_text: None,
         };
-        for k in 1..=kmax {
-            let r = u.d_separated(&[x], &[Var::r(ti + k as i64)], &check.given)?;
+        let from = if smallest[i] == 0 {
+            kmax + 1
+        } else {
+            smallest[i]
+        };
+        done += from.min(kmax + 1) as u64 - 1;
+        for k in from..=kmax {
+            let target = r_at(t + k);
+            let mut found = NONE;
+            sweep.run(
+                dag,
+                xi,
+                (t + k + 1) * w,
+                |v| in_cond[v] && v != xi,
+                |v| reach1[v] != NONE && (reach1[v] != xi as u32 || reach2[v] != NONE),
+                |v, s| {
+                    if v == target {
+                        found = s;
+                        return true;
+                    }
+                    false
+                },
+            );
             done += 1;
             progress(done, total);
-            if let Some(w) = r.witness {
+            if found != NONE {
+                let w = path_vars(sweep.path(found));
                 check.k = Some(k);
                 check.witness_text = Some(u.format_path(&w));
                 check.witness = Some(w);
                 break;
             }
+        }
+        if check.k.is_none() {
+            progress(done, total);
         }
         necessity.push(check);
     }
@@ -538,4 +659,62 @@ pub fn theorem1_with_progress(
         sufficiency_violations: violations,
         necessity,
     })
+}
+
+/// For every node v of the unrolled DAG, up to two distinct conditioning-set nodes among v and
+/// its descendants (`NONE` where there are fewer): v ∈ An(S) iff the first is set, and
+/// v ∈ An(S \ {x}) iff the first is set and is not x, or the second is set. Node order is
+/// topological (slices in order; inside a slice only g → a edges, g numbered first), so one
+/// pass in reverse order sees every child before its parents. O(n + e).
+fn cond_reach(dag: &Dag, in_cond: &[bool]) -> (Vec<u32>, Vec<u32>) {
+    let n = dag.n();
+    let (mut r1, mut r2) = (vec![NONE; n], vec![NONE; n]);
+    for v in (0..n).rev() {
+        let (mut a, mut b) = if in_cond[v] {
+            (v as u32, NONE)
+        } else {
+            (NONE, NONE)
+        };
+        for &c in dag.ch(v) {
+            for e in [r1[c as usize], r2[c as usize]] {
+                if b != NONE {
+                    break;
+                }
+                if e == NONE || e == a {
+                    continue;
+                }
+                if a == NONE {
+                    a = e;
+                } else {
+                    b = e;
+                }
+            }
+            if b != NONE {
+                break;
+            }
+        }
+        r1[v] = a;
+        r2[v] = b;
+    }
+    (r1, r2)
+}
+
+/// For every node v, the earliest slice s ≥ t of an action a_{l,s} among v and its
+/// descendants (`NONE` if none): v ∈ An({a_{l,s} : t ≤ s ≤ t + k - 1}) iff it is ≤ t + k - 1.
+/// Same reverse topological pass as [`cond_reach`].
+fn min_action_slice(dag: &Dag, w: usize, d: usize, m: usize, t: usize) -> Vec<u32> {
+    let n = dag.n();
+    let mut out = vec![NONE; n];
+    for v in (0..n).rev() {
+        let mut b = if (d..d + m).contains(&(v % w)) && v / w >= t {
+            (v / w) as u32
+        } else {
+            NONE
+        };
+        for &c in dag.ch(v) {
+            b = b.min(out[c as usize]);
+        }
+        out[v] = b;
+    }
+    out
 }

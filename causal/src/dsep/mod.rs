@@ -22,6 +22,7 @@
 pub mod bayes_ball;
 pub mod moral;
 pub mod paths;
+pub(crate) mod sweep;
 
 use std::fmt;
 
