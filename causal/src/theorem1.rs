@@ -482,26 +482,38 @@ pub fn theorem1_with_progress(
         let x = Var::g(j, ti);
         let xi = u.index_of(x)?;
         // one sweep given S_t answers every r_{t+k} of the variant without actions
-        let mut first = vec![NONE; kmax + 1];
-        let mut left = kmax;
-        sweep.run(
+        let plain = rewards_reached(
+            &mut sweep,
             dag,
             xi,
-            n,
+            t,
+            kmax,
+            w,
+            r_at(0),
             |v| in_cond[v],
             |v| reach1[v] != NONE,
-            |v, s| {
-                if v % w == d + m && v / w > t && first[v / w - t] == NONE {
-                    first[v / w - t] = s;
-                    left -= 1;
-                    return left == 0;
-                }
-                false
-            },
         );
-        let plain: Vec<Option<Vec<usize>>> = (1..=kmax)
-            .map(|k| (first[k] != NONE).then(|| sweep.path(first[k])))
-            .collect();
+        // With exogenous actions (roots) the variant with actions a_t..a_{t+k-1} is, for
+        // every k at once, the sweep that also blocks every action at slices ≥ t: a root in Z
+        // only blocks (it is never a collider and An(Z ∪ {a}) = An(Z) ∪ {a}), and the actions
+        // at slices ≥ t + k are never reached on the way to r_{t+k} (their children lie above
+        // it, see the node limit of `dsep::sweep`). It is only needed when some r_{t+k} is
+        // reached without them (a separation without them is one with them).
+        let with_actions = if m > 0 && exogenous && plain.iter().any(Option::is_some) {
+            rewards_reached(
+                &mut sweep,
+                dag,
+                xi,
+                t,
+                kmax,
+                w,
+                r_at(0),
+                |v| in_cond[v] || (is_action(v) && v / w >= t),
+                |v| reach1[v] != NONE,
+            )
+        } else {
+            vec![None; kmax]
+        };
         for k in 1..=kmax {
             let y = Var::r(ti + k as i64);
             tests += 1;
@@ -531,11 +543,24 @@ pub fn theorem1_with_progress(
             tests += 1;
             done += 1;
             progress(done, total);
-            // exogenous actions are roots: conditioning on them only blocks paths, so a
-            // separation without them is one with them
-            if exogenous && plain[k - 1].is_none() {
+            if exogenous {
+                if let Some(p) = &with_actions[k - 1] {
+                    let w = path_vars(p.clone());
+                    violations.push(SufficiencyViolation {
+                        latent: j,
+                        k,
+                        actions: ActionConditioning::All,
+                        x,
+                        y,
+                        witness_text: u.format_path(&w),
+                        witness: w,
+                        given,
+                    });
+                }
                 continue;
             }
+            // a policy makes the actions children of latents: An(Z) grows with k, one sweep
+            // per lag, limited to the slices up to t + k
             let ma = min_act.get_or_insert_with(|| min_action_slice(dag, w, d, m, t));
             let hi = t + k - 1;
             let target = r_at(t + k);
@@ -717,4 +742,34 @@ fn min_action_slice(dag: &Dag, w: usize, d: usize, m: usize, t: usize) -> Vec<u3
         out[v] = b;
     }
     out
+}
+
+/// One forward sweep from `xi` (a latent at slice t) given Z = `in_z` and An(Z) = `anc`,
+/// returning for k = 1..=kmax the witness to r_{t+k} when it is reached (`r0` is the index of
+/// r_0; slice s is `w` nodes further).
+#[allow(clippy::too_many_arguments)]
+fn rewards_reached(
+    sweep: &mut Sweep,
+    dag: &Dag,
+    xi: usize,
+    t: usize,
+    kmax: usize,
+    w: usize,
+    r0: usize,
+    in_z: impl Fn(usize) -> bool,
+    anc: impl Fn(usize) -> bool,
+) -> Vec<Option<Vec<usize>>> {
+    let mut first = vec![NONE; kmax + 1];
+    let mut left = kmax;
+    sweep.run(dag, xi, dag.n(), in_z, anc, |v, s| {
+        if v % w == r0 && v / w > t && first[v / w - t] == NONE {
+            first[v / w - t] = s;
+            left -= 1;
+            return left == 0;
+        }
+        false
+    });
+    (1..=kmax)
+        .map(|k| (first[k] != NONE).then(|| sweep.path(first[k])))
+        .collect()
 }
