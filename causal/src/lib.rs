@@ -63,8 +63,8 @@ pub use structures::{Slot, SlotKinds, Structures, enumerate as enumerate_structu
 pub use theorem1::{
     ActionConditioning, Form, NecessityCheck, SufficiencyViolation, THEOREM1_MAX_WORK,
     THEOREM1_VISITS_PER_SECOND, Theorem1Config, Theorem1Report, default_horizon,
-    paper_form_theorem1, reward_path_depth, theorem1, theorem1_do, theorem1_queries, theorem1_with,
-    theorem1_with_progress, theorem1_work,
+    paper_form_theorem1, reward_path_depth, sufficiency_lag_bound, theorem1, theorem1_do,
+    theorem1_queries, theorem1_with, theorem1_with_progress, theorem1_work,
 };
 pub use theory::{SufficientSet, compact_set, distractors, g_min, g_min_mask, sufficient_set};
 pub use var::{Node, Var, parse_var_list};

@@ -28,6 +28,48 @@
 //! path (in edges) from a g^min latent to r in the summary graph; a shorter horizon is an
 //! error, not a reported violation. [`default_horizon`] gives a horizon long enough for both
 //! directions on every structure with d latents.
+//!
+//! **How (cost).** Every query of the check has one source node at slice t and a conditioning
+//! set from a small family, so it is answered by Bayes-ball sweeps ([`crate::dsep`]) that each
+//! serve many queries, with Z and An(Z) computed once per check (two passes over the graph):
+//! - sufficiency: one forward sweep from g_{j,t} given S_t reaches every r_{t+k} it is
+//!   d-connected to (k = 1..=H-t at once); with exogenous actions one more sweep, with every
+//!   action at slices ≥ t blocked, answers the variant with actions for every k; only a
+//!   behavior policy in the graph needs one sweep per (j, k) for that variant;
+//! - necessity: g_{i,t} is d-connected to r_{t+k} given S_t \ {g_{i,t}} iff the sweep from
+//!   r_{t+k} given all of S_t reaches g_{i,t}. (⇐: take the first collider c on the swept
+//!   trail that is an ancestor of g_{i,t} but of no other node of S_t; the trail up to c
+//!   followed by a directed path c → … → g_{i,t} is active given S_t \ {g_{i,t}}, since no
+//!   node of that directed path is in S_t. ⇒: an active path from g_{i,t} has no node of S_t
+//!   as a non-collider, and An(S_t \ {g_{i,t}}) ⊆ An(S_t).) One reverse sweep per lag
+//!   k = 1, 2, … finds the smallest k of every i; the lag needs not exceed L (a directed
+//!   path in the future is active). The witness is then the forward search from g_{i,t}
+//!   stopped at r_{t+k}.
+//!
+//! Every witness is the one a single [`crate::Unrolled::d_separated`] query returns (same
+//! breadth-first order; `tests/theorem1_sweep.rs` checks whole reports against the per-query
+//! check). A sweep for a target r_{t+k} skips the slices above t + k: no node there is in Z or
+//! An(Z), so a ball that gets there only moves on to later slices.
+//!
+//! **How long a horizon suffices.** *Future:* the answer for lag k does not depend on the
+//! slices after t + k (previous paragraph), so the report for k ≤ K is the same at every
+//! H ≥ t + K. Necessity: every i ∈ g^min has a directed path of L_i ≤ L lags to r, whose nodes
+//! after g_{i,t} lie after slice t and are not in S_t, so its smallest k is at most L_i and
+//! H - t ≥ L decides every necessity entry exactly as any longer horizon does. Sufficiency
+//! without actions: the conditioning set lies in slice t, so a collider after slice t is
+//! closed and an active path from g_{j,t} to r_{t+k}, read backwards from r_{t+k}, is a
+//! directed path u → … → r_{t+k} from a node u of slice t that is not in S_t, followed by a
+//! part inside slices ≤ t that does not depend on k; hence some k is violated iff some
+//! k ≤ [`sufficiency_lag_bound`] (the longest shortest directed lag from any node of a slice to
+//! r) is, and H - t ≥ that bound decides whether sufficiency without actions holds. (With
+//! exogenous actions the variant with actions is implied; under a policy it is checked for
+//! k ≤ H - t only.) *Past:* a longer past can only add active paths (adding earlier slices
+//! changes no descendant set, so every active path stays active), never remove one; but the
+//! depth an active path needs into the past is not bounded by the depth of the structure in
+//! general (a distractor whose ancestors form a chain of length ℓ back to a g^min latent needs
+//! ℓ past slices, whatever L is, and zig-zags through opened colliders can go further), which
+//! is why [`default_horizon`] keeps its 2(d + 1) past slices (no shorter past is known to be
+//! safe on every structure) rather than shrinking to the depth.
 
 use std::fmt;
 
@@ -286,6 +328,16 @@ impl fmt::Display for Theorem1Report {
 /// The longest shortest directed path (in edges) from a g^min latent to r in the summary graph
 /// (0 when g^min is empty). Necessity at time t needs H - t ≥ this.
 pub fn reward_path_depth(masks: &Masks) -> usize {
+    reward_distances(masks)
+        .into_iter()
+        .filter(|&x| x != usize::MAX)
+        .max()
+        .unwrap_or(0)
+}
+
+/// For every latent, the shortest directed path (in edges) to r in the summary graph
+/// (`usize::MAX` outside g^min). Breadth-first from the reward parents, O(d²).
+fn reward_distances(masks: &Masks) -> Vec<usize> {
     let d = masks.d();
     let mut dist = vec![usize::MAX; d];
     let mut queue: Vec<usize> = (0..d).filter(|&i| masks.g_to_r(i)).collect();
@@ -303,7 +355,65 @@ pub fn reward_path_depth(masks: &Masks) -> usize {
             }
         }
     }
-    dist.into_iter()
+    dist
+}
+
+/// The longest, over the nodes u of a slice (latents, actions, r) that have a directed path to
+/// a later reward, of the smallest lag k ≥ 1 with a directed path u_t → … → r_{t+k} in the
+/// checked graph (policy edges g_{j,t} → a_{l,t} count as lag 0; none under do(a)); 0 if no
+/// node has one. Sufficiency without actions fails for some k ≥ 1 iff it fails for some
+/// k ≤ this bound (module docs), so H - t ≥ it decides that verdict.
+///
+/// # Complexity
+/// O((d + m)²) (a 0-1 breadth-first search over the template).
+pub fn sufficiency_lag_bound(masks: &Masks, cfg: &Theorem1Config) -> usize {
+    let (d, m) = (masks.d(), masks.m());
+    let policy = !cfg.intervened && masks.has_policy();
+    // e[v]: smallest lag from node v (g_i = i, a_k = d + k, r = d + m) to some r, r itself 0
+    let r = d + m;
+    let mut e = vec![usize::MAX; d + m + 1];
+    e[r] = 0;
+    // parents of v in the template: (parent, lag)
+    let parents = |v: usize| -> Vec<(usize, usize)> {
+        let mut p = Vec::new();
+        if v == r {
+            p.extend((0..d).filter(|&i| masks.g_to_r(i)).map(|i| (i, 1)));
+            p.extend((0..m).filter(|&k| masks.a_to_r(k)).map(|k| (d + k, 1)));
+        } else if v < d {
+            p.extend((0..d).filter(|&j| masks.g_to_g(v, j)).map(|j| (j, 1)));
+            p.extend((0..m).filter(|&k| masks.a_to_g(v, k)).map(|k| (d + k, 1)));
+            if masks.r_to_g(v) {
+                p.push((r, 1));
+            }
+        } else if policy {
+            p.extend((0..d).filter(|&j| masks.policy(v - d, j)).map(|j| (j, 0)));
+        }
+        p
+    };
+    let mut deque = std::collections::VecDeque::from([r]);
+    while let Some(v) = deque.pop_front() {
+        for (p, lag) in parents(v) {
+            if p == r {
+                continue;
+            }
+            if e[v] + lag < e[p] {
+                e[p] = e[v] + lag;
+                if lag == 0 {
+                    deque.push_front(p);
+                } else {
+                    deque.push_back(p);
+                }
+            }
+        }
+    }
+    // r itself: one lag to a latent it feeds, then that latent's lag
+    let from_r = (0..d)
+        .filter(|&i| masks.r_to_g(i) && e[i] != usize::MAX)
+        .map(|i| e[i] + 1)
+        .min()
+        .unwrap_or(usize::MAX);
+    e[r] = from_r;
+    e.into_iter()
         .filter(|&x| x != usize::MAX)
         .max()
         .unwrap_or(0)
@@ -375,22 +485,51 @@ pub fn theorem1_queries(masks: &Masks, cfg: &Theorem1Config) -> u64 {
     (d - gm) * kmax * variants + gm * kmax
 }
 
-/// The estimated work of [`theorem1_with`] for `cfg`, in node-and-edge visits: the queries of
-/// [`theorem1_queries`] times the size (nodes + edges) of the graph unrolled over the horizon,
-/// which bounds one Bayes-ball sweep (most sweeps visit far less, so this is an upper bound).
-/// Measured on chains at the default horizon (release, one core): d = 100 chains are 3–5·10⁹
-/// visits and took 0.6–7.5 s, about [`THEOREM1_VISITS_PER_SECOND`] at worst; a d = 300 chain
-/// is ≈ 10¹¹ visits (minutes). The CLI refuses more than [`THEOREM1_MAX_WORK`] without
-/// `--force`.
+/// The estimated work of [`theorem1_with`] for `cfg`, in node-and-edge visits, following how
+/// the check runs (module docs, "How"): with S = (d + m + 1) + (template edges) the size of one
+/// slice and n = (H + 1)·S the size of the graph, two passes of n for Z and An(Z); per
+/// non-g^min latent one forward sweep of n (two with exogenous actions, and with a policy in
+/// the graph one more per lag k, limited to (t + k + 1)·S); one reverse sweep per lag
+/// k = 1..=min(L, H - t) limited to (t + k + 1)·S; and per g^min latent i a witness search that
+/// stops at its witness, estimated at the slices within 4·L_i + 1 of t (L_i: its shortest
+/// path to r). Every term but the last is an upper bound (sweeps usually visit far less: a
+/// d = 1000 chain's reverse sweeps stay above slice t).
 pub fn theorem1_work(masks: &Masks, cfg: &Theorem1Config) -> u64 {
-    let h = cfg.horizon as u64 + 1;
-    let per_slice_nodes = (masks.d() + masks.m() + 1) as u64;
-    let policy = (0..masks.m())
-        .flat_map(|k| (0..masks.d()).map(move |j| (k, j)))
+    let h = cfg.horizon as u64;
+    let t = cfg.t.map_or(h / 2, |t| t as u64).min(h);
+    let kmax = h - t;
+    let (d, m) = (masks.d(), masks.m());
+    let policy_edges = (0..m)
+        .flat_map(|k| (0..d).map(move |j| (k, j)))
         .filter(|&(k, j)| masks.policy(k, j))
         .count() as u64;
-    let per_slice_edges = masks.n_edges() as u64 + policy;
-    theorem1_queries(masks, cfg).saturating_mul(h * (per_slice_nodes + per_slice_edges))
+    let slice = (d + m + 1) as u64 + masks.n_edges() as u64 + policy_edges;
+    let graph = (h + 1).saturating_mul(slice);
+    // Σ_{k=1..=kk} (t + k + 1)·S: sweeps limited to the slices up to t + k
+    let limited = |kk: u64| (kk * (t + 1) + kk * (kk + 1) / 2).saturating_mul(slice);
+    let dist = reward_distances(masks);
+    let gm: Vec<u64> = dist
+        .iter()
+        .filter(|&&x| x != usize::MAX)
+        .map(|&x| x as u64)
+        .collect();
+    let nonmin = (d - gm.len()) as u64;
+    let policy_in_graph = !cfg.intervened && policy_edges > 0;
+    let per_nonmin = match (m, policy_in_graph) {
+        (0, _) => graph,
+        (_, false) => graph.saturating_mul(2),
+        (_, true) => graph.saturating_add(limited(kmax)),
+    };
+    let depth = gm.iter().copied().max().unwrap_or(0).min(kmax);
+    let witnesses = gm
+        .iter()
+        .map(|&l| (4 * l + 1).min(h + 1).saturating_mul(slice))
+        .fold(0u64, u64::saturating_add);
+    graph
+        .saturating_mul(2)
+        .saturating_add(nonmin.saturating_mul(per_nonmin))
+        .saturating_add(limited(depth))
+        .saturating_add(witnesses)
 }
 
 /// The work ([`theorem1_work`], summed over the forms checked) above which `adacred truth`
@@ -596,13 +735,41 @@ pub fn theorem1_with_progress(
     }
 
     // Necessity. g_{i,t} is d-connected to y = r_{t+k} given S_t \ {g_{i,t}} iff the sweep
-    // from y given all of S_t discovers g_{i,t} (see `necessity_by_reverse_sweeps`), so one
-    // sweep per lag finds the smallest k of every i; the witness is then the forward search
-    // from g_{i,t}, stopped at r_{t+k}, exactly as a single query would return it.
+    // from y given all of S_t reaches g_{i,t} (module docs), so one reverse sweep per lag
+    // serves every i; the lag needs not exceed L_i (a directed path). A forward sweep from
+    // g_{i,t} over the lags ≤ L_i serves one i (and its pred tree is the witness). Reverse
+    // sweeps are cheap when the past is wide and the depth small (sampled structures), forward
+    // ones when the depth is large and each i reaches little (chains): after the first reverse
+    // sweep one forward sweep is timed (in states) and the rest is switched to forward sweeps
+    // when their estimate is below the reverse sweeps still to come.
+    let dist = reward_distances(masks);
+    let anc_without = |x: usize| {
+        let (reach1, reach2) = (&reach1, &reach2);
+        move |v: usize| reach1[v] != NONE && (reach1[v] != x as u32 || reach2[v] != NONE)
+    };
     let mut smallest = vec![0usize; d];
-    let mut unresolved = gm.len();
+    let mut forward_witness: Vec<Option<Vec<usize>>> = vec![None; d];
+    let forward = |sweep: &mut Sweep, i: usize| -> (Option<(usize, Vec<usize>)>, usize) {
+        let xi = t * w + i;
+        let (k, state) = smallest_reward_lag(
+            sweep,
+            dag,
+            xi,
+            t,
+            dist[i],
+            w,
+            r_at(0),
+            |v| in_cond[v] && v != xi,
+            anc_without(xi),
+        );
+        let found = (state != NONE).then(|| (k, sweep.path(state)));
+        (found, sweep.discovered())
+    };
+    let mut unresolved: Vec<usize> = gm.clone();
+    let mut forward_cost: Option<usize> = None;
+    let mut use_forward = false;
     let mut k = 1;
-    while unresolved > 0 && k <= kmax {
+    while !unresolved.is_empty() && k <= kmax && !use_forward {
         sweep.run(
             dag,
             r_at(t + k),
@@ -612,13 +779,40 @@ pub fn theorem1_with_progress(
             |v, _| {
                 if v / w == t && v % w < d && in_cond[v] && smallest[v % w] == 0 {
                     smallest[v % w] = k;
-                    unresolved -= 1;
-                    return unresolved == 0;
                 }
                 false
             },
         );
+        let reverse_cost = sweep.discovered();
+        unresolved.retain(|&i| smallest[i] == 0);
+        if unresolved.is_empty() {
+            break;
+        }
+        if forward_cost.is_none() {
+            let i = unresolved[unresolved.len() - 1];
+            let (found, c) = forward(&mut sweep, i);
+            if let Some((ki, p)) = found {
+                smallest[i] = ki;
+                forward_witness[i] = Some(p);
+                unresolved.pop();
+            }
+            forward_cost = Some(c);
+        }
+        let still = unresolved.iter().map(|&i| dist[i]).max().unwrap_or(k);
+        let reverse_left = reverse_cost.saturating_mul(still.saturating_sub(k));
+        use_forward = forward_cost
+            .unwrap_or(usize::MAX)
+            .saturating_mul(unresolved.len())
+            < reverse_left;
         k += 1;
+    }
+    if use_forward {
+        for &i in &unresolved {
+            if let (Some((ki, p)), _) = forward(&mut sweep, i) {
+                smallest[i] = ki;
+                forward_witness[i] = Some(p);
+            }
+        }
     }
     let mut necessity = Vec::new();
     for &i in &gm {
@@ -638,6 +832,16 @@ pub fn theorem1_with_progress(
             smallest[i]
         };
         done += from.min(kmax + 1) as u64 - 1;
+        if let Some(p) = forward_witness[i].take() {
+            let w = path_vars(p);
+            done += 1;
+            progress(done, total);
+            check.k = Some(from);
+            check.witness_text = Some(u.format_path(&w));
+            check.witness = Some(w);
+            necessity.push(check);
+            continue;
+        }
         for k in from..=kmax {
             let target = r_at(t + k);
             let mut found = NONE;
@@ -646,7 +850,7 @@ pub fn theorem1_with_progress(
                 xi,
                 (t + k + 1) * w,
                 |v| in_cond[v] && v != xi,
-                |v| reach1[v] != NONE && (reach1[v] != xi as u32 || reach2[v] != NONE),
+                anc_without(xi),
                 |v, s| {
                     if v == target {
                         found = s;
@@ -772,4 +976,31 @@ fn rewards_reached(
     (1..=kmax)
         .map(|k| (first[k] != NONE).then(|| sweep.path(first[k])))
         .collect()
+}
+
+/// One forward sweep from `xi` (a latent at slice t) over the slices up to t + `kk`, given Z =
+/// `in_z` and An(Z) = `anc`: the smallest lag k ≤ `kk` with r_{t+k} reached and the state it
+/// was first reached in. The caller knows that r_{t+kk} is reached (a directed path); the sweep
+/// stops as soon as r_{t+1} is.
+#[allow(clippy::too_many_arguments)]
+fn smallest_reward_lag(
+    sweep: &mut Sweep,
+    dag: &Dag,
+    xi: usize,
+    t: usize,
+    kk: usize,
+    w: usize,
+    r0: usize,
+    in_z: impl Fn(usize) -> bool,
+    anc: impl Fn(usize) -> bool,
+) -> (usize, u32) {
+    let mut best = (usize::MAX, NONE);
+    sweep.run(dag, xi, (t + kk + 1) * w, in_z, anc, |v, s| {
+        if v % w == r0 && v / w > t && v / w - t < best.0 {
+            best = (v / w - t, s);
+            return best.0 == 1;
+        }
+        false
+    });
+    best
 }

@@ -10,8 +10,8 @@ mod common;
 use adacred_causal::graph::Unrolled;
 use adacred_causal::{
     ActionConditioning, DsepResult, Form, Masks, NecessityCheck, SufficiencyViolation,
-    Theorem1Config, Theorem1Report, Var, g_min, g_min_mask, reward_path_depth, sufficient_set,
-    theorem1_with,
+    Theorem1Config, Theorem1Report, Var, g_min, g_min_mask, reward_path_depth,
+    sufficiency_lag_bound, sufficient_set, theorem1_with,
 };
 use common::{random_masks, rng};
 use rand::RngExt;
@@ -182,4 +182,115 @@ fn a_chain_with_a_policy_matches_the_per_query_report() {
         assert!(got.holds());
         assert_eq!(got.necessity[d - 1].k, Some(d));
     }
+}
+
+/// Future bound (module docs of `theorem1`): at a fixed t, a horizon with H - t ≥
+/// max(L, [`sufficiency_lag_bound`]) gives the same necessity entries (lags and witnesses) and
+/// the same sufficiency verdict without actions as a longer horizon, and its violations are
+/// exactly the longer horizon's violations at lags ≤ H - t.
+#[test]
+fn the_future_bound_decides_what_a_longer_horizon_decides() {
+    let mut r = rng(9090);
+    let (mut plain_failures, mut compared) = (0, 0);
+    for case in 0..300 {
+        let d = r.random_range(1..=6);
+        let m = r.random_range(0..=2);
+        let policy = [None, Some(false), Some(true)][case % 3];
+        let p = r.random_range(0.1..0.5);
+        let masks = random_masks(&mut r, d, m, p, policy);
+        let t = r.random_range(1..=8);
+        for form in [Form::Corrected, Form::Paper] {
+            for intervened in [false, true] {
+                let mut base = Theorem1Config::new(0).at(t);
+                base.form = form;
+                base.intervened = intervened;
+                let f = reward_path_depth(&masks)
+                    .max(sufficiency_lag_bound(&masks, &base))
+                    .max(1);
+                let at = |h: usize| {
+                    let mut c = base;
+                    c.horizon = h;
+                    theorem1_with(&masks, &c).unwrap()
+                };
+                let (short, long) = (at(t + f), at(t + f + 6));
+                assert_eq!(short.necessity, long.necessity, "case {case}\n{masks}");
+                let within: Vec<_> = long
+                    .sufficiency_violations
+                    .iter()
+                    .filter(|v| v.k <= f)
+                    .cloned()
+                    .collect();
+                assert_eq!(short.sufficiency_violations, within, "case {case}\n{masks}");
+                let plain = |rep: &Theorem1Report| {
+                    rep.sufficiency_violations
+                        .iter()
+                        .any(|v| v.actions == ActionConditioning::None)
+                };
+                assert_eq!(plain(&short), plain(&long), "case {case}\n{masks}\n{long}");
+                plain_failures += usize::from(plain(&long));
+                compared += 1;
+            }
+        }
+    }
+    assert_eq!(compared, 1200);
+    assert!(plain_failures > 50, "{plain_failures}");
+}
+
+/// Past: a longer past only adds active paths (every violation found with a shorter past is
+/// found again, necessity lags can only shrink) — and how much past a violation needs is not
+/// bounded by the depth L: the paper form on g0 ⇄ r with a distractor chain
+/// g0 → g_l → … → g1 (L = 1) fails only once the past reaches back l slices.
+#[test]
+fn a_longer_past_only_adds_paths_and_the_past_needed_is_not_the_depth() {
+    let mut r = rng(5151);
+    for case in 0..200 {
+        let d = r.random_range(1..=6);
+        let m = r.random_range(0..=2);
+        let policy = [None, Some(false), Some(true)][case % 3];
+        let p = r.random_range(0.1..0.5);
+        let masks = random_masks(&mut r, d, m, p, policy);
+        let f = reward_path_depth(&masks).max(1) + 2;
+        let (t1, t2) = (r.random_range(1..=4), r.random_range(5..=9));
+        for paper in [false, true] {
+            let cfg = |t: usize| {
+                let c = Theorem1Config::new(t + f).at(t);
+                if paper { c.paper_form() } else { c }
+            };
+            let (a, b) = (
+                theorem1_with(&masks, &cfg(t1)).unwrap(),
+                theorem1_with(&masks, &cfg(t2)).unwrap(),
+            );
+            for v in &a.sufficiency_violations {
+                assert!(
+                    b.sufficiency_violations
+                        .iter()
+                        .any(|w| (w.latent, w.k, w.actions) == (v.latent, v.k, v.actions)),
+                    "case {case}: {v:?} lost with a longer past\n{masks}"
+                );
+            }
+            for (x, y) in a.necessity.iter().zip(&b.necessity) {
+                assert!(y.k.unwrap() <= x.k.unwrap(), "case {case}\n{masks}");
+            }
+        }
+    }
+    let l = 6;
+    let mut m = Masks::empty(l + 1, 0).unwrap();
+    m.set_g_to_r(0, true).unwrap();
+    m.set_r_to_g(0, true).unwrap();
+    m.set_g_to_g(0, 0, true).unwrap();
+    m.set_g_to_g(l, 0, true).unwrap();
+    for s in 1..l {
+        m.set_g_to_g(s, s + 1, true).unwrap();
+    }
+    assert_eq!(reward_path_depth(&m), 1);
+    let paper_at = |t: usize| {
+        theorem1_with(&m, &Theorem1Config::new(t + 4).at(t).paper_form())
+            .unwrap()
+            .sufficiency_violations
+            .iter()
+            .any(|v| v.latent == 1)
+    };
+    assert!(!paper_at(l - 1));
+    assert!(paper_at(l));
+    assert!(paper_at(l + 3));
 }

@@ -49,6 +49,11 @@ impl Sweep {
         }
     }
 
+    /// Number of states the last sweep discovered (its cost).
+    pub(crate) fn discovered(&self) -> usize {
+        self.queue.len()
+    }
+
     /// Sweeps from `source` (seeded as arrived from a child, like an x ∈ X) over the nodes
     /// below `limit`. `in_z(v)`: v ∈ Z; `anc(v)`: v ∈ An(Z) (Z itself included);
     /// `hit(v, state)` is called on every newly discovered state (2v: ↑, 2v + 1: ↓) and returns
