@@ -46,6 +46,27 @@ fn csr(n: usize, pairs: &mut [(u32, u32)]) -> (Vec<u32>, Vec<u32>) {
     (off, pairs.iter().map(|&(_, v)| v).collect())
 }
 
+/// The parent lists from the child lists (counting sort by child: each parent list comes out
+/// in increasing order because owners are visited in increasing order). O(n + e), no pairs.
+fn transpose(n: usize, ch_off: &[u32], ch: &[u32]) -> (Vec<u32>, Vec<u32>) {
+    let mut off = vec![0u32; n + 1];
+    for &c in ch {
+        off[c as usize + 1] += 1;
+    }
+    for i in 0..n {
+        off[i + 1] += off[i];
+    }
+    let mut next = off[..n].to_vec();
+    let mut par = vec![0u32; ch.len()];
+    for u in 0..n {
+        for &c in &ch[ch_off[u] as usize..ch_off[u + 1] as usize] {
+            par[next[c as usize] as usize] = u as u32;
+            next[c as usize] += 1;
+        }
+    }
+    (off, par)
+}
+
 impl Dag {
     /// Builds the DAG on nodes `0..n` with directed edges `(parent, child)`.
     ///
@@ -83,11 +104,20 @@ impl Dag {
             }
             e.push((u as u32, v as u32));
         }
+        Self::from_pairs(n, e)
+    }
+
+    /// [`Dag::new`] from `(parent, child)` pairs already checked to be `< n ≤ MAX_DAG_NODES`
+    /// and free of self-loops (the unrolled DBN builds these directly, at 8 bytes an edge).
+    ///
+    /// # Errors
+    /// [`CausalError::InvalidParam`] if the edges contain a directed cycle.
+    pub(crate) fn from_pairs(n: usize, mut e: Vec<(u32, u32)>) -> Result<Self> {
         e.sort_unstable();
         e.dedup();
-        let (ch_off, ch) = csr(n, &mut e.clone());
-        let mut rev: Vec<(u32, u32)> = e.iter().map(|&(u, v)| (v, u)).collect();
-        let (par_off, par) = csr(n, &mut rev);
+        let (ch_off, ch) = csr(n, &mut e);
+        drop(e);
+        let (par_off, par) = transpose(n, &ch_off, &ch);
         let dag = Dag {
             n,
             par_off,

@@ -164,10 +164,14 @@ impl Unrolled {
                 if ps < 0 {
                     continue;
                 }
-                edges.push((ps as usize * w + local(p.node), s * w + local(c.node)));
+                edges.push((
+                    (ps as usize * w + local(p.node)) as u32,
+                    (s * w + local(c.node)) as u32,
+                ));
             }
         }
-        let dag = Dag::new(n, &edges)?;
+        // n ≤ MAX_UNROLLED_NODES < MAX_DAG_NODES fits u32; template edges join distinct nodes
+        let dag = Dag::from_pairs(n, edges)?;
         Ok(Unrolled {
             d,
             m,
