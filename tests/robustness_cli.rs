@@ -1,7 +1,7 @@
 //! End-to-end tests of the reliability fixes through the built binary: a typo in masks.json is
 //! refused; `verify` on small data reports the stages it cannot compute and still writes the
 //! report; `learn-masks` on one episode names `--folds`, which then works; `truth` refuses a
-//! size known to take minutes and names `--force`; the G² error suggests a flag.
+//! size known to take minutes and names `--force` (and runs a d = 300 chain); the G² error suggests a flag.
 
 mod common;
 
@@ -143,20 +143,52 @@ fn learn_masks_on_one_episode_names_folds_and_folds_works() {
     );
 }
 
+/// d latents, the first d - distractors a chain into g0 → r with every edge among them, the
+/// rest distractors with every latent as a parent: sweeps over a dense graph.
+fn dense_masks(d: usize, distractors: usize) -> String {
+    let minimal = d - distractors;
+    let gg: Vec<Vec<u8>> = (0..d)
+        .map(|i| {
+            (0..d)
+                .map(|j| u8::from(i >= minimal || j < minimal))
+                .collect()
+        })
+        .collect();
+    serde_json::json!({
+        "g_to_g": gg,
+        "a_to_g": vec![vec![0]; d],
+        "r_to_g": vec![0; d],
+        "g_to_r": (0..d).map(|i| u8::from(i == 0)).collect::<Vec<_>>(),
+        "a_to_r": [0],
+        "g_to_o": vec![1; d],
+    })
+    .to_string()
+}
+
 #[test]
 fn truth_refuses_a_prohibitive_size_with_the_estimate_and_the_flag() {
     let tmp = tempfile::tempdir().unwrap();
-    let big = tmp.path().join("chain300.json");
-    std::fs::write(&big, chain_masks(300, "policy")).unwrap();
+    // 200 distractors, each one sweep over a graph of 1605 slices × 120 000 edges
+    let big = tmp.path().join("dense400.json");
+    std::fs::write(&big, dense_masks(400, 200)).unwrap();
     let o = run(&["truth", "--masks", big.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(2), "{}", text(&o));
     let t = text(&o);
     assert!(t.contains("estimated") && t.contains("--force"), "{t}");
-    // a small chain runs without the flag
-    let small = tmp.path().join("chain5.json");
-    std::fs::write(&small, chain_masks(5, "policy")).unwrap();
-    let o = run(&["truth", "--masks", small.to_str().unwrap()]);
-    assert!(o.status.success(), "{}", text(&o));
+    // a d = 300 chain (refused before the sweeps) and a small one run without the flag, and
+    // every check holds
+    for d in [5, 300] {
+        let chain = tmp.path().join(format!("chain{d}.json"));
+        std::fs::write(&chain, chain_masks(d, "policy")).unwrap();
+        let o = run(&["truth", "--masks", chain.to_str().unwrap()]);
+        assert!(o.status.success(), "{}", text(&o));
+        let out = String::from_utf8_lossy(&o.stdout);
+        assert_eq!(out.matches("): HOLDS").count(), 3, "{out}");
+        assert!(
+            out.contains(&format!("g{} reaches r at k = {d}:", d - 1)),
+            "{out}"
+        );
+    }
 }
 
 #[test]

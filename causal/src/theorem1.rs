@@ -489,11 +489,14 @@ pub fn theorem1_queries(masks: &Masks, cfg: &Theorem1Config) -> u64 {
 /// the check runs (module docs, "How"): with S = (d + m + 1) + (template edges) the size of one
 /// slice and n = (H + 1)·S the size of the graph, two passes of n for Z and An(Z); per
 /// non-g^min latent one forward sweep of n (two with exogenous actions, and with a policy in
-/// the graph one more per lag k, limited to (t + k + 1)·S); one reverse sweep per lag
-/// k = 1..=min(L, H - t) limited to (t + k + 1)·S; and per g^min latent i a witness search that
-/// stops at its witness, estimated at the slices within 4·L_i + 1 of t (L_i: its shortest
-/// path to r). Every term but the last is an upper bound (sweeps usually visit far less: a
-/// d = 1000 chain's reverse sweeps stay above slice t).
+/// the graph one more per lag k, limited to (t + k + 1)·S); for necessity the smaller of one
+/// reverse sweep per lag k = 1..=min(L, H - t) limited to (t + k + 1)·S and one forward sweep
+/// per g^min latent i limited to (t + L_i + 1)·S (L_i: its shortest path to r); and per
+/// g^min latent a witness search that stops at its witness, estimated at the slices within
+/// 4·L_i + 1 of t. Every term but the last is an upper bound, and sweeps usually visit far
+/// less (a chain's sweeps follow a few diagonals): measured (release, 2-core EPYC shared with
+/// other builds) a d = 1000 sampled structure, 3·10⁹ by this estimate, ran in ≈ 40 s, and a
+/// d = 1000 chain, 1.6·10¹⁰, in a few seconds.
 pub fn theorem1_work(masks: &Masks, cfg: &Theorem1Config) -> u64 {
     let h = cfg.horizon as u64;
     let t = cfg.t.map_or(h / 2, |t| t as u64).min(h);
@@ -525,20 +528,28 @@ pub fn theorem1_work(masks: &Masks, cfg: &Theorem1Config) -> u64 {
         .iter()
         .map(|&l| (4 * l + 1).min(h + 1).saturating_mul(slice))
         .fold(0u64, u64::saturating_add);
+    // necessity: the reverse sweeps, or (when a timed forward sweep says they are cheaper)
+    // one forward sweep per latent over the slices up to t + L_i
+    let forward = gm
+        .iter()
+        .map(|&l| (t + l + 1).min(h + 1).saturating_mul(slice))
+        .fold(0u64, u64::saturating_add);
     graph
         .saturating_mul(2)
         .saturating_add(nonmin.saturating_mul(per_nonmin))
-        .saturating_add(limited(depth))
+        .saturating_add(limited(depth).min(forward))
         .saturating_add(witnesses)
 }
 
 /// The work ([`theorem1_work`], summed over the forms checked) above which `adacred truth`
-/// refuses to run without `--force`: 2·10¹⁰ visits, up to about 40 s on one core.
-pub const THEOREM1_MAX_WORK: u64 = 20_000_000_000;
+/// refuses to run without `--force`: 3·10¹⁰ visits, up to about 5 minutes at the slowest
+/// measured rate (a d = 1000 chain or sampled structure at the default horizon is below it).
+pub const THEOREM1_MAX_WORK: u64 = 30_000_000_000;
 
-/// The slowest rate measured for [`theorem1_work`] visits (release, one core), used to turn
-/// the estimate into an upper bound in seconds.
-pub const THEOREM1_VISITS_PER_SECOND: u64 = 500_000_000;
+/// The slowest rate measured for [`theorem1_work`] visits (release, a d = 1000 sampled
+/// structure whose sweeps cross a 2 GB graph, on a loaded 2-core EPYC), used to turn the
+/// estimate into an upper bound in seconds.
+pub const THEOREM1_VISITS_PER_SECOND: u64 = 100_000_000;
 
 /// [`theorem1_with`], calling `progress(done, total)` after each d-separation query (`total`
 /// is the upper bound [`theorem1_queries`]; the necessity loop may finish below it).

@@ -22,8 +22,9 @@ pub struct TruthArgs {
     #[arg(long)]
     pub horizon: Option<usize>,
     /// Run the Theorem 1 checks even when their estimated work is over the limit (by default
-    /// `truth` refuses sizes that may take more than about 40 s, e.g. a d = 300 chain at the
-    /// default horizon, and names the estimate).
+    /// `truth` refuses sizes that may take minutes, e.g. 200 fully connected distractors among
+    /// d = 400 latents at the default horizon, and names the estimate; a d = 1000 chain or
+    /// sampled structure runs without it).
     #[arg(long)]
     pub force: bool,
 }
@@ -38,8 +39,8 @@ struct Progress {
 }
 
 impl Progress {
-    /// Work ([`theorem1_work`]) above which progress is shown (up to a few seconds).
-    const MIN_WORK: u64 = 2_000_000_000;
+    /// Work ([`theorem1_work`]) above which progress is shown (a second or more).
+    const MIN_WORK: u64 = 200_000_000;
 
     fn new(label: String, work: u64) -> Self {
         use std::io::IsTerminal;
