@@ -1,7 +1,8 @@
 //! End-to-end tests of the reliability fixes through the built binary: a typo in masks.json is
 //! refused; `verify` on small data reports the stages it cannot compute and still writes the
 //! report; `learn-masks` on one episode names `--folds`, which then works; `truth` refuses a
-//! size known to take minutes and names `--force` (and runs a d = 300 chain); the G² error suggests a flag.
+//! size known to take minutes and names `--force` (and runs a d = 300 chain); the G² error
+//! suggests a flag.
 
 mod common;
 

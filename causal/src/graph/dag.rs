@@ -33,17 +33,44 @@ pub struct Dag {
     ch: Vec<u32>,
 }
 
-fn csr(n: usize, pairs: &mut [(u32, u32)]) -> (Vec<u32>, Vec<u32>) {
-    // pairs = (owner, neighbour), sorted and deduplicated by the caller
-    pairs.sort_unstable();
+/// Compressed child lists from `(owner, neighbour)` pairs: a counting sort by owner, then each
+/// (short) list sorted and deduplicated in place. O(n + e + Σ deg log deg).
+fn csr(n: usize, pairs: Vec<(u32, u32)>) -> (Vec<u32>, Vec<u32>) {
     let mut off = vec![0u32; n + 1];
-    for &(o, _) in pairs.iter() {
+    for &(o, _) in &pairs {
         off[o as usize + 1] += 1;
     }
     for i in 0..n {
         off[i + 1] += off[i];
     }
-    (off, pairs.iter().map(|&(_, v)| v).collect())
+    let mut next = off[..n].to_vec();
+    let mut nb = vec![0u32; pairs.len()];
+    for &(o, v) in &pairs {
+        nb[next[o as usize] as usize] = v;
+        next[o as usize] += 1;
+    }
+    drop(pairs);
+    // sort and deduplicate each list, compacting towards the front
+    let mut write = 0usize;
+    let mut start = 0usize;
+    for i in 0..n {
+        let end = off[i + 1] as usize;
+        nb[start..end].sort_unstable();
+        off[i] = write as u32;
+        let mut last = None;
+        for r in start..end {
+            let v = nb[r];
+            if last != Some(v) {
+                nb[write] = v;
+                write += 1;
+                last = Some(v);
+            }
+        }
+        start = end;
+    }
+    off[n] = write as u32;
+    nb.truncate(write);
+    (off, nb)
 }
 
 /// The parent lists from the child lists (counting sort by child: each parent list comes out
@@ -112,11 +139,8 @@ impl Dag {
     ///
     /// # Errors
     /// [`CausalError::InvalidParam`] if the edges contain a directed cycle.
-    pub(crate) fn from_pairs(n: usize, mut e: Vec<(u32, u32)>) -> Result<Self> {
-        e.sort_unstable();
-        e.dedup();
-        let (ch_off, ch) = csr(n, &mut e);
-        drop(e);
+    pub(crate) fn from_pairs(n: usize, e: Vec<(u32, u32)>) -> Result<Self> {
+        let (ch_off, ch) = csr(n, e);
         let (par_off, par) = transpose(n, &ch_off, &ch);
         let dag = Dag {
             n,
