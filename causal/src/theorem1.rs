@@ -472,9 +472,9 @@ pub fn theorem1_with(masks: &Masks, cfg: &Theorem1Config) -> Result<Theorem1Repo
     theorem1_with_progress(masks, cfg, &mut |_, _| {})
 }
 
-/// An upper bound on the d-separation queries of [`theorem1_with`] for `cfg`: every
-/// (non-g^min latent, lag, action variant) sufficiency query plus every (g^min latent, lag)
-/// necessity query (the necessity loop usually stops earlier, at the first connected lag).
+/// The d-separation queries [`theorem1_with`] decides for `cfg`: every (non-g^min latent,
+/// lag, action variant) sufficiency query plus every (g^min latent, lag) necessity query (the
+/// sweeps answer many at once; this is the unit of its progress).
 pub fn theorem1_queries(masks: &Masks, cfg: &Theorem1Config) -> u64 {
     let h = cfg.horizon as u64;
     let t = cfg.t.map_or(h / 2, |t| t as u64);
@@ -551,8 +551,10 @@ pub const THEOREM1_MAX_WORK: u64 = 30_000_000_000;
 /// estimate into an upper bound in seconds.
 pub const THEOREM1_VISITS_PER_SECOND: u64 = 100_000_000;
 
-/// [`theorem1_with`], calling `progress(done, total)` after each d-separation query (`total`
-/// is the upper bound [`theorem1_queries`]; the necessity loop may finish below it).
+/// [`theorem1_with`], calling `progress(done, total)` as its queries are decided: `total` is
+/// [`theorem1_queries`] (every (latent, lag, variant) query), `done` counts the queries the
+/// sweeps so far have answered (a necessity latent's lags after its smallest k count as
+/// answered), and reaches `total` at the end.
 ///
 /// # Errors
 /// As [`theorem1_with`].
@@ -795,6 +797,11 @@ pub fn theorem1_with_progress(
             },
         );
         let reverse_cost = sweep.discovered();
+        // progress: lag k is decided for every latent still open, and a latent that reached
+        // r_{t+k} needs no later lag
+        done += unresolved.len() as u64;
+        done += (unresolved.iter().filter(|&&i| smallest[i] != 0).count() * (kmax - k)) as u64;
+        progress(done, total);
         unresolved.retain(|&i| smallest[i] == 0);
         if unresolved.is_empty() {
             break;
@@ -806,6 +813,8 @@ pub fn theorem1_with_progress(
                 smallest[i] = ki;
                 forward_witness[i] = Some(p);
                 unresolved.pop();
+                done += (kmax - k) as u64;
+                progress(done, total);
             }
             forward_cost = Some(c);
         }
@@ -823,6 +832,8 @@ pub fn theorem1_with_progress(
                 smallest[i] = ki;
                 forward_witness[i] = Some(p);
             }
+            done += (kmax + 1 - k) as u64;
+            progress(done, total);
         }
     }
     let mut necessity = Vec::new();
@@ -842,11 +853,8 @@ pub fn theorem1_with_progress(
         } else {
             smallest[i]
         };
-        done += from.min(kmax + 1) as u64 - 1;
         if let Some(p) = forward_witness[i].take() {
             let w = path_vars(p);
-            done += 1;
-            progress(done, total);
             check.k = Some(from);
             check.witness_text = Some(u.format_path(&w));
             check.witness = Some(w);
@@ -870,8 +878,6 @@ pub fn theorem1_with_progress(
                     false
                 },
             );
-            done += 1;
-            progress(done, total);
             if found != NONE {
                 let w = path_vars(sweep.path(found));
                 check.k = Some(k);
@@ -879,9 +885,6 @@ pub fn theorem1_with_progress(
                 check.witness = Some(w);
                 break;
             }
-        }
-        if check.k.is_none() {
-            progress(done, total);
         }
         necessity.push(check);
     }
