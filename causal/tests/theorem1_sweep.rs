@@ -11,7 +11,7 @@ use adacred_causal::graph::Unrolled;
 use adacred_causal::{
     ActionConditioning, DsepResult, Form, Masks, NecessityCheck, SufficiencyViolation,
     Theorem1Config, Theorem1Report, Var, g_min, g_min_mask, reward_path_depth,
-    sufficiency_lag_bound, sufficient_set, theorem1_with,
+    sufficiency_lag_bound, sufficient_set, theorem1_queries, theorem1_with, theorem1_with_progress,
 };
 use common::{random_masks, rng};
 use rand::RngExt;
@@ -293,4 +293,36 @@ fn a_longer_past_only_adds_paths_and_the_past_needed_is_not_the_depth() {
     assert!(!paper_at(l - 1));
     assert!(paper_at(l));
     assert!(paper_at(l + 3));
+}
+
+/// Progress only moves forward and ends at the number of queries the check decides.
+#[test]
+fn progress_is_monotone_and_ends_at_the_total() {
+    let mut r = rng(31);
+    for case in 0..60 {
+        let d = r.random_range(1..=6);
+        let m = r.random_range(0..=2);
+        let policy = [None, Some(false), Some(true)][case % 3];
+        let masks = random_masks(&mut r, d, m, 0.3, policy);
+        let cfg = Theorem1Config::new((2 * reward_path_depth(&masks)).max(2) + 4);
+        let mut seen: Vec<(u64, u64)> = Vec::new();
+        let rep = theorem1_with_progress(&masks, &cfg, &mut |a, b| seen.push((a, b))).unwrap();
+        assert_eq!(rep, theorem1_with(&masks, &cfg).unwrap());
+        let total = theorem1_queries(&masks, &cfg);
+        assert!(
+            seen.windows(2).all(|w| w[0].0 <= w[1].0),
+            "case {case}: {seen:?}"
+        );
+        assert!(
+            seen.iter().all(|&(a, b)| b == total && a <= total),
+            "case {case}"
+        );
+        if total > 0 {
+            assert_eq!(
+                seen.last().map(|p| p.0),
+                Some(total),
+                "case {case}\n{masks}"
+            );
+        }
+    }
 }
