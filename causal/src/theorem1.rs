@@ -44,7 +44,9 @@
 //!   as a non-collider, and An(S_t \ {g_{i,t}}) ⊆ An(S_t).) One reverse sweep per lag
 //!   k = 1, 2, … finds the smallest k of every i; the lag needs not exceed L (a directed
 //!   path in the future is active). The witness is then the forward search from g_{i,t}
-//!   stopped at r_{t+k}.
+//!   stopped at r_{t+k}. When one timed forward sweep from a g_{i,t} (over lags ≤ L_i; its
+//!   tree holds the witness) times the latents left costs less than the reverse sweeps left,
+//!   the rest is done by forward sweeps (deep, narrow structures such as chains).
 //!
 //! Every witness is the one a single [`crate::Unrolled::d_separated`] query returns (same
 //! breadth-first order; `tests/theorem1_sweep.rs` checks whole reports against the per-query
