@@ -73,7 +73,9 @@ fn a_typo_in_masks_json_exits_2_naming_the_key() {
 fn verify_on_small_data_reports_what_it_cannot_compute_and_writes_the_report() {
     let tmp = tempfile::tempdir().unwrap();
     let (data, out) = (tmp.path().join("small"), tmp.path().join("report"));
-    generate(&data, "10", "20");
+    // 3 episodes: fewer than the 5 cross-validation folds the Lasso stage needs (the direct
+    // route's horizon bound makes 10 short episodes enough for every other stage)
+    generate(&data, "3", "20");
     let o = run(&[
         "verify",
         "--data",
