@@ -10,15 +10,23 @@
 //! the lagged view of `Dataset::lagged`: g@-1, a@-1, r@-1, g@0, r@0, transitions within episodes;
 //! a `masks.json` next to it is used to print F1 once before timing).
 //!
-//! Run: `cargo bench -p adacred-causal --bench fullci`. Figures: docs/BENCHMARKS-recover.md.
+//! A second group measures the cost growth in d (d = 50, 200, 500; m = 2; 20 000 transitions
+//! so one iteration stays short): the covariance alone (`moments_of`, faer syrk blocks), FullCI
+//! given the covariance (one factorization of the lagged set for every target), and, at
+//! d ≤ 200, one factorization per target (the path it replaces). A third group is the
+//! measurement behind the choice of faer: one block's Gram XᵀX (8192 rows × p) by faer's
+//! lower-triangular matmul against nalgebra's gemm (matrixmultiply), p = 104, 404, 1004.
+//!
+//! Run: `cargo bench -p adacred-causal --bench fullci`. Figures: docs/BENCHMARKS.md.
 
 mod common;
 
 use common::{Densities, sparse_sem};
 use std::hint::black_box;
 
+use adacred_causal::ci::covariance::moments_of;
 use adacred_causal::recover::{FullCiParams, Recovery, compare_masks, full_ci};
-use adacred_causal::{FisherZ, LaggedData, Masks, Var};
+use adacred_causal::{CiTest, FisherZ, LaggedData, Masks, Var};
 use criterion::{Criterion, criterion_group, criterion_main};
 
 const D: usize = 50;
@@ -129,5 +137,86 @@ fn bench_fullci(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, bench_fullci);
+/// Lagged set and targets of a lagged table of d latents and m actions.
+fn lagged_and_targets(d: usize, m: usize) -> (Vec<Var>, Vec<Var>) {
+    let mut l: Vec<Var> = (0..d).map(|j| Var::g(j, -1)).collect();
+    l.extend((0..m).map(|k| Var::a(k, -1)));
+    l.push(Var::r(-1));
+    let mut t: Vec<Var> = (0..d).map(|i| Var::g(i, 0)).collect();
+    t.push(Var::r(0));
+    (l, t)
+}
+
+fn bench_growth(c: &mut Criterion) {
+    let mut g = c.benchmark_group("fullci_growth_m2_n20k");
+    g.sample_size(10);
+    for d in [50, 200, 500] {
+        let sem = sparse_sem(
+            d,
+            M,
+            &Densities {
+                state: 3.0 / d as f64,
+                a_to_g: 0.2,
+                a_to_r: 0.5,
+            },
+            7,
+        );
+        let data = sem.sample_lagged(20_000, 11).expect("sample");
+        g.bench_function(format!("covariance_d{d}"), |b| {
+            b.iter(|| black_box(moments_of(&data).expect("moments")))
+        });
+        let m = moments_of(&data).expect("moments");
+        let fz = FisherZ::from_moments(data.columns().to_vec(), m).expect("fisher-z");
+        g.bench_function(format!("full_ci_one_factorization_d{d}"), |b| {
+            b.iter(|| black_box(full_ci(&fz, d, M, &FullCiParams::default()).expect("full_ci")))
+        });
+        if d <= 200 {
+            let (l, t) = lagged_and_targets(d, M);
+            g.bench_function(format!("full_conditional_per_target_d{d}"), |b| {
+                b.iter(|| {
+                    for &y in &t {
+                        black_box(fz.full_conditional(y, &l).expect("per target"));
+                    }
+                })
+            });
+        }
+    }
+    g.finish();
+}
+
+fn bench_gram(c: &mut Criterion) {
+    use faer::linalg::matmul::triangular::{BlockStructure, matmul};
+    let mut g = c.benchmark_group("block_gram_8192_rows");
+    g.sample_size(10);
+    for p in [104, 404, 1004] {
+        let n = 8192;
+        let x: Vec<f64> = (0..n * p)
+            .map(|i| ((i as u64).wrapping_mul(2_654_435_761) % 1000) as f64 / 1000.0 - 0.5)
+            .collect();
+        g.bench_function(format!("nalgebra_gemm_p{p}"), |b| {
+            b.iter(|| black_box(adacred_causal::gram(&x, n, p)))
+        });
+        let xm = faer::MatRef::from_column_major_slice(&x, n, p);
+        let mut out = faer::Mat::<f64>::zeros(p, p);
+        g.bench_function(format!("faer_syrk_p{p}"), |b| {
+            b.iter(|| {
+                matmul(
+                    out.as_mut(),
+                    BlockStructure::TriangularLower,
+                    faer::Accum::Replace,
+                    xm.transpose(),
+                    BlockStructure::Rectangular,
+                    xm,
+                    BlockStructure::Rectangular,
+                    1.0,
+                    faer::Par::Seq,
+                );
+                black_box(out[(1, 0)])
+            })
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, bench_fullci, bench_growth, bench_gram);
 criterion_main!(benches);
