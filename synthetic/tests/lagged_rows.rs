@@ -224,11 +224,8 @@ fn streamed_reads_refuse_what_the_loader_refuses() {
         err.contains("SHA-256") && err.contains("trajectories.npy"),
         "{err}"
     );
-    assert_eq!(
-        Dataset::read_dir(&dir).is_err(),
-        true,
-        "the loader refuses the same directory"
-    );
+    let loaded = Dataset::read_dir(&dir).unwrap_err().to_string();
+    assert!(loaded.contains("SHA-256"), "the loader refuses it too: {loaded}");
     // a bad row: the loader's message, line and column
     let csv = tmp.path().join("bad.csv");
     std::fs::write(
