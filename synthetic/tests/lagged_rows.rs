@@ -225,7 +225,10 @@ fn streamed_reads_refuse_what_the_loader_refuses() {
         "{err}"
     );
     let loaded = Dataset::read_dir(&dir).unwrap_err().to_string();
-    assert!(loaded.contains("SHA-256"), "the loader refuses it too: {loaded}");
+    assert!(
+        loaded.contains("SHA-256"),
+        "the loader refuses it too: {loaded}"
+    );
     // a bad row: the loader's message, line and column
     let csv = tmp.path().join("bad.csv");
     std::fs::write(
