@@ -572,6 +572,11 @@ fn stream_pass(
             Some(a) => a,
             None => make(2 * d + m + 2, d + 1)?,
         };
-        Ok((acc.finish()?, d, m, episodes, digest))
+        // too few transitions is a property of this file: name it
+        let moments = acc.finish().map_err(|e| SynthError::InFile {
+            file: file.to_path_buf(),
+            error: Box::new(e.into()),
+        })?;
+        Ok((moments, d, m, episodes, digest))
     })
 }
