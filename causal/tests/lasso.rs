@@ -781,3 +781,54 @@ fn strong_rule_violation_is_caught_by_the_kkt_check() {
         assert!(v <= (2.0 * with.gaps[k]).sqrt() + 1e-12, "KKT {v}");
     }
 }
+
+#[test]
+fn active_set_solve_lands_on_the_exact_solution_of_an_ill_conditioned_path() {
+    // AR(1) correlation G_ij = 0.95^|i−j| (condition number ≈ (1+ρ)/(1−ρ) = 39, where cyclic
+    // coordinate descent needs many sweeps), c = Gβ* with a dense β* of alternating signs,
+    // |β*_j| ≥ 0.5. At λ ≤ 1e-4·λ_max every feature is active with the signs of β*, so the
+    // Lasso solution is known in closed form: β = G⁻¹(c − λ·sign(β*)).
+    let p = 40;
+    let g = DMatrix::from_fn(p, p, |i, j| 0.95f64.powi((i as i32 - j as i32).abs()));
+    let bstar: Vec<f64> = (0..p)
+        .map(|j| (0.5 + 0.5 * (j % 3) as f64 / 2.0) * if j % 2 == 0 { 1.0 } else { -1.0 })
+        .collect();
+    let c: Vec<f64> = (0..p)
+        .map(|i| (0..p).map(|j| g[(i, j)] * bstar[j]).sum())
+        .collect();
+    let yy = 50.0;
+    let prob = GramProblem::new(g.clone(), c.clone(), yy).unwrap();
+    let lmax = prob.lambda_max();
+    let lams: Vec<f64> = (0..30)
+        .map(|k| lmax * 10f64.powf(-4.0 * k as f64 / 29.0))
+        .collect();
+    let tol = 1e-12;
+    let sol = solve_path(
+        &prob,
+        &lams,
+        &SolverOptions::new(tol, 100_000, true).unwrap(),
+    )
+    .unwrap();
+    for k in 0..lams.len() {
+        assert!(sol.converged[k], "λ#{k} not converged");
+        // KKT holds to √(2·gap) at any point with that duality gap (module docs)
+        let v = prob.kkt_violation(&sol.coefs[k], lams[k]);
+        assert!(v <= (2.0 * sol.gaps[k]).sqrt() + 1e-12, "λ#{k}: KKT {v}");
+    }
+    let last = lams.len() - 1;
+    let rhs = DVector::from_iterator(p, (0..p).map(|j| c[j] - lams[last] * bstar[j].signum()));
+    let exact = g.cholesky().unwrap().solve(&rhs);
+    for j in 0..p {
+        // the active-set step solves this very system (a Cholesky of the well-scaled G with
+        // condition number 39: relative error ~1e-14); 1e-9 leaves room for the last sweep
+        assert!(
+            (sol.coefs[last][j] - exact[j]).abs() < 1e-9,
+            "β_{j}: {} vs {}",
+            sol.coefs[last][j],
+            exact[j]
+        );
+    }
+    // the face solve ends the low-λ end in a handful of sweeps (one try after 4 sweeps, the
+    // confirming sweep, a second try after 16 if the first face was wrong)
+    assert!(sol.sweeps[last] <= 17, "sweeps {:?}", sol.sweeps);
+}

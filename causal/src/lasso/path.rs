@@ -24,7 +24,20 @@
 //! gap = ½(rr)(1 + s²) + λ‖β‖₁ − s·ry,   rr = ‖r‖²/n = yy − βᵀc − βᵀh,   ry = rᵀy/n = yy − βᵀc,
 //! ```
 //!
-//! and a λ is done when gap ≤ tol·yy — exactly scikit-learn's test gap_sk < tol·‖y‖², since
+//! **Active-set solves** (Osborne, Presnell & Turlach 2000, the sign-constrained active-set
+//! step of their homotopy method): when coordinate descent has not converged after
+//! [`NEWTON_FIRST_SWEEP`] sweeps (the low-λ end of the path, where hundreds of correlated
+//! features are active and the sweeps number in the hundreds), the smooth problem on the current
+//! face {β_j = 0 off the support A, sign(β_A) = s fixed} is solved exactly,
+//! G_AA x = c_A − λ·s (one Cholesky), and β moves to x or, if a sign would flip, to the first
+//! sign change on the segment towards x (that coordinate becomes 0). Every point of the segment
+//! lies on the face, where P is the convex quadratic minimized by x, so P never increases (the
+//! step is also rejected outright if it would, by rounding on a near-singular G_AA). Then the
+//! sweeps resume (they add the features the face excluded); with the right support and signs
+//! the step lands on the exact solution and the gap test passes at once. Further attempts
+//! follow at geometrically spaced sweep counts.
+//!
+//! A λ is done when gap ≤ tol·yy — exactly scikit-learn's test gap_sk < tol·‖y‖², since
 //! gap_sk = n·gap. P(β) − P(β*) ≤ gap, and ½‖β − β*‖²_G ≤ P(β) − P(β*), so every
 //! |h_j − h*_j| ≤ √(2·gap) (G_jj = 1): the KKT conditions hold to √(2·gap).
 
@@ -51,6 +64,112 @@ pub struct GramProblem {
 
 fn numerical(msg: String) -> CausalError {
     CausalError::Numerical(msg)
+}
+
+/// Sweeps of a λ after which the first active-set solve is tried (module docs); later tries
+/// after 4×, 16×, … as many.
+pub(crate) const NEWTON_FIRST_SWEEP: usize = 4;
+
+/// Solves G_II x = rhs in place for the principal submatrix of the column-major p × p `g` on
+/// `idx`, by a sequential faer Cholesky (blocked; the same summation order on any thread
+/// count). False if G_II is not numerically positive definite or x is not finite.
+pub(crate) fn spd_solve_sub(g: &[f64], p: usize, idx: &[usize], rhs: &mut [f64]) -> bool {
+    use faer::linalg::cholesky::llt;
+    let s = idx.len();
+    debug_assert_eq!(rhs.len(), s);
+    if s == 0 {
+        return true;
+    }
+    // lower triangle only: the factorization and the solves read nothing else
+    let mut a = faer::Mat::<f64>::zeros(s, s);
+    for (b, &j) in idx.iter().enumerate() {
+        let col = &g[j * p..(j + 1) * p];
+        for (a_row, &i) in idx.iter().enumerate().skip(b) {
+            a[(a_row, b)] = col[i];
+        }
+    }
+    let par = faer::Par::Seq;
+    let mut mem = faer::dyn_stack::MemBuffer::new(llt::factor::cholesky_in_place_scratch::<f64>(
+        s,
+        par,
+        Default::default(),
+    ));
+    let stack = faer::dyn_stack::MemStack::new(&mut mem);
+    if llt::factor::cholesky_in_place(
+        a.as_mut(),
+        Default::default(),
+        par,
+        stack,
+        Default::default(),
+    )
+    .is_err()
+    {
+        return false;
+    }
+    let b = faer::MatMut::from_column_major_slice_mut(rhs, s, 1);
+    llt::solve::solve_in_place(a.as_ref(), b, par, stack);
+    rhs.iter().all(|v| v.is_finite())
+}
+
+/// P(β) from the maintained gradient h = c − Gβ: ½(yy − βᵀc − βᵀh) + λ‖β‖₁.
+fn objective_from(yy: f64, beta: &[f64], c: &[f64], h: &[f64], lambda: f64) -> f64 {
+    let (bc, bh, l1) = dots(beta, c, h);
+    0.5 * (yy - bc - bh) + lambda * l1
+}
+
+/// One active-set step at λ (module docs): moves `beta` towards the exact minimizer of P on
+/// its current face and refreshes `h` exactly. False (nothing changed) if the support is empty,
+/// G_AA is not positive definite, or the step would not lower P.
+fn active_set_step(problem: &GramProblem, beta: &mut [f64], h: &mut Vec<f64>, lam: f64) -> bool {
+    let p = problem.p();
+    let act: Vec<usize> = (0..p).filter(|&j| beta[j] != 0.0).collect();
+    if act.is_empty() {
+        return false;
+    }
+    let c = &problem.xty;
+    let mut x: Vec<f64> = act.iter().map(|&j| c[j] - lam * beta[j].signum()).collect();
+    if !spd_solve_sub(problem.gram.as_slice(), p, &act, &mut x) {
+        return false;
+    }
+    // largest step t ∈ (0, 1] that keeps every sign; `hit` lands exactly on 0
+    let mut t = 1.0f64;
+    let mut hit = None;
+    for (a, &j) in act.iter().enumerate() {
+        let (b, xa) = (beta[j], x[a]);
+        if xa * b.signum() <= 0.0 {
+            let ta = b / (b - xa);
+            if ta < t {
+                t = ta;
+                hit = Some(a);
+            }
+        }
+    }
+    let before = objective_from(problem.yty, beta, c, h, lam);
+    let old: Vec<f64> = act.iter().map(|&j| beta[j]).collect();
+    for (a, &j) in act.iter().enumerate() {
+        beta[j] = if hit == Some(a) {
+            0.0
+        } else if t == 1.0 {
+            x[a]
+        } else {
+            old[a] + t * (x[a] - old[a])
+        };
+        // rounding may carry a coordinate across zero: the face ends there
+        if beta[j] * old[a] < 0.0 {
+            beta[j] = 0.0;
+        }
+    }
+    let h_new = problem.gradient(beta);
+    let after = objective_from(problem.yty, beta, c, &h_new, lam);
+    if after.is_finite() && after <= before {
+        *h = h_new;
+        true
+    } else {
+        for (a, &j) in act.iter().enumerate() {
+            beta[j] = old[a];
+        }
+        false
+    }
 }
 
 impl GramProblem {
@@ -345,7 +464,8 @@ pub struct PathSolution {
 /// decreasing sequence is what makes warm starts and the strong rule effective).
 ///
 /// # Complexity
-/// O(p²) per λ for the exact gradient refresh plus O(p) per coordinate change; no pass over
+/// O(p·|A|) per λ for the exact gradient refresh (|A| nonzero coefficients), O(p) per
+/// coordinate change and O(|A|³) per active-set solve; no pass over
 /// the data (that was paid once for G).
 ///
 /// # Errors
@@ -411,6 +531,7 @@ pub fn solve_path(
         let mut readds = 0usize;
         let mut converged = false;
         let mut gap;
+        let mut next_newton = NEWTON_FIRST_SWEEP;
         loop {
             let mut changed = false;
             for &j in &strong {
@@ -462,6 +583,10 @@ pub fn solve_path(
             }
             if sweeps >= opts.max_sweeps {
                 break;
+            }
+            if sweeps == next_newton {
+                next_newton = next_newton.saturating_mul(4);
+                active_set_step(problem, &mut beta, &mut h, lam);
             }
         }
         if !gap.is_finite() {
