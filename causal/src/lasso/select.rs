@@ -2,25 +2,17 @@
 //! cross-validation by episode, and the OLS helper shared with the adaptive Lasso and the
 //! stability refit.
 
-use nalgebra::{DMatrix, DVector};
+use nalgebra::DMatrix;
 
 use crate::data::unit_hash;
 use crate::error::{CausalError, Result};
 
-/// OLS on the sub-Gram: solves G_SS b = c_S by Cholesky. `None` if G_SS is not positive
-/// definite or the solution is not finite.
+/// OLS on the sub-Gram: solves G_SS b = c_S by Cholesky (faer's blocked factorization,
+/// sequential: ~10× nalgebra's unblocked one at the |S| ≈ 400 supports of a d = 500 path).
+/// `None` if G_SS is not positive definite or the solution is not finite.
 pub(crate) fn ols(g: &DMatrix<f64>, c: &[f64], idx: &[usize]) -> Option<Vec<f64>> {
-    let s = idx.len();
-    if s == 0 {
-        return Some(Vec::new());
-    }
-    let gs = DMatrix::from_fn(s, s, |a, b| g[(idx[a], idx[b])]);
-    let cs = DVector::from_iterator(s, idx.iter().map(|&j| c[j]));
-    let ch = gs.cholesky()?;
-    let b = ch.solve(&cs);
-    b.iter()
-        .all(|v| v.is_finite())
-        .then(|| b.iter().copied().collect())
+    let mut b: Vec<f64> = idx.iter().map(|&j| c[j]).collect();
+    crate::lasso::path::spd_solve_sub(g.as_slice(), g.nrows(), idx, &mut b).then_some(b)
 }
 
 /// RSS/n of β on a Gram problem: yy − 2βᵀc + βᵀGβ (≥ 0).
