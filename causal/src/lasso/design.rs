@@ -22,7 +22,7 @@
 use std::borrow::Cow;
 use std::sync::{Arc, OnceLock};
 
-use nalgebra::{DMatrix, DMatrixView};
+use nalgebra::DMatrix;
 
 use crate::data::LaggedData;
 use crate::error::{CausalError, Result};
@@ -396,7 +396,7 @@ impl<'a> Design<'a> {
 
 /// Statistics of the shifted columns `cols[j] − shift[j]` (each of length `n`; the first `nf`
 /// are features) over `rows` (all rows if `None`): row chunks of a fixed size are centered into
-/// per-thread buffers, multiplied by gemm ([`partial_gram`]) and summed in chunk order, so the
+/// per-thread buffers, multiplied ([`partial_gram`]) and summed in chunk order, so the
 /// result does not depend on the thread count.
 pub(crate) fn column_stats(
     cols: &[&[f64]],
@@ -411,42 +411,39 @@ pub(crate) fn column_stats(
     let chunks: Vec<(usize, usize)> = (0..total.div_ceil(GRAM_CHUNK_ROWS))
         .map(|c| (c * GRAM_CHUNK_ROWS, ((c + 1) * GRAM_CHUNK_ROWS).min(total)))
         .collect();
-    let parts: Vec<(Vec<f64>, DMatrix<f64>)> = chunks
-        .par_iter()
-        .map_init(
-            || vec![0.0; GRAM_CHUNK_ROWS * p],
-            |buf, &(lo, hi)| {
-                let len = hi - lo;
-                let buf = &mut buf[..len * p];
-                let mut sum = Vec::with_capacity(p);
-                for j in 0..p {
-                    let (c, mu) = (cols[j], shift[j]);
-                    let out = &mut buf[j * len..(j + 1) * len];
-                    match rows {
-                        None => {
-                            for (o, v) in out.iter_mut().zip(&c[lo..hi]) {
-                                *o = v - mu;
-                            }
-                        }
-                        Some(r) => {
-                            for (o, &ri) in out.iter_mut().zip(&r[lo..hi]) {
-                                *o = c[ri] - mu;
-                            }
-                        }
-                    }
-                    sum.push(out.iter().sum::<f64>());
-                }
-                (sum, partial_gram(buf, len, p, nf))
-            },
-        )
-        .collect();
     let mut sum = vec![0.0; p];
     let mut cross = DMatrix::zeros(p, p);
-    for (s, c) in &parts {
-        for (a, b) in sum.iter_mut().zip(s) {
-            *a += b;
+    // waves of a fixed number of chunks: at most GRAM_WAVE p × p partial Grams alive at once
+    // (all 25 of a 100k-row pass were 200 MB of freshly zeroed pages at p = 1003), summed in
+    // chunk order as before
+    for wave in chunks.chunks(GRAM_WAVE) {
+        let parts: Vec<(Vec<f64>, DMatrix<f64>)> = wave
+            .par_iter()
+            .map_init(
+                || Vec::with_capacity(GRAM_CHUNK_ROWS * p),
+                |buf: &mut Vec<f64>, &(lo, hi)| {
+                    let len = hi - lo;
+                    buf.clear();
+                    let mut sum = Vec::with_capacity(p);
+                    for j in 0..p {
+                        let (c, mu) = (cols[j], shift[j]);
+                        let start = buf.len();
+                        match rows {
+                            None => buf.extend(c[lo..hi].iter().map(|v| v - mu)),
+                            Some(r) => buf.extend(r[lo..hi].iter().map(|&ri| c[ri] - mu)),
+                        }
+                        sum.push(buf[start..].iter().sum::<f64>());
+                    }
+                    (sum, partial_gram(buf, len, p, nf))
+                },
+            )
+            .collect();
+        for (s, c) in &parts {
+            for (a, b) in sum.iter_mut().zip(s) {
+                *a += b;
+            }
+            cross += c;
         }
-        cross += c;
     }
     BlockStats {
         n: total,
@@ -527,34 +524,61 @@ pub(crate) fn block_sse(
 /// 3.4 MB buffer per thread.
 const GRAM_CHUNK_ROWS: usize = 4096;
 
+/// Chunks of [`column_stats`] reduced per parallel wave.
+const GRAM_WAVE: usize = 8;
+
 /// The "partial Gram" of a contiguous column-major n × p block whose first `nf` columns are
-/// features: every feature × column entry (Zᵀ X_f by one gemm, mirrored) and the diagonal of
-/// the target columns; target × target off-diagonal entries are left 0 (no fit reads them).
-/// Halves the flops of the full Gram when there are as many targets as features.
+/// features: every feature × column entry and the diagonal of the target columns; target ×
+/// target off-diagonal entries are left 0 (no fit reads them). Halves the flops of the full
+/// Gram when there are as many targets as features. By faer (sequential: the caller runs chunks
+/// in parallel): the feature block as a lower-triangular product X_fᵀX_f (a syrk, half its
+/// flops), the target × feature block as one gemm; ~2× nalgebra + matrixmultiply at p = 1003.
 pub(crate) fn partial_gram(data: &[f64], n: usize, p: usize, nf: usize) -> DMatrix<f64> {
+    use faer::linalg::matmul::matmul;
+    use faer::linalg::matmul::triangular::{BlockStructure, matmul as tri_matmul};
     debug_assert_eq!(data.len(), n * p);
-    let x = DMatrixView::from_slice(&data[..n * nf], n, nf);
-    // nalgebra's small-matrix path mis-indexes strided views (see `crate::gram`)
-    let zx = if n <= 5 || p <= 5 || nf <= 5 {
-        DMatrixView::from_slice(data, n, p).tr_mul(&x)
-    } else {
-        DMatrixView::from_slice_with_strides(data, p, n, n, 1) * x
-    };
+    let z = faer::MatRef::from_column_major_slice(data, n, p);
+    let x = z.subcols(0, nf);
+    let mut ff = faer::Mat::<f64>::zeros(nf, nf);
+    tri_matmul(
+        ff.as_mut(),
+        BlockStructure::TriangularLower,
+        faer::Accum::Replace,
+        x.transpose(),
+        BlockStructure::Rectangular,
+        x,
+        BlockStructure::Rectangular,
+        1.0,
+        faer::Par::Seq,
+    );
+    let nt = p - nf;
+    let mut tf = faer::Mat::<f64>::zeros(nt, nf);
+    if nt > 0 && nf > 0 {
+        matmul(
+            tf.as_mut(),
+            faer::Accum::Replace,
+            z.subcols(nf, nt).transpose(),
+            x,
+            1.0,
+            faer::Par::Seq,
+        );
+    }
     let mut out = DMatrix::zeros(p, p);
     for j in 0..nf {
-        for i in 0..p {
-            out[(i, j)] = zx[(i, j)];
+        for i in j..nf {
+            let v = ff[(i, j)];
+            out[(i, j)] = v;
+            out[(j, i)] = v;
         }
-    }
-    for j in 0..nf {
-        for i in nf..p {
-            out[(j, i)] = zx[(i, j)];
+        for t in 0..nt {
+            let v = tf[(t, j)];
+            out[(nf + t, j)] = v;
+            out[(j, nf + t)] = v;
         }
     }
     for t in nf..p {
         out[(t, t)] = data[t * n..(t + 1) * n].iter().map(|v| v * v).sum();
     }
-    symmetrize(&mut out);
     out
 }
 

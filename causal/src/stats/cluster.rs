@@ -130,7 +130,7 @@ pub fn joint_cluster_pvalues(
     });
     let y = DMatrix::from_fn(n, h, |i, k| ys[k][i]);
     // XᵀX by gemm on a transposed view (nalgebra's `tr_mul` is one dot product per entry, and
-    // its small-matrix path mis-indexes strided views, see `lasso::design::partial_gram`)
+    // its small-matrix path mis-indexes strided views: n ≤ 5 or q ≤ 5 take `tr_mul`)
     let xtx = if n <= 5 || q <= 5 {
         x.tr_mul(&x)
     } else {
