@@ -67,8 +67,9 @@ fn numerical(msg: String) -> CausalError {
 }
 
 /// Sweeps of a λ after which the first active-set solve is tried (module docs); later tries
-/// after 4×, 16×, … as many.
-pub(crate) const NEWTON_FIRST_SWEEP: usize = 4;
+/// after 2×, 4×, … as many (each costs about one sweep: the face's Cholesky factor is updated,
+/// not refactored).
+pub(crate) const NEWTON_FIRST_SWEEP: usize = 2;
 
 /// Solves G_II x = rhs in place for the principal submatrix of the column-major p × p `g` on
 /// `idx`, by a sequential faer Cholesky (blocked; the same summation order on any thread
@@ -117,18 +118,151 @@ fn objective_from(yy: f64, beta: &[f64], c: &[f64], h: &[f64], lambda: f64) -> f
     0.5 * (yy - bc - bh) + lambda * l1
 }
 
+/// The Cholesky factor L (G_FF = LLᵀ) of the Gram restricted to an ordered face F, kept
+/// across the active-set steps of one path and updated as F changes (Golub & Van Loan, Matrix
+/// Computations §6.5.4: a new column is a forward solve, O(|F|²); a removed one a rank-one
+/// update of the trailing block by Givens-type rotations, O(|F|²)) instead of refactored, which
+/// is O(|F|³) per step. Row i of L is `rows[i]` (i + 1 entries).
+struct FaceChol {
+    idx: Vec<usize>,
+    rows: Vec<Vec<f64>>,
+    /// Scratch: whether a feature is in the requested face.
+    want: Vec<bool>,
+}
+
+impl FaceChol {
+    fn new(p: usize) -> Self {
+        FaceChol {
+            idx: Vec::new(),
+            rows: Vec::new(),
+            want: vec![false; p],
+        }
+    }
+
+    fn clear(&mut self) {
+        self.idx.clear();
+        self.rows.clear();
+    }
+
+    /// Deletes position k: drops row k and entry k of every later row, then restores the
+    /// trailing block with the rank-one update L₂₂L₂₂ᵀ + xxᵀ (x = the deleted column below k).
+    fn remove(&mut self, k: usize) {
+        self.idx.remove(k);
+        self.rows.remove(k);
+        let m = self.rows.len() - k;
+        let mut x: Vec<f64> = (k..self.rows.len())
+            .map(|i| self.rows[i].remove(k))
+            .collect();
+        for j in 0..m {
+            let jj = k + j;
+            let ljj = self.rows[jj][jj];
+            let r = ljj.hypot(x[j]);
+            let (c, sn) = (r / ljj, x[j] / ljj);
+            self.rows[jj][jj] = r;
+            for (row, xi) in self.rows[jj + 1..].iter_mut().zip(&mut x[j + 1..]) {
+                let l = &mut row[jj];
+                *l = (*l + sn * *xi) / c;
+                *xi = c * *xi - sn * *l;
+            }
+        }
+    }
+
+    /// Appends feature j: L's new row is (l, √(G_jj − ‖l‖²)) with L l = G[F, j]. False if that
+    /// pivot is not clearly positive (G_FF numerically singular).
+    fn push(&mut self, g: &[f64], p: usize, j: usize) -> bool {
+        let col = &g[j * p..(j + 1) * p];
+        let s = self.idx.len();
+        let mut l = Vec::with_capacity(s + 1);
+        for i in 0..s {
+            let ri = &self.rows[i];
+            let dot: f64 = ri[..i].iter().zip(&l).map(|(a, b)| a * b).sum();
+            l.push((col[self.idx[i]] - dot) / ri[i]);
+        }
+        let d2 = col[j] - l.iter().map(|v| v * v).sum::<f64>();
+        if d2.is_nan() || d2 <= 1e-12 * col[j] {
+            return false;
+        }
+        l.push(d2.sqrt());
+        self.idx.push(j);
+        self.rows.push(l);
+        true
+    }
+
+    /// Makes the face the set `act` (kept members stay in place, new ones are appended in the
+    /// order given). False (and the factor is dropped) if G_FF is numerically singular or a
+    /// pivot is not finite.
+    fn sync(&mut self, g: &[f64], p: usize, act: &[usize]) -> bool {
+        for &j in act {
+            self.want[j] = true;
+        }
+        let mut k = self.idx.len();
+        while k > 0 {
+            k -= 1;
+            if !self.want[self.idx[k]] {
+                self.remove(k);
+            }
+        }
+        for &j in &self.idx {
+            self.want[j] = false;
+        }
+        let mut ok = true;
+        for &j in act {
+            if self.want[j] {
+                self.want[j] = false;
+                ok = ok && self.push(g, p, j);
+            }
+        }
+        ok = ok
+            && self
+                .rows
+                .iter()
+                .enumerate()
+                .all(|(i, r)| r[i].is_finite() && r[i] > 0.0);
+        if !ok {
+            self.clear();
+        }
+        ok
+    }
+
+    /// Solves G_FF x = b in place (b in face order): L y = b, then Lᵀ x = y by rows of L.
+    fn solve(&self, b: &mut [f64]) -> bool {
+        let s = self.idx.len();
+        for i in 0..s {
+            let ri = &self.rows[i];
+            let dot: f64 = ri[..i].iter().zip(&b[..i]).map(|(a, v)| a * v).sum();
+            b[i] = (b[i] - dot) / ri[i];
+        }
+        for i in (0..s).rev() {
+            let ri = &self.rows[i];
+            b[i] /= ri[i];
+            let xi = b[i];
+            for (bk, lk) in b[..i].iter_mut().zip(&ri[..i]) {
+                *bk -= lk * xi;
+            }
+        }
+        b.iter().all(|v| v.is_finite())
+    }
+}
+
 /// One active-set step at λ (module docs): moves `beta` towards the exact minimizer of P on
 /// its current face and refreshes `h` exactly. False (nothing changed) if the support is empty,
 /// G_AA is not positive definite, or the step would not lower P.
-fn active_set_step(problem: &GramProblem, beta: &mut [f64], h: &mut Vec<f64>, lam: f64) -> bool {
+fn active_set_step(
+    problem: &GramProblem,
+    face: &mut FaceChol,
+    beta: &mut [f64],
+    h: &mut Vec<f64>,
+    lam: f64,
+) -> bool {
     let p = problem.p();
-    let act: Vec<usize> = (0..p).filter(|&j| beta[j] != 0.0).collect();
-    if act.is_empty() {
+    let sorted: Vec<usize> = (0..p).filter(|&j| beta[j] != 0.0).collect();
+    if sorted.is_empty() || !face.sync(problem.gram.as_slice(), p, &sorted) {
         return false;
     }
+    let act = face.idx.clone();
     let c = &problem.xty;
     let mut x: Vec<f64> = act.iter().map(|&j| c[j] - lam * beta[j].signum()).collect();
-    if !spd_solve_sub(problem.gram.as_slice(), p, &act, &mut x) {
+    if !face.solve(&mut x) {
         return false;
     }
     // largest step t ∈ (0, 1] that keeps every sign; `hit` lands exactly on 0
@@ -503,6 +637,7 @@ pub fn solve_path(
     let tol_abs = opts.tol * yy;
     let mut beta = vec![0.0; p];
     let mut in_strong = vec![false; p];
+    let mut face = FaceChol::new(p);
     let mut strong: Vec<usize> = Vec::with_capacity(p);
     let mut lambda_prev = problem
         .lambda_max()
@@ -585,8 +720,8 @@ pub fn solve_path(
                 break;
             }
             if sweeps == next_newton {
-                next_newton = next_newton.saturating_mul(4);
-                active_set_step(problem, &mut beta, &mut h, lam);
+                next_newton = next_newton.saturating_mul(2);
+                active_set_step(problem, &mut face, &mut beta, &mut h, lam);
             }
         }
         if !gap.is_finite() {
@@ -621,6 +756,51 @@ mod tests {
             }
             assert!(sol.converged[k]);
         }
+    }
+
+    #[test]
+    fn face_factor_updates_match_a_fresh_solve() {
+        // AR(1) correlation ρ = 0.7: condition number ≈ 5.7, so a solve's relative error is
+        // ~1e-15; 1e-11 covers the rounding of a dozen rank-one updates and appends
+        let p = 12;
+        let g = DMatrix::from_fn(p, p, |i, j| 0.7f64.powi((i as i32 - j as i32).abs()));
+        let mut face = FaceChol::new(p);
+        let faces: [&[usize]; 4] = [
+            &[0, 1, 2, 5, 7],
+            &[1, 2, 3, 5, 7, 9, 11],
+            &[2, 9],
+            &[0, 2, 4, 6, 8, 9, 10],
+        ];
+        for want in faces {
+            assert!(face.sync(g.as_slice(), p, want));
+            let mut got_set = face.idx.clone();
+            got_set.sort_unstable();
+            assert_eq!(got_set, want);
+            let b: Vec<f64> = face.idx.iter().map(|&j| 1.0 + j as f64).collect();
+            let mut x = b.clone();
+            assert!(face.solve(&mut x));
+            let s = face.idx.len();
+            let gs = DMatrix::from_fn(s, s, |a, c| g[(face.idx[a], face.idx[c])]);
+            let want_x = gs
+                .cholesky()
+                .unwrap()
+                .solve(&nalgebra::DVector::from_vec(b));
+            for a in 0..s {
+                assert!(
+                    (x[a] - want_x[a]).abs() < 1e-11,
+                    "{want:?}: {} vs {}",
+                    x[a],
+                    want_x[a]
+                );
+            }
+        }
+        // a duplicated feature makes G_FF singular: refused, factor dropped
+        let mut g2 = DMatrix::identity(3, 3);
+        g2[(0, 1)] = 1.0;
+        g2[(1, 0)] = 1.0;
+        let mut f2 = FaceChol::new(3);
+        assert!(!f2.sync(g2.as_slice(), 3, &[0, 1, 2]));
+        assert!(f2.idx.is_empty());
     }
 
     #[test]
