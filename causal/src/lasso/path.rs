@@ -118,6 +118,27 @@ fn objective_from(yy: f64, beta: &[f64], c: &[f64], h: &[f64], lambda: f64) -> f
     0.5 * (yy - bc - bh) + lambda * l1
 }
 
+/// aᵀb over the common length with 8 independent partial sums (a single running sum is a
+/// chain of dependent additions that does not vectorize: it was half the solver's time in the
+/// face updates at d = 500).
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let n = a.len().min(b.len());
+    let (a, b) = (&a[..n], &b[..n]);
+    let mut acc = [0.0f64; 8];
+    let (ca, cb) = (a.chunks_exact(8), b.chunks_exact(8));
+    let (ra, rb) = (ca.remainder(), cb.remainder());
+    for (x, y) in ca.zip(cb) {
+        for k in 0..8 {
+            acc[k] += x[k] * y[k];
+        }
+    }
+    let mut tail = 0.0;
+    for (x, y) in ra.iter().zip(rb) {
+        tail += x * y;
+    }
+    ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7])) + tail
+}
+
 /// The Cholesky factor L (G_FF = LLᵀ) of the Gram restricted to an ordered face F, kept
 /// across the active-set steps of one path and updated as F changes (Golub & Van Loan, Matrix
 /// Computations §6.5.4: a new column is a forward solve, O(|F|²); a removed one a rank-one
@@ -175,10 +196,9 @@ impl FaceChol {
         let mut l = Vec::with_capacity(s + 1);
         for i in 0..s {
             let ri = &self.rows[i];
-            let dot: f64 = ri[..i].iter().zip(&l).map(|(a, b)| a * b).sum();
-            l.push((col[self.idx[i]] - dot) / ri[i]);
+            l.push((col[self.idx[i]] - dot(&ri[..i], &l)) / ri[i]);
         }
-        let d2 = col[j] - l.iter().map(|v| v * v).sum::<f64>();
+        let d2 = col[j] - dot(&l, &l);
         if d2.is_nan() || d2 <= 1e-12 * col[j] {
             return false;
         }
@@ -229,8 +249,7 @@ impl FaceChol {
         let s = self.idx.len();
         for i in 0..s {
             let ri = &self.rows[i];
-            let dot: f64 = ri[..i].iter().zip(&b[..i]).map(|(a, v)| a * v).sum();
-            b[i] = (b[i] - dot) / ri[i];
+            b[i] = (b[i] - dot(&ri[..i], &b[..i])) / ri[i];
         }
         for i in (0..s).rev() {
             let ri = &self.rows[i];
