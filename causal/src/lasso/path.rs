@@ -25,11 +25,12 @@
 //! ```
 //!
 //! **Active-set solves** (Osborne, Presnell & Turlach 2000, the sign-constrained active-set
-//! step of their homotopy method): when coordinate descent has not converged after
-//! [`NEWTON_FIRST_SWEEP`] sweeps (the low-λ end of the path, where hundreds of correlated
-//! features are active and the sweeps number in the hundreds), the smooth problem on the current
-//! face {β_j = 0 off the support A, sign(β_A) = s fixed} is solved exactly,
-//! G_AA x = c_A − λ·s (one Cholesky), and β moves to x or, if a sign would flip, to the first
+//! step of their homotopy method): when coordinate descent has not converged after 2 sweeps
+//! (the low-λ end of the path, where hundreds of correlated features are active and plain
+//! sweeps number in the hundreds), the smooth problem on the current face {β_j = 0 off the
+//! support A, sign(β_A) = s fixed} is solved exactly, G_AA x = c_A − λ·s (by a Cholesky factor
+//! kept along the path and updated as A changes), and β moves to x or, if a sign would flip,
+//! to the first
 //! sign change on the segment towards x (that coordinate becomes 0). Every point of the segment
 //! lies on the face, where P is the convex quadratic minimized by x, so P never increases (the
 //! step is also rejected outright if it would, by rounding on a near-singular G_AA). Then the
