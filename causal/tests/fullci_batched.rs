@@ -42,7 +42,6 @@ fn max_p_gap(test: &dyn CiTest, d: usize, m: usize) -> f64 {
 
 #[test]
 fn batched_full_conditional_equals_per_target_on_random_sems() {
-    let mut compared = 0;
     for seed in 0..12u64 {
         let (d, m) = (3 + (seed as usize % 9), seed as usize % 3);
         let sem = common::random_sem(d, m, 0.3, seed);
@@ -61,15 +60,17 @@ fn batched_full_conditional_equals_per_target_on_random_sems() {
                 assert_eq!(a.p_value, b.p_value, "oracle decision {y}");
             }
         }
-        // full_ci takes the batched path; the decisions equal a per-target run's
+        // full_ci takes the batched path: its raw p-values are the per-target ones
         let rec = full_ci(&fz, d, m, &FullCiParams::default()).unwrap();
-        for (y, res) in t.iter().zip(&all) {
-            assert_eq!(res.len(), l.len(), "{y}");
-        }
         assert_eq!(rec.n_tests, t.len() * l.len());
-        compared += 1;
+        for &y in &t {
+            let one = fz.full_conditional(y, &l).unwrap();
+            for (&x, r) in l.iter().zip(&one) {
+                let got = rec.p_values.get(y, x).unwrap();
+                assert!((got - r.p_value).abs() < 1e-10, "seed {seed} {x} -> {y}");
+            }
+        }
     }
-    assert_eq!(compared, 12);
 }
 
 #[test]

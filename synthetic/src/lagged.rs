@@ -168,12 +168,7 @@ impl Dataset {
     /// # Errors
     /// As [`Dataset::lagged`]: [`CausalError::Data`] (wrapped) if there is no transition.
     pub fn lagged_rows(&self) -> Result<LaggedRows<'_>> {
-        let (d, m) = (self.d(), self.m());
-        let mut columns: Vec<Var> = (0..d).map(|i| Var::g(i, -1)).collect();
-        columns.extend((0..m).map(|k| Var::a(k, -1)));
-        columns.push(Var::r(-1));
-        columns.extend((0..d).map(|i| Var::g(i, 0)));
-        columns.push(Var::r(0));
+        let columns = lagged_columns(self.d(), self.m());
         let mut prev = Vec::with_capacity(self.n_transitions());
         for e in self.episodes() {
             prev.extend((1..e.len).map(|t| e.start + t - 1));
@@ -190,11 +185,7 @@ impl Dataset {
 
     fn lagged_impl(&self, current_actions: bool) -> Result<LaggedData> {
         let (d, m) = (self.d(), self.m());
-        let mut columns: Vec<Var> = (0..d).map(|i| Var::g(i, -1)).collect();
-        columns.extend((0..m).map(|k| Var::a(k, -1)));
-        columns.push(Var::r(-1));
-        columns.extend((0..d).map(|i| Var::g(i, 0)));
-        columns.push(Var::r(0));
+        let mut columns = lagged_columns(d, m);
         if current_actions {
             columns.extend((0..m).map(|k| Var::a(k, 0)));
         }
@@ -455,8 +446,8 @@ impl LaggedMoments {
                 |p, t| Ok(lagged_only(p, t).scaled(scale.clone())?),
                 false,
             )?;
-            let max_abs = std::mem::take(&mut moments.max_abs);
-            moments = Moments { max_abs, ..again };
+            // `scaled` records the magnitudes of the values as given, as the first pass did
+            moments = again;
         }
         if let Some(t) = &masks
             && (t.d() != d || t.m() != m)

@@ -4,8 +4,9 @@
 //! (Fisher 1921; the form of pcalg `gaussCItest`, causal-learn `fisherz`, Tigramite `ParCorr`
 //! analytic). The covariance is computed once ([`crate::ci::covariance::sample_covariance`], the
 //! estimator of [`LaggedData::covariance`] blocked and parallel); each query is one
-//! small Cholesky of a correlation sub-matrix, and [`CiTest::full_conditional`] is one
-//! factorization per target (see `partial_corr`).
+//! small Cholesky of a correlation sub-matrix, [`CiTest::full_conditional`] is one
+//! factorization per target, and [`CiTest::full_conditional_all`] one factorization of the
+//! lagged set for every target (see `partial_corr`).
 
 use nalgebra::DMatrix;
 use statrs::function::erf::erfc;
@@ -77,15 +78,8 @@ impl FisherZ {
     /// [`CausalError::InvalidParam`] if `vars` does not match the moments or repeats a variable;
     /// [`CausalError::Data`] if n < 2.
     pub fn from_moments(vars: Vec<Var>, m: Moments) -> Result<Self> {
-        if m.n < 2 {
-            return Err(CausalError::Data(format!(
-                "covariance needs at least 2 rows (transitions), have {}",
-                m.n
-            )));
-        }
-        let engine =
-            CovEngine::new(vars, m.cov, Some(m.constant))?.with_targets_from(m.targets_from);
-        Ok(FisherZ { engine, n: m.n })
+        let (engine, n) = CovEngine::from_moments(vars, m)?;
+        Ok(FisherZ { engine, n })
     }
 
     /// Builds the test from a covariance matrix (rows/columns tagged by `vars`) estimated from

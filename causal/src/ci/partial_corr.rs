@@ -204,6 +204,26 @@ impl CovEngine {
         })
     }
 
+    /// The engine of a covariance test built from [`crate::ci::covariance::Moments`]: the
+    /// moments' constant flags and skipped target block carried over.
+    ///
+    /// # Errors
+    /// [`CausalError::Data`] if n < 2; as [`CovEngine::new`] otherwise.
+    pub(crate) fn from_moments(
+        vars: Vec<Var>,
+        m: crate::ci::covariance::Moments,
+    ) -> Result<(Self, usize)> {
+        if m.n < 2 {
+            return Err(CausalError::Data(format!(
+                "covariance needs at least 2 rows (transitions), have {}",
+                m.n
+            )));
+        }
+        let engine =
+            CovEngine::new(vars, m.cov, Some(m.constant))?.with_targets_from(m.targets_from);
+        Ok((engine, m.n))
+    }
+
     /// Marks the columns from `q` on as targets without mutual covariances: a query that needs
     /// one is refused (see [`CovEngine::indices`]).
     pub(crate) fn with_targets_from(mut self, q: Option<usize>) -> Self {

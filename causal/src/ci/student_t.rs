@@ -49,15 +49,8 @@ impl StudentT {
     /// # Errors
     /// As [`crate::FisherZ::from_moments`].
     pub fn from_moments(vars: Vec<Var>, m: crate::ci::covariance::Moments) -> Result<Self> {
-        if m.n < 2 {
-            return Err(CausalError::Data(format!(
-                "covariance needs at least 2 rows (transitions), have {}",
-                m.n
-            )));
-        }
-        let engine =
-            CovEngine::new(vars, m.cov, Some(m.constant))?.with_targets_from(m.targets_from);
-        Ok(StudentT { engine, n: m.n })
+        let (engine, n) = CovEngine::from_moments(vars, m)?;
+        Ok(StudentT { engine, n })
     }
 
     /// Builds the test from a covariance estimated from `n` samples.

@@ -54,13 +54,13 @@ pub fn npy_rows(
 /// # Errors
 /// [`SynthError::Io`] / [`SynthError::Format`] (line 0 = header).
 pub fn read_npy_matrix(path: &Path) -> Result<(usize, usize, Vec<f64>)> {
-    let (rows, cols, _) = npy_layout(path)?;
-    let mut data = Vec::with_capacity(rows * cols);
-    scan_npy_values(path, None, |chunk| {
+    let layout = npy_layout(path)?;
+    let mut data = Vec::with_capacity(layout.0 * layout.1);
+    scan_npy_values(path, layout, None, |chunk| {
         data.extend_from_slice(chunk);
         Ok(())
     })?;
-    Ok((rows, cols, data))
+    Ok((layout.0, layout.1, data))
 }
 
 /// Validates the header of a 2-D `<f8` C-order NPY file against its length: (rows, cols,
@@ -122,19 +122,20 @@ pub(crate) fn npy_layout(path: &Path) -> Result<(usize, usize, u64)> {
     Ok((rows, cols, header))
 }
 
-/// Streams the values of a validated NPY file ([`npy_layout`]) in row-major chunks of whole
-/// 8-byte values (≈ 8 MB each) to `each`; `hash`, when given, sees every byte of the file.
+/// Streams the values of an NPY file validated by [`npy_layout`] (its `layout`) in row-major
+/// chunks of whole 8-byte values (≈ 8 MB each) to `each`; `hash`, when given, sees every byte
+/// of the file.
 ///
 /// # Errors
 /// [`SynthError::Io`] (also for a file that shrank while being read); errors of `each`.
 pub(crate) fn scan_npy_values(
     path: &Path,
+    (rows, cols, header): (usize, usize, u64),
     mut hash: Option<&mut sha2::Sha256>,
     mut each: impl FnMut(&[f64]) -> Result<()>,
 ) -> Result<()> {
     use sha2::Digest;
     use std::io::Read;
-    let (rows, cols, header) = npy_layout(path)?;
     let mut f = File::open(path).map_err(|e| SynthError::io(path, e))?;
     let mut head = vec![0u8; header as usize];
     f.read_exact(&mut head)
@@ -188,7 +189,8 @@ pub(crate) fn scan_npy(
             message: format!("expected a JSON array of column names: {e}"),
         })?;
     let (d, m) = parse_header(&cols_path, &names)?;
-    let (rows, cols, _) = npy_layout(path)?;
+    let layout = npy_layout(path)?;
+    let (rows, cols, _) = layout;
     if cols != d + m + 3 {
         return Err(SynthError::Format {
             file: path.to_path_buf(),
@@ -219,7 +221,7 @@ pub(crate) fn scan_npy(
     // chunks hold whole values but not whole rows: carry a partial row over
     let mut row = Vec::with_capacity(cols);
     let mut line = 0;
-    scan_npy_values(path, hash, |chunk| {
+    scan_npy_values(path, layout, hash, |chunk| {
         let mut rest = chunk;
         while !rest.is_empty() {
             let take = (cols - row.len()).min(rest.len());
