@@ -429,14 +429,11 @@ impl LaggedMoments {
             |p: usize, targets: usize| CovAccumulator::new(p).targets_from(p - targets);
         let first = stream_pass(&file, csv, |p, t| Ok(lagged_only(p, t)), expected.is_some());
         if let Some(want) = &expected {
-            let digest = match &first {
-                Ok((.., Some(d))) => d.clone(),
-                // the pass stopped early: hash the whole file to tell an edit from a bad row
-                _ => crate::io::FileDigest::of_file(&file)?.sha256,
+            let streamed = match &first {
+                Ok((.., Some(d))) => Some(d.clone()),
+                _ => None,
             };
-            if &digest != want {
-                return Err(crate::io::dir::changed_since_written(&file));
-            }
+            crate::io::dir::check_digest(&file, streamed, want)?;
         }
         let (mut moments, d, m, episodes, _) = first?;
         if let Some(scale) = moments.extreme_scales() {

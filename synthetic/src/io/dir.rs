@@ -865,15 +865,29 @@ fn read_trajectories_checked(
     let Some(want) = recorded else {
         return scanned?.into_dataset(levels);
     };
-    let digest = match (&scanned, hasher) {
-        (Ok(_), Some(h)) => crate::io::atomic::sha256_hex(h),
-        // the scan stopped early: hash the whole file to tell an edit from a bad row
-        _ => FileDigest::of_file(path)?.sha256,
+    let streamed = match (&scanned, hasher) {
+        (Ok(_), Some(h)) => Some(crate::io::atomic::sha256_hex(h)),
+        _ => None,
+    };
+    check_digest(path, streamed, want)?;
+    scanned?.into_dataset(levels)
+}
+
+/// Compares a trajectories file's SHA-256 with the manifest's: `streamed` is the digest taken
+/// while reading it, `None` when the read stopped early (then the whole file is hashed, so an
+/// edit is told from a bad row and reported as the manifest's "changed after written").
+///
+/// # Errors
+/// [`changed_since_written`] for a differing digest; [`SynthError::Io`] rehashing.
+pub(crate) fn check_digest(path: &Path, streamed: Option<String>, want: &str) -> Result<()> {
+    let digest = match streamed {
+        Some(d) => d,
+        None => FileDigest::of_file(path)?.sha256,
     };
     if digest != want {
         return Err(changed_since_written(path));
     }
-    scanned?.into_dataset(levels)
+    Ok(())
 }
 
 /// The error for a dataset file whose SHA-256 differs from the manifest's.
