@@ -19,6 +19,7 @@ pub mod dsep;
 mod error;
 pub mod graph;
 pub mod lasso;
+mod names;
 mod learn;
 mod masks;
 mod multitest;
@@ -67,4 +68,5 @@ pub use theorem1::{
     theorem1_queries, theorem1_with, theorem1_with_progress, theorem1_work,
 };
 pub use theory::{SufficientSet, compact_set, distractors, g_min, g_min_mask, sufficient_set};
+pub use names::VarNames;
 pub use var::{Node, Var, parse_var_list};

@@ -4,7 +4,7 @@
 use std::fmt;
 
 use adacred_causal::unit_hash;
-use adacred_causal::{Masks, compact_set, distractors, g_min};
+use adacred_causal::{Masks, VarNames, compact_set, distractors, g_min};
 use serde::{Deserialize, Serialize};
 
 use crate::config::GeneratorConfig;
@@ -78,6 +78,8 @@ pub struct Dataset {
     config: Option<GeneratorConfig>,
     masks: Option<Masks>,
     weights: Option<Weights>,
+    /// Display names of the variables (canonical unless read through a schema).
+    var_names: VarNames,
 }
 
 /// One episode's rows (borrowed from a [`Dataset`]).
@@ -293,7 +295,32 @@ impl Dataset {
             config,
             masks,
             weights,
+            var_names: VarNames::canonical(d, m),
         })
+    }
+
+    /// The display names of the variables: the user's column names when the data were read
+    /// through a [`crate::Schema`], else the canonical `g0…`, `a0…`, `r`.
+    pub fn var_names(&self) -> &VarNames {
+        &self.var_names
+    }
+
+    /// The same dataset with other display names (validated, d and m must agree).
+    ///
+    /// # Errors
+    /// [`SynthError::InvalidArgument`] if the names have other dimensions;
+    /// [`SynthError::Causal`] if a name is invalid or repeated.
+    pub fn with_var_names(mut self, names: VarNames) -> Result<Self> {
+        names.check()?;
+        if (names.d(), names.m()) != (self.d, self.m) {
+            return Err(SynthError::InvalidArgument {
+                name: "var_names",
+                value: format!("d = {}, m = {}", names.d(), names.m()),
+                allowed: format!("d = {}, m = {} as in the trajectories", self.d, self.m),
+            });
+        }
+        self.var_names = names;
+        Ok(self)
     }
 
     /// Number of latents d.
@@ -462,6 +489,10 @@ impl Dataset {
             self.masks.clone(),
             self.weights.clone(),
         )
+        .map(|mut ds| {
+            ds.var_names = self.var_names.clone();
+            ds
+        })
     }
 
     /// Summary statistics (what `adacred verify` prints).

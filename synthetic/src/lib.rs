@@ -48,6 +48,7 @@ pub use dataset::{Dataset, DatasetSummary, EpisodeInfo, EpisodeRef, Observations
 pub use error::{Result, SynthError};
 pub use generator::{EpisodeKind, Generator};
 pub use io::dir::{TrajectoryFormat, TrajectoryWriter};
+pub use io::schema::{Schema, SchemaLoad};
 pub use lagged::{LaggedMoments, LaggedRows};
 pub use lq::{E3_DISCOUNT, LqModel, autonomous, e3_model, gain_support, lqr_gain};
 pub use lqr::{LqrSolution, RICCATI_TOLERANCE, solve_dare};

@@ -32,6 +32,7 @@ pub mod fault;
 pub mod load;
 pub mod npy;
 pub(crate) mod rows;
+pub mod schema;
 
 pub use atomic::{AtomicFile, FileDigest, remove_stale_temps, write_atomic};
 pub use rows::MAX_MAGNITUDE;

@@ -64,6 +64,8 @@ pub const MAX_MAGNITUDE: f64 = 1e148;
 pub(crate) struct Assembler {
     file: PathBuf,
     names: Vec<String>,
+    /// Column labels of errors when the file's columns are not the canonical ones (a schema).
+    labels: Option<Vec<String>>,
     d: usize,
     m: usize,
     levels: Option<usize>,
@@ -83,6 +85,7 @@ impl Assembler {
         Assembler {
             file: file.to_path_buf(),
             names: column_names(d, m),
+            labels: None,
             d,
             m,
             levels,
@@ -105,6 +108,13 @@ impl Assembler {
         a
     }
 
+    /// Errors name column j by `labels[j]` instead of the canonical name (`labels` in the
+    /// canonical order episode, t, g…, a…, r).
+    pub(crate) fn with_labels(mut self, labels: Vec<String>) -> Self {
+        self.labels = Some(labels);
+        self
+    }
+
     /// Rows pushed so far.
     pub(crate) fn rows(&self) -> usize {
         self.rows
@@ -120,9 +130,10 @@ impl Assembler {
         SynthError::Format {
             file: self.file.clone(),
             line,
-            column: match col {
-                Some(j) => format!("{} (#{j})", self.names[j]),
-                None => "-".into(),
+            column: match (col, &self.labels) {
+                (Some(j), Some(l)) => l[j].clone(),
+                (Some(j), None) => format!("{} (#{j})", self.names[j]),
+                (None, _) => "-".into(),
             },
             message,
         }
