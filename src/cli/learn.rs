@@ -8,22 +8,27 @@ use clap::Args;
 use serde_json::json;
 
 use adacred_causal::credit::SetMetrics;
-use adacred_causal::recover::{compare_masks, render_comparison};
+use adacred_causal::recover::{compare_masks, render_comparison_named};
 use adacred_causal::{
-    CreditAnalysis, LassoLearner, LearnedStructure, MaskLearner, g_min, structural_credit,
+    CreditAnalysis, LassoLearner, LearnedStructure, MaskLearner, VarNames, g_min,
+    structural_credit,
 };
 use adacred_model::{MaskedWorldModel, WorldModelConfig};
-use adacred_synthetic::Dataset;
 
 /// Learn the transition/reward masks of a dataset by L1-sparse regression.
 #[derive(Debug, Args)]
 #[command(
-    after_help = "Example:\n  adacred generate --seed 1 --out data/ex1\n  adacred learn-masks --data data/ex1 --method lasso --select cv"
+    after_help = "Examples:\n  adacred generate --seed 1 --out data/ex1\n  adacred learn-masks --data data/ex1 --method lasso --select cv\n  \
+adacred learn-masks --data data/ex1 --method masked-mlp --steps 500\n  \
+adacred learn-masks --data shop.csv --schema shop-schema.json --folds 20   # own columns, one long episode"
 )]
 pub struct LearnArgs {
     /// Dataset directory or trajectories CSV / NPY file.
     #[arg(long)]
     pub data: PathBuf,
+    /// The user's own columns.
+    #[command(flatten)]
+    pub own: super::data::SchemaArgs,
     /// Learner: lasso (linear, Gram coordinate descent) or masked-mlp (nonlinear masked world
     /// model in candle: per-target MLPs with gated inputs, penalty λ·Σσ(ℓ) + L1).
     #[arg(long, default_value = "lasso")]
@@ -52,6 +57,10 @@ pub struct LearnArgs {
     /// single long episode (or too few episodes for the chosen --select); N >= 2.
     #[arg(long, value_name = "N")]
     pub folds: Option<usize>,
+    /// `--method masked-mlp`: optimizer steps of the masked world model (default: its config's
+    /// 2000).
+    #[arg(long, value_name = "N")]
+    pub steps: Option<usize>,
     /// Print JSON (masks.json schema + coefficients + chosen λ + credit routes).
     #[arg(long)]
     pub json: bool,
@@ -62,8 +71,9 @@ fn print_comparison(
     truth: Option<&adacred_causal::Masks>,
     masks: &adacred_causal::Masks,
     metrics: Option<&adacred_causal::recover::RecoveryMetrics>,
+    names: &VarNames,
 ) {
-    print!("{}", render_comparison(truth, masks));
+    print!("{}", render_comparison_named(truth, masks, names));
     if let Some(m) = metrics {
         println!(
             "SHD {}  F1 {:.3}  exact {}",
@@ -91,14 +101,22 @@ impl Method {
     }
 
     /// The learner behind the common interface.
-    fn learner(self, analysis: &CreditAnalysis) -> Box<dyn MaskLearner> {
-        match self {
+    fn learner(self, analysis: &CreditAnalysis, steps: Option<usize>) -> Result<Box<dyn MaskLearner>> {
+        Ok(match self {
             Method::Lasso => Box::new(LassoLearner::new(analysis.lasso_params().clone())),
-            Method::MaskedMlp => Box::new(MaskedWorldModel::new(WorldModelConfig {
-                seed: analysis.seed(),
-                ..WorldModelConfig::default()
-            })),
-        }
+            Method::MaskedMlp => {
+                let defaults = WorldModelConfig::default();
+                let config = WorldModelConfig {
+                    seed: analysis.seed(),
+                    steps: steps.unwrap_or(defaults.steps),
+                    ..defaults
+                };
+                config
+                    .check()
+                    .map_err(|e| anyhow::anyhow!("--steps: {e}"))?;
+                Box::new(MaskedWorldModel::new(config))
+            }
+        })
     }
 }
 
@@ -146,16 +164,20 @@ pub fn run(args: &LearnArgs) -> Result<()> {
         .confirm_alpha((!args.no_confirm).then_some(args.confirm_alpha))
         .seed(args.seed)
         .build()?;
-    let data = Dataset::load(&args.data)?;
+    let method = Method::parse(&args.method)?;
+    if args.steps.is_some() && method != Method::MaskedMlp {
+        anyhow::bail!("--steps applies to --method masked-mlp only (the Lasso has no steps)");
+    }
+    let data = args.own.load(&args.data)?;
     (|| -> Result<()> {
+        let names = data.var_names();
         let lagged = data.lagged()?;
-        let method = Method::parse(&args.method)?;
         let lagged = resampling_units(lagged, args, method)?;
         let truth = data.masks();
         let report = match method {
             Method::MaskedMlp => {
-                let learned = method.learner(&analysis).learn(&lagged)?;
-                return print_masked_mlp(args, &lagged, truth, &learned);
+                let learned = method.learner(&analysis, args.steps)?.learn(&lagged)?;
+                return print_masked_mlp(args, &lagged, truth, &learned, names);
             }
             // the Lasso and the confirmation's Fisher-z share one pass over the data
             Method::Lasso => analysis.run(&lagged, truth)?,
@@ -170,6 +192,7 @@ pub fn run(args: &LearnArgs) -> Result<()> {
         let (structural, direct, rtg) = (&report.structural, &report.direct, &report.return_to_go);
         if args.json {
             let out = json!({
+                "var_names": names.all(),
                 "method": learned.method,
                 "select": args.select,
                 "masks": masks,
@@ -210,7 +233,7 @@ pub fn run(args: &LearnArgs) -> Result<()> {
             lagged.d(),
             lagged.m()
         );
-        print_comparison(truth, masks, metrics.as_ref());
+        print_comparison(truth, masks, metrics.as_ref(), names);
         for w in &learned.warnings {
             println!("warning: {w}");
         }
@@ -228,23 +251,23 @@ pub fn run(args: &LearnArgs) -> Result<()> {
             None => String::new(),
         };
         println!(
-            "credit, structural route (g^min of the learned masks): {:?} {}",
-            structural.latents,
+            "credit, structural route (g^min of the learned masks): {} {}",
+            names.latent_set(&structural.latents),
             verdict(&structural.vs_g_min)
         );
         println!(
-            "credit, direct route (multi-horizon L1 regressions of r_(t+1+k) on g_t, r_t, one joint clustered Wald test per latent, Holm 0.01): {:?} {}",
-            direct.credit.latents,
+            "credit, direct route (multi-horizon L1 regressions of r_(t+1+k) on g_t, r_t, one joint clustered Wald test per latent, Holm 0.01): {} {}",
+            names.latent_set(&direct.credit.latents),
             verdict(&direct.vs_g_min)
         );
         println!(
-            "credit, single return-to-go regression (γ = {}, λ by --select): {:?} {}",
+            "credit, single return-to-go regression (γ = {}, λ by --select): {} {}",
             args.gamma,
-            rtg.credit.latents,
+            names.latent_set(&rtg.credit.latents),
             verdict(&rtg.vs_g_min)
         );
         if let Some(t) = &report.true_g_min {
-            println!("true g^min: {t:?}");
+            println!("true g^min: {}", names.latent_set(t));
         }
         Ok(())
     })()
@@ -258,6 +281,7 @@ fn print_masked_mlp(
     lagged: &adacred_causal::LaggedData,
     truth: Option<&adacred_causal::Masks>,
     learned: &LearnedStructure,
+    names: &VarNames,
 ) -> Result<()> {
     let masks = &learned.masks;
     let metrics = truth.map(|t| compare_masks(t, masks)).transpose()?;
@@ -265,6 +289,7 @@ fn print_masked_mlp(
     let true_gmin = truth.map(g_min);
     if args.json {
         let out = json!({
+            "var_names": names.all(),
             "method": "masked-mlp",
             "masks": masks,
             "inputs": learned.details["inputs"],
@@ -283,11 +308,15 @@ fn print_masked_mlp(
         lagged.d(),
         lagged.m()
     );
-    print_comparison(truth, masks, metrics.as_ref());
-    println!("credit, structural route (g^min of the learned masks): {structural:?}");
+    print_comparison(truth, masks, metrics.as_ref(), names);
+    println!(
+        "credit, structural route (g^min of the learned masks): {}",
+        names.latent_set(&structural)
+    );
     if let Some(t) = &true_gmin {
         println!(
-            "true g^min: {t:?} ({})",
+            "true g^min: {} ({})",
+            names.latent_set(t),
             if *t == structural { "✓" } else { "✗" }
         );
     }

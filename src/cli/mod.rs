@@ -1,6 +1,7 @@
 //! Subcommands of the `adacred` CLI. Each file parses its arguments (clap derive) and calls
 //! library functions; no algorithm lives here.
 
+pub mod data;
 pub mod dsep;
 pub mod errata;
 pub mod generate;

@@ -8,9 +8,9 @@ use serde_json::json;
 
 use adacred_causal::ci::student_t::StudentT;
 use adacred_causal::recover::{
-    Conditioning, FullCiParams, Pc1Params, compare_masks, full_ci, render_comparison,
+    Conditioning, FullCiParams, Pc1Params, compare_masks, full_ci, render_comparison_named,
 };
-use adacred_causal::{CiTest, Correction, FisherZ, TestKind, parse_var_list};
+use adacred_causal::{CiTest, Correction, FisherZ, TestKind, VarNames};
 
 use adacred_synthetic::{Dataset, LaggedMoments};
 
@@ -23,12 +23,17 @@ fn sem_of(data: &Dataset) -> Option<adacred_causal::LinearGaussianSem> {
 /// Recover the lagged causal structure of a dataset by FullCI (corrected Theorem 2).
 #[derive(Debug, Args)]
 #[command(
-    after_help = "Example:\n  adacred generate --seed 1 --out data/ex1\n  adacred recover --data data/ex1 --test fisher-z --alpha 0.05 --correction holm"
+    after_help = "Examples:\n  adacred generate --seed 1 --out data/ex1\n  adacred recover --data data/ex1 --test fisher-z --alpha 0.05 --correction holm\n  \
+adacred recover --data shop.csv --g price,stock --a order --r profit --episode store --t day   # own columns"
 )]
 pub struct RecoverArgs {
-    /// Dataset directory (from `adacred generate`) or a trajectories CSV / NPY file.
+    /// Dataset directory (from `adacred generate`) or a trajectories CSV / NPY file (canonical
+    /// columns episode,t,g0..,a0..,r, or any columns with --schema / --g --r …).
     #[arg(long)]
     pub data: PathBuf,
+    /// The user's own columns.
+    #[command(flatten)]
+    pub own: super::data::SchemaArgs,
     /// CI test: fisher-z, student-t, g2, rcit, oracle-dsep, oracle-pop.
     #[arg(long, default_value = "fisher-z")]
     pub test: String,
@@ -114,7 +119,8 @@ pub fn run_recover(args: &RecoverArgs) -> Result<()> {
         args.preselect,
     )?;
     check_discretize(kind, args.discretize)?;
-    if matches!(kind, TestKind::FisherZ | TestKind::StudentT) {
+    let schema = args.own.schema()?;
+    if schema.is_none() && matches!(kind, TestKind::FisherZ | TestKind::StudentT) {
         // a covariance test needs only the lagged covariance: stream the file through it
         // (constant memory, one pass, data larger than RAM) instead of loading the dataset
         let lm = LaggedMoments::read(&args.data)?;
@@ -135,15 +141,17 @@ pub fn run_recover(args: &RecoverArgs) -> Result<()> {
                 args,
                 &params,
                 test.as_ref(),
-                lm.d,
-                lm.m,
+                &VarNames::canonical(lm.d, lm.m),
                 n,
                 lm.masks.as_ref(),
             )
         })()
         .with_context(|| format!("data {}", args.data.display()));
     }
-    let data = Dataset::load(&args.data)?;
+    let data = match &schema {
+        Some(s) => super::data::load_with(&args.data, s)?,
+        None => Dataset::load(&args.data)?,
+    };
     (|| -> Result<()> {
         let sem = sem_of(&data);
         let lagged = data.lagged()?;
@@ -159,8 +167,7 @@ pub fn run_recover(args: &RecoverArgs) -> Result<()> {
             args,
             &params,
             test.as_ref(),
-            data.d(),
-            data.m(),
+            data.var_names(),
             lagged.n(),
             data.masks(),
         )
@@ -173,16 +180,17 @@ fn report_recovery(
     args: &RecoverArgs,
     params: &FullCiParams,
     test: &dyn CiTest,
-    d: usize,
-    m: usize,
+    names: &VarNames,
     n: usize,
     truth: Option<&adacred_causal::Masks>,
 ) -> Result<()> {
     let data = &args.data;
+    let (d, m) = (names.d(), names.m());
     let rec = full_ci(test, d, m, params)?;
     let metrics = truth.map(|t| compare_masks(t, &rec.masks)).transpose()?;
     if args.json {
         let out = json!({
+            "var_names": names.all(),
             "masks": rec.masks,
             "p_values": rec.p_values.blocks(),
             "adjusted_p_values": rec.adjusted.blocks(),
@@ -209,20 +217,24 @@ fn report_recovery(
         params.correction,
         rec.n_tests
     );
-    print!("{}", render_comparison(truth, &rec.masks));
+    print!("{}", render_comparison_named(truth, &rec.masks, names));
     if let Some(m) = metrics {
         println!(
-            "SHD {}  F1 {:.3}  precision {:.3}  recall {:.3}  exact {}  g^min {:?} vs true {:?} ({})",
+            "SHD {}  F1 {:.3}  precision {:.3}  recall {:.3}  exact {}  g^min {} vs true {} ({})",
             m.shd,
             m.overall.f1,
             m.overall.precision,
             m.overall.recall,
             if m.exact { "✓" } else { "✗" },
-            m.g_min_estimated,
-            m.g_min_true,
+            names.latent_set(&m.g_min_estimated),
+            names.latent_set(&m.g_min_true),
             if m.g_min_exact { "✓" } else { "✗" }
         );
     } else {
+        println!(
+            "g^min of the estimate: {}",
+            names.latent_set(&adacred_causal::g_min(&rec.masks))
+        );
         println!("(no masks.json next to the data: no truth to compare with)");
     }
     Ok(())
@@ -231,19 +243,28 @@ fn report_recovery(
 /// Run one conditional-independence test on a dataset's lagged view.
 #[derive(Debug, Args)]
 #[command(
-    after_help = "Variables are lagged-view columns: time -1 is the lagged slice, 0 the current one.\n\
-Example:\n  adacred ci-test --data data/ex1 --x g1@-1 --y g0@0 --given g0@-1,a0@-1 --test fisher-z"
+    after_help = "Variables are lagged-view columns NAME@LAG with a RELATIVE lag: @-1 is the lagged slice t-1, \
+@0 the current slice t (tables print them as g1@t-1, g0@t). `adacred dsep` instead takes ABSOLUTE times \
+of the unrolled graph (g3@4 = g3 at time 4). NAME is g<i>, a<k>, r or the user's column name (with --schema / --g …).\n\
+Examples:\n  adacred generate --seed 1 --out data/ex1\n  adacred ci-test --data data/ex1 --x g1@-1 --y g0@0 --given g0@-1,a0@-1 --test fisher-z\n  \
+adacred ci-test --data shop.csv --g price,stock --r profit --x price@-1 --y profit@0 --given stock@-1"
 )]
 pub struct CiTestArgs {
     /// Dataset directory or trajectories CSV / NPY file.
     #[arg(long)]
     pub data: PathBuf,
-    /// X (one variable, e.g. g1@-1).
+    /// The user's own columns.
+    #[command(flatten)]
+    pub own: super::data::SchemaArgs,
+    /// X (one variable, relative lag: e.g. g1@-1 for g1 at t-1).
     #[arg(long)]
     pub x: String,
-    /// Y (one variable, e.g. g0@0).
+    /// Y (one variable, relative lag: e.g. g0@0 for g0 at t).
     #[arg(long)]
     pub y: String,
+    /// Significance level of the printed decision (dependent when p < alpha).
+    #[arg(long, value_parser = super::probability, default_value_t = 0.05)]
+    pub alpha: f64,
     /// Conditioning set, comma-separated (may be empty).
     #[arg(long, default_value = "")]
     pub given: String,
@@ -264,15 +285,16 @@ pub struct CiTestArgs {
 /// Runs `adacred ci-test`.
 pub fn run_ci_test(args: &CiTestArgs) -> Result<()> {
     let kind: TestKind = args.test.parse()?;
-    let x = parse_var_list(&args.x)?;
-    let y = parse_var_list(&args.y)?;
-    let (&[x], &[y]) = (x.as_slice(), y.as_slice()) else {
-        anyhow::bail!("--x and --y take exactly one variable each");
-    };
-    let z = parse_var_list(&args.given)?;
     check_discretize(kind, args.discretize)?;
-    let data = Dataset::load(&args.data)?;
+    let data = args.own.load(&args.data)?;
     (|| -> Result<()> {
+        let names = data.var_names();
+        let x = names.parse_var_list(&args.x).context("--x")?;
+        let y = names.parse_var_list(&args.y).context("--y")?;
+        let (&[x], &[y]) = (x.as_slice(), y.as_slice()) else {
+            anyhow::bail!("--x and --y take exactly one variable each");
+        };
+        let z = names.parse_var_list(&args.given).context("--given")?;
         let lagged = data.lagged()?;
         let sem = sem_of(&data);
         let test = build_test(
@@ -283,26 +305,41 @@ pub fn run_ci_test(args: &CiTestArgs) -> Result<()> {
             args.seed,
             args.discretize,
         )?;
+        let (xl, yl) = (names.label(x), names.label(y));
         let r = test
             .test(x, y, &z)
-            .with_context(|| format!("{} test of {x} vs {y}", kind))?;
+            .with_context(|| format!("{kind} test of {xl} vs {yl}"))?;
+        let dependent = r.p_value < args.alpha;
+        let decision = if dependent { "dependent" } else { "independent" };
+        let zs: Vec<String> = z.iter().map(|v| names.label(*v)).collect();
         if args.json {
             println!(
                 "{}",
-                serde_json::to_string_pretty(
-                    &json!({"test": kind, "x": x.to_string(), "y": y.to_string(), "given": z.iter().map(|v| v.to_string()).collect::<Vec<_>>(), "result": r})
-                )?
+                serde_json::to_string_pretty(&json!({
+                    "test": kind, "x": xl, "y": yl, "given": zs, "result": r,
+                    "alpha": args.alpha, "decision": decision, "dependent": dependent,
+                }))?
             );
         } else {
-            let zs: Vec<String> = z.iter().map(|v| v.to_string()).collect();
             println!(
-                "{kind}: {x} ⟂ {y} | {{{}}}: statistic {:.4}, p-value {:.4e}, effect {:.4}, dof {}, n {}",
+                "{kind}: {xl} vs {yl} given {{{}}}: statistic {:.4}, p-value {:.4e}, effect {:.4}, dof {}, n {}",
                 zs.join(", "),
                 r.statistic,
                 r.p_value,
                 r.effect,
                 r.dof,
                 r.n
+            );
+            println!(
+                "decision at alpha = {}: {} (p {} alpha{})",
+                args.alpha,
+                decision,
+                if dependent { "<" } else { ">=" },
+                if dependent {
+                    format!(": {xl} and {yl} are dependent given the set")
+                } else {
+                    format!(": {xl} ⟂ {yl} | the set is not rejected")
+                }
             );
         }
         Ok(())

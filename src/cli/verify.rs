@@ -21,6 +21,7 @@ use clap::Args;
   adacred verify                                   # embedded default, seed 0, report in ./adacred-report/
   adacred verify --seed 3 --out reports/s3 --save-data data/s3
   adacred verify --data data/ex1                   # a directory written by `adacred generate`
+  adacred verify --data shop.csv --schema shop.json  # own columns (no truth: those checks are skipped)
   adacred verify --config my.json                  # a config like `adacred generate --print-default-config`
   adacred verify --with-model                      # + a short AdaCred training and its credit")]
 pub struct VerifyArgs {
@@ -30,7 +31,7 @@ pub struct VerifyArgs {
     pub seed: Option<u64>,
     /// Verify on this dataset directory (as written by `adacred generate`); the truth is its
     /// masks.json / weights.json when present, else checks that need it are skipped.
-    #[arg(long, value_name = "DIR", conflicts_with = "config")]
+    #[arg(long, value_name = "DIR|FILE", conflicts_with = "config")]
     pub data: Option<PathBuf>,
     /// Generate from this generator config (JSON, or TOML for `.toml`; the schema of
     /// `adacred generate --print-default-config`).
@@ -42,6 +43,9 @@ pub struct VerifyArgs {
     /// Also write the dataset directory (trajectories, masks, config) here.
     #[arg(long, value_name = "DIR")]
     pub save_data: Option<PathBuf>,
+    /// The user's own columns (with --data FILE: a trajectories CSV / NPY with any columns).
+    #[command(flatten)]
+    pub own: super::data::SchemaArgs,
     /// Add a short AdaCred training (about a minute on 2 cores), its rollout score and its
     /// credit vs g^min; the run is kept in `<out>/model-run` for `adacred eval` / `credit`.
     #[arg(long)]
@@ -55,8 +59,14 @@ pub struct VerifyArgs {
 /// when a check fails or is not computable.
 pub fn run(args: &VerifyArgs) -> anyhow::Result<()> {
     let start = Instant::now();
+    if args.data.is_none() && args.own.schema()?.is_some() {
+        anyhow::bail!("--schema / --g / --r … describe the columns of --data FILE: give --data");
+    }
     let input = match (&args.data, &args.config) {
-        (Some(dir), _) => Input::from_data(dir, args.seed)?,
+        (Some(dir), _) => match args.own.schema()? {
+            Some(schema) => Input::from_data_with_schema(dir, &schema, args.seed)?,
+            None => Input::from_data(dir, args.seed)?,
+        },
         (None, Some(file)) => Input::from_config_file(file, args.seed)?,
         (None, None) => Input::default_with_seed(args.seed.unwrap_or(0))?,
     };

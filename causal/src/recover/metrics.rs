@@ -20,7 +20,8 @@ pub struct Confusion {
     pub tp: usize,
     /// False positives (extra edges).
     pub fp: usize,
-    /// False negatives (missed edges).
+    /// False negatives (missed edges); serialized as `fn`.
+    #[serde(rename = "fn", alias = "fn_")]
     pub fn_: usize,
     /// True negatives.
     pub tn: usize,

@@ -18,4 +18,4 @@ pub use fullci::{Conditioning, FullCiParams, Recovery, full_ci};
 pub use learner::FullCiLearner;
 pub use metrics::{BlockScore, Confusion, RecoveryMetrics, compare_masks};
 pub use preselect::{Pc1Params, pc1};
-pub use render::render_comparison;
+pub use render::{render_comparison, render_comparison_named};

@@ -4,6 +4,7 @@ use std::fmt::Write;
 
 use super::edges::EdgeMatrix;
 use crate::masks::Masks;
+use crate::names::VarNames;
 use crate::var::Var;
 
 /// Renders the estimated edge set as (targets × candidates) tables, one per target kind.
@@ -22,20 +23,42 @@ use crate::var::Var;
 /// assert!(s.contains('+'));
 /// ```
 pub fn render_comparison(truth: Option<&Masks>, est: &Masks) -> String {
+    render_comparison_named(truth, est, &VarNames::canonical(est.d(), est.m()))
+}
+
+/// [`render_comparison`] with the dataset's variable names: columns `NAME@t-1`, rows
+/// `NAME@t`; column widths follow the longest name.
+///
+/// ```
+/// use adacred_causal::{Masks, VarNames, recover::render_comparison_named};
+/// let mut est = Masks::empty(1, 0).unwrap();
+/// est.set_g_to_r(0, true).unwrap();
+/// let names = VarNames::new(vec!["price".into()], vec![], "profit".into()).unwrap();
+/// let s = render_comparison_named(None, &est, &names);
+/// assert!(s.contains("price@t-1") && s.contains("profit@t"), "{s}");
+/// ```
+pub fn render_comparison_named(truth: Option<&Masks>, est: &Masks, names: &VarNames) -> String {
     let e = EdgeMatrix::from_masks(est);
     let t = truth.map(EdgeMatrix::from_masks);
     let cands = e.candidates();
     let targets = e.targets();
     let mut out = String::new();
-    let label = |v: &Var| format!("{}", v.node);
-    let _ = write!(out, "{:>8} |", "child\\par");
+    let col = |v: &Var| names.lagged_label(*v);
+    let w = cands.iter().map(|c| col(c).len()).max().unwrap_or(1).max(5) + 1;
+    let rw = targets
+        .iter()
+        .map(|v| col(v).len())
+        .max()
+        .unwrap_or(1)
+        .max("child \\ parent".len());
+    let _ = write!(out, "{:>rw$} |", "child \\ parent");
     for c in &cands {
-        let _ = write!(out, "{:>5}", label(c));
+        let _ = write!(out, "{:>w$}", col(c));
     }
     out.push('\n');
-    let _ = writeln!(out, "{}", "-".repeat(10 + 5 * cands.len()));
+    let _ = writeln!(out, "{}", "-".repeat(rw + 2 + w * cands.len()));
     for (r, tv) in targets.iter().enumerate() {
-        let _ = write!(out, "{:>9} |", format!("{}@t", tv.node));
+        let _ = write!(out, "{:>rw$} |", col(tv));
         for (c, cv) in cands.iter().enumerate() {
             let cell = if matches!(
                 (tv.node, cv.node),
@@ -60,16 +83,24 @@ pub fn render_comparison(truth: Option<&Masks>, est: &Masks) -> String {
                     },
                 }
             };
-            let _ = write!(out, "{cell:>5}");
+            let _ = write!(out, "{cell:>w$}");
         }
         out.push('\n');
     }
+    let rr = format!(
+        "x {r}@t-1 → {r}@t (no mask block holds it: not estimated)",
+        r = names.node(crate::Node::Reward)
+    );
     if truth.is_some() {
-        out.push_str(
-            "legend: 1 found, . correct non-edge, + extra, - missed; columns are parents at t-1\n",
+        let _ = writeln!(
+            out,
+            "legend: 1 found, . correct non-edge, + extra, - missed, {rr}; rows are children at t, columns parents at t-1"
         );
     } else {
-        out.push_str("legend: 1 edge, . no edge; columns are parents at t-1\n");
+        let _ = writeln!(
+            out,
+            "legend: 1 edge, . no edge, {rr}; rows are children at t, columns parents at t-1"
+        );
     }
     out
 }

@@ -150,6 +150,41 @@ impl Input {
         })
     }
 
+    /// The user's own trajectories file read through `schema` (columns in any order, the
+    /// user's names in every output); there is no truth, so checks that need one are skipped.
+    /// The learners' seed is `seed`, else 0.
+    ///
+    /// # Errors
+    /// Every reading / validation error, naming the file, line and column.
+    pub fn from_data_with_schema(
+        path: &Path,
+        schema: &adacred_synthetic::Schema,
+        seed: Option<u64>,
+    ) -> Result<Input> {
+        let load = Dataset::load_with_schema(path, schema).map_err(|e| ExperimentsError::Dataset {
+            path: path.to_path_buf(),
+            culprit: None,
+            source: Box::new(e),
+        })?;
+        if !load.ignored.is_empty() {
+            eprintln!(
+                "note: {} column(s) not named by the schema, ignored: {}",
+                load.ignored.len(),
+                load.ignored.join(", ")
+            );
+        }
+        Ok(Input {
+            source: Source::Data {
+                path: path.to_path_buf(),
+            },
+            seed: seed.unwrap_or(0),
+            masks: None,
+            weights: None,
+            config: None,
+            dataset: load.dataset,
+        })
+    }
+
     /// One line: what the run is on.
     pub fn describe(&self) -> String {
         match &self.source {

@@ -5,7 +5,7 @@ use std::io::Write;
 
 use crate::error::{ExperimentsError, Result};
 use adacred_causal::credit::SetMetrics;
-use adacred_causal::recover::{FullCiParams, compare_masks, full_ci, render_comparison};
+use adacred_causal::recover::{FullCiParams, compare_masks, full_ci, render_comparison_named};
 use adacred_causal::{
     Correction, CreditAnalysis, FisherZ, LaggedData, LassoLearner, LassoValidParams, MaskLearner,
     Masks, SelectionRule, Var, compact_set, confirm_edges, default_horizon, distractors, g_min,
@@ -259,7 +259,7 @@ impl<'a> State<'a> {
             params.correction,
             rec.n_tests
         )?;
-        write!(out, "{}", render_comparison(truth, &rec.masks))?;
+        write!(out, "{}", render_comparison_named(truth, &rec.masks, self.input.dataset.var_names()))?;
         let checks = match &m {
             Some(m) => {
                 writeln!(
@@ -358,7 +358,7 @@ impl<'a> State<'a> {
             out,
         )?;
         if m.as_ref().is_none_or(|m| !m.exact) {
-            write!(out, "{}", render_comparison(truth, &confirmed.masks))?;
+            write!(out, "{}", render_comparison_named(truth, &confirmed.masks, self.input.dataset.var_names()))?;
         }
         for w in &learned.warnings {
             writeln!(out, "warning: {w}")?;
@@ -413,7 +413,7 @@ impl<'a> State<'a> {
             out,
         )?;
         if m.as_ref().is_none_or(|m| !m.exact) {
-            write!(out, "{}", render_comparison(truth, &masks))?;
+            write!(out, "{}", render_comparison_named(truth, &masks, self.input.dataset.var_names()))?;
         }
         let data = json!({
             "config": cfg,
