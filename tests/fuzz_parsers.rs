@@ -377,3 +377,65 @@ fn sweep_grid_toml_and_json() {
     fuzz_file("grid toml", toml, 1500, 8, |_| {}, "grid.toml", parse);
     fuzz_file("grid json", json, 1500, 9, |_| {}, "grid.json", parse);
 }
+
+/// The user's own columns (renamed, reordered, one text column) read through a schema.
+#[test]
+fn own_columns_through_a_schema() {
+    use adacred::synthetic::Schema;
+    let b = bases();
+    let canon = String::from_utf8(b.csv).unwrap();
+    let mut lines = canon.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let own_header: Vec<String> = header.iter().rev().map(|c| format!("my_{c}")).collect();
+    let mut text = own_header.join(",") + ",note\n";
+    for l in lines {
+        let f: Vec<&str> = l.split(',').rev().collect();
+        text += &(f.join(",") + ",x\n");
+    }
+    let g: Vec<String> = header
+        .iter()
+        .filter(|c| c.starts_with('g'))
+        .map(|c| format!("my_{c}"))
+        .collect();
+    let a: Vec<String> = header
+        .iter()
+        .filter(|c| c.starts_with('a'))
+        .map(|c| format!("my_{c}"))
+        .collect();
+    let schema = Schema {
+        episode: Some("my_episode".into()),
+        t: Some("my_t".into()),
+        g,
+        a,
+        r: "my_r".into(),
+    };
+    fuzz_file(
+        "own csv",
+        text.into_bytes(),
+        2000,
+        11,
+        |_| {},
+        "own.csv",
+        move |p| {
+            Dataset::load_with_schema(p, &schema)
+                .map(|_| ())
+                .map_err(|e| e.to_string())
+        },
+    );
+}
+
+/// The `--schema` JSON file.
+#[test]
+fn schema_json() {
+    use adacred::synthetic::Schema;
+    let base = br#"{"episode": "ep", "t": "day", "g": ["price", "stock"], "a": ["order"], "r": "profit"}"#;
+    fuzz_file(
+        "schema",
+        base.to_vec(),
+        2000,
+        12,
+        |_| {},
+        "schema.json",
+        |p| Schema::read(p).map(|_| ()).map_err(|e| e.to_string()),
+    );
+}

@@ -60,6 +60,34 @@ pub struct RecoverArgs {
     pub json: bool,
 }
 
+/// A progress bar on stderr for the streamed covariance of a large file (over 64 MB; hidden
+/// for smaller files and when stderr is not a terminal, so it never changes the output).
+fn read_progress(data: &std::path::Path) -> indicatif::ProgressBar {
+    let size = |p: &std::path::Path| std::fs::metadata(p).map(|m| m.len()).unwrap_or(0);
+    let (bytes, npy) = if data.is_dir() {
+        let npy = size(&data.join("trajectories.npy"));
+        (npy.max(size(&data.join("trajectories.csv"))), npy > 0)
+    } else {
+        (size(data), data.extension().is_some_and(|e| e == "npy"))
+    };
+    if bytes < 64 << 20 {
+        return indicatif::ProgressBar::hidden();
+    }
+    let bar = indicatif::ProgressBar::new(0);
+    // the row count of a CSV is not known before the end: a counter, not a bar
+    let template = if npy {
+        "{msg}: {human_pos}/{human_len} rows [{elapsed_precise}, eta {eta}]"
+    } else {
+        "{msg}: {human_pos} rows [{elapsed_precise}]"
+    };
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(template)
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    bar.set_message("covariance of the lagged rows");
+    bar
+}
+
 /// Parses the FullCI settings of the CLI flags (validated once here).
 pub fn fullci_params(
     alpha: f64,
@@ -123,7 +151,15 @@ pub fn run_recover(args: &RecoverArgs) -> Result<()> {
     if schema.is_none() && matches!(kind, TestKind::FisherZ | TestKind::StudentT) {
         // a covariance test needs only the lagged covariance: stream the file through it
         // (constant memory, one pass, data larger than RAM) instead of loading the dataset
-        let lm = LaggedMoments::read(&args.data)?;
+        let bar = read_progress(&args.data);
+        let lm = LaggedMoments::read_with_progress(&args.data, &|rows, total| {
+            if let Some(t) = total {
+                bar.set_length(t);
+            }
+            bar.set_position(rows);
+        });
+        bar.finish_and_clear();
+        let lm = lm?;
         return (|| -> Result<()> {
             let n = lm.n();
             let test: Box<dyn CiTest> = if kind == TestKind::FisherZ {

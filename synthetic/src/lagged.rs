@@ -374,6 +374,19 @@ impl LaggedMoments {
     /// # Ok(()) }
     /// ```
     pub fn read(path: &Path) -> Result<LaggedMoments> {
+        LaggedMoments::read_with_progress(path, &|_, _| {})
+    }
+
+    /// [`LaggedMoments::read`], calling `progress(rows_read, total_rows)` after every block
+    /// of rows (`total_rows` is known for an NPY, `None` for a CSV; a second pass over data
+    /// with extreme scales counts again from 0).
+    ///
+    /// # Errors
+    /// As [`LaggedMoments::read`].
+    pub fn read_with_progress(
+        path: &Path,
+        progress: &(dyn Fn(u64, Option<u64>) + Sync),
+    ) -> Result<LaggedMoments> {
         let (file, expected, masks) = if path.is_dir() {
             let npy = path.join(names::NPY);
             let csv = path.join(names::CSV);
@@ -427,7 +440,20 @@ impl LaggedMoments {
         // FullCI reads each target's covariance with the lagged slice, never two targets'
         let lagged_only =
             |p: usize, targets: usize| CovAccumulator::new(p).targets_from(p - targets);
-        let first = stream_pass(&file, csv, |p, t| Ok(lagged_only(p, t)), expected.is_some());
+        let total = if csv {
+            None
+        } else {
+            crate::io::npy::npy_layout(&file)
+                .ok()
+                .map(|(rows, ..)| rows as u64)
+        };
+        let first = stream_pass(
+            &file,
+            csv,
+            |p, t| Ok(lagged_only(p, t)),
+            expected.is_some(),
+            &|rows| progress(rows, total),
+        );
         if let Some(want) = &expected {
             let streamed = match &first {
                 Ok((.., Some(d))) => Some(d.clone()),
@@ -442,6 +468,7 @@ impl LaggedMoments {
                 csv,
                 |p, t| Ok(lagged_only(p, t).scaled(scale.clone())?),
                 false,
+                &|rows| progress(rows, total),
             )?;
             // `scaled` records the magnitudes of the values as given, as the first pass did
             moments = again;
@@ -483,6 +510,7 @@ fn stream_pass(
     csv: bool,
     make: impl Fn(usize, usize) -> Result<CovAccumulator>,
     hash: bool,
+    progress: &(dyn Fn(u64) + Sync),
 ) -> Result<(Moments, usize, usize, usize, Option<String>)> {
     use std::sync::mpsc::sync_channel;
     // blocks travel with the number of target columns (d + 1) of their layout
@@ -500,6 +528,7 @@ fn stream_pass(
                     LaggedBlocks::new(d, m)
                 });
                 if b.row(v).is_some() {
+                    progress(asm.rows() as u64);
                     let (full, len) = b.take(spare_rx.try_recv().ok()).expect("a full block");
                     tx.send((full, len, b.d + 1)).map_err(|_| {
                         SynthError::io(file, "the covariance stopped reading (an earlier error)")
