@@ -1,13 +1,14 @@
 #!/usr/bin/env python3
-"""Tigramite PCMCI / FullCI (ParCorr, tau = 1) on an adacred dataset, for the issue-3 benchmark.
+"""Tigramite PCMCI / FullCI (ParCorr, tau = 1) on an adacred dataset: the peer of `adacred recover`.
 
-Optional comparison script (never used by tests). It reads `trajectories.csv` (header
+Optional comparison script (never used by tests or CI). It reads `trajectories.csv` (header
 `episode,t,g0..,a0..,r`) and `masks.json` of a dataset directory written by `adacred generate`,
 runs Tigramite on the same lagged problem as `adacred recover` (FullCI, corrected Theorem 2),
 times it, and scores the result against the truth exactly as
 `adacred_causal::recover::compare_masks` does.
 
-Lagged problem (DESIGN §3): variables X = (g_0..g_{d-1}, a_0..a_{m-1}, r), N = d + m + 1.
+Lagged problem (README, "Lag convention": slice t-1 produces slice t): variables
+X = (g_0..g_{d-1}, a_0..a_{m-1}, r), N = d + m + 1, in Tigramite's order [g..., a..., r].
 Targets g_{i,t} and r_t; candidate parents every variable at t-1. Links INTO actions are not
 tested (`link_assumptions` gives actions no parents: the behaviour policy is exogenous and our
 FullCI has no action targets either), contemporaneous links are not tested (tau_min = 1).
@@ -36,10 +37,19 @@ With `--adacred BIN` the script also runs `BIN recover --data DIR --json` with H
 BH in the same run, times their wall clock (CSV parsing included) and scores their masks with
 the same Python code (cross-checked against the metrics adacred prints).
 
+With `--save-graph FILE` the script also saves each method's decision as a Tigramite graph
+(`np.save` of a `<U3` array (N, N, 2): graph[i, j, 1] = "-->" when variable i at t-1 is a parent
+of j at t; lag 0 empty), which `adacred score --truth DATASET_DIR --estimate FILE` grades. The
+lag-1 links are those the script scores, decided with `--save-correction` (default `holm`, the
+default of `adacred recover`; `bh`, `none`, or `tigramite` for Tigramite's own
+`results["graph"]` at `alpha_level` without correction). With `--method both` FILE gets the
+PCMCI graph and FILE with `_fullci` before its extension the FullCI graph.
+
 Usage:
-  /work/venvs/tig/bin/python scripts/tigramite_pcmci.py DATASET_DIR \
+  python scripts/tigramite_pcmci.py DATASET_DIR \
       [--method pcmci|fullci|both] [--episodes concat|multiple] [--max-episodes K] \
-      [--pc-alpha 0.2] [--alpha 0.05] [--adacred target/release/adacred] [--json OUT.json]
+      [--pc-alpha 0.2] [--alpha 0.05] [--adacred target/release/adacred] [--json OUT.json] \
+      [--save-graph graph.npy] [--save-correction holm|bh|none|tigramite]
 """
 
 import argparse
@@ -152,6 +162,27 @@ def decide(p_lag1, fam, correction, alpha, n):
     return est
 
 
+def graph_of(est, n):
+    """A decision (N parents x N targets, lag 1) as Tigramite's `<U3` graph array (N, N, 2)."""
+    g = np.full((n, n, 2), "", dtype="<U3")
+    g[:, :, 1][est] = "-->"
+    return g
+
+
+def graph_path(path, meth, methods):
+    """FILE for the first method; FILE with `_fullci` before the extension for FullCI in `both`."""
+    if len(methods) == 1 or meth == methods[0]:
+        return path
+    root, ext = os.path.splitext(path)
+    return f"{root}_{meth}{ext or '.npy'}"
+
+
+def save_npy_atomic(path, arr):
+    tmp = path + ".tmp.npy"
+    np.save(tmp, arr)
+    os.replace(tmp, path)
+
+
 def make_dataframe(episodes, mode, names):
     if mode == "multiple":
         return pp.DataFrame({k: e for k, e in enumerate(episodes)}, analysis_mode="multiple",
@@ -198,6 +229,15 @@ def main():
     ap.add_argument("--adacred", default=None, help="adacred binary to run in the same session")
     ap.add_argument("--json", default=None)
     ap.add_argument("--verbosity", type=int, default=0, help="Tigramite verbosity (progress)")
+    ap.add_argument("--save-graph", default=None, metavar="FILE",
+                    help="save each method's decision as a Tigramite graph .npy for "
+                         "`adacred score` (with --method both: FILE for PCMCI, FILE_fullci "
+                         "for FullCI)")
+    ap.add_argument("--save-correction", choices=["holm", "bh", "none", "tigramite"],
+                    default="holm",
+                    help="which decision --save-graph saves: the script's Holm / BH / "
+                         "uncorrected decision over the scored family, or Tigramite's own "
+                         "results['graph'] (default holm)")
     args = ap.parse_args()
 
     d, m, episodes = load_csv(os.path.join(args.dataset, "trajectories.csv"), args.max_episodes)
@@ -244,6 +284,16 @@ def main():
         q = pc.get_corrected_pvalues(res["p_matrix"], fdr_method="fdr_bh", tau_min=1, tau_max=1,
                                      link_assumptions=la)
         entry["tigramite_fdr_bh"] = score(q[:, :, 1] <= args.alpha, truth, scored)
+        if args.save_graph:
+            if args.save_correction == "tigramite":
+                graph = np.asarray(res["graph"], dtype="<U3")
+            else:
+                graph = graph_of(decide(p1, fam, args.save_correction, args.alpha, n), n)
+            out = graph_path(args.save_graph, meth, methods)
+            save_npy_atomic(out, graph)
+            entry["saved_graph"] = {"path": out, "correction": args.save_correction}
+            print(f"saved the {meth} graph ({args.save_correction}) to {out}: "
+                  f"adacred score --truth {args.dataset} --estimate {out}", flush=True)
         report["results"][meth] = entry
         print(f"tigramite {meth}: {secs:.2f} s wall ({cpu:.2f} s CPU); F1 holm {entry['holm']['f1']:.4f}, "
               f"bh {entry['bh']['f1']:.4f}, tigramite fdr_bh {entry['tigramite_fdr_bh']['f1']:.4f}",
