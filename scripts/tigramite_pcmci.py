@@ -226,7 +226,7 @@ def main():
     ap.add_argument("--max-episodes", type=int, default=None)
     ap.add_argument("--pc-alpha", type=float, default=0.2, help="PC1 level (Tigramite default)")
     ap.add_argument("--alpha", type=float, default=0.05)
-    ap.add_argument("--adacred", default=None, help="adacred binary to run in the same session")
+    ap.add_argument("--adacred", default=None, help="adacred binary to run in the same run, for timing and F1")
     ap.add_argument("--json", default=None)
     ap.add_argument("--verbosity", type=int, default=0, help="Tigramite verbosity (progress)")
     ap.add_argument("--save-graph", default=None, metavar="FILE",
