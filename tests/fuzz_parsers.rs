@@ -428,7 +428,8 @@ fn own_columns_through_a_schema() {
 #[test]
 fn schema_json() {
     use adacred::synthetic::Schema;
-    let base = br#"{"episode": "ep", "t": "day", "g": ["price", "stock"], "a": ["order"], "r": "profit"}"#;
+    let base =
+        br#"{"episode": "ep", "t": "day", "g": ["price", "stock"], "a": ["order"], "r": "profit"}"#;
     fuzz_file(
         "schema",
         base.to_vec(),

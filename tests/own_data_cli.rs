@@ -43,6 +43,24 @@ fn write_own_csv(data: &Path, dir: &Path) -> (usize, usize) {
     (d, m)
 }
 
+/// Every number of `a` within 1e-10 of the one at the same place in `b`.
+fn close(a: &serde_json::Value, b: &serde_json::Value) {
+    match (a, b) {
+        (serde_json::Value::Array(x), serde_json::Value::Array(y)) => {
+            assert_eq!(x.len(), y.len());
+            x.iter().zip(y).for_each(|(u, v)| close(u, v));
+        }
+        (serde_json::Value::Object(x), serde_json::Value::Object(y)) => {
+            assert_eq!(x.len(), y.len());
+            x.iter().for_each(|(k, u)| close(u, &y[k]));
+        }
+        _ => {
+            let (u, v) = (a.as_f64().unwrap(), b.as_f64().unwrap());
+            assert!((u - v).abs() <= 1e-10, "{u} vs {v}");
+        }
+    }
+}
+
 fn json_of(args: &[&str]) -> serde_json::Value {
     let o = adacred(args);
     assert!(o.status.success(), "{}", text(&o));
@@ -88,9 +106,16 @@ fn own_columns_in_any_order_are_recovered_as_the_canonical_file_with_their_names
     // the same masks and p-values as the canonical file: only names and order differ
     for est in [&by_file, &by_flags] {
         assert_eq!(est["masks"], canon["masks"]);
-        assert_eq!(est["p_values"], canon["p_values"]);
+        // the canonical file streams through the blocked covariance, the schema path builds it
+        // in memory: the same statistic summed in another order, equal to rounding (1e-10)
+        close(&est["p_values"], &canon["p_values"]);
         let names: Vec<String> = serde_json::from_value(est["var_names"].clone()).unwrap();
-        let want: Vec<String> = g.iter().chain(&a).cloned().chain(["profit".into()]).collect();
+        let want: Vec<String> = g
+            .iter()
+            .chain(&a)
+            .cloned()
+            .chain(["profit".into()])
+            .collect();
         assert_eq!(names, want);
     }
     let canon_names: Vec<String> = serde_json::from_value(canon["var_names"].clone()).unwrap();
@@ -105,7 +130,10 @@ fn own_columns_in_any_order_are_recovered_as_the_canonical_file_with_their_names
     ]);
     let out = text(&o);
     assert!(o.status.success(), "{out}");
-    assert!(out.contains("lvl_0@t-1") && out.contains("profit@t"), "{out}");
+    assert!(
+        out.contains("lvl_0@t-1") && out.contains("profit@t"),
+        "{out}"
+    );
     assert!(out.contains("ignored: note"), "{out}");
     assert!(!out.contains("g0@t"), "{out}");
 }
@@ -114,9 +142,11 @@ fn own_columns_in_any_order_are_recovered_as_the_canonical_file_with_their_names
 fn ci_test_and_learn_masks_take_the_users_names() {
     let tmp = tempfile::tempdir().unwrap();
     let data = tmp.path().join("ex1");
-    assert!(adacred(&["generate", "--seed", "1", "--out", data.to_str().unwrap()])
-        .status
-        .success());
+    assert!(
+        adacred(&["generate", "--seed", "1", "--out", data.to_str().unwrap()])
+            .status
+            .success()
+    );
     write_own_csv(&data, tmp.path());
     let own = tmp.path().join("own.csv");
     let schema = tmp.path().join("schema.json");
@@ -151,12 +181,25 @@ fn ci_test_and_learn_masks_take_the_users_names() {
     let out = text(&o);
     assert!(out.contains("decision at alpha = 0.01"), "{out}");
     // an unknown name lists the known ones
-    let o = adacred(&["ci-test", "--data", own, "--schema", schema, "--x", "price@-1", "--y", "lvl_0@0"]);
+    let o = adacred(&[
+        "ci-test", "--data", own, "--schema", schema, "--x", "price@-1", "--y", "lvl_0@0",
+    ]);
     assert_eq!(o.status.code(), Some(2), "{}", text(&o));
-    assert!(text(&o).contains("`price`") && text(&o).contains("lvl_0"), "{}", text(&o));
+    assert!(
+        text(&o).contains("`price`") && text(&o).contains("lvl_0"),
+        "{}",
+        text(&o)
+    );
     // learn-masks carries the names into its JSON
     let j = json_of(&[
-        "learn-masks", "--data", own, "--schema", schema, "--select", "bic", "--json",
+        "learn-masks",
+        "--data",
+        own,
+        "--schema",
+        schema,
+        "--select",
+        "bic",
+        "--json",
     ]);
     assert_eq!(j["var_names"][0], "lvl_0");
     let canon = json_of(&[
@@ -179,7 +222,11 @@ fn a_bad_schema_is_an_error_naming_the_column() {
     // a schema column missing from the header
     let o = adacred(&["recover", "--data", c, "--g", "x,w", "--r", "z"]);
     assert_eq!(o.status.code(), Some(2), "{}", text(&o));
-    assert!(text(&o).contains("`w`") && text(&o).contains("x, y, z"), "{}", text(&o));
+    assert!(
+        text(&o).contains("`w`") && text(&o).contains("x, y, z"),
+        "{}",
+        text(&o)
+    );
     // a column in two roles
     let o = adacred(&["recover", "--data", c, "--g", "x,y", "--r", "y"]);
     assert_eq!(o.status.code(), Some(2), "{}", text(&o));
@@ -193,24 +240,44 @@ fn a_bad_schema_is_an_error_naming_the_column() {
     std::fs::write(&s, r#"{"g": ["x"], "reward": "z"}"#).unwrap();
     let o = adacred(&["recover", "--data", c, "--schema", s.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(2));
-    assert!(text(&o).contains("reward") && text(&o).contains("s.json"), "{}", text(&o));
+    assert!(
+        text(&o).contains("reward") && text(&o).contains("s.json"),
+        "{}",
+        text(&o)
+    );
     // both forms at once
-    let o = adacred(&["recover", "--data", c, "--schema", s.to_str().unwrap(), "--g", "x", "--r", "z"]);
+    let o = adacred(&[
+        "recover",
+        "--data",
+        c,
+        "--schema",
+        s.to_str().unwrap(),
+        "--g",
+        "x",
+        "--r",
+        "z",
+    ]);
     assert_eq!(o.status.code(), Some(2));
     // a non-number in a named column names the user's column and the line
     std::fs::write(&csv, "x,y,z\n1,2,3\n2,oops,4\n").unwrap();
     let o = adacred(&["recover", "--data", c, "--g", "x,y", "--r", "z"]);
     assert_eq!(o.status.code(), Some(2));
-    assert!(text(&o).contains("y (#1)") && text(&o).contains("line 3"), "{}", text(&o));
+    assert!(
+        text(&o).contains("y (#1)") && text(&o).contains("line 3"),
+        "{}",
+        text(&o)
+    );
 }
 
 #[test]
 fn verify_runs_on_own_columns_without_a_truth() {
     let tmp = tempfile::tempdir().unwrap();
     let data = tmp.path().join("ex1");
-    assert!(adacred(&["generate", "--seed", "1", "--out", data.to_str().unwrap()])
-        .status
-        .success());
+    assert!(
+        adacred(&["generate", "--seed", "1", "--out", data.to_str().unwrap()])
+            .status
+            .success()
+    );
     write_own_csv(&data, tmp.path());
     let out = tmp.path().join("report");
     let o = adacred(&[

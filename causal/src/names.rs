@@ -250,7 +250,10 @@ impl VarNames {
 
     /// A list of latent indices printed with these names: `{price, stock}`.
     pub fn latent_set(&self, latents: &[usize]) -> String {
-        let names: Vec<&str> = latents.iter().map(|&i| self.node(Node::Latent(i))).collect();
+        let names: Vec<&str> = latents
+            .iter()
+            .map(|&i| self.node(Node::Latent(i)))
+            .collect();
         format!("{{{}}}", names.join(", "))
     }
 }

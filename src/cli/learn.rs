@@ -10,8 +10,7 @@ use serde_json::json;
 use adacred_causal::credit::SetMetrics;
 use adacred_causal::recover::{compare_masks, render_comparison_named};
 use adacred_causal::{
-    CreditAnalysis, LassoLearner, LearnedStructure, MaskLearner, VarNames, g_min,
-    structural_credit,
+    CreditAnalysis, LassoLearner, LearnedStructure, MaskLearner, VarNames, g_min, structural_credit,
 };
 use adacred_model::{MaskedWorldModel, WorldModelConfig};
 
@@ -101,7 +100,11 @@ impl Method {
     }
 
     /// The learner behind the common interface.
-    fn learner(self, analysis: &CreditAnalysis, steps: Option<usize>) -> Result<Box<dyn MaskLearner>> {
+    fn learner(
+        self,
+        analysis: &CreditAnalysis,
+        steps: Option<usize>,
+    ) -> Result<Box<dyn MaskLearner>> {
         Ok(match self {
             Method::Lasso => Box::new(LassoLearner::new(analysis.lasso_params().clone())),
             Method::MaskedMlp => {

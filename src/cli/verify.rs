@@ -46,7 +46,7 @@ pub struct VerifyArgs {
     /// The user's own columns (with --data FILE: a trajectories CSV / NPY with any columns).
     #[command(flatten)]
     pub own: super::data::SchemaArgs,
-    /// Add a short AdaCred training (about a minute on 2 cores), its rollout score and its
+    /// Add a short AdaCred training (about 50 s on a 2-core VM), its rollout score and its
     /// credit vs g^min; the run is kept in `<out>/model-run` for `adacred eval` / `credit`.
     #[arg(long)]
     pub with_model: bool,

@@ -161,11 +161,12 @@ impl Input {
         schema: &adacred_synthetic::Schema,
         seed: Option<u64>,
     ) -> Result<Input> {
-        let load = Dataset::load_with_schema(path, schema).map_err(|e| ExperimentsError::Dataset {
-            path: path.to_path_buf(),
-            culprit: None,
-            source: Box::new(e),
-        })?;
+        let load =
+            Dataset::load_with_schema(path, schema).map_err(|e| ExperimentsError::Dataset {
+                path: path.to_path_buf(),
+                culprit: None,
+                source: Box::new(e),
+            })?;
         if !load.ignored.is_empty() {
             eprintln!(
                 "note: {} column(s) not named by the schema, ignored: {}",

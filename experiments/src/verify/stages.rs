@@ -259,7 +259,11 @@ impl<'a> State<'a> {
             params.correction,
             rec.n_tests
         )?;
-        write!(out, "{}", render_comparison_named(truth, &rec.masks, self.input.dataset.var_names()))?;
+        write!(
+            out,
+            "{}",
+            render_comparison_named(truth, &rec.masks, self.input.dataset.var_names())
+        )?;
         let checks = match &m {
             Some(m) => {
                 writeln!(
@@ -358,7 +362,11 @@ impl<'a> State<'a> {
             out,
         )?;
         if m.as_ref().is_none_or(|m| !m.exact) {
-            write!(out, "{}", render_comparison_named(truth, &confirmed.masks, self.input.dataset.var_names()))?;
+            write!(
+                out,
+                "{}",
+                render_comparison_named(truth, &confirmed.masks, self.input.dataset.var_names())
+            )?;
         }
         for w in &learned.warnings {
             writeln!(out, "warning: {w}")?;
@@ -413,7 +421,11 @@ impl<'a> State<'a> {
             out,
         )?;
         if m.as_ref().is_none_or(|m| !m.exact) {
-            write!(out, "{}", render_comparison_named(truth, &masks, self.input.dataset.var_names()))?;
+            write!(
+                out,
+                "{}",
+                render_comparison_named(truth, &masks, self.input.dataset.var_names())
+            )?;
         }
         let data = json!({
             "config": cfg,

@@ -386,9 +386,9 @@ fn read_csv_schema(
         }
         mapper.map(&mut values, |j, canon| {
             let field = fields[j].trim().trim_matches('"');
-            field.parse::<f64>().map_err(|_| {
-                asm.error(lineno, Some(canon), format!("`{field}` is not a number"))
-            })
+            field
+                .parse::<f64>()
+                .map_err(|_| asm.error(lineno, Some(canon), format!("`{field}` is not a number")))
         })?;
         asm.push(lineno, &values)?;
     }
@@ -418,7 +418,11 @@ fn read_npy_schema(
             file: cols_path.clone(),
             line: 1,
             column: "-".into(),
-            message: format!("{} names, but {} has {cols} columns", header.len(), path.display()),
+            message: format!(
+                "{} names, but {} has {cols} columns",
+                header.len(),
+                path.display()
+            ),
         });
     }
     let res = schema.resolve(&cols_path, &header)?;
@@ -494,29 +498,45 @@ mod tests {
             .unwrap()
             .unwrap();
         let e = Dataset::load_with_schema(&p, &s).unwrap_err().to_string();
-        assert!(e.contains("line 3") && e.contains("y (#1)") && e.contains("oops"), "{e}");
+        assert!(
+            e.contains("line 3") && e.contains("y (#1)") && e.contains("oops"),
+            "{e}"
+        );
         // flags without --r, a column in two roles
         assert!(Schema::from_flags(Some("x"), None, None, None, None).is_err());
         assert!(Schema::from_flags(Some("x,y"), None, Some("y"), None, None).is_err());
-        assert!(Schema::from_flags(None, None, None, None, None).unwrap().is_none());
+        assert!(
+            Schema::from_flags(None, None, None, None, None)
+                .unwrap()
+                .is_none()
+        );
     }
 
     #[test]
     fn row_order_times_restart_per_episode() {
         let dir = tempfile::tempdir().unwrap();
-        let p = write(dir.path(), "o.csv", "e,x,r\n3,1,0\n3,2,0\n7,3,0\n7,4,0\n7,5,0\n");
+        let p = write(
+            dir.path(),
+            "o.csv",
+            "e,x,r\n3,1,0\n3,2,0\n7,3,0\n7,4,0\n7,5,0\n",
+        );
         let s = Schema::from_flags(Some("x"), None, Some("r"), Some("e"), None)
             .unwrap()
             .unwrap();
         let ds = Dataset::load_with_schema(&p, &s).unwrap().dataset;
-        let eps: Vec<(u32, usize, i64)> = ds.episodes().iter().map(|e| (e.id, e.len, e.t0)).collect();
+        let eps: Vec<(u32, usize, i64)> =
+            ds.episodes().iter().map(|e| (e.id, e.len, e.t0)).collect();
         assert_eq!(eps, [(3, 2, 0), (7, 3, 0)]);
     }
 
     #[test]
     fn the_schema_file_refuses_unknown_keys() {
         let dir = tempfile::tempdir().unwrap();
-        let p = write(dir.path(), "s.json", r#"{"g": ["x"], "r": "y", "reward": "z"}"#);
+        let p = write(
+            dir.path(),
+            "s.json",
+            r#"{"g": ["x"], "r": "y", "reward": "z"}"#,
+        );
         let e = Schema::read(&p).unwrap_err().to_string();
         assert!(e.contains("reward") && e.contains("s.json"), "{e}");
     }
