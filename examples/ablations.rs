@@ -1,4 +1,4 @@
-//! Experiment: the paper's ablations (§4, Tables 3–5) on synthetic data (issue 6).
+//! Experiment: the paper's ablations (§4, Tables 3–5) on synthetic data.
 //!
 //! What it does, per cell and seed:
 //! 1. Generates the companion latent MDP of `verify --with-model`

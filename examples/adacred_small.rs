@@ -18,7 +18,7 @@
 //! curves of the run can be drawn with `adacred plot --results <out>/metrics.jsonl --out DIR`.
 //!
 //! **Paper.** §3.2 (spatial + temporal causal transformer, token crediting, L_eff; stage 1 and
-//! stage 2), §3.1 Theorem 1 (g^min, the set credit should keep); DESIGN §6.
+//! stage 2), §3.1 Theorem 1 (g^min, the set credit should keep); docs/EXPERIMENTS.md.
 //!
 //! **Run.** `cargo run --release --example adacred_small [-- --stage1-steps 120 --stage2-steps 120
 //! --out DIR]` (about 20 s on 2 cores). Its test trains 10 + 10 steps and checks the plumbing

@@ -1,4 +1,4 @@
-//! Lesson: how often do the credit masks keep exactly g^min? (issue 5 targets)
+//! Lesson: how often do the credit masks keep exactly g^min? (the targets)
 //!
 //! For each seed of the embedded default latent MDP (linear-Gaussian, d = 10, 20k transitions)
 //! this example recovers the masks three ways — FullCI (Fisher-z, Holm), the Lasso (λ by

@@ -12,7 +12,7 @@
 //!    definition node by node. The corrected set S_t = g^min_t ∪ {r_t} blocks it.
 //!
 //! **Paper.** §3.1 Theorem 1 and App. B.1 (display "g_{i,t} ⟂ r_{t+k} | g^min_t, R_{t+1} for all
-//! k > 0"); DESIGN §4 (corrected Theorem 1, E1); docs/THEORY.md (E1 entry).
+//! k > 0"); docs/THEORY.md (corrected Theorem 1, E1); docs/THEORY.md (E1 entry).
 //!
 //! **Run.** `cargo run --release --example dsep_theorem1` (milliseconds; no data, pure graphs).
 //! `adacred truth --masks FILE` and `adacred dsep` answer the same questions for any masks file.
@@ -73,7 +73,7 @@ fn ask<G: adacred::causal::dsep::DsepGraph>(
     })
 }
 
-/// The minimal E1 structure of DESIGN §4: d = 2, no actions; g0 → r, r → g0 (reward feedback
+/// The minimal E1 structure of docs/THEORY.md: d = 2, no actions; g0 → r, r → g0 (reward feedback
 /// into g^min) and g0 → g1 (g1 is a non-minimal latent: it never reaches r).
 fn e1_masks(feedback: bool) -> anyhow::Result<Masks> {
     let mut m = Masks::empty(2, 0)?;
@@ -243,7 +243,7 @@ mod tests {
         assert_eq!(s.g_min, vec![0]);
         assert!(s.s_t_has_reward);
         assert!(!s.paper_holds);
-        // DESIGN §4's path g1_t ← g0_{t-1} → r_t → g0_{t+1} → r_{t+2}
+        // docs/THEORY.md's path g1_t ← g0_{t-1} → r_t → g0_{t+1} → r_{t+2}
         let t = s.witness[0].time;
         assert_eq!(
             s.witness,

@@ -18,7 +18,7 @@
 //! state edge creates a *spurious* g → g edge; all three oracles report the same spurious edge,
 //! so this is a flaw of the statement, not of a test.
 //!
-//! **Paper.** App. B.2 (Theorem 2 and its conditioning sets); DESIGN §4 (corrected Theorem 2,
+//! **Paper.** App. B.2 (Theorem 2 and its conditioning sets); docs/THEORY.md (corrected Theorem 2,
 //! E4) and §5 (three oracles); docs/THEORY.md (E4 entry).
 //!
 //! **Run.** `cargo run --release --example identifiability_oracles [-- --seed 1]` (a second).

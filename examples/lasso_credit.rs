@@ -21,7 +21,7 @@
 //! that first nonzero horizon next to the distance, and the first horizon at which the
 //! (deliberately liberal, cross-validated) Lasso screen selected the latent.
 //!
-//! **Paper.** §3.1 (J_reg, the L1-sparse masks; Theorem 1, g^min); DESIGN §4; the seed studies in
+//! **Paper.** §3.1 (J_reg, the L1-sparse masks; Theorem 1, g^min); docs/THEORY.md; the seed studies in
 //! docs/EXPERIMENTS.md (`examples/credit_seeds.rs` runs this lesson over 100 seeds).
 //!
 //! **Run.** `cargo run --release --example lasso_credit [-- --seed 0]` (a few seconds).

@@ -15,7 +15,7 @@
 //! 20 000 transitions; with this lesson's 4 000, `--lambda-mask 0.01` keeps about eight
 //! spurious gates open, 0.03 recovers the masks exactly, and 0.05 starts to close true ones.
 //!
-//! **Paper.** §3.1 (J_reg with L1-sparse masks; the masks c^{·→·} that define g^min); DESIGN §4
+//! **Paper.** §3.1 (J_reg with L1-sparse masks; the masks c^{·→·} that define g^min); docs/THEORY.md
 //! (E6), §6; the 20-seed study in docs/EXPERIMENTS.md (`examples/world_model_seeds.rs`, d = 8).
 //!
 //! **Run.** `cargo run --release --example masked_world_model [-- --seed 0 --lambda-mask 0.01]`

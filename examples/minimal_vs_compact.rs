@@ -14,7 +14,7 @@
 //!
 //! **Paper.** §3.1 "Causal Graph Pruning" (compact g^c_t) and Theorem 1 ("only these latent state
 //! components are necessary to maximize the expected future rewards"), App. B.1 "Minimality and
-//! Sufficiency"; DESIGN §4 E3, E5; docs/THEORY.md.
+//! Sufficiency"; docs/THEORY.md E3, E5; docs/THEORY.md.
 //!
 //! **Run.** `cargo run --release --example minimal_vs_compact` (milliseconds).
 

@@ -7,7 +7,7 @@
 //!
 //! **Paper.** §3.1 (the masks c^{g→g}, c^{a→g}, c^{r→g}, c^{g→r}, c^{a→r}, c^{g→o} and the minimal
 //! set g^min of Theorem 1), App. B.2 (Theorem 2, structural identifiability). The conditioning
-//! sets used here are the *corrected* ones (DESIGN §4, erratum E4): every lagged variable
+//! sets used here are the *corrected* ones (docs/THEORY.md, erratum E4): every lagged variable
 //! L_{t-1} = (g_{t-1}, a_{t-1}, r_{t-1}) except the tested one.
 //!
 //! **Run.** `cargo run --release --example quickstart [-- --seed 3]` (about a second).

@@ -9,7 +9,7 @@
 //! shows *why* with two plain correlations: corr(g0, g1) ≈ 0 but corr(g0², g1) ≈ 1.
 //!
 //! **Paper.** App. B.2 ("identifiable by observing conditional dependencies in the data");
-//! DESIGN §4 E6; docs/THEORY.md (E6 entry, and `adacred errata` for its minimal witness).
+//! docs/THEORY.md E6; docs/THEORY.md (E6 entry, and `adacred errata` for its minimal witness).
 //!
 //! **Run.** `cargo run --release --example test_choice [-- --n 2000 --seed 0]` (about a second).
 

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Print a masks.json (DESIGN masks schema) of a chain structure for `adacred truth` scaling runs.
+"""Print a masks.json (the masks.json schema) of a chain structure for `adacred truth` scaling runs.
 
 The chain is g_{d-1} -> g_{d-2} -> ... -> g_0 -> r (c^{g->g}[i][i+1] = 1, c^{g->r}[0] = 1), the
 structure of the `truth` size test in tests/robustness_cli.rs: every latent is in g^min and the

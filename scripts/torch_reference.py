@@ -5,7 +5,7 @@ Same architecture and shapes as model/benches/train_step.rs: batch 64, K = 10, 1
 values + action + reward = 12 spatial tokens, D = 64 (4 heads, MLP ratio 4, GELU), 2 spatial +
 2 temporal layers, pooling FC over the concatenated group, DynamicViT policy softmax, Gumbel-
 sigmoid straight-through crediting, L_action (MSE) + alpha * L_eff, AdamW (two groups, wd 0.1,
-betas 0.9/0.95), global-norm clip 1.0. Written from the paper/DESIGN, not from the Rust code's
+betas 0.9/0.95), global-norm clip 1.0. Written from the paper, not from the Rust code's
 numerics: it is a timing peer, not a numerical oracle.
 
 Usage: /work/venvs/torch/bin/python scripts/torch_reference.py [--threads 2] [--iters 30]

@@ -9,7 +9,7 @@ mod cli;
 /// mimalloc as this binary's allocator (the `mimalloc` feature, on by default): candle
 /// allocates a fresh buffer for every op, and glibc's malloc returns large ones to the OS, so
 /// each training step would page-fault and zero them again (≈ 30% of a step, docs/BENCHMARKS.md).
-/// The binary alone chooses the allocator; no library sets one (DESIGN §2).
+/// The binary alone chooses the allocator; no library sets one (docs/ARCHITECTURE.md).
 #[cfg(feature = "mimalloc")]
 #[global_allocator]
 static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;

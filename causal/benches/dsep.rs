@@ -1,4 +1,4 @@
-//! d-separation throughput on the unrolled DBN (issue 3): d = 20, m = 2, H = 10 (253 nodes),
+//! d-separation throughput on the unrolled DBN: d = 20, m = 2, H = 10 (253 nodes),
 //! random masks of moderate density (seeded), 1000 fixed random queries x ⟂ y | Z, |Z| = 5.
 //!
 //! `cargo bench -p adacred-causal --bench dsep`. With `DSEP_BENCH_EXPORT=file.json` the graph,

@@ -1,4 +1,4 @@
-//! Structure-recovery benchmark (issue 3): FullCI with Fisher-z at d = 50, m = 2, 100 000
+//! Structure-recovery benchmark: FullCI with Fisher-z at d = 50, m = 2, 100 000
 //! transitions, **covariance included** — one iteration = `FisherZ::new(&data)` (the O(n p²)
 //! covariance) + `recover::full_ci` with the default settings (α = 0.05, Holm over all
 //! (d + 1)(d + m + 1) = 2 703 tests), i.e. exactly the library work of `adacred recover` after

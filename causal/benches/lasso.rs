@@ -1,4 +1,4 @@
-//! Criterion benchmark of the Lasso mask learner (issue 5 target: the full path, 50 λ, all 51
+//! Criterion benchmark of the Lasso mask learner (target: the full path, 50 λ, all 51
 //! targets, at d = 50, m = 2, 100k transitions ≤ 0.3 s, Gram included).
 //!
 //! Data: a seeded sparse stable VAR generated here (the synthetic crate is downstream of

@@ -1,7 +1,7 @@
 //! Edge confirmation: a CI test of every edge a mask learner selected, given the target's other
 //! selected parents, with a multiple-testing correction over all of them (a post-selection
 //! screen in the spirit of the thresholded Lasso; the test is the full-conditional test of
-//! corrected Theorem 2 restricted to the learned parent set, DESIGN §4).
+//! corrected Theorem 2 restricted to the learned parent set, docs/THEORY.md).
 //!
 //! Why: the Lasso's errors on the linear-Gaussian default are mostly extra weak edges
 //! (docs/EXPERIMENTS.md), and an extra g→g edge can add a latent to g^min. Each selected

@@ -281,7 +281,7 @@ impl LaggedData {
 
 /// X^T X of a column-major n × p matrix stored in `data`, through nalgebra's gemm
 /// (matrixmultiply) via a strided transposed view: ~7× faster than `tr_mul` at 100k × 60
-/// (DESIGN §8).
+/// (measured: docs/BENCHMARKS.md).
 ///
 /// nalgebra's small-matrix fallback (any dimension ≤ 5) mis-indexes strided views, so small
 /// problems take the plain `tr_mul` path.

@@ -1,4 +1,4 @@
-//! The common interface of structure learners (corrected Theorem 2, DESIGN §4): whatever the
+//! The common interface of structure learners (corrected Theorem 2, docs/THEORY.md): whatever the
 //! method — CI recovery by full lagged conditioning, the Lasso, a masked world model — it reads
 //! a [`LaggedData`] and returns a [`LearnedStructure`]: the estimated [`Masks`], a score per
 //! candidate edge in the same block layout, and what was chosen per target (λ, coefficients).
@@ -14,7 +14,7 @@
 //! | r@0   | g_i@-1 | `g_to_r[i]` |
 //! | r@0   | a_k@-1 | `a_to_r[k]` |
 //!
-//! r_{t-1} → r_t has no mask block (the model has no such edge, DESIGN §3); when a learner
+//! r_{t-1} → r_t has no mask block (the model has no such edge, docs/THEORY.md, Definitions); when a learner
 //! selects it, it is reported in [`LearnedStructure::warnings`].
 //!
 //! **g_to_o is not learned**: lagged data carry no observation, so the estimated `g_to_o` is 1

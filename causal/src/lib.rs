@@ -5,7 +5,7 @@
 //! statistical conditional-independence tests, structure recovery by full lagged conditioning
 //! (corrected Theorem 2 of the AdaCred paper), and sparse linear mask learners.
 //!
-//! Conventions (DESIGN §3): paper lag indexing (slice t-1 produces slice t), masks with
+//! Conventions (docs/THEORY.md, Definitions): paper lag indexing (slice t-1 produces slice t), masks with
 //! row = child and column = parent, JSON field names `g_to_g`, `a_to_g`, `r_to_g`, `g_to_r`,
 //! `a_to_r`, `g_to_o`, `policy`.
 #![forbid(unsafe_code)]

@@ -1,4 +1,4 @@
-//! The binary causal masks of a latent MDP (DESIGN §3): row = child, column = parent.
+//! The binary causal masks of a latent MDP (docs/THEORY.md, Definitions): row = child, column = parent.
 //!
 //! | field    | shape | entry `[i][j] = 1` means            |
 //! |----------|-------|-------------------------------------|

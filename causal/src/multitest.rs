@@ -1,4 +1,4 @@
-//! Multiple-testing control: adjusted p-values and rejections at level α (DESIGN §5).
+//! Multiple-testing control: adjusted p-values and rejections at level α (docs/THEORY.md, Theorem 2).
 //!
 //! The adjustments are those of R's `p.adjust` (Holm 1979; Benjamini & Hochberg 1995;
 //! Benjamini & Yekutieli 2001), with p_(1) ≤ … ≤ p_(n) the sorted p-values:

@@ -1,5 +1,5 @@
 //! Deterministic enumeration of small structures, fewest edges first: the search space of the
-//! errata catalogue (DESIGN §4, "each with a minimal generated counterexample") and of anyone
+//! errata catalogue (docs/THEORY.md, "each with a minimal generated counterexample") and of anyone
 //! who wants the smallest structure with some property.
 //!
 //! For each (d, m) in the order given, the enumerated edges ("slots") are, in this order:

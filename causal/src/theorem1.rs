@@ -1,5 +1,5 @@
 //! Theorem 1 of the paper (§3.1, proof in Appendix B) checked on the unrolled DBN, in its
-//! corrected form (DESIGN §4) and in the paper's form, with a witness path for every violation.
+//! corrected form (docs/THEORY.md) and in the paper's form, with a witness path for every violation.
 //!
 //! **Corrected statement.** S_t = g^min_t ∪ {r_t if some r→g edge enters g^min}. If actions are
 //! exogenous, or the behavior policy reads only g^min, then
@@ -87,7 +87,7 @@ use crate::var::Var;
 /// Which conditioning set the check uses at slice t.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
 pub enum Form {
-    /// S_t = g^min_t ∪ {r_t if reward feedback into g^min} (DESIGN §4).
+    /// S_t = g^min_t ∪ {r_t if reward feedback into g^min} (docs/THEORY.md).
     #[default]
     Corrected,
     /// g^min_t alone, as printed in the paper.

@@ -1,4 +1,4 @@
-//! Set-valued theory functions on the summary graph (DESIGN §4): g^min, the compact set, the
+//! Set-valued theory functions on the summary graph (docs/THEORY.md): g^min, the compact set, the
 //! distractors, and the conditioning set S_t of corrected Theorem 1.
 //!
 //! The summary graph has nodes g_0..g_{d-1} and r, edges g_j → g_i (`c_gg[i][j]`), g_i → r
@@ -7,7 +7,7 @@
 use crate::masks::Masks;
 
 /// g^min: the latents with a directed path to the reward in the summary graph
-/// (paper §3.1 Theorem 1; DESIGN §4 — transitive closure, not one hop).
+/// (paper §3.1 Theorem 1; docs/THEORY.md — transitive closure, not one hop).
 ///
 /// Computed by reverse breadth-first search from the reward parents along g→g edges.
 ///
@@ -52,8 +52,8 @@ pub fn g_min_mask(masks: &Masks) -> Vec<bool> {
 /// The compact set of paper §3.1 (from AdaRL): i with `c_go[i]` = 1, or `c_gr[i]` = 1, or
 /// `c_gg[j][i]` = 1 for some j ≠ i.
 ///
-/// g^min minus observation-only latents is contained in it; the inclusion is strict in general
-/// (erratum E5).
+/// g^min is contained in it (a g^min latent has c_gr = 1 or a latent child on its path to r);
+/// the inclusion is strict in general (erratum E5).
 pub fn compact_set(masks: &Masks) -> Vec<usize> {
     let d = masks.d();
     (0..d)
@@ -69,7 +69,7 @@ pub fn distractors(masks: &Masks) -> Vec<usize> {
     (0..masks.d()).filter(|&i| !gm[i]).collect()
 }
 
-/// The conditioning set S_t of corrected Theorem 1 (DESIGN §4): the g^min latents, and
+/// The conditioning set S_t of corrected Theorem 1 (docs/THEORY.md): the g^min latents, and
 /// whether r_t belongs to it (true iff some `c_rg[i]` = 1 with i ∈ g^min).
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct SufficientSet {

@@ -104,7 +104,7 @@ fn null_rejection_rate_is_inside_the_binomial_band() {
     );
 }
 
-/// E6 (DESIGN §4): g_{1,t} = g_{0,t-1}² + ε with g_0 ~ N(0, 1). The linear projection of g_0²
+/// E6 (docs/THEORY.md): g_{1,t} = g_{0,t-1}² + ε with g_0 ~ N(0, 1). The linear projection of g_0²
 /// on g_0 is zero (E[g³] = 0), so Fisher-z's population partial correlation is 0 and it misses
 /// the edge (at this seed p > 0.05; at any seed with probability 0.95); RCoT finds it.
 /// n = 1000, seed 6, conditioning on the rest of the lagged slice {g1@-1, r@-1}.

@@ -1,4 +1,4 @@
-//! The direct credit route against the population oracle (issue 5): the closed forms of
+//! The direct credit route against the population oracle: the closed forms of
 //! `population_rtg_coefficients(_feedback)` and `population_horizon_coefficients` are checked
 //! against regressions computed from the exact stationary covariance of the linear-Gaussian SEM
 //! (Lyapunov solution), an independent route to the same numbers; and the multi-horizon direct

@@ -1,4 +1,4 @@
-//! Integration tests of the Lasso mask learner and the credit routes (issue 5).
+//! Integration tests of the Lasso mask learner and the credit routes.
 //!
 //! Data: small sparse stable VARs simulated here with a seeded ChaCha8 (the synthetic crate
 //! is downstream of `causal`). Every tolerance is derived in a comment next to its assertion.

@@ -1,5 +1,5 @@
 //! Theorem 1 on the unrolled DBN: the corrected form holds on random masks; the paper form
-//! fails on the E1 minimal case with the path of DESIGN §4; a behavior policy reading a
+//! fails on the E1 minimal case with the path of docs/THEORY.md; a behavior policy reading a
 //! non-minimal latent breaks sufficiency observationally and not under do(a) (E2).
 
 mod common;

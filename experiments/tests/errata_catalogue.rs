@@ -56,7 +56,7 @@ fn every_witness_checks_from_its_json() {
             );
         }
     }
-    // E1 is the minimal case of DESIGN §4
+    // E1 is the minimal case of docs/THEORY.md
     let e1 = &c[0];
     assert_eq!(describe(&e1.masks), "d=2 m=0: g0→g1, g0→r, r→g0");
     // E2 holds under do(a)

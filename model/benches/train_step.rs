@@ -1,4 +1,4 @@
-//! Training-step and inference benchmarks of the AdaCred transformer (issue 6):
+//! Training-step and inference benchmarks of the AdaCred transformer:
 //! batch 64, K = 10, 12 spatial tokens (10 patches + action + reward), D = 64,
 //! 2 spatial + 2 temporal layers. Run with 2 threads, as the PyTorch reference:
 //! `RAYON_NUM_THREADS=2 cargo bench -p adacred-model --bench train_step`

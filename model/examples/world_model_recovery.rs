@@ -2,7 +2,7 @@
 //! nonlinear additive latent MDP, and the g^min of the learned masks equals the true g^min.
 //!
 //! `cargo run --release -p adacred-model --example world_model_recovery -- --seeds 20`
-//! (issue 5 target: d = 8, 20k transitions, exact masks in ≥ 16/20 seeds, g^min in ≥ 18/20,
+//! (target: d = 8, 20k transitions, exact masks in ≥ 16/20 seeds, g^min in ≥ 18/20,
 //! ≤ 60 s per seed on 2 cores).
 
 use std::time::Instant;

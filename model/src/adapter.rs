@@ -1,7 +1,7 @@
-//! Adapter from the synthetic generator's datasets to [`TrajectoryData`] (DESIGN §6: one patch
+//! Adapter from the synthetic generator's datasets to [`TrajectoryData`] (docs/EXPERIMENTS.md: one patch
 //! token per rendered latent, then the distractor patches).
 //!
-//! Row t of a synthetic episode holds (g_t, a_t, r_t) with r_t earned by a_{t−1} (DESIGN §3),
+//! Row t of a synthetic episode holds (g_t, a_t, r_t) with r_t earned by a_{t−1} (docs/THEORY.md, Definitions),
 //! which is exactly the [`crate::data`] convention, so rows map to steps one to one. Patches are
 //! reordered (stably) so that latent patches come first in increasing latent order and the
 //! distractor patches follow in their stored order; [`patch_latents`] gives the latent of each

@@ -7,7 +7,7 @@ use crate::data::TrajectoryData;
 use crate::error::{ModelError, Result};
 use crate::train::TrainedRun;
 
-/// Keep statistics over held-out windows (issue 6 `adacred credit --json` schema).
+/// Keep statistics over held-out windows (the `adacred credit --json` schema).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct CreditReport {
     /// Per observation patch (latent patches first in latent order, then distractors): the

@@ -1,7 +1,7 @@
 //! The transformer's data abstraction: episodes of patch-token observations, actions and
 //! rewards, and batches of length-K windows cut from them.
 //!
-//! Indexing (DESIGN §3, paper lags): `rewards[t]` is r_t, produced by the transition from slice
+//! Indexing (docs/THEORY.md, Definitions, paper lags): `rewards[t]` is r_t, produced by the transition from slice
 //! t−1 — the reward earned by `actions[t−1]` (r_0 is whatever the generator emits at reset).
 //! In the usual RL tuple (s_t, a_t, r_t, s_{t+1}) the reward of a_t is our `rewards[t+1]`.
 //! The model's step-t group holds {a_{t−1}, r_t, o_t} and predicts a_t, so the reward of the

@@ -4,7 +4,7 @@
 //! `y = y_hard − stopgrad(y_soft) + y_soft` as in DynamicViT (`F.gumbel_softmax(hard=True)`),
 //! written for a single logit per token: logistic noise L = ln u − ln(1−u),
 //! y_soft = σ((ℓ + L)/τ), y_hard = [y_soft > 0.5]. The noise comes from the seeded Rust RNG
-//! (candle's CPU RNG cannot be seeded, DESIGN §6).
+//! (candle's CPU RNG cannot be seeded, docs/EXPERIMENTS.md).
 
 use candle_core::{DType, Tensor};
 use rand::RngExt;

@@ -4,7 +4,7 @@
 //! Gumbel-sigmoid token crediting, paper §3.2), a Decision Transformer baseline, and a masked
 //! nonlinear world model (the paper's J_reg, §3.1).
 //!
-//! Shared training pieces (DESIGN §6): seeded initialization ([`ParamStore`]), layers built only
+//! Shared training pieces (docs/EXPERIMENTS.md): seeded initialization ([`ParamStore`]), layers built only
 //! from ops with a backward pass ([`Linear`], [`LayerNorm`], [`Mlp`]), AdamW with two parameter
 //! groups and global-norm clipping ([`AdamW`]), warm-up + cosine schedule ([`lr_at`]), atomic
 //! safetensors checkpoints ([`save_tensors`]), a JSONL metrics log and a progress bar.

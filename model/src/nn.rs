@@ -1,4 +1,4 @@
-//! Basic layers built only from ops that record a backward pass (DESIGN §6): a linear layer,
+//! Basic layers built only from ops that record a backward pass (docs/EXPERIMENTS.md): a linear layer,
 //! layer norm (on the CPU the fused kernel of [`adacred_kernels`], elsewhere
 //! `ops::layer_norm_slow`; never candle's gradient-less `ops::layer_norm` /
 //! `candle_nn::LayerNorm`), a GELU MLP, and dropout whose masks come from the seeded Rust RNG.

@@ -1,6 +1,6 @@
 //! Named trainable parameters with seeded initialization and two optimizer groups.
 //!
-//! candle's CPU RNG cannot be seeded (DESIGN §6), so every initial weight is drawn here from a
+//! candle's CPU RNG cannot be seeded (docs/EXPERIMENTS.md), so every initial weight is drawn here from a
 //! [`ChaCha8Rng`] seeded by the config: same seed ⇒ bit-identical initial weights. Parameters are
 //! kept in a `BTreeMap` by dotted name (`spatial.0.attn.qkv.w`), so iteration order — and with it
 //! optimizer updates and checkpoint keys — is deterministic.

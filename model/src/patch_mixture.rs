@@ -1,5 +1,5 @@
 //! The latent MDPs the model is exercised on: linear-quadratic (so the expert LQR policy is the
-//! exact optimum, DESIGN §5), rendered as one patch per latent plus pure-noise patches, with a
+//! exact optimum, docs/THEORY.md, Theorem 2), rendered as one patch per latent plus pure-noise patches, with a
 //! random / medium / expert episode mixture (the paper's D4RL-style mixtures, §4).
 
 use adacred_synthetic::{

@@ -7,7 +7,7 @@
 //! P(z = 1) = σ(ℓ)) or σ(ℓ) itself ([`GateMode::Deterministic`]). The MLPs are first pretrained
 //! with random input dropout (logits frozen), then gates and weights train jointly. Objective (standardized data):
 //! `Σ_i MSE_i + λ_mask · Σ_ij σ(ℓ_ij) + λ_l1 · ‖W_1‖₁` — σ(ℓ) is the expected edge count, since an
-//! L1 on binary masks has no gradient (DESIGN §4/§6). Edges: σ(ℓ_ij) > threshold (0.5).
+//! L1 on binary masks has no gradient (docs/THEORY.md/§6). Edges: σ(ℓ_ij) > threshold (0.5).
 //!
 //! All targets are one batched computation: gates `[T, B, P]` times inputs `[1, B, P]`, then a
 //! batched matmul with weights `[T, P, H]` — no Rust loop over targets.

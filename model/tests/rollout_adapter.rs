@@ -1,4 +1,4 @@
-//! The synthetic-dataset adapter and rollout evaluation (issue 6: data and evaluation).
+//! The synthetic-dataset adapter and rollout evaluation.
 
 use adacred_model::candle_core::{DType, Device, Tensor};
 use adacred_model::toy::{tiny_patch_mixture, tiny_run_config};

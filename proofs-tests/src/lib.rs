@@ -1,6 +1,6 @@
 //! # adacred-proofs-tests
 //!
-//! Property tests that state the AdaCred theorems (in their corrected forms, DESIGN §4) and the
+//! Property tests that state the AdaCred theorems (in their corrected forms, docs/THEORY.md) and the
 //! errata E1–E6 as generated counterexamples. One file per theorem / erratum under `tests/`:
 //!
 //! | file | statement |

@@ -1,4 +1,4 @@
-//! **Calibration of the statistical CI tests** (DESIGN §5, oracle 3). Under corrected
+//! **Calibration of the statistical CI tests** (docs/THEORY.md, Theorem 2, oracle 3). Under corrected
 //! Theorem 2 every FullCI non-edge is a true null (Y ⟂ X | L_{t-1} \ {X}). Over 2000 seeded null
 //! trials — each a fresh generated structure and sample, testing one of its FullCI non-edges —
 //! the number of rejections of Fisher-z, Student-t, G² and RCIT at α ∈ {0.01, 0.05} lies in the

@@ -149,7 +149,7 @@ fn shrunk_counterexample_is_the_two_latent_case() {
     let rep = paper_form_theorem1(&s, h).unwrap();
     let v = &rep.sufficiency_violations[0];
     println!("E1 shrunk counterexample: {}\n{rep}", describe(&s));
-    // DESIGN §4: d = 2, three edges (g0→r, r→g0, g0→g1 up to relabelling)
+    // docs/THEORY.md: d = 2, three edges (g0→r, r→g0, g0→g1 up to relabelling)
     assert_eq!(s.d(), 2, "{s:?}");
     assert_eq!(s.n_edges(), 3, "{s:?}");
     Unrolled::new(&s, h)

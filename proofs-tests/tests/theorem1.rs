@@ -1,4 +1,4 @@
-//! **Corrected Theorem 1** (paper §3.1 Theorem 1 / App. B.1; DESIGN §4), over generated
+//! **Corrected Theorem 1** (paper §3.1 Theorem 1 / App. B.1; docs/THEORY.md), over generated
 //! structures, on the DBN unrolled over a generated horizon:
 //!
 //! S_t = g^min_t ∪ {r_t if some r→g edge enters g^min}. If actions are exogenous, or the

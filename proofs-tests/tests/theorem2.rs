@@ -1,4 +1,4 @@
-//! **Corrected Theorem 2** (paper §3.1 Theorem 2, App. B.2; DESIGN §4): with g observed, no
+//! **Corrected Theorem 2** (paper §3.1 Theorem 2, App. B.2; docs/THEORY.md): with g observed, no
 //! same-slice edges among g_t and r_t, Markov and faithful, X → Y is an edge iff
 //! Y ⟂̸ X | L_{t-1} \ {X}, L_{t-1} = (g_{t-1}, a_{t-1}, r_{t-1}) (FullCI).
 //!

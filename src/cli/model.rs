@@ -1,5 +1,5 @@
 //! `adacred train`, `adacred eval`, `adacred credit`: the AdaCred transformer on a synthetic
-//! dataset with patch observations (DESIGN §6, issue 6). Thin wrappers over `adacred_model`.
+//! dataset with patch observations (docs/EXPERIMENTS.md). Thin wrappers over `adacred_model`.
 //!
 //! `train` writes a complete run directory (`adacred_model::RunFile` has the schema): the model
 //! side, and `generator_config.json` (so `eval` can rebuild the simulator) and `run_data.json`

@@ -1,4 +1,4 @@
-//! Generation and write throughput (DESIGN §7; issue 2 targets: ≥ 20M latent values/s on one
+//! Generation and write throughput (docs/BENCHMARKS.md; targets: ≥ 20M latent values/s on one
 //! core at d = 50, m = 2, 1M transitions, linear-Gaussian, sparse masks).
 //!
 //! Run: `cargo bench -p adacred-synthetic --bench generate`. Figures: docs/BENCHMARKS-synth.md.

@@ -356,7 +356,7 @@ pub enum ObservationSpec {
     Identity,
     /// One `patch_dim`-dim token per rendered latent: token_i = φ_i(g_{i,t}) + noise with a fixed
     /// random embedding φ_i(x)_k = v_ik·tanh(u_ik·x + b_ik); then `distractor_patches` pure-noise
-    /// tokens (DESIGN §6).
+    /// tokens (docs/EXPERIMENTS.md).
     Patches {
         /// Token dimension p (1..=1024).
         patch_dim: usize,

@@ -40,7 +40,7 @@ pub struct Observations {
 /// Trajectories of a latent MDP, with their truth when known.
 ///
 /// # Rows and the RL tuple
-/// Row t of an episode holds (g_t, a_t, r_t) in paper indexing (DESIGN §3): g_t is the latent
+/// Row t of an episode holds (g_t, a_t, r_t) in paper indexing (docs/THEORY.md, Definitions): g_t is the latent
 /// state of slice t, a_t the action taken in slice t (after seeing o_t), and r_t the reward
 /// *earned by the transition into slice t*, i.e. produced together with g_t from
 /// (g_{t-1}, a_{t-1}); r_0 := 0 because no transition has happened yet (with a burn-in, r_0 is

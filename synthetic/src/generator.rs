@@ -181,7 +181,7 @@ impl Compiled {
         }
     }
 
-    /// One transition: writes g_t into `g_out` and returns r_t (paper indexing, DESIGN §3).
+    /// One transition: writes g_t into `g_out` and returns r_t (paper indexing, docs/THEORY.md, Definitions).
     #[inline]
     pub(crate) fn transition<R: Rng + ?Sized>(
         &self,

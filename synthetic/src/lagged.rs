@@ -1,4 +1,4 @@
-//! The lagged-sample view of a dataset for `adacred-causal` (DESIGN §3, Theorem 2).
+//! The lagged-sample view of a dataset for `adacred-causal` (docs/THEORY.md, Definitions, Theorem 2).
 
 use std::ops::Range;
 use std::path::{Path, PathBuf};
@@ -15,7 +15,7 @@ use crate::io::dir::{check_manifest_hashing, names};
 /// looked up in the per-time-step storage. It implements [`ColumnSource`], so
 /// [`adacred_causal::FisherZ::from_source`] builds a Fisher-z test bit-identical to
 /// `FisherZ::new(&dataset.lagged()?)` while allocating only one index per transition and the
-/// p × p covariance (issue 3: "beyond the loaded data, FullCI needs O(p²)").
+/// p × p covariance ("beyond the loaded data, FullCI needs O(p²)").
 ///
 /// ```
 /// use adacred_causal::{CiTest, FisherZ, Var};

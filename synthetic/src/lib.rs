@@ -1,6 +1,6 @@
 //! # adacred-synthetic
 //!
-//! Synthetic latent MDPs with known causal masks (DESIGN §3): structure sampler, mechanisms,
+//! Synthetic latent MDPs with known causal masks (docs/THEORY.md, Definitions): structure sampler, mechanisms,
 //! reward families, behavior policies (including LQR), observations, episodes, dataset I/O and a
 //! simulator for rollouts.
 //!

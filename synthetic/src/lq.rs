@@ -1,5 +1,5 @@
 //! Linear-quadratic models read off a structure, and the latents an optimal LQR policy reads:
-//! the numeric side of erratum E3 (DESIGN §4; "minimal for reward prediction ≠ read by the
+//! the numeric side of erratum E3 (docs/THEORY.md; "minimal for reward prediction ≠ read by the
 //! optimal policy"), used by `adacred errata`, the proofs-tests and the teaching examples.
 //!
 //! The gain is the synthetic crate's DARE solution ([`crate::solve_dare`]).

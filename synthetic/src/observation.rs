@@ -1,4 +1,4 @@
-//! Observation models o_t = obs(c_go ⊙ g_t, ε^o_t) (DESIGN §3, §6): identity, patch tokens
+//! Observation models o_t = obs(c_go ⊙ g_t, ε^o_t) (docs/THEORY.md, Definitions, §6): identity, patch tokens
 //! (one token per rendered latent plus pure-noise distractor tokens), linear mixing.
 
 use adacred_causal::Masks;

@@ -1,5 +1,5 @@
 //! The g_1 = g_0² + ε sample generator of erratum E6 ("the CI test is part of the
-//! identifiability claim", DESIGN §4): an edge with zero linear projection, which a
+//! identifiability claim", docs/THEORY.md): an edge with zero linear projection, which a
 //! partial-correlation test cannot see. Used by `adacred verify` / `adacred errata`, the
 //! teaching examples and the proofs-tests.
 

@@ -1,4 +1,4 @@
-//! Seeded, portable random streams (DESIGN §3 "Randomness").
+//! Seeded, portable random streams (docs/THEORY.md, Definitions "Randomness").
 //!
 //! Every draw comes from `ChaCha8Rng::seed_from_u64(seed)` on a fixed stream number, so each
 //! part of the generator (structure, weights, observation embedding, each episode, each

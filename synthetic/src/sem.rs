@@ -7,7 +7,7 @@ use crate::error::{Result, SynthError};
 use crate::weights::{PolicyParams, Weights};
 
 impl Weights {
-    /// The linear-Gaussian SEM of these weights, for the population oracle (DESIGN §5):
+    /// The linear-Gaussian SEM of these weights, for the population oracle (docs/THEORY.md, Theorem 2):
     /// linear mechanism, linear reward, continuous exogenous actions with covariance scale²·I.
     ///
     /// The oracle's partial correlations depend only on second moments, so any noise family

@@ -1,4 +1,4 @@
-//! The structure sampler: random masks that meet exact requests (DESIGN §4 definitions).
+//! The structure sampler: random masks that meet exact requests (docs/THEORY.md definitions).
 //!
 //! Construction, so that |g^min| = d − n_distractors holds by design rather than by luck:
 //! 1. choose the distractor set D (n_distractors latents) and put the rest, M, in random order;

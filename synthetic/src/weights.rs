@@ -72,7 +72,7 @@ pub struct LqrWeights {
 
 /// All numeric parameters of a generated model (`weights.json`). Matrices are row = child.
 ///
-/// Equations (DESIGN §3), with f ≡ identity for the linear mechanism:
+/// Equations (docs/THEORY.md, Definitions), with f ≡ identity for the linear mechanism:
 ///
 /// ```text
 /// g_{i,t} = Σ_j g_to_g[i][j]·f_ij(g_{j,t-1}) + Σ_k a_to_g[i][k]·a_{k,t-1}

@@ -1,4 +1,4 @@
-//! Structural weights are what regression on the full lagged set recovers (DESIGN §4,
+//! Structural weights are what regression on the full lagged set recovers (docs/THEORY.md,
 //! corrected Theorem 2: in the linear-Gaussian model the partial regression coefficient of Y on
 //! X given L_{t-1} \ {X} is the structural weight).
 //!

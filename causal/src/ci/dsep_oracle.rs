@@ -1,4 +1,4 @@
-//! The graphical CI oracle (DESIGN §5, oracle 1): "X ⟂ Y | Z?" answered by d-separation on the
+//! The graphical CI oracle (docs/THEORY.md, Theorem 2: the d-separation oracle): "X ⟂ Y | Z?" answered by d-separation on the
 //! DBN unrolled from the true masks, behind the [`CiTest`] interface, so the recovery pipeline
 //! can run on the truth. p-value 1 when d-separated, 0 when d-connected.
 //!

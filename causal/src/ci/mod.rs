@@ -1,4 +1,4 @@
-//! Conditional-independence tests behind one interface (DESIGN §5).
+//! Conditional-independence tests behind one interface (docs/THEORY.md, Theorem 2).
 //!
 //! A [`CiTest`] answers "X ⟂ Y | Z?" for variables named by [`Var`]. Statistical tests are
 //! built once from a [`crate::LaggedData`] (so a covariance / precision sufficient statistic is

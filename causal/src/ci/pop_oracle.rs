@@ -1,5 +1,5 @@
 //! The population oracle as a CI test: exact partial correlations of a linear-Gaussian SEM
-//! against a threshold (DESIGN §5, oracle 2), so a pipeline can be run on the truth.
+//! against a threshold (docs/THEORY.md, Theorem 2: the population oracle), so a pipeline can be run on the truth.
 
 use crate::ci::partial_corr::CovEngine;
 use crate::ci::{CiResult, CiTest};

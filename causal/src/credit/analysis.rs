@@ -1,7 +1,7 @@
 //! The credit pipeline as `learn-masks`, `verify` and the examples run it: the Lasso mask
 //! learner, the Fisher-z confirmation of its edges, then the three credit routes (structural,
 //! multi-horizon direct, single return-to-go) and their metrics against the true g^min
-//! (paper §3.1, Theorem 1 corrected in DESIGN §4).
+//! (paper §3.1, Theorem 1 corrected in docs/THEORY.md).
 //!
 //! Settings are validated once by [`CreditAnalysisBuilder::build`]; [`CreditAnalysis::run`]
 //! then only fails on data that cannot support a route.

@@ -447,7 +447,7 @@ pub fn default_horizons(d: usize) -> usize {
 /// latent with a g→r edge (L̂ = 0 when every latent of g^min is a reward parent, or when
 /// g^min is empty).
 ///
-/// Why it suffices (Theorem 1 / DESIGN §4, the linear-Gaussian DBN g_{t+1} = A g_t + …,
+/// Why it suffices (Theorem 1 / docs/THEORY.md, the linear-Gaussian DBN g_{t+1} = A g_t + …,
 /// r_{t+1} = w_grᵀ g_t + …): the horizon-k coefficient of g_{i,t} on r_{t+1+k} is
 /// β_{k,i} = ((Aᵀ)^k w_gr)_i, which is nonzero only if some walk of exactly k g→g edges leads
 /// from i to a reward parent; so a latent first enters at k = L_i, its shortest path length,

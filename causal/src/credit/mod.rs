@@ -1,5 +1,5 @@
 //! Credit masks: which latents a credit-assignment method must keep (paper §3.1, Theorem 1,
-//! corrected in DESIGN §4), estimated two ways and compared with the true g^min.
+//! corrected in docs/THEORY.md), estimated two ways and compared with the true g^min.
 //!
 //! - **Structural route**: g^min of the learned masks (reachability to r along g→g edges),
 //!   [`structural_credit`].

@@ -1,5 +1,5 @@
 //! The structural and direct credit routes, the discounted return-to-go they regress on, and
-//! [`SetMetrics`] (paper §3.1, Theorem 1 corrected in DESIGN §4).
+//! [`SetMetrics`] (paper §3.1, Theorem 1 corrected in docs/THEORY.md).
 
 use serde::{Deserialize, Serialize};
 
@@ -69,7 +69,7 @@ impl SetMetrics {
     }
 }
 
-/// The structural credit mask: g^min of the (learned) masks (DESIGN §4).
+/// The structural credit mask: g^min of the (learned) masks (docs/THEORY.md).
 pub fn structural_credit(masks: &Masks) -> Vec<usize> {
     g_min(masks)
 }

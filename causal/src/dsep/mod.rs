@@ -1,5 +1,5 @@
 //! d-separation for node sets X, Y, Z, three independent implementations behind one interface
-//! (DESIGN §5, oracle 1).
+//! (docs/THEORY.md, Theorem 2: the d-separation oracle).
 //!
 //! | module | method | cost | witness |
 //! |--------|--------|------|---------|

@@ -1,4 +1,4 @@
-//! The two-slice DBN template of a latent MDP (DESIGN §3): slice t-1 (time -1) and slice t
+//! The two-slice DBN template of a latent MDP (docs/THEORY.md, Definitions): slice t-1 (time -1) and slice t
 //! (time 0), the transition, reward and action edges from slice -1 into slice 0, and the
 //! behavior-policy edges g_{j,·} → a_{k,·} inside both slices when the masks have them.
 //!

@@ -1,4 +1,4 @@
-//! Graphs of a latent MDP (DESIGN §3–§4): the two-slice DBN template, the DAG unrolled over a
+//! Graphs of a latent MDP (docs/THEORY.md): the two-slice DBN template, the DAG unrolled over a
 //! horizon, the summary graph over latents and reward, and the compact [`Dag`] that the
 //! d-separation routines of [`crate::dsep`] run on.
 //!

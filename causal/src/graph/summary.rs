@@ -1,4 +1,4 @@
-//! The summary graph over latents and reward (DESIGN §4): nodes g_0..g_{d-1} and r, edges
+//! The summary graph over latents and reward (docs/THEORY.md): nodes g_0..g_{d-1} and r, edges
 //! g_j → g_i (`g_to_g[i][j]`, self-loops included), g_i → r (`g_to_r[i]`) and r → g_i
 //! (`r_to_g[i]`). Action and policy edges are excluded. It may contain cycles.
 

@@ -1,6 +1,6 @@
 //! The DBN unrolled over slices `0..=H`: one node per [`Var`] at absolute time.
 //!
-//! Edges (DESIGN §3), for every slice t ≥ 1 and the masks' entries:
+//! Edges (docs/THEORY.md, Definitions), for every slice t ≥ 1 and the masks' entries:
 //! g_{j,t-1} → g_{i,t} (`g_to_g[i][j]`), a_{k,t-1} → g_{i,t} (`a_to_g[i][k]`),
 //! r_{t-1} → g_{i,t} (`r_to_g[i]`), g_{i,t-1} → r_t (`g_to_r[i]`), a_{k,t-1} → r_t
 //! (`a_to_r[k]`); and in every slice t ≥ 0 the behavior-policy edges g_{j,t} → a_{k,t}

@@ -1,4 +1,4 @@
-//! The linear L1-sparse mask learner (issue 5; the paper's J_reg of §3.1 in its linear form):
+//! The linear L1-sparse mask learner (the paper's J_reg of §3.1 in its linear form):
 //! per target Y ∈ {g_{i,t}, r_t}, a Lasso of Y on all of L_{t-1} = (g_{t-1}, a_{t-1}, r_{t-1});
 //! the support is the estimated parent set, so the masks follow from corrected Theorem 2
 //! (in the linear-Gaussian model the population partial-regression coefficients are the

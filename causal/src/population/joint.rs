@@ -1,7 +1,7 @@
 //! The exact joint covariance of (L_{t-1}, slice t) of a stationary linear-Gaussian SEM, and
 //! the population quantities read from it: partial correlations of any CI query, the
 //! full-conditional partial correlations (FullCI), the partial regression coefficients and the
-//! faithfulness margin (DESIGN §4–§5).
+//! faithfulness margin (docs/THEORY.md).
 //!
 //! With Σ the stationary covariance of s = (g, r) (Lyapunov), a_{t-1} and a_t exogenous:
 //! Cov(s_{t-1}) = Cov(s_t) = Σ, Cov(s_t, s_{t-1}) = AΣ, Cov(s_t, a_{t-1}) = BΣ_a,
@@ -29,7 +29,7 @@ use crate::var::{Node, Var};
 ///     noise_g: vec![1.0, 1.0], noise_r: 1.0, action_cov: None,
 /// }).unwrap();
 /// let pop = sem.population().unwrap();
-/// // Partial regression of g1@0 on L_{t-1} recovers the structural weights (DESIGN §4).
+/// // Partial regression of g1@0 on L_{t-1} recovers the structural weights (docs/THEORY.md).
 /// let beta = pop.regression_coefficients(Var::g(1, 0)).unwrap();
 /// assert!((beta[0].1 - 0.6).abs() < 1e-12 && (beta[1].1 - 0.3).abs() < 1e-12);
 /// // No edge g1 -> g0: the full-conditional partial correlation is exactly 0.
@@ -192,7 +192,7 @@ impl PopulationCovariance {
     }
 
     /// The partial regression coefficients of `target` on all of L_{t-1} (Σ_LL⁻¹ Σ_LY), in
-    /// [`Self::lagged`] order; they equal the structural weights (DESIGN §4).
+    /// [`Self::lagged`] order; they equal the structural weights (docs/THEORY.md).
     ///
     /// # Errors
     /// `UnknownVariable` if `target` is not a variable at time 0.

@@ -1,4 +1,4 @@
-//! The population oracle of linear-Gaussian mechanisms (DESIGN §5, oracle 2).
+//! The population oracle of linear-Gaussian mechanisms (docs/THEORY.md, Theorem 2: the population oracle).
 //!
 //! [`LinearGaussianSem`] holds the structural weights (row = child, column = parent), the noise
 //! variances and the exogenous action covariance; it solves the discrete Lyapunov equation for

@@ -6,7 +6,7 @@
 //! a_t ~ N(0, Σ_a)  i.i.d., independent of everything else (exogenous behavior policy)
 //! ```
 //!
-//! Weight orientation is the masks' (DESIGN §3): row = child, column = parent, so
+//! Weight orientation is the masks' (docs/THEORY.md, Definitions): row = child, column = parent, so
 //! `g_to_g[i][j]` is the weight of g_{j,t-1} → g_{i,t}. The augmented state s_t = (g_t, r_t)
 //! follows s_t = A s_{t-1} + B a_{t-1} + e_t with
 //! `A = [[W_gg, w_rg], [w_grᵀ, 0]]`, `B = [[W_ag], [w_arᵀ]]`, `Cov(e) = diag(noise_g, noise_r)`.

@@ -1,5 +1,5 @@
 //! The augmented linear system x_t = A x_{t-1} + B u_{t-1} + e_t of a linear-Gaussian latent
-//! MDP, and its stationary and lag-1 covariances (discrete Lyapunov equation, DESIGN §5).
+//! MDP, and its stationary and lag-1 covariances (discrete Lyapunov equation, docs/THEORY.md, Theorem 2).
 
 use nalgebra::DMatrix;
 

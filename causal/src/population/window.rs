@@ -35,7 +35,7 @@ pub enum WindowStart {
 /// ```
 /// use adacred_causal::{LinearGaussianSem, LinearGaussianSemData, Var};
 /// use adacred_causal::population::{WindowCovariance, WindowStart};
-/// // g0 → r with r → g0 (reward feedback) and g0 → g1: the E1 pattern of DESIGN §4.
+/// // g0 → r with r → g0 (reward feedback) and g0 → g1: the E1 pattern of docs/THEORY.md.
 /// let sem = LinearGaussianSem::new(LinearGaussianSemData {
 ///     g_to_g: vec![vec![0.0, 0.0], vec![0.7, 0.0]], a_to_g: vec![vec![]; 2],
 ///     r_to_g: vec![0.6, 0.0], g_to_r: vec![0.8, 0.0], a_to_r: vec![],

@@ -1,4 +1,4 @@
-//! Structure recovery by full lagged conditioning (corrected Theorem 2, DESIGN §4; Tigramite's
+//! Structure recovery by full lagged conditioning (corrected Theorem 2, docs/THEORY.md; Tigramite's
 //! "FullCI"): X → Y is an edge iff Y ⟂̸ X | L_{t-1} \ {X}, for every target Y ∈ (g_t, r_t) and
 //! every lagged X ∈ L_{t-1} = (g_{t-1}, a_{t-1}, r_{t-1}).
 //!

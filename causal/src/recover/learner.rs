@@ -1,4 +1,4 @@
-//! FullCI behind the common [`MaskLearner`] interface (corrected Theorem 2, DESIGN §4;
+//! FullCI behind the common [`MaskLearner`] interface (corrected Theorem 2, docs/THEORY.md;
 //! Tigramite's "FullCI"): builds the CI test on the data, runs [`full_ci`], and reports the
 //! corrected p-values as edge scores.
 

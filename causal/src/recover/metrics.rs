@@ -1,5 +1,5 @@
 //! Recovery metrics: per-block precision / recall / F1, structural Hamming distance, exact
-//! match, and whether g^min of the estimate equals the true g^min (DESIGN §4).
+//! match, and whether g^min of the estimate equals the true g^min (docs/THEORY.md).
 
 use std::collections::BTreeMap;
 

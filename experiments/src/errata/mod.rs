@@ -1,4 +1,4 @@
-//! The live errata catalogue (DESIGN §4, E1–E6): for each erratum of the AdaCred paper, a
+//! The live errata catalogue (docs/THEORY.md, E1–E6): for each erratum of the AdaCred paper, a
 //! minimal counterexample **found by search over small structures and checked at run time**,
 //! with the paper's statement, the corrected statement and the property test that checks it.
 //!
@@ -52,7 +52,7 @@ pub struct Erratum {
     pub title: &'static str,
     /// The paper's statement, with section / equation.
     pub paper: &'static str,
-    /// The corrected statement (DESIGN §4).
+    /// The corrected statement (docs/THEORY.md).
     pub corrected: &'static str,
     /// The property test that checks it (`file::test`).
     pub property: &'static str,
@@ -209,7 +209,7 @@ pub fn describe(m: &Masks) -> String {
 /// ```
 /// let c = adacred_experiments::errata::catalogue().unwrap();
 /// assert_eq!(c.len(), 6);
-/// // E1 is the two-latent case of DESIGN §4, with the path open given g^min_t
+/// // E1 is the two-latent case of docs/THEORY.md, with the path open given g^min_t
 /// assert_eq!(adacred_experiments::errata::describe(&c[0].masks), "d=2 m=0: g0→g1, g0→r, r→g0");
 /// assert_eq!(c[0].path_text, "g1@6 ← g0@5 → r@6 → g0@7 → r@8");
 /// assert!(c.iter().all(|e| e.checked && !e.separated));
@@ -235,7 +235,7 @@ mod tests {
         let c = catalogue().unwrap();
         let ids: Vec<&str> = c.iter().map(|e| e.id).collect();
         assert_eq!(ids, ["E1", "E2", "E3", "E4", "E5", "E6"]);
-        // E1 is DESIGN §4's minimal case
+        // E1 is docs/THEORY.md's minimal case
         let e1 = &c[0];
         assert_eq!(describe(&e1.masks), "d=2 m=0: g0→g1, g0→r, r→g0");
         let t = e1.x[0].time;

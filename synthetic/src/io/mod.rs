@@ -1,4 +1,4 @@
-//! Dataset I/O (DESIGN §3 "Files"): a dataset directory holds
+//! Dataset I/O (docs/THEORY.md, Definitions "Files"): a dataset directory holds
 //!
 //! | file | content |
 //! |---|---|

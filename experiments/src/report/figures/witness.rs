@@ -17,7 +17,7 @@ fn window(e: &Erratum) -> (i64, i64) {
     ((lo - 1).max(0), (hi + 1).min(e.horizon as i64))
 }
 
-/// Every edge of the unrolled DBN between nodes of slices `lo..=hi` (DESIGN §3: slice t−1
+/// Every edge of the unrolled DBN between nodes of slices `lo..=hi` (docs/THEORY.md, Definitions: slice t−1
 /// produces slice t; policy edges within a slice).
 fn unrolled_edges(ms: &Masks, lo: i64, hi: i64) -> Vec<(Var, Var)> {
     let (d, m) = (ms.d(), ms.m());
