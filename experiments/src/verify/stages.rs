@@ -217,7 +217,7 @@ impl<'a> State<'a> {
             x.lagged()
                 .iter()
                 .take(3)
-                .map(Var::to_string)
+                .map(|v| self.input.dataset.var_names().lagged_label(*v))
                 .collect::<Vec<_>>()
                 .join(", "),
             x.targets().len()
