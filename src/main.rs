@@ -36,6 +36,9 @@ enum Command {
     LearnMasks(cli::learn::LearnArgs),
     /// Run one conditional-independence test on a dataset's lagged view.
     CiTest(cli::recover::CiTestArgs),
+    /// Grade an estimated lagged structure (masks.json, Tigramite graph.npy, edges.csv or a
+    /// credit set) against the true masks: TP/FP/FN, precision, recall, F1, SHD, g^min.
+    Score(cli::score::ScoreArgs),
     /// d-separation queries on the DBN unrolled from a masks file (witness path when connected).
     Dsep(cli::dsep::DsepArgs),
     /// g^min, compact set, S_t and the Theorem 1 check (corrected and paper form) for a masks file.
@@ -91,6 +94,7 @@ fn run() -> std::process::ExitCode {
         Command::Recover(args) => cli::recover::run_recover(&args),
         Command::LearnMasks(args) => cli::learn::run(&args),
         Command::CiTest(args) => cli::recover::run_ci_test(&args),
+        Command::Score(args) => cli::score::run(&args),
         Command::Dsep(args) => cli::dsep::run(&args),
         Command::Truth(args) => cli::truth::run(&args),
         Command::Errata(args) => cli::errata::run(&args),

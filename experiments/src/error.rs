@@ -217,6 +217,15 @@ pub enum ExperimentsError {
         #[source]
         source: CausalError,
     },
+    /// An input of `score` or `export` that cannot be used: `what` names it (the file, or the
+    /// flag such as `--estimate-credit`), `reason` says what is wrong and what is expected.
+    #[error("{what}: {reason}")]
+    Input {
+        /// The file (its path) or the flag.
+        what: String,
+        /// What is wrong, with the expected value.
+        reason: String,
+    },
     /// A verify stage name that does not exist.
     #[error("unknown verify stage `{0}`")]
     UnknownStage(String),

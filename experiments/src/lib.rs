@@ -9,8 +9,10 @@
 
 pub mod errata;
 pub mod error;
+pub mod export;
 pub mod plot;
 pub mod report;
+pub mod score;
 pub mod sweep;
 pub mod verify;
 

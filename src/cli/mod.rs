@@ -8,6 +8,7 @@ pub mod learn;
 pub mod model;
 pub mod plot;
 pub mod recover;
+pub mod score;
 pub mod sweep;
 pub mod truth;
 pub mod verify;
