@@ -77,6 +77,8 @@ fn bits(v: &Value) -> Vec<bool> {
 }
 
 /// Generates a small dataset and reads its masks.json with serde_json only.
+// the indices are the point: each mask entry becomes an edge between variable indices
+#[allow(clippy::needless_range_loop)]
 fn truth(tmp: &Path) -> Truth {
     let dir = tmp.join("data");
     let o = adacred(&[
@@ -406,8 +408,8 @@ fn a_credit_set_is_graded_against_g_min() {
     let list: Vec<String> = set.iter().map(usize::to_string).collect();
     let rep = score_json(&["--truth", p(&t.dir), "--estimate-credit", &list.join(",")]);
     assert_eq!(
-        (rep["tp"].as_u64(), rep["fp"], rep["fn"]),
-        (Some(gt.len() as u64 - 1), 1.into(), 1.into())
+        (rep["tp"].as_u64(), rep["fp"].as_u64(), rep["fn"].as_u64()),
+        (Some(gt.len() as u64 - 1), Some(1), Some(1))
     );
     assert_eq!(rep["shd"], 2);
     assert_eq!(rep["g_min_exact"], false);
@@ -467,9 +469,7 @@ fn the_estimates_own_variable_order_and_names_are_honoured() {
         "--truth-names",
         p(&tn),
     ];
-    let mut json = args.to_vec();
-    json.push("--json");
-    let rep = score_json(&json);
+    let rep = score_json(&args);
     check_counts(&t, &est, &rep);
     let o = adacred(&[&["score"][..], &args[..]].concat());
     let s = text(&o);
