@@ -460,21 +460,32 @@ pub fn read_graph_npy(path: &Path, order: &VarOrder, truth_file: &Path) -> Resul
     let need = count
         .checked_mul(h.dtype.item_size())
         .ok_or_else(|| bad(format!("shape {shape_text} is too large")))?;
-    let mut data = Vec::with_capacity(need);
-    (&mut f)
-        .take(need as u64 + 1)
-        .read_to_end(&mut data)
-        .map_err(ExperimentsError::io("reading", path))?;
-    if data.len() != need {
+    // compare with the file's size before reading: a header may claim any shape
+    let file_len = f
+        .metadata()
+        .map_err(ExperimentsError::io("reading", path))?
+        .len();
+    let have = file_len.saturating_sub(h.data_at as u64);
+    if have != need as u64 {
         return Err(bad(format!(
-            "{}: the header's shape {shape_text} needs {need} bytes of data, the file has {}{}",
-            if data.len() < need {
+            "{}: the header's shape {shape_text} needs {need} bytes of data, the file has \
+             {have} after its header",
+            if have < need as u64 {
                 "truncated"
             } else {
                 "trailing bytes"
             },
-            data.len(),
-            if data.len() > need { " or more" } else { "" }
+        )));
+    }
+    let mut data = Vec::with_capacity(need);
+    (&mut f)
+        .take(need as u64)
+        .read_to_end(&mut data)
+        .map_err(ExperimentsError::io("reading", path))?;
+    if data.len() != need {
+        return Err(bad(format!(
+            "the file shrank while being read ({} of {need} data bytes)",
+            data.len()
         )));
     }
     let entries = decode(h.dtype, &data).map_err(&bad)?;
@@ -1342,6 +1353,59 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("truncated"), "{e}");
+    }
+
+    /// Bounded mutation fuzzing (fixed seed): damaged graph files give errors, never panics
+    /// or huge allocations.
+    #[test]
+    fn mutated_graph_files_are_refused_without_panicking() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("g.npy");
+        let names = VarNames::canonical(2, 1);
+        let order = VarOrder::canonical_order(&names);
+        let good = u3(4, 2, &[(0, 3, 1, "-->"), (1, 0, 1, "o->")]);
+        let mut numeric = crate::export::npy_header("|u1", &[4, 4, 2]);
+        numeric.extend(std::iter::repeat_n(0u8, 32));
+        // a header that claims a huge last axis: refused by size, not allocated
+        let huge = crate::export::npy_header("<U3", &[4, 4, 1 << 40]);
+        std::fs::write(&p, &huge).unwrap();
+        assert!(read_graph_npy(&p, &order, Path::new("m")).is_err());
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        let mut next = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            state
+        };
+        let (mut ok, mut refused) = (0, 0);
+        for round in 0..600 {
+            let mut b = if round % 2 == 0 {
+                good.clone()
+            } else {
+                numeric.clone()
+            };
+            match next() % 3 {
+                0 => {
+                    let at = (next() % b.len() as u64) as usize;
+                    b[at] = next() as u8;
+                }
+                1 => b.truncate((next() % b.len() as u64) as usize),
+                _ => {
+                    // damage the header text
+                    let at = 10 + (next() % 50) as usize;
+                    b[at] = b"{}(),:' 0TF9"[(next() % 12) as usize];
+                }
+            }
+            std::fs::write(&p, &b).unwrap();
+            match read_graph_npy(&p, &order, Path::new("m")) {
+                Ok(_) => ok += 1,
+                Err(e) => {
+                    assert!(e.to_string().contains("g.npy"), "{e}");
+                    refused += 1;
+                }
+            }
+        }
+        assert!(ok > 0 && refused > 0, "{ok} read, {refused} refused");
     }
 
     #[test]
