@@ -63,6 +63,39 @@ pub struct LearnArgs {
     /// Print JSON (masks.json schema + coefficients + chosen λ + credit routes).
     #[arg(long)]
     pub json: bool,
+    /// Also write the learned masks to DIR as `recover --export` does (graph.npy, p_matrix.npy,
+    /// val_matrix.npy, var_names.json, edges.csv, graph.dot, graph.graphml); p-values are the
+    /// Fisher-z confirmation's (untested entries p = 1; no effects: val = 0).
+    #[arg(long, value_name = "DIR")]
+    pub export: Option<PathBuf>,
+}
+
+/// Writes `--export DIR`: the masks, with the confirmation's raw p-values where edges were
+/// tested.
+fn export(
+    dir: &std::path::Path,
+    names: &VarNames,
+    masks: &adacred_causal::Masks,
+    confirmation: Option<&adacred_causal::Confirmation>,
+) -> Result<()> {
+    use adacred_causal::recover::EdgeMatrix;
+    use adacred_experiments::export::{ExportInput, write_export};
+    let mut input = ExportInput::masks(names, masks);
+    let (mut p, mut tested) = (
+        EdgeMatrix::filled(masks.d(), masks.m(), 1.0),
+        EdgeMatrix::filled(masks.d(), masks.m(), 0.0),
+    );
+    if let Some(c) = confirmation {
+        for t in &c.tests {
+            p.set(t.child, t.parent, t.p)?;
+            tested.set(t.child, t.parent, 1.0)?;
+        }
+        input.p_values = Some(&p);
+        input.tested = Some(&tested);
+    }
+    let files = write_export(dir, &input).with_context(|| format!("--export {}", dir.display()))?;
+    eprintln!("exported {} files to {}", files.len(), dir.display());
+    Ok(())
 }
 
 /// Prints the learned masks next to the truth and, with a truth, the SHD / F1 / exact line.
@@ -192,6 +225,9 @@ pub fn run(args: &LearnArgs) -> Result<()> {
         let confirmation = report.confirmation.as_ref();
         let masks = &report.masks;
         let metrics = truth.map(|t| compare_masks(t, masks)).transpose()?;
+        if let Some(dir) = &args.export {
+            export(dir, names, masks, confirmation)?;
+        }
         let (structural, direct, rtg) = (&report.structural, &report.direct, &report.return_to_go);
         if args.json {
             let out = json!({
@@ -288,6 +324,9 @@ fn print_masked_mlp(
 ) -> Result<()> {
     let masks = &learned.masks;
     let metrics = truth.map(|t| compare_masks(t, masks)).transpose()?;
+    if let Some(dir) = &args.export {
+        export(dir, names, masks, None)?;
+    }
     let structural = structural_credit(masks);
     let true_gmin = truth.map(g_min);
     if args.json {

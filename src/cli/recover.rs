@@ -12,6 +12,7 @@ use adacred_causal::recover::{
 };
 use adacred_causal::{CiTest, Correction, FisherZ, TestKind, VarNames};
 
+use adacred_experiments::export::{ExportInput, write_export};
 use adacred_synthetic::{Dataset, LaggedMoments};
 
 /// The population oracle's SEM when the dataset's weights are linear-Gaussian with exogenous
@@ -58,6 +59,11 @@ pub struct RecoverArgs {
     /// Print the estimate as JSON (masks.json schema + p-values + metrics).
     #[arg(long)]
     pub json: bool,
+    /// Also write the estimate to DIR in the formats other tools read: graph.npy, p_matrix.npy,
+    /// val_matrix.npy (Tigramite's (N, N, 2) layout), var_names.json, edges.csv, graph.dot,
+    /// graph.graphml (networkx.read_graphml).
+    #[arg(long, value_name = "DIR")]
+    pub export: Option<PathBuf>,
 }
 
 /// A progress bar on stderr for the streamed covariance of a large file (over 64 MB; hidden
@@ -224,6 +230,11 @@ fn report_recovery(
     let (d, m) = (names.d(), names.m());
     let rec = full_ci(test, d, m, params)?;
     let metrics = truth.map(|t| compare_masks(t, &rec.masks)).transpose()?;
+    if let Some(dir) = &args.export {
+        let files = write_export(dir, &ExportInput::recovery(names, &rec))
+            .with_context(|| format!("--export {}", dir.display()))?;
+        eprintln!("exported {} files to {}", files.len(), dir.display());
+    }
     if args.json {
         let out = json!({
             "var_names": names.all(),
