@@ -1058,6 +1058,85 @@ def flag_misc_cases():
     return cases
 
 
+# ---- own data (--schema / column flags), exports and score
+
+
+def own_data_cases():
+    cases = []
+    own = "x,y,z,note\n1,2,3,a\n2,3,4,b\n3,4,5,c\n4,5,6,d\n5,6,7,e\n6,7,8,f\n"
+
+    def write_own(ctx, text=own):
+        ctx.write("own.csv", text)
+
+    def with_schema(obj, text=own):
+        def setup(ctx):
+            write_own(ctx, text)
+            ctx.write("schema.json", obj if isinstance(obj, str) else json.dumps(obj))
+        return setup
+
+    for name, schema, must in [
+        ("missing_column", {"g": ["x", "w"], "r": "z"}, ["`w`", "schema.json"]),
+        ("unknown_key", {"g": ["x"], "r": "z", "reward": "y"}, ["reward", "schema.json"]),
+        ("column_twice", {"g": ["x", "y"], "r": "y"}, ["`y`"]),
+        ("no_latents", {"g": [], "r": "z"}, ["schema.json", "latent"]),
+        ("not_json", "{g: x", ["schema.json"]),
+        ("name_with_at", {"g": ["x"], "r": "z", "t": "y@1"}, ["y@1"]),
+    ]:
+        cases.append(Case("own-data", "schema:" + name,
+                          ["adacred", "recover", "--data", "own.csv", "--schema", "schema.json"],
+                          setup=with_schema(schema), must=must))
+    for name, text, must in [
+        ("not_a_number", "x,y,z\n1,2,3\n2,oops,4\n", ["own.csv", "y (#1)", "oops"]),
+        ("short_row", "x,y,z\n1,2,3\n2,3\n", ["own.csv", "line 3"]),
+        ("header_only", "x,y,z\n", ["own.csv"]),
+        ("duplicate_header", "x,y,x,z\n1,2,3,4\n", ["own.csv", "`x`"]),
+        ("nan_value", "x,y,z\n1,2,3\n2,nan,4\n", ["own.csv", "y"]),
+    ]:
+        cases.append(Case("own-data", "csv:" + name,
+                          ["adacred", "recover", "--data", "own.csv", "--g", "x,y", "--r", "z"],
+                          setup=lambda ctx, t=text: write_own(ctx, t), must=must))
+    cases.append(Case("own-data", "flags:no_r", ["adacred", "recover", "--data", "own.csv", "--g", "x"],
+                      setup=write_own, must=["--r"]))
+    cases.append(Case("own-data", "ci_test:unknown_name",
+                      ["adacred", "ci-test", "--data", "own.csv", "--g", "x,y", "--r", "z", "--x", "w@-1", "--y", "x@0"],
+                      setup=write_own, must=["`w`", "x, y, z"]))
+    cases.append(Case("own-data", "ok:recover_with_names",
+                      ["adacred", "recover", "--data", "own.csv", "--g", "x,y", "--r", "z"],
+                      setup=write_own, expect="any", must=[]))
+
+    def ds(ctx):
+        ctx.copy_base("ds", "ds")
+
+    def ds_and(name, data):
+        def setup(ctx):
+            ctx.copy_base("ds", "ds")
+            ctx.write(name, data)
+        return setup
+
+    cases.append(Case("own-data", "export:into_a_file",
+                      ["adacred", "recover", "--data", "ds", "--export", "ds/masks.json"],
+                      setup=ds, must=["masks.json"]))
+    cases.append(Case("own-data", "score:missing_estimate",
+                      ["adacred", "score", "--truth", "ds", "--estimate", "nope.npy"],
+                      setup=ds, must=["nope.npy"]))
+    cases.append(Case("own-data", "score:wrong_shape",
+                      ["adacred", "score", "--truth", "ds", "--estimate", "g.npy"],
+                      setup=ds_and("g.npy", npy_bytes([[0.0, 1.0], [1.0, 0.0]])), must=["g.npy"]))
+    cases.append(Case("own-data", "score:truncated_npy",
+                      ["adacred", "score", "--truth", "ds", "--estimate", "g.npy"],
+                      setup=ds_and("g.npy", npy_bytes([[0.0, 1.0], [1.0, 0.0]], truncate=90)), must=["g.npy"]))
+    cases.append(Case("own-data", "score:credit_out_of_range",
+                      ["adacred", "score", "--truth", "ds", "--estimate-credit", "1,99"],
+                      setup=ds, must=["99"]))
+    cases.append(Case("own-data", "score:bad_edges_csv",
+                      ["adacred", "score", "--truth", "ds", "--estimate", "e.csv"],
+                      setup=ds_and("e.csv", "source,target,lag\ng0,zz,1\n"), must=["e.csv", "zz"]))
+    cases.append(Case("own-data", "score:masks_typo",
+                      ["adacred", "score", "--truth", "ds", "--estimate", "m.json"],
+                      setup=ds_and("m.json", '{"g_to_gg": []}'), must=["m.json", "g_to_gg"]))
+    return cases
+
+
 # ---- dataset directory commits
 
 
@@ -1898,10 +1977,10 @@ def make_bases(runner, root):
 
 def all_cases(have_strace):
     return (masks_cases() + traj_cases() + config_cases() + kill_cases(have_strace) + rerun_cases()
-            + query_cases() + plot_cases() + scale_cases() + perm_cases())
+            + query_cases() + plot_cases() + scale_cases() + perm_cases() + own_data_cases())
 
 
-GROUPS = ["masks", "trajectories", "configs", "commits", "reruns", "queries", "plot", "scale", "permissions"]
+GROUPS = ["masks", "trajectories", "configs", "commits", "reruns", "queries", "plot", "scale", "permissions", "own-data"]
 
 
 def run_case(case, runner, base, workroot, keep):

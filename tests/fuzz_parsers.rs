@@ -440,3 +440,53 @@ fn schema_json() {
         |p| Schema::read(p).map(|_| ()).map_err(|e| e.to_string()),
     );
 }
+
+/// `score --estimate edges.csv`: an edge list as `recover --export` writes it, mutated.
+#[test]
+fn score_edges_csv() {
+    use adacred::causal::VarNames;
+    let base = b"source,target,lag,p,val\ng0,g1,1,0.001,0.5\na0,r,1,1e-300,-0.25\nr,g2,1,,\n";
+    fuzz_file(
+        "edges csv",
+        base.to_vec(),
+        2000,
+        13,
+        |_| {},
+        "edges.csv",
+        |p| {
+            adacred::experiments::score::read_edges_csv(p, &VarNames::canonical(3, 1))
+                .map(|_| ())
+                .map_err(|e| e.to_string())
+        },
+    );
+}
+
+/// `score --estimate graph.npy`: a Tigramite `<U3` graph as `recover --export` writes it,
+/// mutated.
+#[test]
+fn score_graph_npy() {
+    use adacred::causal::{Masks, VarNames};
+    use adacred::experiments::export::{ExportInput, write_export};
+    use adacred::experiments::score::{VarOrder, read_graph_npy};
+    let tmp = tempfile::tempdir().unwrap();
+    let mut masks = Masks::empty(2, 1).unwrap();
+    masks.set_g_to_r(0, true).unwrap();
+    masks.set_g_to_g(1, 0, true).unwrap();
+    let names = VarNames::canonical(2, 1);
+    write_export(tmp.path(), &ExportInput::masks(&names, &masks)).unwrap();
+    let base = std::fs::read(tmp.path().join("graph.npy")).unwrap();
+    fuzz_file(
+        "graph npy",
+        base,
+        2000,
+        14,
+        |_| {},
+        "graph.npy",
+        move |p| {
+            let order = VarOrder::canonical_order(&VarNames::canonical(2, 1));
+            read_graph_npy(p, &order, Path::new("masks.json"))
+                .map(|_| ())
+                .map_err(|e| e.to_string())
+        },
+    );
+}

@@ -65,7 +65,19 @@ impl SchemaArgs {
     pub fn load(&self, path: &Path) -> Result<Dataset> {
         match self.schema()? {
             None => Ok(Dataset::load(path)?),
-            Some(schema) => load_with(path, &schema),
+            Some(schema) => self.load_with(path, &schema),
+        }
+    }
+
+    /// [`load_with`], the error naming the `--schema` file when the schema came from one.
+    ///
+    /// # Errors
+    /// As [`Dataset::load_with_schema`].
+    pub fn load_with(&self, path: &Path, schema: &Schema) -> Result<Dataset> {
+        let r = load_with(path, schema);
+        match &self.schema {
+            Some(file) => r.with_context(|| format!("schema {}", file.display())),
+            None => r,
         }
     }
 }

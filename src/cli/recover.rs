@@ -191,7 +191,7 @@ pub fn run_recover(args: &RecoverArgs) -> Result<()> {
         .with_context(|| format!("data {}", args.data.display()));
     }
     let data = match &schema {
-        Some(s) => super::data::load_with(&args.data, s)?,
+        Some(s) => args.own.load_with(&args.data, s)?,
         None => Dataset::load(&args.data)?,
     };
     (|| -> Result<()> {
