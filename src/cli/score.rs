@@ -17,10 +17,12 @@ use clap::{Args, ValueEnum};
 /// score (it is a report, not a check), 2 for bad input.
 #[derive(Debug, Args)]
 #[command(after_help = "Examples:
-  adacred score --truth data/default --estimate results/graph.npy
-  adacred score --truth data/default/masks.json --estimate pcmci_graph.npy --var-names names.json --json
-  adacred score --truth data/default --estimate export/edges.csv --truth-names export/var_names.json
-  adacred score --truth data/default --estimate-credit 0,2,3
+  adacred generate --seed 1 --out data/ex1
+  adacred recover --data data/ex1 --export out/ex1
+  adacred score --truth data/ex1 --estimate out/ex1/graph.npy
+  adacred score --truth data/ex1/masks.json --estimate out/ex1/edges.csv --json
+  adacred score --truth data/ex1 --estimate-credit 0,2,3
+  adacred score --truth data/ex1 --estimate pcmci_graph.npy --var-names names.json   # your method's graph
 
 Graph semantics: graph[i, j, 1] = \"-->\" (or \"o->\") means variable i at t-1 → variable j at t;
 a numeric (N, N, τ_max + 1) array uses 1 for an edge. Variables are in [g…, a…, r] order unless
