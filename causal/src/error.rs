@@ -39,6 +39,23 @@ pub enum CausalError {
         /// The allowed range, in words.
         allowed: String,
     },
+    /// A name (CI test, multiple-testing correction, …) that is none of the accepted ones, with
+    /// a suggestion when one is close or a known name from another library is not implemented
+    /// here (`kci`: did you mean `rcit`?).
+    #[error(
+        "parameter `{name}` = {value}: {}",
+        crate::suggest::unknown_name_text(.suggestion, .allowed)
+    )]
+    UnknownName {
+        /// Parameter name as the user writes it.
+        name: &'static str,
+        /// The name given.
+        value: String,
+        /// The accepted names, in words.
+        allowed: String,
+        /// A "did you mean …?" (or "… is not implemented; did you mean …?"), if any.
+        suggestion: Option<String>,
+    },
     /// A variable does not exist in the graph or data it was asked about.
     #[error("unknown variable {var}: {why}")]
     UnknownVariable {

@@ -19,14 +19,15 @@ pub mod dsep;
 mod error;
 pub mod graph;
 pub mod lasso;
-mod names;
 mod learn;
 mod masks;
 mod multitest;
+mod names;
 pub mod population;
 pub mod recover;
 mod stats;
 pub mod structures;
+pub mod suggest;
 mod theorem1;
 mod theory;
 mod var;
@@ -55,6 +56,7 @@ pub use learn::{
 };
 pub use masks::{Masks, MasksData};
 pub use multitest::{Correction, MultitestResult, adjust_p_values, multitest};
+pub use names::VarNames;
 pub use population::{
     FaithfulnessMargin, LinearGaussianSem, LinearGaussianSemData, PopulationCovariance,
     WindowCovariance, WindowStart,
@@ -68,5 +70,4 @@ pub use theorem1::{
     theorem1_queries, theorem1_with, theorem1_with_progress, theorem1_work,
 };
 pub use theory::{SufficientSet, compact_set, distractors, g_min, g_min_mask, sufficient_set};
-pub use names::VarNames;
 pub use var::{Node, Var, parse_var_list};

@@ -66,19 +66,74 @@ impl fmt::Display for Correction {
     }
 }
 
+/// statsmodels' `multipletests` and R's `p.adjust` names for the corrections offered here
+/// (matched case- and separator-insensitively).
+const ALIASES: &[(&str, Correction)] = &[
+    ("bonf", Correction::Bonferroni),
+    ("fdr_bh", Correction::Bh),
+    ("benjamini-hochberg", Correction::Bh),
+    ("fdr_by", Correction::By),
+    ("benjamini-yekutieli", Correction::By),
+];
+
+/// Corrections of statsmodels / R that are not implemented, with the nearest one that is.
+const NOT_IMPLEMENTED: &[(&str, &str)] = &[
+    (
+        "sidak",
+        "sidak is not implemented; did you mean holm or bonferroni (family-wise error rate, \
+         as Šidák)?",
+    ),
+    (
+        "holm-sidak",
+        "holm-sidak is not implemented; did you mean holm (the same step-down, Bonferroni steps)?",
+    ),
+    (
+        "hommel",
+        "hommel is not implemented; did you mean holm (family-wise error rate, any dependence)?",
+    ),
+    (
+        "simes-hochberg",
+        "simes-hochberg is not implemented; did you mean holm (family-wise error rate, any \
+         dependence)?",
+    ),
+    (
+        "hochberg",
+        "hochberg is not implemented; did you mean holm (family-wise error rate, any dependence)?",
+    ),
+    (
+        "fdr",
+        "fdr is ambiguous; did you mean bh (Benjamini–Hochberg, R's p.adjust \"fdr\") or by \
+         (Benjamini–Yekutieli, any dependence)?",
+    ),
+    (
+        "fdr_tsbh",
+        "fdr_tsbh (two-stage) is not implemented; did you mean bh (Benjamini–Hochberg)?",
+    ),
+    (
+        "fdr_tsbky",
+        "fdr_tsbky (two-stage) is not implemented; did you mean bh (Benjamini–Hochberg)?",
+    ),
+];
+
 impl FromStr for Correction {
     type Err = CausalError;
-    /// Parses `none|bonferroni|holm|bh|by` (case-insensitive).
+    /// Parses `none|bonferroni|holm|bh|by` in any case, plus statsmodels' `fdr_bh` (= `bh`),
+    /// `fdr_by` (= `by`) and `bonf`, and `benjamini-hochberg` / `benjamini-yekutieli`.
+    ///
+    /// # Errors
+    /// [`CausalError::UnknownName`] listing the names, with "did you mean holm …?" for a
+    /// statsmodels / R correction this crate lacks (`sidak`, `hommel`, …) or for a typo.
     fn from_str(s: &str) -> Result<Self> {
-        let t = s.trim().to_ascii_lowercase();
-        Correction::ALL
-            .into_iter()
-            .find(|c| c.name() == t)
-            .ok_or_else(|| CausalError::InvalidParam {
+        let names: Vec<(&'static str, Correction)> =
+            Correction::ALL.iter().map(|c| (c.name(), *c)).collect();
+        crate::suggest::lookup(s, &names, ALIASES, NOT_IMPLEMENTED, Correction::name).map_err(
+            |suggestion| CausalError::UnknownName {
                 name: "correction",
                 value: s.to_string(),
                 allowed: "none, bonferroni, holm, bh or by".into(),
-            })
+                suggestion,
+            },
+        )
     }
 }
 
@@ -199,5 +254,53 @@ mod tests {
         }
         assert_eq!("BH".parse::<Correction>().unwrap(), Correction::Bh);
         assert!("fdr".parse::<Correction>().is_err());
+    }
+
+    #[test]
+    fn statsmodels_names_are_aliases() {
+        for (s, c) in [
+            ("fdr_bh", Correction::Bh),
+            ("FDR-BH", Correction::Bh),
+            ("benjamini_hochberg", Correction::Bh),
+            ("fdr_by", Correction::By),
+            ("Benjamini-Yekutieli", Correction::By),
+            ("bonf", Correction::Bonferroni),
+            ("Bonferroni", Correction::Bonferroni),
+            (" holm ", Correction::Holm),
+        ] {
+            assert_eq!(s.parse::<Correction>().unwrap(), c, "{s}");
+        }
+    }
+
+    #[test]
+    fn unknown_corrections_suggest_one_that_exists() {
+        let err = |s: &str| s.parse::<Correction>().unwrap_err().to_string();
+        let sidak = err("sidak");
+        assert!(
+            sidak.contains("sidak is not implemented; did you mean holm or bonferroni"),
+            "{sidak}"
+        );
+        assert!(
+            sidak.contains("Allowed: none, bonferroni, holm, bh or by."),
+            "{sidak}"
+        );
+        assert!(err("holm-sidak").contains("did you mean holm"));
+        assert!(err("hommel").contains("did you mean holm"));
+        assert!(err("fdr").contains("did you mean bh"), "{}", err("fdr"));
+        assert!(err("fdr_tsbh").contains("did you mean bh"));
+        // typos
+        assert!(err("bonferoni").contains("did you mean bonferroni?"));
+        assert!(err("hlom").contains("did you mean holm?"));
+        assert!(
+            err("fdr_bhh").contains("did you mean bh?"),
+            "{}",
+            err("fdr_bhh")
+        );
+        let far = err("permutation");
+        assert!(!far.contains("did you mean"), "{far}");
+        assert!(
+            far.contains("allowed none, bonferroni, holm, bh or by"),
+            "{far}"
+        );
     }
 }

@@ -109,14 +109,62 @@ impl fmt::Display for TestKind {
     }
 }
 
+/// Other libraries' names for the tests offered here (matched case- and separator-insensitively):
+/// causal-learn's `fisherz`, `gsq` (its G² test), `d_separation`, and `rcot` (the RCoT variant that
+/// [`Rcit`] implements).
+const ALIASES: &[(&str, TestKind)] = &[
+    ("gsq", TestKind::G2),
+    ("g-square", TestKind::G2),
+    ("g-squared", TestKind::G2),
+    ("d-separation", TestKind::OracleDsep),
+    ("dsep", TestKind::OracleDsep),
+    ("rcot", TestKind::Rcit),
+];
+
+/// Well-known tests that are not implemented, with the closest one that is.
+const NOT_IMPLEMENTED: &[(&str, &str)] = &[
+    (
+        "kci",
+        "kci is not implemented; did you mean rcit (randomized conditional independence test)?",
+    ),
+    (
+        "fastkci",
+        "fastkci is not implemented; did you mean rcit (randomized conditional independence test)?",
+    ),
+    (
+        "chisq",
+        "chisq (Pearson's χ²) is not implemented; did you mean g2 (the G² likelihood-ratio test, \
+         asymptotically equivalent)?",
+    ),
+    (
+        "mv_fisherz",
+        "mv_fisherz (missing values) is not implemented; did you mean fisher-z (complete data)?",
+    ),
+    (
+        "mc_fisherz",
+        "mc_fisherz (missing values) is not implemented; did you mean fisher-z (complete data)?",
+    ),
+    (
+        "parcorr",
+        "parcorr is Tigramite's name; did you mean student-t (its analytic t test of the partial \
+         correlation) or fisher-z?",
+    ),
+];
+
 impl FromStr for TestKind {
     type Err = CausalError;
+    /// Parses a test name: the names of [`TestKind::name`] in any case and with `-`, `_` or
+    /// nothing between words (`fisher-z`, `Fisher_Z`, `fisherz`), plus causal-learn's `gsq`
+    /// (= `g2`) and `d_separation` (= `oracle-dsep`) and `rcot` (= `rcit`).
+    ///
+    /// # Errors
+    /// [`CausalError::UnknownName`] listing the names, with "kci is not implemented; did you
+    /// mean rcit …?" for a known test this crate lacks, or "did you mean …?" for a typo.
     fn from_str(s: &str) -> Result<Self> {
-        TestKind::ALL
-            .iter()
-            .copied()
-            .find(|k| k.name() == s)
-            .ok_or_else(|| CausalError::InvalidParam {
+        let names: Vec<(&'static str, TestKind)> =
+            TestKind::ALL.iter().map(|k| (k.name(), *k)).collect();
+        crate::suggest::lookup(s, &names, ALIASES, NOT_IMPLEMENTED, TestKind::name).map_err(
+            |suggestion| CausalError::UnknownName {
                 name: "test",
                 value: s.to_string(),
                 allowed: TestKind::ALL
@@ -124,13 +172,68 @@ impl FromStr for TestKind {
                     .map(|k| k.name())
                     .collect::<Vec<_>>()
                     .join(", "),
-            })
+                suggestion,
+            },
+        )
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn err(s: &str) -> String {
+        s.parse::<TestKind>().unwrap_err().to_string()
+    }
+
+    #[test]
+    fn causal_learn_names_and_other_spellings_are_accepted() {
+        for (s, k) in [
+            ("fisherz", TestKind::FisherZ),
+            ("Fisher_Z", TestKind::FisherZ),
+            ("FISHER-Z", TestKind::FisherZ),
+            ("student_t", TestKind::StudentT),
+            ("studentt", TestKind::StudentT),
+            ("gsq", TestKind::G2),
+            ("G2", TestKind::G2),
+            ("d_separation", TestKind::OracleDsep),
+            ("oracle_dsep", TestKind::OracleDsep),
+            ("oracle_pop", TestKind::OraclePop),
+            ("rcot", TestKind::Rcit),
+            (" rcit ", TestKind::Rcit),
+        ] {
+            assert_eq!(s.parse::<TestKind>().unwrap(), k, "{s}");
+        }
+    }
+
+    #[test]
+    fn unknown_tests_suggest_the_closest_one() {
+        let kci = err("kci");
+        assert!(
+            kci.contains(
+                "kci is not implemented; did you mean rcit (randomized conditional independence test)?"
+            ),
+            "{kci}"
+        );
+        assert!(kci.contains("Allowed: fisher-z, student-t"), "{kci}");
+        assert!(err("KCI").contains("did you mean rcit"));
+        assert!(err("chisq").contains("did you mean g2"), "{}", err("chisq"));
+        assert!(err("mv_fisherz").contains("did you mean fisher-z"));
+        assert!(err("parcorr").contains("did you mean student-t"));
+        // typos
+        assert!(
+            err("fisher").contains("did you mean fisher-z?"),
+            "{}",
+            err("fisher")
+        );
+        assert!(err("studnet-t").contains("did you mean student-t?"));
+        assert!(err("gsqq").contains("did you mean g2?"), "{}", err("gsqq"));
+        assert!(err("oracle-dsp").contains("did you mean oracle-dsep?"));
+        // nothing close: the list alone
+        let far = err("lasso");
+        assert!(!far.contains("did you mean"), "{far}");
+        assert!(far.contains("allowed fisher-z, student-t, g2, rcit, oracle-dsep, oracle-pop"));
+    }
 
     #[test]
     fn names_round_trip_and_oracles_need_truth() {
