@@ -11,11 +11,30 @@ use serde::{Deserialize, Serialize};
 
 /// Arguments of `adacred dsep`.
 #[derive(Args, Debug)]
+#[command(
+    after_help = "Notation: NAME@T is a variable of the DBN unrolled over slices 0..=H, T an absolute time
+in 0..=H: g3@4 is latent g3 in slice 4, a0@3 action a0 in slice 3, r@6 the reward of slice 6.
+(`ci-test` differs: its g0@-1 / g0@0 are relative times in the lagged view, -1 = the lagged
+slice t-1, 0 = the current slice t.)
+
+Output: one line per query, ending in `separated` or in `connected via PATH` (an active path,
+arrows as in the graph); `--queries` prints one JSON answer per line instead.
+
+Examples (g2 is a distractor of this dataset: connected to r@6 through g1, separated given
+g^min at slice 4, which `truth` lists):
+  adacred generate --seed 1 --out data/ex1
+  adacred truth --masks data/ex1/masks.json
+  adacred dsep --masks data/ex1/masks.json --horizon 8 --x g2@4 --y r@6
+  adacred dsep --masks data/ex1/masks.json --horizon 8 --x g2@4 --y r@6 --given g0@4,g1@4,g3@4,g4@4,g7@4,g8@4,g9@4
+  echo '{\"x\":[\"g3@4\"],\"y\":[\"r@6\"],\"given\":[\"g0@4\"]}' > queries.jsonl
+  adacred dsep --masks data/ex1/masks.json --horizon 8 --queries queries.jsonl"
+)]
 pub struct DsepArgs {
     /// Masks file (masks.json schema).
     #[arg(long)]
     pub masks: PathBuf,
-    /// Horizon H: the graph has slices 0..=H; variables carry absolute times (g3@4, a0@3, r@6).
+    /// Horizon H: the graph has slices 0..=H; variables carry absolute times 0..=H (g3@4,
+    /// a0@3, r@6), not the relative -1 / 0 of `ci-test`.
     #[arg(long)]
     pub horizon: usize,
     /// X: comma-separated variables, e.g. `g1@4`.
@@ -82,17 +101,20 @@ pub fn run(args: &DsepArgs) -> Result<()> {
             let y = parse_var_list(&args.y).context("--y")?;
             let z = parse_var_list(&args.given).context("--given")?;
             let r = g.d_separated(&x, &y, &z)?;
-            let set = |v: &[Var]| v.iter().map(Var::to_string).collect::<Vec<_>>().join(", ");
-            let head = format!("{{{}}} ⟂ {{{}}} | {{{}}}", set(&x), set(&y), set(&z));
-            match r.witness {
-                None => println!("{head}: separated"),
-                Some(w) => {
-                    println!("{head}: connected");
-                    println!("active path: {}", g.format_path(&w));
-                }
-            }
+            println!("{}", answer_line(&g, &x, &y, &z, r.witness.as_deref()));
             Ok(())
         }
+    }
+}
+
+/// The single-query answer: `{X} vs {Y} given {Z}: separated` or `…: connected via PATH`
+/// (never the ⟂ sign next to "connected").
+fn answer_line(g: &Unrolled, x: &[Var], y: &[Var], z: &[Var], witness: Option<&[Var]>) -> String {
+    let set = |v: &[Var]| v.iter().map(Var::to_string).collect::<Vec<_>>().join(", ");
+    let head = format!("{{{}}} vs {{{}}} given {{{}}}", set(x), set(y), set(z));
+    match witness {
+        None => format!("{head}: separated"),
+        Some(w) => format!("{head}: connected via {}", g.format_path(w)),
     }
 }
 
@@ -152,6 +174,23 @@ mod tests {
         )
         .unwrap();
         Unrolled::new(&m, 8).unwrap()
+    }
+
+    #[test]
+    fn a_single_answer_says_separated_or_connected_via_the_path() {
+        let g = e1();
+        let v = |s: &str| parse_var_list(s).unwrap();
+        let (x, y) = (v("g1@4"), v("r@6"));
+        let open = g.d_separated(&x, &y, &v("g0@4")).unwrap();
+        let line = answer_line(&g, &x, &y, &v("g0@4"), open.witness.as_deref());
+        assert_eq!(
+            line,
+            "{g1@4} vs {r@6} given {g0@4}: connected via g1@4 ← g0@3 → r@4 → g0@5 → r@6"
+        );
+        let closed = g.d_separated(&x, &y, &v("g0@4,r@4")).unwrap();
+        let line = answer_line(&g, &x, &y, &v("g0@4,r@4"), closed.witness.as_deref());
+        assert_eq!(line, "{g1@4} vs {r@6} given {g0@4, r@4}: separated");
+        assert!(!line.contains('⟂'));
     }
 
     #[test]
