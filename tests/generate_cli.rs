@@ -145,6 +145,72 @@ fn config_files_in_toml_and_json_report_their_own_lines() {
     assert!(text(&e).contains("c.json"), "{}", text(&e));
 }
 
+/// `--spectral-radius` reaches config.json (`mechanism.spectral_radius`) and the weights: the
+/// g→g block's radius (no r→g edge in the default sampler, so the augmented system's radius is
+/// that block's) equals the target; `none` writes null (kept weights; this small structure's
+/// draw is stable); a value outside (0, 1) is refused naming the flag.
+#[test]
+fn spectral_radius_flag_is_written_to_config_json_and_reaches_the_weights() {
+    let tmp = tempfile::tempdir().unwrap();
+    for (rho, expected) in [("0.95", Some(0.95)), ("0.3", Some(0.3)), ("none", None)] {
+        let out = tmp.path().join(format!("ds_{rho}"));
+        let o = adacred(&[
+            "generate",
+            "--seed",
+            "4",
+            "--d",
+            "3",
+            "--distractors",
+            "1",
+            "--reward-parents",
+            "1",
+            "--episodes",
+            "2",
+            "--horizon",
+            "10",
+            "--spectral-radius",
+            rho,
+            "--out",
+            p(&out),
+        ]);
+        assert!(o.status.success(), "{}", text(&o));
+        let cfg: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("config.json")).unwrap())
+                .unwrap();
+        assert_eq!(
+            cfg["mechanism"]["spectral_radius"].as_f64(),
+            expected,
+            "{rho}: {}",
+            cfg["mechanism"]
+        );
+        if let Some(target) = expected {
+            let ds = Dataset::load(&out).unwrap();
+            let sem = ds.weights().unwrap().to_sem().unwrap();
+            assert!(
+                (sem.spectral_radius() - target).abs() < 1e-9,
+                "{rho}: radius {}",
+                sem.spectral_radius()
+            );
+        }
+    }
+    for bad in ["1.0", "0", "1.2", "abc"] {
+        let o = adacred(&[
+            "generate",
+            "--spectral-radius",
+            bad,
+            "--out",
+            p(&tmp.path().join("bad")),
+        ]);
+        assert_eq!(o.status.code(), Some(2), "{bad}: {}", text(&o));
+        assert!(
+            text(&o).contains("--spectral-radius"),
+            "{bad}: {}",
+            text(&o)
+        );
+        assert!(!tmp.path().join("bad").exists(), "{bad}");
+    }
+}
+
 #[test]
 fn a_prohibitive_size_is_refused_with_its_estimate() {
     let tmp = tempfile::tempdir().unwrap();

@@ -18,7 +18,8 @@ use clap::{Args, ValueEnum};
 /// files.
 #[derive(Debug, Args)]
 #[command(after_help = "Examples:
-  adacred generate --seed 1 --out data/default
+  adacred generate --seed 1 --out data/ex1
+  adacred generate --mechanism nonlinear-additive --noise student-t --dof 4 --spectral-radius 0.9 --seed 2 --out data/nl
   adacred generate --d 50 --m 2 --distractors 10 --episodes 10000 --horizon 100 --seed 3 --out data/big --stream
   adacred generate --d 1000 --m 2 --distractors 10 --density-gg 0.01 --episodes 10000 --horizon 101 --stream --format npy --out data/d1000
   adacred generate --reward quadratic --policy lqr --seed 2 --out data/lqr
@@ -53,7 +54,7 @@ pub struct GenerateArgs {
     /// Trajectory files to write: `csv` (trajectories.csv), `npy` (trajectories.npy +
     /// trajectories.columns.json, 8 bytes a value, ≈ 40 % of the CSV) or `both`. Every reader
     /// takes a directory with either one.
-    #[arg(long, value_enum, default_value_t = Format::Both)]
+    #[arg(long, value_enum, ignore_case = true, default_value_t = Format::Both)]
     pub format: Format,
     /// Explicit masks (masks.json schema) instead of the structure sampler.
     #[arg(long, value_name = "FILE")]
@@ -80,11 +81,16 @@ pub struct GenerateArgs {
     #[arg(long)]
     pub policy_edges: Option<usize>,
     /// Mechanism family.
-    #[arg(long, value_enum)]
+    #[arg(long, value_enum, ignore_case = true)]
     pub mechanism: Option<Mechanism>,
     /// Noise family.
-    #[arg(long, value_enum)]
+    #[arg(long, value_enum, ignore_case = true)]
     pub noise: Option<Noise>,
+    /// Target spectral radius ρ of the g→g block (|W| for nonlinear mechanisms): the drawn
+    /// weights are rescaled to it (`mechanism.spectral_radius`, default 0.8). A number in
+    /// (0, 1), or `none` to keep the drawn weights (they must still be stable).
+    #[arg(long, value_name = "RHO", value_parser = spectral_radius, allow_negative_numbers = true)]
+    pub spectral_radius: Option<SpectralRadius>,
     /// Degrees of freedom of Student-t noise.
     #[arg(long, default_value_t = 5.0)]
     pub dof: f64,
@@ -92,16 +98,16 @@ pub struct GenerateArgs {
     #[arg(long)]
     pub noise_scale: Option<f64>,
     /// Reward family.
-    #[arg(long, value_enum)]
+    #[arg(long, value_enum, ignore_case = true)]
     pub reward: Option<Reward>,
     /// Behavior policy.
-    #[arg(long, value_enum)]
+    #[arg(long, value_enum, ignore_case = true)]
     pub policy: Option<Policy>,
     /// Discrete actions with K levels (needs m = 1).
     #[arg(long, value_name = "K")]
     pub discrete: Option<usize>,
     /// Observation model.
-    #[arg(long, value_enum)]
+    #[arg(long, value_enum, ignore_case = true)]
     pub observation: Option<Observation>,
     /// Token size of patch observations (or output size of linear mixing).
     #[arg(long, default_value_t = 8)]
@@ -121,6 +127,30 @@ pub struct GenerateArgs {
     /// Start episodes from the stationary distribution (linear-Gaussian models).
     #[arg(long)]
     pub stationary: bool,
+}
+
+/// The value of `--spectral-radius`: a target ρ, or `none` (keep the drawn weights).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SpectralRadius(pub Option<f64>);
+
+/// clap value parser of `--spectral-radius`: a number strictly between 0 and 1, or `none`, so a
+/// bad value is reported with the flag's name.
+fn spectral_radius(s: &str) -> Result<SpectralRadius, String> {
+    let t = s.trim();
+    if t.eq_ignore_ascii_case("none") || t.eq_ignore_ascii_case("null") {
+        return Ok(SpectralRadius(None));
+    }
+    let x: f64 = t
+        .parse()
+        .map_err(|_| format!("`{s}` is not a number (a radius in (0, 1), or `none`)"))?;
+    if x > 0.0 && x < 1.0 {
+        Ok(SpectralRadius(Some(x)))
+    } else {
+        Err(format!(
+            "{x} is outside (0, 1): the g→g block is rescaled to this spectral radius, which \
+             must be below 1 for stable dynamics (e.g. 0.9), or `none` to keep the drawn weights"
+        ))
+    }
 }
 
 /// Trajectory file formats (`--format`).
@@ -150,6 +180,7 @@ pub enum Mechanism {
     /// Linear-Gaussian.
     Linear,
     /// Nonlinear additive (tanh / sin / even per edge).
+    #[value(alias = "nonlinear_additive", alias = "nonlinearadditive")]
     NonlinearAdditive,
 }
 /// Noise families.
@@ -160,6 +191,7 @@ pub enum Noise {
     /// Laplace.
     Laplace,
     /// Student-t (--dof).
+    #[value(alias = "student_t", alias = "studentt")]
     StudentT,
     /// Uniform.
     Uniform,
@@ -180,6 +212,7 @@ pub enum Policy {
     /// Exogenous Gaussian actions.
     Exogenous,
     /// Linear feedback on the policy-edge latents.
+    #[value(alias = "linear_feedback", alias = "linearfeedback")]
     LinearFeedback,
     /// LQR-optimal policy plus noise.
     Lqr,
@@ -194,6 +227,7 @@ pub enum Observation {
     /// One token per rendered latent (+ distractor patches).
     Patches,
     /// Linear mixing.
+    #[value(alias = "linear_mixing", alias = "linearmixing")]
     LinearMixing,
 }
 
@@ -255,6 +289,9 @@ pub fn build_config(args: &GenerateArgs) -> anyhow::Result<GeneratorConfig> {
             Mechanism::Linear => MechanismKind::Linear,
             Mechanism::NonlinearAdditive => MechanismKind::NonlinearAdditive,
         };
+    }
+    if let Some(SpectralRadius(rho)) = args.spectral_radius {
+        cfg.mechanism.spectral_radius = rho;
     }
     if let Some(n) = args.noise {
         cfg.noise.family = match n {
@@ -500,6 +537,48 @@ mod tests {
     }
 
     #[test]
+    fn multi_word_values_take_either_separator_as_in_config_files_and_grids() {
+        for (flag, values) in [
+            (
+                "--mechanism",
+                [
+                    "nonlinear-additive",
+                    "nonlinear_additive",
+                    "Nonlinear_Additive",
+                ],
+            ),
+            ("--noise", ["student-t", "student_t", "Student-T"]),
+            (
+                "--policy",
+                ["linear-feedback", "linear_feedback", "LINEAR_FEEDBACK"],
+            ),
+            (
+                "--observation",
+                ["linear-mixing", "linear_mixing", "Linear-Mixing"],
+            ),
+        ] {
+            let cfgs: Vec<String> = values
+                .iter()
+                .map(|v| {
+                    let a = parse(&["--out", "x", flag, v]);
+                    format!("{:?}", build_config(&a).unwrap())
+                })
+                .collect();
+            assert!(cfgs.iter().all(|c| *c == cfgs[0]), "{flag}");
+            assert_ne!(
+                cfgs[0],
+                format!("{:?}", build_config(&parse(&["--out", "x"])).unwrap()),
+                "{flag} changes the config"
+            );
+        }
+        let a = parse(&["--out", "x", "--mechanism", "nonlinear_additive"]);
+        assert_eq!(
+            build_config(&a).unwrap().mechanism.kind,
+            MechanismKind::NonlinearAdditive
+        );
+    }
+
+    #[test]
     fn flags_override_the_default_config() {
         let a = parse(&[
             "--out",
@@ -537,6 +616,21 @@ mod tests {
                 .to_string()
                 .contains("episodes.horizon")
         );
+        // --spectral-radius sets the rescale target, or turns it off
+        let a = parse(&["--out", "x", "--spectral-radius", "0.95"]);
+        assert_eq!(
+            build_config(&a).unwrap().mechanism.spectral_radius,
+            Some(0.95)
+        );
+        let a = parse(&["--out", "x", "--spectral-radius", "none"]);
+        assert_eq!(build_config(&a).unwrap().mechanism.spectral_radius, None);
+        for bad in ["1", "0", "-0.5", "1.5", "NaN", "x"] {
+            let e = Wrap::try_parse_from(["generate", "--out", "x", "--spectral-radius", bad])
+                .err()
+                .unwrap()
+                .to_string();
+            assert!(e.contains("--spectral-radius"), "{bad}: {e}");
+        }
         // sampler flags contradict explicit masks
         let a = parse(&["--out", "x", "--masks", "m.json", "--d", "3"]);
         assert!(build_config(&a).is_err());

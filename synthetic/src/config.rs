@@ -152,6 +152,7 @@ pub enum MechanismKind {
     /// g_t = W g_{t-1} + B a_{t-1} + w_rg r_{t-1} + ε.
     Linear,
     /// g_{i,t} = Σ_j W_ij f_ij(g_{j,t-1}) + B a_{t-1} + w_rg r_{t-1} + ε, f_ij per edge.
+    #[serde(alias = "nonlinear-additive")]
     NonlinearAdditive,
 }
 
@@ -308,6 +309,7 @@ pub enum PolicySpec {
     },
     /// a_t = G g_t + noise with G nonzero exactly on the `policy` mask; for discrete actions
     /// a_t = argmax_l (logit_l + Gumbel·noise_scale), logit_l = Σ_j G_lj g_j (logit_0 = 0).
+    #[serde(alias = "linear-feedback")]
     LinearFeedback {
         /// Gain magnitudes uniform in `[lo, hi]`, random signs (0 < lo ≤ hi ≤ 10).
         gain_range: [f64; 2],
@@ -367,6 +369,7 @@ pub enum ObservationSpec {
     },
     /// o_t = M g_t^{rendered} + noise with a fixed Gaussian matrix M (`dim` × #rendered, entries
     /// N(0, 1/#rendered)).
+    #[serde(alias = "linear-mixing")]
     LinearMixing {
         /// Observation dimension (1..=100000).
         dim: usize,
@@ -380,6 +383,7 @@ pub enum ObservationSpec {
 #[serde(rename_all = "snake_case")]
 pub enum InitialState {
     /// g_0 ~ N(0, I), r_0 := 0.
+    #[serde(alias = "standard-normal")]
     StandardNormal,
     /// (g_0, r_0) drawn from the Gaussian with the stationary covariance of the augmented
     /// linear system (exact for linear-Gaussian models; needs [`crate::Weights::augmented_system`]).

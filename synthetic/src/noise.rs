@@ -24,6 +24,7 @@ pub enum NoiseFamily {
     /// Laplace (double exponential), heavier tails than Gaussian.
     Laplace,
     /// Student-t with `dof` > 2 degrees of freedom, rescaled to unit variance.
+    #[serde(alias = "student-t")]
     StudentT {
         /// Degrees of freedom ν (> 2, so the variance exists).
         dof: f64,

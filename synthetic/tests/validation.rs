@@ -447,3 +447,28 @@ fn malformed_dataset_directories_are_reported() {
     let err = Dataset::read_dir(empty.path()).unwrap_err().to_string();
     assert!(err.contains("not a dataset directory"), "{err}");
 }
+
+/// Multi-word names take `-` as well as `_` (as `adacred generate --mechanism
+/// nonlinear-additive` and the sweep grids spell them); the written config keeps `_`.
+#[test]
+fn multi_word_names_in_config_json_take_either_separator() {
+    let snake = r#"{"mechanism":{"kind":"nonlinear_additive"},"noise":{"family":{"student_t":{"dof":5.0}}},
+        "policy":{"kind":"linear_feedback","gain_range":[0.3,0.8],"noise_scale":0.5},
+        "observation":{"kind":"linear_mixing","dim":4,"noise_scale":0.1},
+        "episodes":{"initial":"standard_normal"}}"#;
+    let kebab = snake
+        .replace("nonlinear_additive", "nonlinear-additive")
+        .replace("student_t", "student-t")
+        .replace("linear_feedback", "linear-feedback")
+        .replace("linear_mixing", "linear-mixing")
+        .replace("standard_normal", "standard-normal");
+    assert_ne!(snake, kebab);
+    let a = GeneratorConfig::from_json(snake).unwrap();
+    let b = GeneratorConfig::from_json(&kebab).unwrap();
+    assert_eq!(a, b);
+    assert_eq!(a.mechanism.kind, MechanismKind::NonlinearAdditive);
+    assert!(matches!(a.policy, PolicySpec::LinearFeedback { .. }));
+    // written back in the one canonical spelling
+    let out = b.to_json_pretty();
+    assert!(out.contains("\"nonlinear_additive\"") && !out.contains("nonlinear-additive"));
+}

@@ -109,7 +109,10 @@ impl FromStr for PlotKind {
             PlotKind::Auto,
         ]
         .into_iter()
-        .find(|k| k.name() == s)
+        // any case, `-` or `_` between words (`type1_power`), as every other name
+        .find(|k| {
+            adacred_causal::suggest::name_key(k.name()) == adacred_causal::suggest::name_key(s)
+        })
         .ok_or_else(|| {
             format!(
                 "unknown plot kind `{s}`: allowed sample-complexity, type1-power, training, auto"

@@ -8,6 +8,11 @@
 //!   linear or nonlinear);
 //! - `noise` (default gaussian): `gaussian`, `laplace`, `student_t` (ν = 5) or `uniform`;
 //! - `test` (default fisher-z): a CI test name (`adacred ci-test --help`), FullCI only;
+//!
+//! Every name matches in any case and with `-`, `_` or nothing between words, as on the command
+//! line: `nonlinear-additive` = `nonlinear_additive`, `student-t` = `student_t`, `fisherz` =
+//! `fisher-z`, `fdr_bh` = `bh` (the lookups of [`adacred_causal::suggest`]).
+//!
 //! - `alpha` (default 0.05), `correction` (default holm): decision level and multiple-testing correction;
 //! - `learner` (default fullci): `fullci` or `lasso` (BIC selection);
 //! - `seed` (default 0): seeds the generator and the test (RCIT features).
@@ -29,6 +34,7 @@
 use serde_json::{Map, Value};
 
 use adacred_causal::recover::{FullCiParams, compare_masks, full_ci};
+use adacred_causal::suggest::{closest, name_key};
 use adacred_causal::{Correction, LassoLearner, LassoParams, MaskLearner, Selection, TestKind};
 use adacred_synthetic::{
     Generator, GeneratorConfig, MechanismKind, NoiseFamily, RewardFamily, StructureSource,
@@ -38,6 +44,18 @@ use adacred_synthetic::{
 use super::grid::Grid;
 use super::result::CellResult;
 use crate::error::{ExperimentsError, Result};
+
+/// Every allowed name of the named keys (`mechanism`, `noise`, `learner`), for documentation
+/// checks.
+pub fn named_values() -> Vec<&'static str> {
+    fn names<T: Named>() -> impl Iterator<Item = &'static str> {
+        T::ALL.iter().map(|t| t.name())
+    }
+    names::<Mechanism>()
+        .chain(names::<Noise>())
+        .chain(names::<Learner>())
+        .collect()
+}
 
 /// The parameter names a cell understands.
 pub const CELL_KEYS: [&str; 9] = [
@@ -180,18 +198,26 @@ fn get_u64(p: &Map<String, Value>, key: &'static str, default: u64, min: u64) ->
     }
 }
 
+/// The named value of `key`, matched case- and separator-insensitively (`nonlinear-additive`,
+/// `nonlinear_additive` and `NonlinearAdditive` are one value, as `adacred generate
+/// --mechanism` spells it and as the config JSON does); a miss names the allowed values and the
+/// closest one.
 fn one_of<T: Named>(p: &Map<String, Value>, key: &'static str, default: T) -> Result<T> {
     let value = get_str(p, key, default.name())?;
+    let k = name_key(value);
     T::ALL
         .iter()
         .copied()
-        .find(|t| t.name() == value)
+        .find(|t| name_key(t.name()) == k)
         .ok_or_else(|| {
             let allowed: Vec<&str> = T::ALL.iter().map(|t| t.name()).collect();
+            let hint = closest(value, allowed.iter().copied())
+                .map(|c| format!("; did you mean {c}?"))
+                .unwrap_or_default();
             bad_value(
                 key,
                 &Value::from(value),
-                format!("allowed {}", allowed.join(", ")),
+                format!("allowed {}{hint}", allowed.join(", ")),
             )
         })
 }
@@ -339,10 +365,30 @@ impl CellSpec {
 /// The first cell whose parameters [`CellSpec::from_params`] rejects, wrapped in
 /// [`ExperimentsError::GridFile`] when the grid was read from a file.
 pub fn check_grid(grid: &Grid) -> Result<Vec<CellSpec>> {
-    grid.cells()
+    let cells = grid.cells();
+    cells
         .iter()
         .map(|cell| CellSpec::from_params(&cell.params))
         .collect::<Result<Vec<_>>>()
+        .and_then(|specs| {
+            // two spellings of one value (`nonlinear-additive`, `nonlinear_additive`) on one
+            // axis would run the same cell twice
+            let mut seen = std::collections::HashMap::new();
+            for (i, s) in specs.iter().enumerate() {
+                if let Some(j) = seen.insert(format!("{s:?}"), i) {
+                    return Err(ExperimentsError::InvalidGrid {
+                        reason: format!(
+                            "cells {j} ({}) and {i} ({}) are the same cell: an axis lists one \
+                             value twice in two spellings (names match in any case, with `-`, \
+                             `_` or nothing between words)",
+                            cells[j].key(),
+                            cells[i].key()
+                        ),
+                    });
+                }
+            }
+            Ok(specs)
+        })
         .map_err(|e| match grid.file() {
             Some(file) => ExperimentsError::GridFile {
                 file: file.to_path_buf(),
@@ -399,6 +445,49 @@ mod tests {
         let e = run_cell(&params(r#"{"test": "nope"}"#)).unwrap_err();
         assert!(e.to_string().contains("`test`"), "{e}");
         assert!(std::error::Error::source(&e).is_some());
+    }
+
+    #[test]
+    fn multi_word_values_take_either_separator_as_on_the_command_line() {
+        let spec = |s: &str| CellSpec::from_params(&params(s)).unwrap();
+        for m in [
+            "nonlinear_additive",
+            "nonlinear-additive",
+            "Nonlinear-Additive",
+        ] {
+            let s = spec(&format!(r#"{{"mechanism": "{m}"}}"#));
+            assert_eq!(s.mechanism, Mechanism::NonlinearAdditive, "{m}");
+        }
+        for n in ["student_t", "student-t", "studentt"] {
+            assert_eq!(
+                spec(&format!(r#"{{"noise": "{n}"}}"#)).noise,
+                Noise::StudentT
+            );
+        }
+        for l in ["fullci", "full-ci", "full_ci"] {
+            assert_eq!(
+                spec(&format!(r#"{{"learner": "{l}"}}"#)).learner,
+                Learner::FullCi
+            );
+        }
+        let s = spec(r#"{"test": "fisher_z", "correction": "fdr_bh"}"#);
+        assert_eq!((s.test, s.correction), (TestKind::FisherZ, Correction::Bh));
+        assert_eq!(spec(r#"{"test": "student_t"}"#).test, TestKind::StudentT);
+        // two spellings of one value on one axis are one cell twice: refused
+        let g =
+            Grid::from_json_str(r#"{"mechanism": ["nonlinear-additive", "nonlinear_additive"]}"#)
+                .unwrap();
+        let e = check_grid(&g).unwrap_err().to_string();
+        assert!(e.contains("cells 0") && e.contains("same cell"), "{e}");
+        // a typo names the closest value
+        let e = run_cell(&params(r#"{"mechanism": "nonlinear-additiv"}"#)).unwrap_err();
+        assert!(
+            e.to_string().contains("did you mean nonlinear_additive?"),
+            "{e}"
+        );
+        let e = run_cell(&params(r#"{"test": "kci"}"#)).unwrap_err();
+        let chain = format!("{e} {}", std::error::Error::source(&e).unwrap());
+        assert!(chain.contains("did you mean rcit"), "{chain}");
     }
 
     #[test]
