@@ -81,4 +81,5 @@ pub use run_dir::{
 pub use train::{RunSummary, TrainAction, TrainedRun, read_summary, train, train_with_action};
 pub use world_model::{
     GateMode, MaskedWorldModel, MaskedWorldModelFit, WorldModelConfig, fit_masked_world_model,
+    fit_masked_world_model_observed,
 };

@@ -59,6 +59,7 @@ pub enum GateMode {
 /// | `init_logit` | 2.0 | initial ℓ (σ = 0.88: start with every edge) | finite |
 /// | `threshold` | 0.5 | σ(ℓ) above it is an edge | (0, 1) |
 /// | `gate_samples` | 8 | gate samples per step (row groups) | ≥ 1 |
+/// | `progress` | true | a progress bar on stderr (only when stderr is a terminal) | bool |
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct WorldModelConfig {
@@ -93,6 +94,9 @@ pub struct WorldModelConfig {
     pub gate_samples: usize,
     /// Seed of initialization, minibatches and gate noise.
     pub seed: u64,
+    /// Show a progress bar (steps, phase, loss) on stderr while training; drawn only when stderr
+    /// is a terminal, never on stdout, and it changes nothing in the fit.
+    pub progress: bool,
 }
 
 impl Default for WorldModelConfig {
@@ -112,6 +116,7 @@ impl Default for WorldModelConfig {
             threshold: 0.5,
             gate_samples: 8,
             seed: 0,
+            progress: true,
         }
     }
 }
@@ -439,6 +444,55 @@ pub fn fit_masked_world_model(
     data: &LaggedData,
     cfg: &WorldModelConfig,
 ) -> Result<MaskedWorldModelFit> {
+    let bar = progress_bar(cfg.steps, cfg.progress);
+    let pre_steps = pretrain_steps(cfg);
+    let fit = fit_masked_world_model_observed(data, cfg, &mut |step, _total, loss| {
+        bar.set_position(step as u64);
+        if step % 10 == 0 || step == cfg.steps {
+            let phase = if step <= pre_steps {
+                "pretrain (input dropout)"
+            } else {
+                "gates + weights"
+            };
+            bar.set_message(format!("{phase}, loss {loss:.4}"));
+        }
+    });
+    bar.finish_and_clear();
+    fit
+}
+
+/// The world model's progress bar over `steps` optimizer steps on stderr: an
+/// [`indicatif::ProgressBar`] (drawn only when stderr is a terminal), hidden when `enabled` is
+/// false.
+fn progress_bar(steps: usize, enabled: bool) -> indicatif::ProgressBar {
+    if !enabled {
+        return indicatif::ProgressBar::hidden();
+    }
+    let bar = indicatif::ProgressBar::new(steps as u64);
+    if let Ok(style) = indicatif::ProgressStyle::with_template(
+        "masked world model {bar:30} {pos}/{len} steps [{elapsed_precise}<{eta_precise}] {msg}",
+    ) {
+        bar.set_style(style);
+    }
+    bar
+}
+
+/// Steps of input-dropout pretraining (logits frozen).
+fn pretrain_steps(cfg: &WorldModelConfig) -> usize {
+    (cfg.pretrain_fraction * cfg.steps as f64) as usize
+}
+
+/// [`fit_masked_world_model`] calling `observe(step, steps, loss)` after every optimizer step
+/// (1-based step, the step's total loss) instead of drawing a progress bar; the fit is the
+/// same (`cfg.progress` is ignored). For progress reporting of a caller's own.
+///
+/// # Errors
+/// As [`fit_masked_world_model`].
+pub fn fit_masked_world_model_observed(
+    data: &LaggedData,
+    cfg: &WorldModelConfig,
+    observe: &mut dyn FnMut(usize, usize, f64),
+) -> Result<MaskedWorldModelFit> {
     cfg.check()?;
     let inputs = data.lagged();
     let targets = data.targets();
@@ -500,7 +554,7 @@ pub fn fit_masked_world_model(
     let bg = (cfg.batch_size / groups).max(1);
     let bsz = bg * groups;
     let warm = (cfg.steps / 20).max(1);
-    let pre_steps = (cfg.pretrain_fraction * cfg.steps as f64) as usize;
+    let pre_steps = pretrain_steps(cfg);
     let ramp = (cfg.penalty_warmup * (cfg.steps - pre_steps) as f64).max(1.0);
     for step in 0..cfg.steps {
         let mut xb = Vec::with_capacity(bsz * pc);
@@ -552,6 +606,7 @@ pub fn fit_masked_world_model(
         }
         let grads = loss.backward()?;
         opt.step(&grads, lr_at(step, cfg.lr, warm, cfg.steps, 0.1))?;
+        observe(step + 1, cfg.steps, f64::from(lv));
     }
     let scores_t = candle_nn::ops::sigmoid(&net.logits)?;
     let scores: Vec<Vec<f64>> = scores_t

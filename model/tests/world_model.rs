@@ -2,7 +2,7 @@
 
 use adacred_causal::g_min;
 use adacred_model::toy::nonlinear_additive;
-use adacred_model::{WorldModelConfig, fit_masked_world_model};
+use adacred_model::{WorldModelConfig, fit_masked_world_model, fit_masked_world_model_observed};
 
 fn cfg(seed: u64) -> WorldModelConfig {
     WorldModelConfig {
@@ -101,4 +101,39 @@ fn mask_learner_interface_wraps_the_fit() {
         Err(CausalError::InvalidParam { name, .. }) => assert_eq!(name, "hidden"),
         other => panic!("{other:?}"),
     }
+}
+
+/// The progress bar is a side channel: the observer sees every step once, in order, with a
+/// finite loss, and neither it nor `progress` (the stderr bar) changes the fit.
+#[test]
+fn progress_reports_every_step_and_changes_nothing() {
+    let sim = nonlinear_additive(3, 1, 4, 201, 0).unwrap();
+    let quiet = WorldModelConfig {
+        steps: 40,
+        batch_size: 64,
+        progress: false,
+        ..cfg(5)
+    };
+    let shown = WorldModelConfig {
+        progress: true,
+        ..quiet.clone()
+    };
+    let mut seen = Vec::new();
+    let observed = fit_masked_world_model_observed(&sim.data, &quiet, &mut |step, total, loss| {
+        seen.push((step, total, loss));
+    })
+    .unwrap();
+    assert_eq!(
+        seen.iter().map(|s| s.0).collect::<Vec<_>>(),
+        (1..=40).collect::<Vec<_>>()
+    );
+    assert!(seen.iter().all(|s| s.1 == 40 && s.2.is_finite()));
+    let a = fit_masked_world_model(&sim.data, &quiet).unwrap();
+    let b = fit_masked_world_model(&sim.data, &shown).unwrap();
+    assert_eq!(a, b);
+    assert_eq!(a, observed);
+    // `progress` is a config field (JSON), default on
+    assert!(WorldModelConfig::default().progress);
+    let from_json: WorldModelConfig = serde_json::from_str(r#"{"progress": false}"#).unwrap();
+    assert!(!from_json.progress);
 }
