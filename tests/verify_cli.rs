@@ -43,6 +43,24 @@ fn text(o: &Output) -> String {
     )
 }
 
+/// Width and height of a PNG file (its IHDR chunk).
+fn png_size(path: &Path) -> (u32, u32) {
+    let b = std::fs::read(path).unwrap();
+    assert!(b.len() > 24 && &b[12..16] == b"IHDR", "{}", path.display());
+    let be = |i: usize| u32::from_be_bytes([b[i], b[i + 1], b[i + 2], b[i + 3]]);
+    (be(16), be(20))
+}
+
+/// Width and height of an SVG document written by plotters (`<svg width="W" height="H" …`).
+fn svg_size(svg: &str) -> (u32, u32) {
+    let attr = |name: &str| -> u32 {
+        let at = svg.find(&format!("{name}=\"")).unwrap() + name.len() + 2;
+        let end = at + svg[at..].find('"').unwrap();
+        svg[at..end].parse().unwrap()
+    };
+    (attr("width"), attr("height"))
+}
+
 #[test]
 fn default_passes_writes_every_section_and_saved_data_reproduces_it() {
     let tmp = tempfile::tempdir().unwrap();
@@ -100,15 +118,33 @@ fn default_passes_writes_every_section_and_saved_data_reproduces_it() {
     let stdout = String::from_utf8_lossy(&o.stdout);
     assert!(stdout.contains(&format!("{} of {} checks hold", checks.len(), checks.len())));
     assert_eq!(rep["truth"]["g_min"], rep["fullci"]["g_min"]);
-    // the figures exist, are SVG, and report.md links them
+    // the figures exist, are SVG with a PNG of the same size next to each, and report.md
+    // links them
     let md = std::fs::read_to_string(r1.join("report.md")).unwrap();
-    for f in rep["figures"].as_array().unwrap() {
-        let f = f.as_str().unwrap();
-        let body = std::fs::read_to_string(r1.join(f)).unwrap();
-        if f.ends_with(".svg") {
+    let listed: Vec<&str> = rep["figures"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|f| f.as_str().unwrap())
+        .collect();
+    for f in &listed {
+        let f = *f;
+        let bytes = std::fs::read(r1.join(f)).unwrap();
+        if let Some(stem) = f.strip_suffix(".svg") {
+            let body = String::from_utf8(bytes).unwrap();
             assert!(body.starts_with("<svg"), "{f}");
+            let png = format!("{stem}.png");
+            assert!(
+                listed.contains(&png.as_str()),
+                "{f} has no PNG in {listed:?}"
+            );
+            assert_eq!(png_size(&r1.join(&png)), svg_size(&body), "{png} vs {f}");
+        } else if f.ends_with(".png") {
+            assert!(bytes.starts_with(b"\x89PNG\r\n\x1a\n"), "{f}");
+            let svg = f.replace(".png", ".svg");
+            assert!(listed.contains(&svg.as_str()), "{f} without its SVG");
         } else {
-            assert!(body.contains("digraph"), "{f}");
+            assert!(String::from_utf8(bytes).unwrap().contains("digraph"), "{f}");
         }
         assert!(
             md.contains(&format!("({f})")),
@@ -125,6 +161,9 @@ fn default_passes_writes_every_section_and_saved_data_reproduces_it() {
         "e1_witness.dot",
     ] {
         assert!(r1.join(f).exists(), "{f}");
+        if let Some(stem) = f.strip_suffix(".svg") {
+            assert!(r1.join(format!("{stem}.png")).exists(), "{stem}.png");
+        }
     }
 
     // same seed ⇒ the same report except the timings

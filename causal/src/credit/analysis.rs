@@ -175,6 +175,11 @@ impl CreditAnalysis {
     pub fn lasso_params(&self) -> &LassoValidParams {
         &self.lasso
     }
+    /// The checked Lasso settings of the return-to-go regression (its selection rule's
+    /// threshold is the route's decision threshold).
+    pub fn rtg_params(&self) -> &LassoValidParams {
+        &self.rtg
+    }
     /// The discount of the return-to-go.
     pub fn gamma(&self) -> f64 {
         self.settings.gamma

@@ -57,10 +57,12 @@ pub fn e2() -> Result<Erratum> {
         corrected: E2_CORRECTED,
         property: E2_PROPERTY,
         explanation: format!(
-            "the policy edge {} → {} opens a path from a latent outside g^min (= {:?}) to future \
+            "the policy edge {} → {} opens a path from a latent outside g^min (= {}) to future \
              reward; in the mutilated graph do(a) the action has no parents and the same query is \
              d-separated",
-            v.witness[0], v.witness[1], rep.g_min
+            v.witness[0],
+            v.witness[1],
+            crate::verify::latent_set(&rep.g_min)
         ),
         horizon: h,
         x: vec![v.x],

@@ -380,8 +380,18 @@ pub fn ensure_fonts() {
 /// Figure size in pixels (SVG user units and PNG pixels).
 pub const FIGURE_SIZE: (u32, u32) = (1100, 420);
 
-/// Draws `s` at pixel (x, y), vertically centred, anchored by `h`, in black sans-serif.
-pub(crate) fn text(area: &SvgArea, s: &str, (x, y): (i32, i32), size: u32, h: HPos) -> Result<()> {
+/// Draws `s` at pixel (x, y), vertically centred, anchored by `h`, in black sans-serif (on any
+/// backend: the report's figures are written as SVG and PNG).
+pub(crate) fn text<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    s: &str,
+    (x, y): (i32, i32),
+    size: u32,
+    h: HPos,
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
     let style = TextStyle::from(("sans-serif", size).into_font())
         .pos(Pos::new(h, VPos::Center))
         .color(&BLACK);
@@ -390,14 +400,55 @@ pub(crate) fn text(area: &SvgArea, s: &str, (x, y): (i32, i32), size: u32, h: HP
 }
 
 /// Draws the rectangle with corners (x0, y0), (x1, y1) in pixels.
-pub(crate) fn rect(
-    area: &SvgArea,
+pub(crate) fn rect<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
     (x0, y0): (i32, i32),
     (x1, y1): (i32, i32),
     style: ShapeStyle,
-) -> Result<()> {
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
     area.draw(&Rectangle::new([(x0, y0), (x1, y1)], style))
         .map_err(draw_err)
+}
+
+/// Largest PNG written next to an SVG, in pixels (40 Mpx, a 120 MB RGB buffer): a report figure
+/// that grows with d (the p-value heatmap of d = 1000 is 34 000 px square) is written as SVG
+/// only above it.
+pub const MAX_PNG_PIXELS: u64 = 40_000_000;
+
+/// What [`write_figure_capped`] wrote.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct Written {
+    /// The SVG.
+    pub svg: PathBuf,
+    /// The PNG, or why there is none (its size over [`MAX_PNG_PIXELS`]).
+    pub png: std::result::Result<PathBuf, String>,
+}
+
+/// Writes `{stem}.svg` and, when `fig` has at most [`MAX_PNG_PIXELS`] pixels, `{stem}.png` into
+/// `dir`, atomically (a stale `{stem}.png` of an earlier, smaller run is removed otherwise).
+pub(crate) fn write_figure_capped<F: Figure>(fig: &F, dir: &Path, stem: &str) -> Result<Written> {
+    let svg = dir.join(format!("{stem}.svg"));
+    crate::atomic_write(&svg, render_svg(fig)?.as_bytes())?;
+    let png_path = dir.join(format!("{stem}.png"));
+    let (w, h) = fig.size();
+    let png = if u64::from(w) * u64::from(h) <= MAX_PNG_PIXELS {
+        crate::atomic_write(&png_path, &render_png(fig)?)?;
+        Ok(png_path)
+    } else {
+        match std::fs::remove_file(&png_path) {
+            Ok(()) => {}
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+            Err(e) => return Err(ExperimentsError::io("removing", &png_path)(e)),
+        }
+        Err(format!(
+            "no PNG: {w} × {h} px is over the {} Mpx limit (the SVG has it all)",
+            MAX_PNG_PIXELS / 1_000_000
+        ))
+    };
+    Ok(Written { svg, png })
 }
 
 /// Writes `{stem}.svg` and `{stem}.png` of `fig` into `dir`, atomically; returns both paths.

@@ -23,8 +23,9 @@ fn figure_caption(name: &str) -> String {
     }
 }
 
-/// Renders `report.md` (figure links relative to the report directory).
-pub(super) fn render(report: &Report, figures: &[String]) -> String {
+/// Renders `report.md` (figure links relative to the report directory; each SVG shown, its PNG
+/// twin linked below it; `notes` say why an SVG has no PNG).
+pub(super) fn render(report: &Report, figures: &[String], notes: &[(String, String)]) -> String {
     let mut s = String::from("# adacred verify report\n\n");
     let description = report.input["description"].as_str().unwrap_or("?");
     let failed = report.failed();
@@ -75,9 +76,21 @@ pub(super) fn render(report: &Report, figures: &[String]) -> String {
     if !figures.is_empty() {
         s.push_str("\n## Figures\n\n");
         for f in figures {
+            if let Some(stem) = f.strip_suffix(".png")
+                && figures.contains(&format!("{stem}.svg"))
+            {
+                // linked under its SVG
+                continue;
+            }
             let caption = figure_caption(f);
-            if f.ends_with(".svg") {
+            if let Some(stem) = f.strip_suffix(".svg") {
                 s.push_str(&format!("### {caption}\n\n![{caption}]({f})\n\n"));
+                let png = format!("{stem}.png");
+                if figures.contains(&png) {
+                    s.push_str(&format!("PNG: [{png}]({png})\n\n"));
+                } else if let Some((_, why)) = notes.iter().find(|(n, _)| n == f) {
+                    s.push_str(&format!("({why})\n\n"));
+                }
             } else {
                 s.push_str(&format!("- [{caption}]({f})\n\n"));
             }

@@ -1,6 +1,8 @@
 //! The report directory of `adacred verify` (default `./adacred-report/`): `report.json`
 //! (everything, machine-readable), `report.md` (the checks, findings, figures and every
-//! stage's text) and SVG figures ([`figures`]). Every file is written atomically
+//! stage's text) and the figures ([`figures`]), each as SVG and, next to it, PNG (same stem;
+//! a figure over [`crate::plot::render::MAX_PNG_PIXELS`] pixels is SVG only, said in
+//! `report.md`). Every file is written atomically
 //! ([`crate::atomic_write`]).
 //!
 //! `report.json` sections, in order: `schema`, `input` (source, seed, generator config),
@@ -105,13 +107,26 @@ pub fn report_json(report: &Report, figures: &[String]) -> Result<String> {
     Ok(serde_json::to_string_pretty(&file)? + "\n")
 }
 
+/// A report figure written as SVG and PNG ([`crate::plot::render::write_figure_capped`]); an
+/// object-safe face of the generic [`crate::plot::render::Figure`].
+trait ReportFigure {
+    fn write(&self, dir: &Path, stem: &str) -> Result<crate::plot::render::Written>;
+}
+
+impl<F: crate::plot::render::Figure> ReportFigure for F {
+    fn write(&self, dir: &Path, stem: &str) -> Result<crate::plot::render::Written> {
+        crate::plot::render::write_figure_capped(self, dir, stem)
+    }
+}
+
 fn write(dir: &Path, name: &str, bytes: &[u8], written: &mut Vec<String>) -> Result<()> {
     crate::atomic_write(&dir.join(name), bytes)?;
     written.push(name.to_string());
     Ok(())
 }
 
-/// Writes the report directory `dir` (created if missing): the figures, `report.md`, then
+/// Writes the report directory `dir` (created if missing): the figures (`NAME.svg` and
+/// `NAME.png` each, listed in that order), `report.md`, then
 /// `report.json`; the time the figures take is appended to `report.timings` as `figures` (so
 /// `report.json` holds it too). Returns the files written, relative to `dir`.
 ///
@@ -124,30 +139,30 @@ pub fn write_report(report: &mut Report, dir: &Path) -> Result<Vec<String>> {
     adacred_synthetic::io::remove_stale_temps(dir)?;
     let art = &report.artifacts;
     let mut figs = Vec::new();
+    let mut notes = Vec::new();
+    let mut figure = |fig: &dyn ReportFigure, stem: &str| -> Result<()> {
+        let w = fig.write(dir, stem)?;
+        figs.push(format!("{stem}.svg"));
+        match w.png {
+            Ok(_) => figs.push(format!("{stem}.png")),
+            Err(why) => notes.push((format!("{stem}.svg"), why)),
+        }
+        Ok(())
+    };
     for (method, masks) in &art.recovered {
-        let svg = figures::mask_heatmap_svg(method, art.truth.as_ref(), masks)?;
-        write(
-            dir,
-            &format!("masks_{method}.svg"),
-            svg.as_bytes(),
-            &mut figs,
-        )?;
+        let fig = figures::MaskHeatmap::new(method, art.truth.as_ref(), masks)?;
+        figure(&fig, &format!("masks_{method}"))?;
     }
     if let Some(p) = &art.fullci_p_values {
-        let svg = figures::p_value_heatmap_svg(p, art.truth.as_ref(), art.fullci_alpha)?;
-        write(dir, "fullci_pvalues.svg", svg.as_bytes(), &mut figs)?;
+        let fig = figures::PValueHeatmap::new(p, art.truth.as_ref(), art.fullci_alpha)?;
+        figure(&fig, "fullci_pvalues")?;
     }
     if !art.credit.is_empty() {
-        let svg = figures::credit_bars_svg(&art.credit, art.d, art.g_min.as_deref())?;
-        write(dir, "credit.svg", svg.as_bytes(), &mut figs)?;
+        let fig = figures::CreditBars::new(&art.credit, art.d, art.g_min.as_deref())?;
+        figure(&fig, "credit")?;
     }
     if let Some(e1) = &art.e1 {
-        write(
-            dir,
-            "e1_witness.svg",
-            figures::witness_svg(e1)?.as_bytes(),
-            &mut figs,
-        )?;
+        figure(&figures::Witness(e1), "e1_witness")?;
         write(
             dir,
             "e1_witness.dot",
@@ -161,7 +176,7 @@ pub fn write_report(report: &mut Report, dir: &Path) -> Result<Vec<String>> {
     report
         .timings
         .push(("figures".into(), start.elapsed().as_secs_f64()));
-    let md = markdown::render(report, &figs);
+    let md = markdown::render(report, &figs, &notes);
     crate::atomic_write(&dir.join("report.md"), md.as_bytes())?;
     let json = report_json(report, &figs)?;
     crate::atomic_write(&dir.join("report.json"), json.as_bytes())?;

@@ -161,6 +161,30 @@ pub struct CreditRoute {
     pub scores: Option<Vec<f64>>,
     /// What the score is.
     pub score_kind: String,
+    /// The route's decision threshold on its score (`None` for pure selections).
+    pub threshold: Option<ScoreThreshold>,
+}
+
+/// A credit route's decision threshold: latents whose score is at least `value` are selected
+/// (drawn as a labelled line in `credit.svg`).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ScoreThreshold {
+    /// The score at and above which a latent is selected, in [0, 1].
+    pub value: f64,
+    /// The decision rule it stands for, in words (`Holm-adjusted p ≤ 0.01`).
+    pub rule: String,
+}
+
+/// A set of latents as text: `{g0, g2}` (`{}` when empty), the one notation of g^min and of
+/// every credit mask in `verify`'s text, report and figures (as `adacred truth` prints them).
+///
+/// ```
+/// assert_eq!(adacred_experiments::verify::latent_set(&[0, 2]), "{g0, g2}");
+/// assert_eq!(adacred_experiments::verify::latent_set(&[]), "{}");
+/// ```
+pub fn latent_set(latents: &[usize]) -> String {
+    let names: Vec<String> = latents.iter().map(|i| format!("g{i}")).collect();
+    format!("{{{}}}", names.join(", "))
 }
 
 /// Typed results the figures are drawn from (the same numbers are in [`Report::sections`]).

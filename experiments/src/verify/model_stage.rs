@@ -81,12 +81,14 @@ pub(super) fn model_stage(
     let latents = patch_latents(&ds)?;
     writeln!(
         out,
-        "companion dataset: d = {}, {} episodes, {} patches ({} distractor); g^min {gmin:?}; expert (LQR) reads {}",
+        "companion dataset: d = {}, {} episodes, {} patches ({} distractor); g^min = {}; expert (LQR) reads {}",
         ds.d(),
         ds.n_episodes(),
         latents.len(),
         latents.iter().filter(|l| l.is_none()).count(),
-        read.as_ref().map_or("—".to_string(), |r| format!("{r:?}"))
+        super::latent_set(&gmin),
+        read.as_ref()
+            .map_or("—".to_string(), |r| super::latent_set(r))
     )?;
     // a fresh run each time: an earlier verify's run in the same place would be resumed
     if run_dir.join("config.json").exists() {

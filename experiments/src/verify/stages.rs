@@ -8,14 +8,14 @@ use adacred_causal::credit::SetMetrics;
 use adacred_causal::recover::{FullCiParams, compare_masks, full_ci, render_comparison};
 use adacred_causal::{
     Correction, CreditAnalysis, FisherZ, LaggedData, LassoLearner, LassoValidParams, MaskLearner,
-    Masks, SelectionRule, Var, compact_set, confirm_edges, default_horizon, distractors, g_min,
-    structural_credit, sufficient_set, theorem1,
+    Masks, Selection, SelectionRule, Var, compact_set, confirm_edges, default_horizon, distractors,
+    g_min, structural_credit, sufficient_set, theorem1,
 };
 use adacred_model::{WorldModelConfig, fit_masked_world_model};
 use adacred_synthetic::{describe_truth, linalg};
 use serde_json::{Value, json};
 
-use super::{Artifacts, Check, CreditRoute, Finding, Input};
+use super::{Artifacts, Check, CreditRoute, Finding, Input, ScoreThreshold, latent_set};
 
 /// What one stage returns.
 pub(super) struct StageOut {
@@ -280,7 +280,11 @@ impl<'a> State<'a> {
                         "fullci",
                         GMIN,
                         m.g_min_exact,
-                        format!("estimated {:?}, true {:?}", m.g_min_estimated, m.g_min_true),
+                        format!(
+                            "estimated {}, true {}",
+                            latent_set(&m.g_min_estimated),
+                            latent_set(&m.g_min_true)
+                        ),
                     ),
                 ]
             }
@@ -465,14 +469,17 @@ impl<'a> State<'a> {
         match gm {
             Some(gm) => writeln!(
                 out,
-                "credit, structural route: {structural:?}; true g^min {gm:?}"
+                "credit, structural route: {}; true g^min = {}",
+                latent_set(&structural),
+                latent_set(gm)
             )?,
-            None => writeln!(out, "credit, structural route: {structural:?}")?,
+            None => writeln!(out, "credit, structural route: {}", latent_set(&structural))?,
         }
         if let Some(w) = &wm_structural {
             writeln!(
                 out,
-                "credit, structural route on the world-model masks: {w:?}"
+                "credit, structural route on the world-model masks: {}",
+                latent_set(w)
             )?;
         }
         let horizons = &report.direct.credit;
@@ -484,9 +491,10 @@ impl<'a> State<'a> {
         };
         writeln!(
             out,
-            "credit, direct route ({} horizons r_(t+1+k) on g_t, r_t; joint clustered Wald, Holm α = 0.01): {:?}{}",
+            "credit, direct route ({} horizons r_(t+1+k) on g_t, r_t; joint clustered Wald, Holm α = {}): {}{}",
             horizons.per_horizon.len(),
-            horizons.latents,
+            report.direct.alpha,
+            latent_set(&horizons.latents),
             pr(&hm)
         )?;
         let firsts: Vec<String> = first
@@ -508,9 +516,9 @@ impl<'a> State<'a> {
         let dm = report.return_to_go.vs_g_min;
         writeln!(
             out,
-            "credit, single return-to-go regression (γ = {gamma}): {:?} — finding, not a check{}{}; \
+            "credit, single return-to-go regression (γ = {gamma}): {} — finding, not a check{}{}; \
              its coefficients shrink as γ^k along paths of length k (docs/EXPERIMENTS.md)",
-            direct.latents,
+            latent_set(&direct.latents),
             match &dm {
                 Some(m) if m.exact => ": = g^min",
                 Some(_) => ": ≠ g^min",
@@ -526,6 +534,7 @@ impl<'a> State<'a> {
                 latents: structural.clone(),
                 scores: None,
                 score_kind: "selection".into(),
+                threshold: None,
             },
             CreditRoute {
                 name: "structural (world-model masks)".into(),
@@ -533,6 +542,7 @@ impl<'a> State<'a> {
                 latents: wm_structural.clone().unwrap_or_default(),
                 scores: None,
                 score_kind: "selection".into(),
+                threshold: None,
             },
             CreditRoute {
                 name: "direct (multi-horizon)".into(),
@@ -540,6 +550,11 @@ impl<'a> State<'a> {
                 latents: horizons.latents.clone(),
                 scores: Some(direct_scores.clone()),
                 score_kind: "1 − Holm-adjusted p of the joint clustered Wald test".into(),
+                // selected iff the adjusted p ≤ α, i.e. the score ≥ 1 − α
+                threshold: Some(ScoreThreshold {
+                    value: 1.0 - report.direct.alpha,
+                    rule: format!("Holm-adjusted p ≤ {}", report.direct.alpha),
+                }),
             },
             CreditRoute {
                 name: format!("return-to-go (γ = {gamma})"),
@@ -547,6 +562,13 @@ impl<'a> State<'a> {
                 latents: direct.latents.clone(),
                 scores: Some(direct.score_g.clone()),
                 score_kind: "stability selection probability".into(),
+                threshold: match analysis.rtg_params().selection() {
+                    Selection::Stability(sp) => Some(ScoreThreshold {
+                        value: sp.threshold,
+                        rule: format!("selection probability ≥ {}", sp.threshold),
+                    }),
+                    _ => None,
+                },
             },
         ];
         let (mut checks, mut findings) = (Vec::new(), Vec::new());
@@ -561,7 +583,9 @@ impl<'a> State<'a> {
                     STRUCTURAL,
                     structural == *gm,
                     format!(
-                        "{structural:?} vs {gm:?}; Lasso SHD {}",
+                        "{} vs {}; Lasso SHD {}",
+                        latent_set(&structural),
+                        latent_set(gm),
                         lasso_shd.map_or(0, |m| m.shd)
                     ),
                 ));
@@ -570,7 +594,12 @@ impl<'a> State<'a> {
                     "credit",
                     DIRECT,
                     horizons.latents == *gm,
-                    format!("{:?} vs {gm:?};{}", horizons.latents, pr_detail(&hm)),
+                    format!(
+                        "{} vs {};{}",
+                        latent_set(&horizons.latents),
+                        latent_set(gm),
+                        pr_detail(&hm)
+                    ),
                 ));
             }
             None => {
@@ -589,8 +618,8 @@ impl<'a> State<'a> {
                 claim: "credit mask (structural route, world-model masks) = g^min".into(),
                 holds: gm.as_ref().map(|g| w == g),
                 detail: match &gm {
-                    Some(g) => format!("{w:?} vs {g:?}"),
-                    None => format!("{w:?}"),
+                    Some(g) => format!("{} vs {}", latent_set(w), latent_set(g)),
+                    None => latent_set(w),
                 },
             });
         }
@@ -600,8 +629,13 @@ impl<'a> State<'a> {
             claim: format!("credit mask (single return-to-go regression, γ = {gamma}) = g^min"),
             holds: dm.map(|m| m.exact),
             detail: match &gm {
-                Some(g) => format!("{:?} vs {g:?};{}", direct.latents, pr_detail(&dm)),
-                None => format!("{:?}", direct.latents),
+                Some(g) => format!(
+                    "{} vs {};{}",
+                    latent_set(&direct.latents),
+                    latent_set(g),
+                    pr_detail(&dm)
+                ),
+                None => latent_set(&direct.latents),
             },
         });
         let data = json!({
@@ -648,10 +682,10 @@ fn learner_finding(
         Some(m) => {
             writeln!(
                 out,
-                "{name}: SHD {}, F1 {:.3}; g^min {:?} ({})",
+                "{name}: SHD {}, F1 {:.3}; g^min = {} ({})",
                 m.shd,
                 m.overall.f1,
-                m.g_min_estimated,
+                latent_set(&m.g_min_estimated),
                 if m.g_min_exact {
                     "= true g^min"
                 } else {

@@ -2,13 +2,14 @@
 //! [`witness_svg`] (drawn with the primitives of [`crate::plot::render`]).
 
 use adacred_causal::{Masks, Node, Var};
+use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::HPos;
 
 use super::{GREY, MISSED};
 use crate::errata::Erratum;
 use crate::error::{ExperimentsError, Result};
-use crate::plot::render::{svg_document as svg_of, text};
+use crate::plot::render::{Figure, render_png, render_svg, text};
 
 /// The window of slices the witness figure shows: the path's slices ± 1, within 0..=horizon.
 fn window(e: &Erratum) -> (i64, i64) {
@@ -123,19 +124,82 @@ pub fn witness_dot(e: &Erratum) -> String {
 /// # Errors
 /// Drawing errors.
 pub fn witness_svg(e: &Erratum) -> Result<String> {
-    let (lo, hi) = window(e);
-    let (d, m) = (e.masks.d(), e.masks.m());
-    let n_rows = d + m + 1;
-    let (dx, dy, x0, y0, rad) = (120i32, 80i32, 90i32, 90i32, 20i32);
-    let width = (x0 + dx * (hi - lo) as i32 + 110) as u32;
-    let height = (y0 + dy * (n_rows as i32 - 1) + 70) as u32;
-    let row = |v: &Var| match v.node {
-        Node::Latent(i) => i,
-        Node::Action(k) => d + k,
-        Node::Reward => d + m,
-    };
-    let pos = |v: &Var| (x0 + dx * (v.time - lo) as i32, y0 + dy * row(v) as i32);
-    svg_of((width.max(560), height), |root| {
+    render_svg(&Witness(e))
+}
+
+/// [`witness_svg`] as PNG bytes.
+///
+/// # Errors
+/// Drawing errors.
+pub fn witness_png(e: &Erratum) -> Result<Vec<u8>> {
+    render_png(&Witness(e))
+}
+
+/// The witness figure of an erratum ([`witness_svg`]).
+pub(crate) struct Witness<'a>(pub(crate) &'a Erratum);
+
+/// Pixel layout of [`Witness`].
+struct WitnessLayout {
+    lo: i64,
+    hi: i64,
+    dx: i32,
+    dy: i32,
+    x0: i32,
+    y0: i32,
+    rad: i32,
+    width: u32,
+    height: u32,
+}
+
+impl Witness<'_> {
+    fn layout(&self) -> WitnessLayout {
+        let e = self.0;
+        let (lo, hi) = window(e);
+        let n_rows = e.masks.d() + e.masks.m() + 1;
+        let (dx, dy, x0, y0, rad) = (120i32, 80i32, 90i32, 90i32, 20i32);
+        WitnessLayout {
+            lo,
+            hi,
+            dx,
+            dy,
+            x0,
+            y0,
+            rad,
+            width: ((x0 + dx * (hi - lo) as i32 + 110) as u32).max(560),
+            height: (y0 + dy * (n_rows as i32 - 1) + 70) as u32,
+        }
+    }
+}
+
+impl Figure for Witness<'_> {
+    fn size(&self) -> (u32, u32) {
+        let l = self.layout();
+        (l.width, l.height)
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()>
+    where
+        DB::ErrorType: 'static,
+    {
+        let e = self.0;
+        let WitnessLayout {
+            lo,
+            hi,
+            dx,
+            dy,
+            x0,
+            y0,
+            rad,
+            height,
+            ..
+        } = self.layout();
+        let (d, m) = (e.masks.d(), e.masks.m());
+        let row = |v: &Var| match v.node {
+            Node::Latent(i) => i,
+            Node::Action(k) => d + k,
+            Node::Reward => d + m,
+        };
+        let pos = |v: &Var| (x0 + dx * (v.time - lo) as i32, y0 + dy * row(v) as i32);
         text(
             root,
             &format!("{} — {}", e.id, e.title),
@@ -225,7 +289,7 @@ pub fn witness_svg(e: &Erratum) -> Result<String> {
             HPos::Left,
         )?;
         Ok(())
-    })
+    }
 }
 
 #[cfg(test)]
