@@ -224,3 +224,41 @@ fn duplicate_seed_exits_2_naming_axis_and_value() {
         "{err}"
     );
 }
+
+/// `sweep --print-example-grid` prints a commented TOML grid that the grid parser and the
+/// cell checks accept, and `sweep` itself runs it (one cheap cell of it, via a subset made by
+/// editing the printed text).
+#[test]
+fn the_printed_example_grid_is_a_grid_sweep_accepts() {
+    let o = Command::new(BIN)
+        .args(["sweep", "--print-example-grid"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = String::from_utf8(o.stdout).unwrap();
+    assert!(text.starts_with('#'), "commented: {text}");
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("grid.toml");
+    std::fs::write(&file, &text).unwrap();
+    let grid = adacred::experiments::sweep::Grid::from_file(&file).unwrap();
+    let specs = adacred::experiments::sweep::check_grid(&grid).unwrap();
+    assert_eq!(specs.len(), 60);
+    // the same text with smaller values runs through `adacred sweep`
+    let small = text
+        .replace("n = [2000, 5000, 20000]", "n = 500")
+        .replace("d = 10\n", "d = 3\n")
+        .replace("seeds = 10", "seeds = 1");
+    assert_ne!(small, text);
+    let small_file = dir.path().join("small.toml");
+    std::fs::write(&small_file, small).unwrap();
+    let out = dir.path().join("results.jsonl");
+    sweep(&small_file, &out, &[]);
+    assert_eq!(line_count(&out), 2, "fullci and lasso");
+    // it cannot be combined with a run
+    let o = Command::new(BIN)
+        .args(["sweep", "--print-example-grid", "--grid"])
+        .arg(&file)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+}

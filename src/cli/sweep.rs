@@ -12,14 +12,20 @@ use adacred::experiments::sweep::{Grid, Shard, check_grid, merge_shards, run_swe
 #[derive(Debug, Args)]
 #[command(
     args_conflicts_with_subcommands = true,
-    after_help = "Grid keys: n, d, mechanism, noise, test, alpha, correction, learner, seeds.\n\
-Example:\n  adacred sweep --grid examples/sweep_grid.toml --out results.jsonl\n  \
-adacred sweep --grid examples/sweep_grid.toml --out part2.jsonl --shard 2/4\n  \
-adacred sweep merge --grid examples/sweep_grid.toml --out results.jsonl part*.jsonl"
+    after_help = "Grid keys: n, d, mechanism, noise, test, alpha, correction, learner, seeds \
+(`--print-example-grid` documents each one).\n\
+Examples:\n  adacred sweep --print-example-grid > grid.toml\n  \
+adacred sweep --grid grid.toml --out results.jsonl\n  \
+adacred sweep --grid grid.toml --out part2.jsonl --shard 2/4\n  \
+adacred sweep merge --grid grid.toml --out results.jsonl part*.jsonl"
 )]
 pub struct SweepArgs {
     #[command(subcommand)]
     command: Option<SweepCommand>,
+    /// Print a commented example grid (TOML, every key with its allowed values and default)
+    /// and exit.
+    #[arg(long, conflicts_with_all = ["grid", "out", "shard"])]
+    print_example_grid: bool,
     /// Grid file (JSON, or TOML when it ends in .toml).
     #[arg(long)]
     grid: Option<PathBuf>,
@@ -66,8 +72,15 @@ pub fn run(args: &SweepArgs) -> Result<()> {
         eprintln!("merged {n} cells into {}", m.out.display());
         return Ok(());
     }
+    if args.print_example_grid {
+        print!("{}", adacred::experiments::sweep::EXAMPLE_GRID_TOML);
+        return Ok(());
+    }
     let (Some(grid_path), Some(out)) = (&args.grid, &args.out) else {
-        anyhow::bail!("`adacred sweep` needs --grid FILE and --out FILE");
+        anyhow::bail!(
+            "`adacred sweep` needs --grid FILE and --out FILE (`adacred sweep \
+             --print-example-grid > grid.toml` writes a grid to start from)"
+        );
     };
     let grid = Grid::from_file(grid_path)?;
     // every cell parsed (and checked) once, before anything runs

@@ -21,6 +21,17 @@ use serde_json::{Map, Value};
 
 use crate::error::{ExperimentsError, Result};
 
+/// A commented example grid in TOML that documents every key a cell understands, its allowed
+/// values and default (printed by `adacred sweep --print-example-grid`); [`Grid::from_toml_str`]
+/// parses it and every cell of it is valid.
+///
+/// ```
+/// use adacred_experiments::sweep::{Grid, check_grid, grid::EXAMPLE_GRID_TOML};
+/// let g = Grid::from_toml_str(EXAMPLE_GRID_TOML).unwrap();
+/// assert_eq!(check_grid(&g).unwrap().len(), 60);
+/// ```
+pub const EXAMPLE_GRID_TOML: &str = include_str!("example_grid.toml");
+
 fn invalid(reason: String) -> ExperimentsError {
     ExperimentsError::InvalidGrid { reason }
 }
@@ -238,6 +249,43 @@ impl Shard {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The example grid parses, every one of its cells is valid, and its comments name every
+    /// key a cell understands and every allowed name of the named keys.
+    #[test]
+    fn the_example_grid_parses_and_documents_every_key_and_value() {
+        use crate::sweep::cell::{CELL_KEYS, check_grid};
+        let g = Grid::from_toml_str(EXAMPLE_GRID_TOML).unwrap();
+        let specs = check_grid(&g).unwrap();
+        assert_eq!(specs.len(), 3 * 2 * 10);
+        assert!(
+            specs
+                .iter()
+                .any(|s| s.learner == crate::sweep::Learner::Lasso)
+        );
+        for key in CELL_KEYS
+            .iter()
+            .map(|k| if *k == "seed" { "seeds" } else { k })
+        {
+            assert!(
+                EXAMPLE_GRID_TOML.contains(&format!("\n# {key}")),
+                "no comment for `{key}`"
+            );
+        }
+        let names = crate::sweep::cell::named_values();
+        for n in names.iter().chain(
+            adacred_causal::TestKind::ALL
+                .iter()
+                .map(|k| k.name())
+                .collect::<Vec<_>>()
+                .iter(),
+        ) {
+            assert!(EXAMPLE_GRID_TOML.contains(n), "`{n}` not documented");
+        }
+        for c in adacred_causal::Correction::ALL {
+            assert!(EXAMPLE_GRID_TOML.contains(c.name()), "`{c}` not documented");
+        }
+    }
 
     #[test]
     fn toml_and_json_give_the_same_cells() {

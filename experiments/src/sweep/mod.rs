@@ -7,6 +7,6 @@ pub mod result;
 pub mod runner;
 
 pub use cell::{CellSpec, Learner, Mechanism, Noise, check_grid, run_cell};
-pub use grid::{Cell, Grid, Shard};
+pub use grid::{Cell, EXAMPLE_GRID_TOML, Grid, Shard};
 pub use result::{CellResult, Counts, SweepLine};
 pub use runner::{SweepSummary, merge_shards, read_results, run_sweep};
