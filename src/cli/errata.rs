@@ -7,6 +7,9 @@ use clap::Args;
 
 /// Arguments of `adacred errata`.
 #[derive(Args, Debug)]
+#[command(after_help = "Examples:
+  adacred errata
+  adacred errata --json > errata.json")]
 pub struct ErrataArgs {
     /// Print a JSON array (one object per erratum: id, masks, x, y, given, path, …).
     #[arg(long)]

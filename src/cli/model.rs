@@ -20,9 +20,11 @@ use adacred_synthetic::Dataset;
 
 /// Train the AdaCred transformer (or a baseline) on a dataset with patch observations.
 #[derive(Debug, Args)]
-#[command(
-    after_help = "Example:\n  adacred train --print-default-config > model.json\n  adacred train --data data/mix --config model.json --out runs/r1"
-)]
+#[command(after_help = "Examples:\n  \
+adacred generate --reward quadratic --policy mixture --observation patches --seed 1 --out data/mix\n  \
+adacred train --data data/mix --out runs/r1\n  \
+adacred train --print-default-config > model.json\n  \
+adacred train --data data/mix --config model.json --out runs/r2")]
 pub struct TrainArgs {
     /// Dataset directory (generated with `observation.kind = \"patches\"`).
     #[arg(long, required_unless_present = "print_default_config")]
@@ -43,6 +45,11 @@ pub struct TrainArgs {
 
 /// Evaluate a trained run by rollouts in the dataset's simulator.
 #[derive(Debug, Args)]
+#[command(after_help = "Examples:\n  \
+adacred generate --reward quadratic --policy mixture --observation patches --seed 1 --out data/mix\n  \
+adacred train --data data/mix --out runs/r1\n  \
+adacred eval --run runs/r1\n  \
+adacred eval --run runs/r1 --episodes 20 --json")]
 pub struct EvalArgs {
     /// Run directory written by `adacred train` or `adacred verify --with-model`.
     #[arg(long)]
@@ -63,6 +70,12 @@ pub struct EvalArgs {
 
 /// Per-patch spatial and per-position temporal keep rates of a run, read against g^min.
 #[derive(Debug, Args)]
+#[command(after_help = "Examples:\n  \
+adacred generate --reward quadratic --policy mixture --observation patches --seed 1 --out data/mix\n  \
+adacred train --data data/mix --out runs/r1\n  \
+adacred credit --run runs/r1\n  \
+adacred generate --reward quadratic --policy mixture --observation patches --seed 2 --out data/mix2\n  \
+adacred credit --run runs/r1 --data data/mix2 --json")]
 pub struct CreditArgs {
     /// Run directory written by `adacred train` or `adacred verify --with-model`.
     #[arg(long)]

@@ -16,9 +16,12 @@ use clap::Args;
   training           losses and keep rates vs step (metrics.jsonl of `adacred train`)
 
 Examples:
-  adacred sweep --grid examples/sweep_grid.toml --out results.jsonl
+  adacred sweep --print-example-grid > grid.toml
+  adacred sweep --grid grid.toml --out results.jsonl
   adacred plot --results results.jsonl --out figures/
-  adacred plot --results runs/small --out figures/ --kind training")]
+  adacred generate --reward quadratic --policy mixture --observation patches --seed 1 --out data/mix
+  adacred train --data data/mix --out runs/r1
+  adacred plot --results runs/r1 --out figures/ --kind training")]
 pub struct PlotArgs {
     /// Results file from `adacred sweep` (or `sweep merge`), a `metrics.jsonl` training log,
     /// or a run directory holding one.

@@ -14,6 +14,12 @@ use clap::Args;
 
 /// Arguments of `adacred truth`.
 #[derive(Args, Debug)]
+#[command(after_help = "Examples:
+  adacred generate --seed 1 --out data/ex1
+  adacred truth --masks data/ex1/masks.json
+  adacred truth --masks data/ex1/masks.json --horizon 12
+  adacred generate --policy linear-feedback --policy-edges 2 --seed 2 --out data/ex2
+  adacred truth --masks data/ex2/masks.json")]
 pub struct TruthArgs {
     /// Masks file (masks.json schema).
     #[arg(long)]
