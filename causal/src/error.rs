@@ -41,21 +41,9 @@ pub enum CausalError {
     },
     /// A name (CI test, multiple-testing correction, …) that is none of the accepted ones, with
     /// a suggestion when one is close or a known name from another library is not implemented
-    /// here (`kci`: did you mean `rcit`?).
-    #[error(
-        "parameter `{name}` = {value}: {}",
-        crate::suggest::unknown_name_text(.suggestion, .allowed)
-    )]
-    UnknownName {
-        /// Parameter name as the user writes it.
-        name: &'static str,
-        /// The name given.
-        value: String,
-        /// The accepted names, in words.
-        allowed: String,
-        /// A "did you mean …?" (or "… is not implemented; did you mean …?"), if any.
-        suggestion: Option<String>,
-    },
+    /// here (`kci`: did you mean `rcit`?). Boxed: the details are larger than the other variants.
+    #[error("{0}")]
+    UnknownName(Box<crate::suggest::UnknownName>),
     /// A variable does not exist in the graph or data it was asked about.
     #[error("unknown variable {var}: {why}")]
     UnknownVariable {

@@ -127,11 +127,13 @@ impl FromStr for Correction {
         let names: Vec<(&'static str, Correction)> =
             Correction::ALL.iter().map(|c| (c.name(), *c)).collect();
         crate::suggest::lookup(s, &names, ALIASES, NOT_IMPLEMENTED, Correction::name).map_err(
-            |suggestion| CausalError::UnknownName {
-                name: "correction",
-                value: s.to_string(),
-                allowed: "none, bonferroni, holm, bh or by".into(),
-                suggestion,
+            |suggestion| {
+                crate::suggest::UnknownName::error(
+                    "correction",
+                    s,
+                    "none, bonferroni, holm, bh or by".into(),
+                    suggestion,
+                )
             },
         )
     }

@@ -87,12 +87,43 @@ pub fn closest<'a>(input: &str, candidates: impl IntoIterator<Item = &'a str>) -
         .map(|(_, _, c)| c)
 }
 
-/// The text after "= VALUE: " of an unknown-name error: the suggestion (if any), then the
-/// allowed names.
-pub(crate) fn unknown_name_text(suggestion: &Option<String>, allowed: &str) -> String {
-    match suggestion {
-        Some(s) => format!("{s} Allowed: {allowed}."),
-        None => format!("allowed {allowed}"),
+/// The details of [`crate::CausalError::UnknownName`]: a name that is none of the accepted ones.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct UnknownName {
+    /// Parameter name as the user writes it (`test`, `correction`).
+    pub name: &'static str,
+    /// The name given.
+    pub value: String,
+    /// The accepted names, in words.
+    pub allowed: String,
+    /// A "did you mean …?" (or "… is not implemented; did you mean …?"), if any.
+    pub suggestion: Option<String>,
+}
+
+impl std::fmt::Display for UnknownName {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "parameter `{}` = {}: ", self.name, self.value)?;
+        match &self.suggestion {
+            Some(s) => write!(f, "{s} Allowed: {}.", self.allowed),
+            None => write!(f, "allowed {}", self.allowed),
+        }
+    }
+}
+
+impl UnknownName {
+    /// The error of an unknown `value` of parameter `name`.
+    pub(crate) fn error(
+        name: &'static str,
+        value: &str,
+        allowed: String,
+        suggestion: Option<String>,
+    ) -> crate::CausalError {
+        crate::CausalError::UnknownName(Box::new(UnknownName {
+            name,
+            value: value.to_string(),
+            allowed,
+            suggestion,
+        }))
     }
 }
 

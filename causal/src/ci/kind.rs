@@ -164,15 +164,9 @@ impl FromStr for TestKind {
         let names: Vec<(&'static str, TestKind)> =
             TestKind::ALL.iter().map(|k| (k.name(), *k)).collect();
         crate::suggest::lookup(s, &names, ALIASES, NOT_IMPLEMENTED, TestKind::name).map_err(
-            |suggestion| CausalError::UnknownName {
-                name: "test",
-                value: s.to_string(),
-                allowed: TestKind::ALL
-                    .iter()
-                    .map(|k| k.name())
-                    .collect::<Vec<_>>()
-                    .join(", "),
-                suggestion,
+            |suggestion| {
+                let allowed: Vec<&str> = TestKind::ALL.iter().map(|k| k.name()).collect();
+                crate::suggest::UnknownName::error("test", s, allowed.join(", "), suggestion)
             },
         )
     }
