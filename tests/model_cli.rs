@@ -312,6 +312,18 @@ fn train_eval_credit_round_trip() {
     assert_eq!(cr["temporal_keep_rate"].as_array().unwrap().len(), 4);
     let a = cr["auroc_g_min"].as_f64().unwrap();
     assert!((0.0..=1.0).contains(&a));
+    // the text form names g^min in the set notation of `truth` and `verify`
+    let gmin: Vec<String> = cr["g_min"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|i| format!("g{}", i.as_u64().unwrap()))
+        .collect();
+    let text = adacred(&["credit", "--run", "run"], dir);
+    assert!(
+        text.contains(&format!("g^min = {{{}}}\n", gmin.join(", "))),
+        "{text}"
+    );
 }
 
 /// `verify --with-model` keeps its run in `<out>/model-run` "for `adacred eval` / `credit`":

@@ -12,6 +12,7 @@ use std::path::PathBuf;
 use anyhow::{Context, Result, bail};
 use clap::Args;
 
+use adacred::experiments::verify::latent_set;
 use adacred_model::{
     ModelError, RolloutConfig, RunConfig, RunData, TrainAction, TrajectoryData, credit_analysis,
     evaluate_run, latent_auroc, read_run, train_on_dataset,
@@ -219,6 +220,12 @@ pub fn run_credit(args: &CreditArgs) -> Result<()> {
         });
         println!("{}", serde_json::to_string_pretty(&v)?);
         return Ok(());
+    }
+    if let Some(g) = &gmin {
+        println!("g^min = {}", latent_set(g));
+    }
+    if let Some(r) = &reads {
+        println!("behavior policy reads {}", latent_set(r));
     }
     println!("patch  latent     in g^min  keep rate  keep prob");
     for (j, l) in latents.iter().enumerate() {

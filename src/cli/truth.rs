@@ -80,9 +80,9 @@ impl Progress {
     }
 }
 
+/// A latent set as `{g0, g2}`, the notation of g^min in every text output.
 fn set(v: &[usize]) -> String {
-    let s: Vec<String> = v.iter().map(|i| format!("g{i}")).collect();
-    format!("{{{}}}", s.join(", "))
+    adacred::experiments::verify::latent_set(v)
 }
 
 /// Runs `adacred truth`.
