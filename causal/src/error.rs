@@ -39,6 +39,11 @@ pub enum CausalError {
         /// The allowed range, in words.
         allowed: String,
     },
+    /// A name (CI test, multiple-testing correction, …) that is none of the accepted ones, with
+    /// a suggestion when one is close or a known name from another library is not implemented
+    /// here (`kci`: did you mean `rcit`?). Boxed: the details are larger than the other variants.
+    #[error("{0}")]
+    UnknownName(Box<crate::suggest::UnknownName>),
     /// A variable does not exist in the graph or data it was asked about.
     #[error("unknown variable {var}: {why}")]
     UnknownVariable {

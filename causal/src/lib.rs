@@ -27,6 +27,7 @@ pub mod population;
 pub mod recover;
 mod stats;
 pub mod structures;
+pub mod suggest;
 mod theorem1;
 mod theory;
 mod var;

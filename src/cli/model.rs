@@ -12,6 +12,7 @@ use std::path::PathBuf;
 use anyhow::{Context, Result, bail};
 use clap::Args;
 
+use adacred::experiments::verify::latent_set;
 use adacred_model::{
     ModelError, RolloutConfig, RunConfig, RunData, TrainAction, TrajectoryData, credit_analysis,
     evaluate_run, latent_auroc, read_run, train_on_dataset,
@@ -20,9 +21,11 @@ use adacred_synthetic::Dataset;
 
 /// Train the AdaCred transformer (or a baseline) on a dataset with patch observations.
 #[derive(Debug, Args)]
-#[command(
-    after_help = "Example:\n  adacred train --print-default-config > model.json\n  adacred train --data data/mix --config model.json --out runs/r1"
-)]
+#[command(after_help = "Examples:\n  \
+adacred generate --reward quadratic --policy mixture --observation patches --seed 1 --out data/mix\n  \
+adacred train --data data/mix --out runs/r1\n  \
+adacred train --print-default-config > model.json\n  \
+adacred train --data data/mix --config model.json --out runs/r2")]
 pub struct TrainArgs {
     /// Dataset directory (generated with `observation.kind = \"patches\"`).
     #[arg(long, required_unless_present = "print_default_config")]
@@ -43,6 +46,11 @@ pub struct TrainArgs {
 
 /// Evaluate a trained run by rollouts in the dataset's simulator.
 #[derive(Debug, Args)]
+#[command(after_help = "Examples:\n  \
+adacred generate --reward quadratic --policy mixture --observation patches --seed 1 --out data/mix\n  \
+adacred train --data data/mix --out runs/r1\n  \
+adacred eval --run runs/r1\n  \
+adacred eval --run runs/r1 --episodes 20 --json")]
 pub struct EvalArgs {
     /// Run directory written by `adacred train` or `adacred verify --with-model`.
     #[arg(long)]
@@ -63,6 +71,12 @@ pub struct EvalArgs {
 
 /// Per-patch spatial and per-position temporal keep rates of a run, read against g^min.
 #[derive(Debug, Args)]
+#[command(after_help = "Examples:\n  \
+adacred generate --reward quadratic --policy mixture --observation patches --seed 1 --out data/mix\n  \
+adacred train --data data/mix --out runs/r1\n  \
+adacred credit --run runs/r1\n  \
+adacred generate --reward quadratic --policy mixture --observation patches --seed 2 --out data/mix2\n  \
+adacred credit --run runs/r1 --data data/mix2 --json")]
 pub struct CreditArgs {
     /// Run directory written by `adacred train` or `adacred verify --with-model`.
     #[arg(long)]
@@ -206,6 +220,12 @@ pub fn run_credit(args: &CreditArgs) -> Result<()> {
         });
         println!("{}", serde_json::to_string_pretty(&v)?);
         return Ok(());
+    }
+    if let Some(g) = &gmin {
+        println!("g^min = {}", latent_set(g));
+    }
+    if let Some(r) = &reads {
+        println!("behavior policy reads {}", latent_set(r));
     }
     println!("patch  latent     in g^min  keep rate  keep prob");
     for (j, l) in latents.iter().enumerate() {

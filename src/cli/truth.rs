@@ -14,6 +14,12 @@ use clap::Args;
 
 /// Arguments of `adacred truth`.
 #[derive(Args, Debug)]
+#[command(after_help = "Examples:
+  adacred generate --seed 1 --out data/ex1
+  adacred truth --masks data/ex1/masks.json
+  adacred truth --masks data/ex1/masks.json --horizon 12
+  adacred generate --policy linear-feedback --policy-edges 2 --seed 2 --out data/ex2
+  adacred truth --masks data/ex2/masks.json")]
 pub struct TruthArgs {
     /// Masks file (masks.json schema).
     #[arg(long)]
@@ -74,9 +80,9 @@ impl Progress {
     }
 }
 
+/// A latent set as `{g0, g2}`, the notation of g^min in every text output.
 fn set(v: &[usize]) -> String {
-    let s: Vec<String> = v.iter().map(|i| format!("g{i}")).collect();
-    format!("{{{}}}", s.join(", "))
+    adacred::experiments::verify::latent_set(v)
 }
 
 /// Runs `adacred truth`.
