@@ -56,8 +56,8 @@ struct Block {
 
 /// The mask blocks with their axis labels in the lagged-view notation of every figure
 /// ([`VarNames::lagged_label`]: `g0@t-1`, `r@t`).
-fn blocks(d: usize, m: usize) -> Vec<Block> {
-    let names = VarNames::canonical(d, m);
+fn blocks(names: &VarNames) -> Vec<Block> {
+    let (d, m) = (names.d(), names.m());
     let g = |t: i64| {
         (0..d)
             .map(|i| names.lagged_label(Var::g(i, t)))
@@ -100,11 +100,25 @@ fn blocks(d: usize, m: usize) -> Vec<Block> {
     ]
 }
 
+/// Figure names must have the figure's d and m.
+fn check_names(names: &VarNames, d: usize, m: usize) -> Result<()> {
+    if (names.d(), names.m()) != (d, m) {
+        return Err(ExperimentsError::Figure(format!(
+            "variable names for d = {}, m = {}, the figure has d = {d}, m = {m}",
+            names.d(),
+            names.m()
+        )));
+    }
+    Ok(())
+}
+
 /// The true-vs-recovered heatmap of one method's masks ([`mask_heatmap_svg`]).
 pub(crate) struct MaskHeatmap<'a> {
     method: &'a str,
     truth: Option<&'a Masks>,
     estimate: &'a Masks,
+    /// Axis names (canonical unless [`MaskHeatmap::with_names`]).
+    names: VarNames,
 }
 
 /// Pixel layout of [`MaskHeatmap`].
@@ -139,7 +153,18 @@ impl<'a> MaskHeatmap<'a> {
             method,
             truth,
             estimate,
+            names: VarNames::canonical(d, m),
         })
+    }
+
+    /// The same figure labelled with the dataset's variable names.
+    ///
+    /// # Errors
+    /// Names of other dimensions than the masks.
+    pub(crate) fn with_names(mut self, names: &VarNames) -> Result<Self> {
+        check_names(names, self.estimate.d(), self.estimate.m())?;
+        self.names = names.clone();
+        Ok(self)
     }
 
     fn layout(&self) -> MaskLayout {
@@ -185,7 +210,7 @@ impl Figure for MaskHeatmap<'_> {
             height,
             ..
         } = self.layout();
-        let bl = blocks(estimate.d(), estimate.m());
+        let bl = blocks(&self.names);
         text(
             root,
             &format!(
@@ -315,6 +340,7 @@ pub(crate) struct PValueHeatmap<'a> {
     p: &'a EdgeMatrix,
     truth_e: Option<EdgeMatrix>,
     alpha: f64,
+    names: VarNames,
 }
 
 impl<'a> PValueHeatmap<'a> {
@@ -336,7 +362,22 @@ impl<'a> PValueHeatmap<'a> {
             Some(t) => Some(EdgeMatrix::from_masks(t)),
             None => None,
         };
-        Ok(PValueHeatmap { p, truth_e, alpha })
+        Ok(PValueHeatmap {
+            p,
+            truth_e,
+            alpha,
+            names: VarNames::canonical(d, m),
+        })
+    }
+
+    /// The same figure labelled with the dataset's variable names.
+    ///
+    /// # Errors
+    /// Names of other dimensions than the p-values.
+    pub(crate) fn with_names(mut self, names: &VarNames) -> Result<Self> {
+        check_names(names, self.p.d(), self.p.m())?;
+        self.names = names.clone();
+        Ok(self)
     }
 }
 
@@ -383,7 +424,7 @@ impl Figure for PValueHeatmap<'_> {
             HPos::Left,
         )?;
         // lagged-view labels, as every figure and table writes them: g0@t-1, r@t
-        let names = VarNames::canonical(p.d(), p.m());
+        let names = &self.names;
         for (j, c) in cols.iter().enumerate() {
             // rotated: `g10@t-1` is wider than a cell
             let style = TextStyle::from(("sans-serif", 10).into_font())
@@ -501,6 +542,8 @@ pub(crate) struct CreditBars<'a> {
     routes: &'a [CreditRoute],
     d: usize,
     g_min: Option<&'a [usize]>,
+    /// Latent names on the x axis (g0… unless [`CreditBars::with_latent_names`]).
+    latents: Vec<String>,
 }
 
 /// Width right of the credit bars for the threshold labels.
@@ -542,7 +585,28 @@ impl<'a> CreditBars<'a> {
                 )));
             }
         }
-        Ok(CreditBars { routes, d, g_min })
+        Ok(CreditBars {
+            routes,
+            d,
+            g_min,
+            latents: (0..d).map(|i| format!("g{i}")).collect(),
+        })
+    }
+
+    /// The same figure with the dataset's latent names on the x axis.
+    ///
+    /// # Errors
+    /// Names for another number of latents.
+    pub(crate) fn with_latent_names(mut self, names: &VarNames) -> Result<Self> {
+        if names.d() != self.d {
+            return Err(ExperimentsError::Figure(format!(
+                "credit bars: {} latent names for d = {}",
+                names.d(),
+                self.d
+            )));
+        }
+        self.latents = names.g.clone();
+        Ok(self)
     }
 
     fn layout(&self) -> CreditLayout {
@@ -604,7 +668,7 @@ impl Figure for CreditBars<'_> {
             }
             text(
                 root,
-                &format!("g{i}"),
+                &self.latents[i],
                 (x + group / 2, y0 + h + 14),
                 11,
                 HPos::Center,

@@ -150,15 +150,24 @@ pub fn write_report(report: &mut Report, dir: &Path) -> Result<Vec<String>> {
         Ok(())
     };
     for (method, masks) in &art.recovered {
-        let fig = figures::MaskHeatmap::new(method, art.truth.as_ref(), masks)?;
+        let mut fig = figures::MaskHeatmap::new(method, art.truth.as_ref(), masks)?;
+        if let Some(n) = &art.names {
+            fig = fig.with_names(n)?;
+        }
         figure(&fig, &format!("masks_{method}"))?;
     }
     if let Some(p) = &art.fullci_p_values {
-        let fig = figures::PValueHeatmap::new(p, art.truth.as_ref(), art.fullci_alpha)?;
+        let mut fig = figures::PValueHeatmap::new(p, art.truth.as_ref(), art.fullci_alpha)?;
+        if let Some(n) = &art.names {
+            fig = fig.with_names(n)?;
+        }
         figure(&fig, "fullci_pvalues")?;
     }
     if !art.credit.is_empty() {
-        let fig = figures::CreditBars::new(&art.credit, art.d, art.g_min.as_deref())?;
+        let mut fig = figures::CreditBars::new(&art.credit, art.d, art.g_min.as_deref())?;
+        if let Some(n) = &art.names {
+            fig = fig.with_latent_names(n)?;
+        }
         figure(&fig, "credit")?;
     }
     if let Some(e1) = &art.e1 {

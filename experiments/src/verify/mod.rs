@@ -208,6 +208,9 @@ pub struct Artifacts {
     pub credit: Vec<CreditRoute>,
     /// The E1 witness (reward feedback), if its demonstration holds.
     pub e1: Option<Erratum>,
+    /// The dataset's own variable names (read through a schema) for the figures; `None`:
+    /// canonical.
+    pub names: Option<adacred_causal::VarNames>,
 }
 
 /// Stage keys and titles, in order.
@@ -363,6 +366,9 @@ pub fn verify_with(
             m: input.dataset.m(),
             truth: input.masks.clone(),
             g_min: input.masks.as_ref().map(adacred_causal::g_min),
+            names: Some(input.dataset.var_names())
+                .filter(|n| !n.is_canonical())
+                .cloned(),
             ..Artifacts::default()
         },
         text: Vec::new(),
