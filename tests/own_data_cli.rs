@@ -296,8 +296,14 @@ fn verify_runs_on_own_columns_without_a_truth() {
     assert!(out.join("report.json").exists());
     // the figures speak the user's names too
     let svg = std::fs::read_to_string(out.join("masks_fullci.svg")).unwrap();
-    assert!(svg.contains("lvl_0@t-1") && svg.contains("profit@t"), "masks figure");
-    assert!(!svg.contains("g0@t-1"), "no canonical name left in the masks figure");
+    assert!(
+        svg.contains("lvl_0@t-1") && svg.contains("profit@t"),
+        "masks figure"
+    );
+    assert!(
+        !svg.contains("g0@t-1"),
+        "no canonical name left in the masks figure"
+    );
     let svg = std::fs::read_to_string(out.join("credit.svg")).unwrap();
     assert!(svg.contains(">\nlvl_0\n<"), "credit figure's x axis");
 }

@@ -748,9 +748,19 @@ fn errata(out: &mut dyn Write, art: &mut Artifacts) -> Result<StageOut> {
                     ["g_min", "compact", "gain_support", "fisher_z_p", "rcit_p"]
                         .iter()
                         .filter_map(|k| e.numbers.get(*k).map(|v| (k, v)))
-                        .map(|(k, v)| match v.as_f64() {
-                            Some(x) if v.is_f64() => format!("{k} {x:.3e}"),
-                            _ => format!("{k} {v}"),
+                        .map(|(k, v)| {
+                            // latent sets in the one notation of the text output: {g0, g1}
+                            let set: Option<Vec<usize>> = serde_json::from_value(v.clone()).ok();
+                            match (v.as_f64(), set, *k) {
+                                (Some(x), _, _) if v.is_f64() => format!("{k} {x:.3e}"),
+                                (_, Some(s), "g_min") => {
+                                    format!("g^min = {}", super::latent_set(&s))
+                                }
+                                (_, Some(s), "compact" | "gain_support") => {
+                                    format!("{k} = {}", super::latent_set(&s))
+                                }
+                                _ => format!("{k} {v}"),
+                            }
                         })
                         .collect();
                 numbers.insert(0, format!("witness {}", e.path_text));
