@@ -40,7 +40,9 @@ pub struct TruthArgs {
 struct Progress {
     label: String,
     shown: bool,
-    terminal: bool,
+    /// An indicatif bar on a terminal; `None` when stderr is a file or pipe (then a line per
+    /// tenth, so that a log shows the run is alive).
+    bar: Option<indicatif::ProgressBar>,
     last_tenth: u64,
 }
 
@@ -50,10 +52,22 @@ impl Progress {
 
     fn new(label: String, work: u64) -> Self {
         use std::io::IsTerminal;
+        let shown = work >= Self::MIN_WORK;
+        let bar = (shown && std::io::stderr().is_terminal()).then(|| {
+            let b = indicatif::ProgressBar::new(0);
+            b.set_style(
+                indicatif::ProgressStyle::with_template(
+                    "{msg}: {pos}/{len} d-separation queries [{elapsed_precise}, eta {eta}]",
+                )
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+            );
+            b.set_message(label.clone());
+            b
+        });
         Progress {
             label,
-            shown: work >= Self::MIN_WORK,
-            terminal: std::io::stderr().is_terminal(),
+            shown,
+            bar,
             last_tenth: 0,
         }
     }
@@ -62,20 +76,21 @@ impl Progress {
         if !self.shown || total == 0 {
             return;
         }
+        if let Some(b) = &self.bar {
+            b.set_length(total);
+            b.set_position(done);
+            return;
+        }
         let tenth = done * 10 / total;
-        if self.terminal {
-            if done.is_multiple_of(64) || done == total {
-                eprint!("\r{}: {done}/{total} d-separation queries", self.label);
-            }
-        } else if tenth > self.last_tenth {
+        if tenth > self.last_tenth {
             eprintln!("{}: {}0% ({done}/{total} queries)", self.label, tenth);
         }
         self.last_tenth = tenth;
     }
 
     fn finish(&self) {
-        if self.shown && self.terminal {
-            eprintln!();
+        if let Some(b) = &self.bar {
+            b.finish_and_clear();
         }
     }
 }
