@@ -293,7 +293,9 @@ fn verify_runs_on_own_columns_without_a_truth() {
     // no truth: the checks that need it are skipped, nothing fails
     assert_eq!(o.status.code(), Some(0), "{t}");
     assert!(t.contains("lvl_0@t-1"), "{t}");
-    assert!(out.join("report.json").exists());
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
+    assert_eq!(report["input"]["var_names"][0], "lvl_0");
     // the figures speak the user's names too
     let svg = std::fs::read_to_string(out.join("masks_fullci.svg")).unwrap();
     assert!(

@@ -356,6 +356,7 @@ pub fn verify_with(
             "description": input.describe(),
             "seed": input.seed,
             "config": input.config,
+            "var_names": input.dataset.var_names().all(),
         }),
         sections: Vec::new(),
         checks: Vec::new(),
