@@ -74,6 +74,10 @@ pub enum CausalError {
     /// Parsing a variable or a file failed.
     #[error("parse: {0}")]
     Parse(String),
+    /// Two computations that must agree did not (a bug in adacred, never a property of the
+    /// input): e.g. a d-separation sweep reported a connection without an active path.
+    #[error("internal consistency check failed: {0}")]
+    Internal(String),
 }
 
 /// Convenience alias.

@@ -48,6 +48,11 @@
 //!   tree holds the witness) times the latents left costs less than the reverse sweeps left,
 //!   the rest is done by forward sweeps (deep, narrow structures such as chains).
 //!
+//! A d-connected answer is recorded only with its witness, and the witness is checked to be a
+//! path of the graph from the query's source to its target; a sweep that reports a
+//! connection without one, or necessity sweeps that disagree on the smallest lag, make the
+//! check return [`CausalError::Internal`] instead of a report.
+//!
 //! Every witness is the one a single [`crate::Unrolled::d_separated`] query returns (same
 //! breadth-first order; `tests/theorem1_sweep.rs` checks whole reports against the per-query
 //! check). A sweep for a target r_{t+k} skips the slices above t + k: no node there is in Z or
@@ -469,7 +474,9 @@ pub fn theorem1_do(masks: &Masks, horizon: usize) -> Result<Theorem1Report> {
 ///
 /// # Errors
 /// [`CausalError::InvalidParam`] (`t`) unless 1 ≤ t ≤ H - 1; (`horizon`) if H - t is smaller
-/// than [`reward_path_depth`] (necessity could not be decided) or the graph is too large.
+/// than [`reward_path_depth`] (necessity could not be decided) or the graph is too large;
+/// [`CausalError::Internal`] if a sweep reports a d-connection without a witness path (a bug:
+/// such an answer is never counted as "holds" nor as a violation).
 pub fn theorem1_with(masks: &Masks, cfg: &Theorem1Config) -> Result<Theorem1Report> {
     theorem1_with_progress(masks, cfg, &mut |_, _| {})
 }
@@ -628,7 +635,12 @@ pub fn theorem1_with_progress(
     let exogenous = policy_reads.is_empty();
     let mut min_act: Option<Vec<u32>> = None;
     let mut sweep = Sweep::new();
-    let path_vars = |p: Vec<usize>| -> Vec<Var> { p.into_iter().map(|i| u.var_at(i)).collect() };
+    // every d-connected answer must come with its witness: a path of the graph from the source
+    // to the target (a connection without one is an error, never a pass)
+    let path_vars = |p: Vec<usize>, from: usize, to: usize| -> Result<Vec<Var>> {
+        witness_path(dag, &p, from, to)?;
+        Ok(p.into_iter().map(|i| u.var_at(i)).collect())
+    };
 
     let mut tests = 0;
     let mut violations = Vec::new();
@@ -674,7 +686,7 @@ pub fn theorem1_with_progress(
             done += 1;
             progress(done, total);
             if let Some(p) = &plain[k - 1] {
-                let w = path_vars(p.clone());
+                let w = path_vars(p.clone(), xi, r_at(t + k))?;
                 violations.push(SufficiencyViolation {
                     latent: j,
                     k,
@@ -699,7 +711,7 @@ pub fn theorem1_with_progress(
             progress(done, total);
             if exogenous {
                 if let Some(p) = &with_actions[k - 1] {
-                    let w = path_vars(p.clone());
+                    let w = path_vars(p.clone(), xi, r_at(t + k))?;
                     violations.push(SufficiencyViolation {
                         latent: j,
                         k,
@@ -734,7 +746,7 @@ pub fn theorem1_with_progress(
                 },
             );
             if found != NONE {
-                let w = path_vars(sweep.path(found));
+                let w = path_vars(sweep.path(found), xi, target)?;
                 violations.push(SufficiencyViolation {
                     latent: j,
                     k,
@@ -856,7 +868,7 @@ pub fn theorem1_with_progress(
             smallest[i]
         };
         if let Some(p) = forward_witness[i].take() {
-            let w = path_vars(p);
+            let w = path_vars(p, xi, r_at(t + from))?;
             check.k = Some(from);
             check.witness_text = Some(u.format_path(&w));
             check.witness = Some(w);
@@ -881,12 +893,25 @@ pub fn theorem1_with_progress(
                 },
             );
             if found != NONE {
-                let w = path_vars(sweep.path(found));
+                let w = path_vars(sweep.path(found), xi, target)?;
                 check.k = Some(k);
                 check.witness_text = Some(u.format_path(&w));
                 check.witness = Some(w);
                 break;
             }
+        }
+        // the reverse sweeps found g_{i,t} d-connected to r_{t+smallest}: the forward search
+        // must find a witness at exactly that lag
+        if smallest[i] != 0 && check.k != Some(smallest[i]) {
+            return Err(CausalError::Internal(format!(
+                "Theorem 1 necessity: g{i}@{t} is d-connected to r@{} given {} by the reverse \
+                 sweep, but the witness search found {}",
+                t + smallest[i],
+                fmt_set(&check.given),
+                check
+                    .k
+                    .map_or("no active path".to_string(), |k| format!("lag {k}"))
+            )));
         }
         necessity.push(check);
     }
@@ -904,6 +929,25 @@ pub fn theorem1_with_progress(
         sufficiency_violations: violations,
         necessity,
     })
+}
+
+/// Checks that `p` is a witness from `from` to `to`: non-empty, starting at `from`, ending at
+/// `to`, consecutive nodes adjacent in `dag`. O(|p| · degree).
+fn witness_path(dag: &Dag, p: &[usize], from: usize, to: usize) -> Result<()> {
+    let ok = p.first() == Some(&from)
+        && p.last() == Some(&to)
+        && p.windows(2).all(|e| {
+            dag.ch(e[0]).binary_search(&(e[1] as u32)).is_ok()
+                || dag.ch(e[1]).binary_search(&(e[0] as u32)).is_ok()
+        });
+    if ok {
+        Ok(())
+    } else {
+        Err(CausalError::Internal(format!(
+            "Theorem 1: a d-connected answer from node {from} to node {to} came without a \
+             witness path (got {p:?})"
+        )))
+    }
 }
 
 /// For every node v of the unrolled DAG, up to two distinct conditioning-set nodes among v and
@@ -1019,4 +1063,31 @@ fn smallest_reward_lag(
         false
     });
     best
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_connection_without_a_witness_path_is_an_error() {
+        // 0 → 1 → 2, 3 → 2
+        let dag = Dag::new(4, &[(0, 1), (1, 2), (3, 2)]).unwrap();
+        assert!(witness_path(&dag, &[0, 1, 2], 0, 2).is_ok());
+        assert!(witness_path(&dag, &[2, 1, 0], 2, 0).is_ok());
+        assert!(witness_path(&dag, &[0, 1, 2, 3], 0, 3).is_ok());
+        for (p, from, to) in [
+            (&[][..], 0, 2),        // no witness at all
+            (&[0, 2][..], 0, 2),    // 0 and 2 are not adjacent
+            (&[1, 2][..], 0, 2),    // does not start at the source
+            (&[0, 1][..], 0, 2),    // does not end at the target
+            (&[0, 1, 3][..], 0, 3), // 1 and 3 are not adjacent
+        ] {
+            let e = witness_path(&dag, p, from, to).unwrap_err();
+            assert!(
+                matches!(e, CausalError::Internal(ref s) if s.contains("without a witness")),
+                "{e}"
+            );
+        }
+    }
 }
