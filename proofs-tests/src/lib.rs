@@ -24,4 +24,6 @@
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
 
+pub mod coverage;
+pub mod exact;
 pub mod strategies;
