@@ -397,27 +397,52 @@ impl FieldSem {
         let slice_noise: Vec<u64> = (0..w).map(|_| draw()).collect();
         let n = graph.n();
         let noise: Vec<u64> = (0..n).map(|v| slice_noise[v % w]).collect();
-        // topological order: slices in order; inside a slice latents before actions (policy
-        // edges g → a), reward last; so node order is topological
-        let mut l: Vec<Vec<u64>> = Vec::with_capacity(n);
-        for v in 0..n {
-            let mut row = vec![0u64; n];
-            row[v] = 1;
-            for &(p, key) in &graph.parents[v] {
-                debug_assert!(p < v, "node order is topological");
-                let wv = weight[&key];
-                let (head, _) = l.split_at(v);
-                for (u, &x) in head[p].iter().enumerate().take(p + 1) {
-                    if x != 0 {
-                        row[u] = add(row[u], mul(wv, x));
-                    }
-                }
-            }
-            l.push(row);
-        }
+        // node order is topological: slices in order; inside a slice latents before actions
+        // (policy edges g → a), the reward last
+        let parents: Vec<Vec<(usize, u64)>> = graph
+            .parents
+            .iter()
+            .map(|ps| ps.iter().map(|&(p, key)| (p, weight[&key])).collect())
+            .collect();
+        let l = effects(&parents);
         FieldSem {
             graph,
             l,
+            noise,
+            cache: Default::default(),
+        }
+    }
+
+    /// A linear SEM on a DAG whose node order `0..n` is topological (`edges` (u, v) with
+    /// u < v), with one weight per edge and one variance per node, uniform in F_p \ {0}.
+    ///
+    /// # Panics
+    /// If an edge does not point forward.
+    pub fn on_dag(n: usize, edges: &[(usize, usize)], seed: u64) -> Self {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let mut parents: Vec<Vec<(usize, u64)>> = vec![Vec::new(); n];
+        let mut graph_parents = vec![Vec::new(); n];
+        for &(u, v) in edges {
+            assert!(u < v, "edge {u} → {v} does not follow the node order");
+            parents[v].push((u, rng.random_range(1..P)));
+            graph_parents[v].push((u, (v, u, 0)));
+        }
+        let noise: Vec<u64> = (0..n).map(|_| rng.random_range(1..P)).collect();
+        let mut children = vec![Vec::new(); n];
+        for &(u, v) in edges {
+            children[u].push(v);
+        }
+        // a one-slice "window" whose nodes are the DAG's (variable names are not used)
+        let graph = WindowGraph {
+            d: n,
+            m: 0,
+            horizon: 0,
+            parents: graph_parents,
+            children,
+        };
+        FieldSem {
+            l: effects(&parents),
+            graph,
             noise,
             cache: Default::default(),
         }
@@ -472,6 +497,15 @@ impl FieldSem {
         det(m) == 0
     }
 
+    /// Whether X ⟂ Y | Z in the Gaussian model: every σ_{xy·Z} (x ∈ X, y ∈ Y) vanishes, i.e.
+    /// the cross block of the conditional covariance is 0.
+    ///
+    /// # Panics
+    /// As [`Self::vanishes`].
+    pub fn vanishes_sets(&self, x: &[usize], y: &[usize], z: &[usize]) -> bool {
+        x.iter().all(|&a| y.iter().all(|&b| self.vanishes(a, b, z)))
+    }
+
     /// [`Self::vanishes`] for sets of [`Var`] with X = {x}, Y = {y}.
     ///
     /// # Panics
@@ -480,6 +514,27 @@ impl FieldSem {
         let g = &self.graph;
         self.vanishes(g.indices(&[x])[0], g.indices(&[y])[0], &g.indices(z))
     }
+}
+
+/// Rows of L = (I − W)⁻¹ for a DAG in topological node order, `parents[v]` = (parent, weight):
+/// L[v] = e_v + Σ_p w_vp L[p], so L[v][u] is the total effect of ε_u on v. O(n · e).
+fn effects(parents: &[Vec<(usize, u64)>]) -> Vec<Vec<u64>> {
+    let n = parents.len();
+    let mut l: Vec<Vec<u64>> = Vec::with_capacity(n);
+    for (v, ps) in parents.iter().enumerate() {
+        let mut row = vec![0u64; n];
+        row[v] = 1;
+        for &(p, wv) in ps {
+            assert!(p < v, "node order must be topological");
+            for (u, &x) in l[p].iter().enumerate().take(p + 1) {
+                if x != 0 {
+                    row[u] = add(row[u], mul(wv, x));
+                }
+            }
+        }
+        l.push(row);
+    }
+    l
 }
 
 #[cfg(test)]

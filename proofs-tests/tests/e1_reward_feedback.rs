@@ -8,6 +8,11 @@
 //! r_t given g^min_t; and every open path runs through r_t → g_{l,t+1} with c_rg[l] = 1,
 //! l ∈ g^min.
 //!
+//! The witness claim is checked for **every simple active path**, not only the breadth-first
+//! witness the checker returns: on small windows every active path is enumerated by an own
+//! search (`adacred_proofs_tests::exact`, sharing no code with the crate's d-separation), and
+//! the set of queries with some active path must equal the report's violations.
+//!
 //! *Why (proof sketch, checked below).* ⇐: extend the open path at r_t by
 //! r_t → g_{l,t+1} → … → r_{t+k} along a directed path of g^min latents after slice t (none is
 //! conditioned on). ⇒: corrected Theorem 1 gives g_{j,t} ⟂ r_{t+k} | g^min_t ∪ {r_t}; if also
@@ -16,12 +21,13 @@
 //! must go forward into g^min (its only other children are non-minimal latents, which never
 //! reach a reward).
 
-use std::sync::atomic::{AtomicUsize, Ordering};
-
 use adacred_causal::graph::Unrolled;
+use adacred_causal::{ActionConditioning, Theorem1Config, theorem1_with};
 use adacred_causal::{
     Node, Var, default_horizon, g_min, g_min_mask, paper_form_theorem1, theorem1,
 };
+use adacred_proofs_tests::coverage::Coverage;
+use adacred_proofs_tests::exact::WindowGraph;
 use adacred_proofs_tests::strategies::{
     Actions, Feedback, MaskSpace, Structure, config, describe, masks,
 };
@@ -37,13 +43,21 @@ fn feedback_into_g_min(s: &Structure) -> bool {
     (0..s.d()).any(|i| s.r_to_g(i) && gm[i])
 }
 
-fn no_feedback_into_g_min(space: MaskSpace) {
+fn no_feedback_into_g_min(space: MaskSpace, cov: &Coverage) {
     let mut runner = TestRunner::new(config(192));
     runner
         .run(&masks(space), |s| {
+            cov.case();
             let h = default_horizon(&s);
             let paper = paper_form_theorem1(&s, h).map_err(fail)?;
             if !feedback_into_g_min(&s) {
+                cov.hit("no feedback into g^min");
+                let gm = g_min_mask(&s);
+                cov.hit_if(
+                    "feedback into a non-minimal latent only",
+                    (0..s.d()).any(|i| s.r_to_g(i) && !gm[i]),
+                );
+                cov.hit_if("non-minimal latent present", gm.iter().any(|&b| !b));
                 prop_assert!(paper.holds(), "paper form fails without feedback:\n{paper}");
             }
             Ok(())
@@ -54,18 +68,22 @@ fn no_feedback_into_g_min(space: MaskSpace) {
 #[test]
 fn paper_form_never_fails_without_feedback_into_g_min() {
     // r→g edges into non-minimal latents are allowed (Feedback::Any); none at all (Without)
-    no_feedback_into_g_min(MaskSpace::default());
-    no_feedback_into_g_min(MaskSpace::default().feedback(Feedback::Without));
-    no_feedback_into_g_min(MaskSpace::default().actions(Actions::ReadsGMin));
+    let cov = Coverage::new("E1, paper form without feedback into g^min");
+    no_feedback_into_g_min(MaskSpace::default(), &cov);
+    no_feedback_into_g_min(MaskSpace::default().feedback(Feedback::Without), &cov);
+    no_feedback_into_g_min(MaskSpace::default().actions(Actions::ReadsGMin), &cov);
+    cov.require(&[
+        ("no feedback into g^min", 0.4),
+        ("feedback into a non-minimal latent only", 0.02),
+        ("non-minimal latent present", 0.2),
+    ]);
 }
 
-static HOLDS: AtomicUsize = AtomicUsize::new(0);
-static FAILS: AtomicUsize = AtomicUsize::new(0);
-
-fn lemma(space: MaskSpace, cases: u32) {
+fn lemma(space: MaskSpace, cases: u32, cov: &Coverage) {
     let mut runner = TestRunner::new(config(cases));
     runner
         .run(&masks(space), |s| {
+            cov.case();
             let h = default_horizon(&s);
             let paper = paper_form_theorem1(&s, h).map_err(fail)?;
             let t = paper.t as i64;
@@ -106,11 +124,15 @@ fn lemma(space: MaskSpace, cases: u32) {
             // and adding r_t (corrected S_t) repairs every case
             let fixed = theorem1(&s, h).map_err(fail)?;
             prop_assert!(fixed.holds(), "{fixed}");
-            if paper.holds() {
-                HOLDS.fetch_add(1, Ordering::Relaxed);
+            cov.hit(if paper.holds() {
+                "paper form holds"
             } else {
-                FAILS.fetch_add(1, Ordering::Relaxed);
-            }
+                "paper form fails"
+            });
+            cov.add(
+                "witnesses checked",
+                paper.sufficiency_violations.len() as u64,
+            );
             Ok(())
         })
         .unwrap_or_else(|e| panic!("{e}"));
@@ -119,12 +141,15 @@ fn lemma(space: MaskSpace, cases: u32) {
 #[test]
 fn lemma_paper_form_fails_iff_a_non_minimal_latent_reaches_r_t() {
     let space = MaskSpace::default().feedback(Feedback::IntoGMin);
-    lemma(space.clone(), 1000);
-    lemma(space.actions(Actions::ReadsGMin), 1000);
-    let (h, f) = (HOLDS.load(Ordering::Relaxed), FAILS.load(Ordering::Relaxed));
-    println!("E1 lemma held on every case: paper form held on {h}, failed on {f}");
+    let cov = Coverage::new("E1 lemma");
+    lemma(space.clone(), 1000, &cov);
+    lemma(space.actions(Actions::ReadsGMin), 1000, &cov);
     // both sides of the equivalence were exercised
-    assert!(h > 0 && f > 0, "holds {h}, fails {f}");
+    cov.require(&[
+        ("paper form holds", 0.1),
+        ("paper form fails", 0.1),
+        ("witnesses checked", 0.5),
+    ]);
 }
 
 #[test]
@@ -158,4 +183,88 @@ fn shrunk_counterexample_is_the_two_latent_case() {
         .unwrap();
     assert_eq!(v.witness.len(), 5, "{}", v.witness_text);
     assert!(v.witness.contains(&Var::r(rep.t as i64)));
+}
+
+/// Largest number of path prefixes one enumeration may explore (the windows below need a few
+/// thousand at most; exceeding it fails the case rather than skipping it).
+const PATH_BUDGET: usize = 2_000_000;
+
+#[test]
+fn every_active_path_runs_through_r_t_into_g_min() {
+    let cov = Coverage::new("E1, every active path");
+    // short windows (the lemma holds at every horizon; enumerating all simple paths is
+    // exponential in the window): d ≤ 3 over slices 0..=5 at t = 2, d = 2 over 0..=8 at t = 4
+    for (d, h, t, actions) in [
+        (2..=3, 5usize, 2usize, Actions::Exogenous),
+        (2..=3, 5, 2, Actions::ReadsGMin),
+        (2..=2, 8, 4, Actions::Exogenous),
+        (2..=2, 8, 4, Actions::ReadsGMin),
+    ] {
+        let space = MaskSpace::default()
+            .d(d)
+            .m(0..=1)
+            .feedback(Feedback::IntoGMin)
+            .actions(actions);
+        let mut runner = TestRunner::new(config(128));
+        runner
+            .run(&masks(space), |s| {
+                cov.case();
+                let paper =
+                    theorem1_with(&s, &Theorem1Config::new(h).at(t).paper_form()).map_err(fail)?;
+                let g = WindowGraph::new(&s, h, true);
+                let gmm = g_min_mask(&s);
+                let ti = t as i64;
+                let z = g.indices(&paper.conditioning);
+                let r_t = g.indices(&[Var::r(ti)])[0];
+                for j in (0..s.d()).filter(|&j| !gmm[j]) {
+                    for k in 1..=h - t {
+                        let x = g.indices(&[Var::g(j, ti)])[0];
+                        let y = g.indices(&[Var::r(ti + k as i64)])[0];
+                        let paths = g
+                            .active_paths(x, y, &z, PATH_BUDGET)
+                            .map_err(|_| fail("path enumeration over budget"))?;
+                        let reported = paper.sufficiency_violations.iter().any(|v| {
+                            v.latent == j && v.k == k && v.actions == ActionConditioning::None
+                        });
+                        prop_assert_eq!(
+                            reported,
+                            !paths.is_empty(),
+                            "g{}@{} vs r@{}: report vs enumeration",
+                            j,
+                            t,
+                            t + k
+                        );
+                        cov.add("paths", paths.len() as u64);
+                        cov.hit_if("queries with several paths", paths.len() > 1);
+                        for p in &paths {
+                            g.is_active_path(p, &z).map_err(fail)?;
+                            cov.hit_if("paths longer than 5 nodes", p.len() > 5);
+                            let through = p.windows(2).any(|e| {
+                                let (a, b) = (e[0], e[1]);
+                                let into_g_min = |r: usize, l: usize| {
+                                    r == r_t
+                                        && g.has_edge(r, l)
+                                        && matches!(g.var(l).node, Node::Latent(i) if gmm[i])
+                                };
+                                into_g_min(a, b) || into_g_min(b, a)
+                            });
+                            let text: Vec<String> =
+                                p.iter().map(|&v| g.var(v).to_string()).collect();
+                            prop_assert!(
+                                through,
+                                "active path avoids r_t → g^min: {}",
+                                text.join(" – ")
+                            );
+                        }
+                    }
+                }
+                Ok(())
+            })
+            .unwrap_or_else(|e| panic!("{e}"));
+    }
+    cov.require(&[
+        ("paths", 1.0),
+        ("queries with several paths", 0.1),
+        ("paths longer than 5 nodes", 0.2),
+    ]);
 }
