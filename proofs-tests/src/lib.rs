@@ -5,10 +5,11 @@
 //!
 //! | file | statement |
 //! |---|---|
-//! | `theorem1.rs` | corrected Theorem 1: sufficiency and necessity of S_t |
+//! | `theorem1.rs` | corrected Theorem 1: sufficiency and necessity of S_t; horizon invariance |
+//! | `population_dsep.rs` | Theorem 1 reports and d-separation against an independent population oracle (exact, over F_p) |
 //! | `e1_reward_feedback.rs` | the paper's g^min_t fails exactly under reward feedback (lemma) |
 //! | `e2_behavior_policy.rs` | a policy reading a non-minimal latent breaks sufficiency; do(a) repairs it |
-//! | `e3_lqr_support.rs` | the LQR gain reads a subset of g^min, strictly on generated cases |
+//! | `e3_lqr_support.rs` | the LQR gain (Riccati solution validated) and the tabular optimal policy (value iteration) read a subset of g^min, strictly on generated cases |
 //! | `e5_compact.rs` | g^min ⊆ compact set, strictly on generated cases |
 //! | `structure.rs` | g^min ancestrally closed; d-separation axioms; three d-sep implementations agree |
 //! | `theorem2.rs` | FullCI with the oracles recovers the masks; partial correlations and weights |
@@ -20,10 +21,14 @@
 //! The live catalogue of `adacred errata` is re-checked in `experiments/tests/errata_catalogue.rs`
 //! (this crate depends on `adacred-causal` and `adacred-synthetic` only).
 //!
-//! The strategies live in [`strategies`]; the case count comes from `PROPTEST_CASES`.
+//! The strategies live in [`strategies`]; the case count comes from `PROPTEST_CASES`. The
+//! oracles that share no code with `adacred-causal` are in [`exact`] (unrolled graph, exact
+//! population oracle over a prime field, active-path enumeration) and [`mdp`] (tabular value
+//! iteration); [`coverage`] holds the counters every property asserts at its end.
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
 
 pub mod coverage;
 pub mod exact;
+pub mod mdp;
 pub mod strategies;

@@ -14,9 +14,8 @@
 
 use adacred_causal::FisherZ;
 use adacred_causal::recover::{FullCiParams, compare_masks, full_ci};
-use std::sync::atomic::{AtomicUsize, Ordering};
-
-use adacred_proofs_tests::strategies::{MaskSpace, SemCase, config, sems_with};
+use adacred_proofs_tests::coverage::Coverage;
+use adacred_proofs_tests::strategies::{MaskSpace, SemCase, cases, config, sems_with};
 use proptest::prelude::*;
 use proptest::test_runner::TestRunner;
 
@@ -28,25 +27,30 @@ const SEEDS: [u64; 3] = [11, 22, 33];
 /// edges: the monotonicity is exercised, not vacuous.
 const WEAK: (f64, f64) = (0.08, 0.35);
 
-static ERRORS_AT_2K: AtomicUsize = AtomicUsize::new(0);
-
 fn fail(e: impl std::fmt::Display) -> TestCaseError {
     TestCaseError::fail(e.to_string())
 }
 
 #[test]
 fn fisher_z_fullci_errors_shrink_with_n_and_vanish_at_200k() {
-    let mut cfg = config(8);
+    let cov = Coverage::new("Fisher-z FullCI consistency");
+    let mut cfg = config(16);
     cfg.cases = cfg.cases.min(64);
     let mut runner = TestRunner::new(cfg);
     let space = MaskSpace::default().d(2..=5).m(0..=2);
     runner
         .run(&sems_with(space, WEAK.0, WEAK.1), |c: SemCase| {
             let pop = c.sem.population().map_err(fail)?;
-            let Some(margin) = pop.faithfulness_margin().map_err(fail)? else {
-                return Ok(());
-            };
-            prop_assume!(margin.margin >= 0.05);
+            // a structure without edges has no margin: it is rejected (not a passing case),
+            // and so is a margin below 0.05 — proptest counts both rejections and fails the
+            // run beyond its local-reject limit; the accepted cases are counted below
+            let margin = pop.faithfulness_margin().map_err(fail)?;
+            prop_assume!(margin.is_some_and(|m| m.margin >= 0.05));
+            let margin = margin.expect("assumed");
+            cov.case();
+            cov.add("true edges", c.structure.n_edges() as u64);
+            cov.hit_if("reward feedback", c.structure.has_reward_feedback());
+            cov.hit_if("margin below 0.1", margin.margin < 0.1);
             let (d, m) = (c.sem.d(), c.sem.m());
             let n_tests = (d + 1) * (d + m + 1);
             let needed = margin
@@ -80,7 +84,8 @@ fn fisher_z_fullci_errors_shrink_with_n_and_vanish_at_200k() {
                     }
                 }
                 if n == SIZES[0] {
-                    ERRORS_AT_2K.fetch_add(total, Ordering::Relaxed);
+                    cov.add("errors at 2k", total as u64);
+                    cov.hit_if("cases with errors at 2k", total > 0);
                 }
                 mean.push(total as f64 / SEEDS.len() as f64);
             }
@@ -92,8 +97,13 @@ fn fisher_z_fullci_errors_shrink_with_n_and_vanish_at_200k() {
             Ok(())
         })
         .unwrap_or_else(|e| panic!("{e}"));
-    assert!(
-        ERRORS_AT_2K.load(Ordering::Relaxed) > 0,
-        "no case had errors at n = 2k: the monotonicity was not exercised"
-    );
+    // every accepted case has edges; the monotonicity is exercised (errors at 2k) on a
+    // good share of them
+    assert!(cov.get("cases") >= cases(16).min(64) as u64);
+    cov.require(&[
+        ("true edges", 1.0),
+        ("cases with errors at 2k", 0.25),
+        ("reward feedback", 0.2),
+        ("margin below 0.1", 0.2),
+    ]);
 }

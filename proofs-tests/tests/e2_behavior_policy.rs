@@ -7,11 +7,10 @@
 //! read by the policy, so its child a_s ∈ Z opens it. The mutilated graph do(a) satisfies
 //! corrected Theorem 1 on every structure.
 
-use std::sync::atomic::{AtomicUsize, Ordering};
-
 use adacred_causal::ActionConditioning;
 use adacred_causal::graph::Unrolled;
 use adacred_causal::{Node, default_horizon, g_min_mask, theorem1, theorem1_do};
+use adacred_proofs_tests::coverage::Coverage;
 use adacred_proofs_tests::strategies::{Actions, MaskSpace, config, masks};
 use proptest::prelude::*;
 use proptest::test_runner::TestRunner;
@@ -20,14 +19,14 @@ fn fail(e: impl std::fmt::Display) -> TestCaseError {
     TestCaseError::fail(e.to_string())
 }
 
-static FORCED: AtomicUsize = AtomicUsize::new(0);
-
 #[test]
 fn a_policy_reading_a_non_minimal_latent_breaks_sufficiency_and_do_a_repairs_it() {
+    let cov = Coverage::new("E2");
     let mut runner = TestRunner::new(config(1000));
     let space = MaskSpace::default().actions(Actions::ReadsNonMinimal);
     runner
         .run(&masks(space), |s| {
+            cov.case();
             let h = default_horizon(&s);
             let obs = theorem1(&s, h).map_err(fail)?;
             prop_assert!(!obs.assumption_holds);
@@ -37,7 +36,7 @@ fn a_policy_reading_a_non_minimal_latent_breaks_sufficiency_and_do_a_repairs_it(
             let forced = (0..s.m())
                 .any(|k| action_matters(k) && (0..s.d()).any(|j| !gm[j] && s.policy(k, j)));
             if forced {
-                FORCED.fetch_add(1, Ordering::Relaxed);
+                cov.hit("forced");
                 prop_assert!(!obs.sufficiency_holds(), "expected a violation:\n{obs}");
             }
             let u = Unrolled::new(&s, h).map_err(fail)?;
@@ -60,6 +59,15 @@ fn a_policy_reading_a_non_minimal_latent_breaks_sufficiency_and_do_a_repairs_it(
                         let collider = u.has_edge(w[0], w[1]) && u.has_edge(w[2], w[1]);
                         collider && u.index_of(w[1]).is_ok_and(|i| !an[i])
                     });
+                cov.hit_if("witness through an action", through_action);
+                cov.hit_if(
+                    "witness opened by a conditioned action only",
+                    opened_by_action && !through_action,
+                );
+                cov.hit_if(
+                    "violation with actions conditioned",
+                    v.actions == ActionConditioning::All,
+                );
                 prop_assert!(
                     through_action || opened_by_action,
                     "witness neither through an action nor opened by one: {}",
@@ -70,25 +78,47 @@ fn a_policy_reading_a_non_minimal_latent_breaks_sufficiency_and_do_a_repairs_it(
                 let r = ui.d_separated(&[v.x], &[v.y], &v.given).map_err(fail)?;
                 prop_assert!(r.separated, "do(a) leaves {} open", v.witness_text);
             }
+            cov.hit_if("sufficiency fails", !obs.sufficiency_holds());
+            cov.hit_if("not forced and holds", !forced && obs.sufficiency_holds());
             let dor = theorem1_do(&s, h).map_err(fail)?;
             prop_assert!(dor.holds(), "do(a):\n{dor}");
             Ok(())
         })
         .unwrap_or_else(|e| panic!("{e}"));
-    assert!(FORCED.load(Ordering::Relaxed) > 20, "too few forced cases");
+    // fractions: about half of the default seed's rates
+    cov.require(&[
+        ("forced", 0.1),
+        ("sufficiency fails", 0.1),
+        ("not forced and holds", 0.05),
+        ("witness through an action", 0.1),
+        ("witness opened by a conditioned action only", 0.01),
+        ("violation with actions conditioned", 0.1),
+    ]);
 }
 
 #[test]
 fn do_a_satisfies_theorem1_for_every_policy() {
+    let cov = Coverage::new("E2, do(a)");
     let mut runner = TestRunner::new(config(192));
     runner
         .run(
             &masks(MaskSpace::default().actions(Actions::ReadsAny)),
             |s| {
-                let rep = theorem1_do(&s, default_horizon(&s)).map_err(fail)?;
+                cov.case();
+                let h = default_horizon(&s);
+                let rep = theorem1_do(&s, h).map_err(fail)?;
                 prop_assert!(rep.holds(), "{rep}");
+                // the observational graph of the same structure fails where the policy reads
+                // outside g^min and its action matters: do(a) is what repairs it
+                let obs = theorem1(&s, h).map_err(fail)?;
+                cov.hit_if("observational graph fails", !obs.sufficiency_holds());
+                cov.hit_if("policy reads outside g^min", !obs.assumption_holds);
                 Ok(())
             },
         )
         .unwrap_or_else(|e| panic!("{e}"));
+    cov.require(&[
+        ("observational graph fails", 0.1),
+        ("policy reads outside g^min", 0.2),
+    ]);
 }

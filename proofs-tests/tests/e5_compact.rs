@@ -6,6 +6,7 @@
 
 use adacred_causal::graph::Unrolled;
 use adacred_causal::{Var, compact_set, default_horizon, g_min, g_min_mask, sufficient_set};
+use adacred_proofs_tests::coverage::Coverage;
 use adacred_proofs_tests::strategies::{MaskSpace, config, describe, masks};
 use proptest::prelude::*;
 use proptest::test_runner::{TestError, TestRunner};
@@ -20,24 +21,42 @@ fn g_min_is_inside_the_compact_set() {
         MaskSpace::default(),
         MaskSpace::default().without_observations(),
     ] {
+        let cov = Coverage::new("E5, inclusion");
         let mut runner = TestRunner::new(config(512));
         runner
             .run(&masks(space), |s| {
+                cov.case();
                 let c = compact_set(&s);
-                for i in g_min(&s) {
+                let gm = g_min(&s);
+                for &i in &gm {
                     prop_assert!(c.contains(&i), "g{i} ∈ g^min not compact");
+                    // a g^min latent whose only compact reason is its g→g edge to another
+                    // latent (no reward edge, no observation edge)
+                    cov.hit_if(
+                        "g^min latent compact only through g→g",
+                        !s.g_to_r(i) && !s.g_to_o(i),
+                    );
                 }
+                cov.hit_if("strict", c.len() > gm.len());
+                cov.hit_if("g^min non-empty", !gm.is_empty());
                 Ok(())
             })
             .unwrap_or_else(|e| panic!("{e}"));
+        cov.require(&[
+            ("g^min latent compact only through g→g", 0.1),
+            ("strict", 0.1),
+            ("g^min non-empty", 0.4),
+        ]);
     }
 }
 
 #[test]
 fn compact_non_minimal_latents_are_irrelevant_for_reward() {
+    let cov = Coverage::new("E5, irrelevance");
     let mut runner = TestRunner::new(config(128));
     runner
         .run(&masks(MaskSpace::default().without_observations()), |s| {
+            cov.case();
             let gm = g_min_mask(&s);
             let h = default_horizon(&s);
             let t = (h / 2) as i64;
@@ -51,10 +70,18 @@ fn compact_non_minimal_latents_are_irrelevant_for_reward() {
             for j in compact_set(&s).into_iter().filter(|&j| !gm[j]) {
                 let r = u.d_separated(&[Var::g(j, t)], &future, &st).map_err(fail)?;
                 prop_assert!(r.separated, "compact g{j} reaches future reward");
+                cov.hit("compact non-minimal latent");
+                // without S_t it is connected to the future reward only when it has some path
+                let free = u.d_separated(&[Var::g(j, t)], &future, &[]).map_err(fail)?;
+                cov.hit_if("connected without S_t", !free.separated);
             }
             Ok(())
         })
         .unwrap_or_else(|e| panic!("{e}"));
+    cov.require(&[
+        ("compact non-minimal latent", 0.2),
+        ("connected without S_t", 0.05),
+    ]);
 }
 
 #[test]

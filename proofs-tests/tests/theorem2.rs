@@ -11,6 +11,7 @@
 
 use adacred_causal::recover::{FullCiParams, compare_masks, full_ci};
 use adacred_causal::{Correction, DsepOracle, PopulationOracle};
+use adacred_proofs_tests::coverage::Coverage;
 use adacred_proofs_tests::strategies::{Actions, MaskSpace, SemCase, config, masks, sems};
 use proptest::prelude::*;
 use proptest::test_runner::TestRunner;
@@ -28,19 +29,35 @@ fn oracle_params() -> FullCiParams {
 
 #[test]
 fn fullci_with_the_dsep_oracle_recovers_every_block() {
+    let cov = Coverage::new("theorem 2, d-separation oracle");
     for actions in [Actions::Exogenous, Actions::ReadsAny] {
         let mut runner = TestRunner::new(config(128));
         runner
             .run(&masks(MaskSpace::default().actions(actions)), |s| {
+                cov.case();
                 let oracle = DsepOracle::new(&s).map_err(fail)?;
                 let rec = full_ci(&oracle, s.d(), s.m(), &oracle_params()).map_err(fail)?;
                 let m = compare_masks(&s, &rec.masks).map_err(fail)?;
                 prop_assert!(m.exact, "shd {}: estimate\n{}", m.shd, rec.masks);
                 prop_assert!(m.g_min_exact);
+                let (d, mm) = (s.d(), s.m());
+                cov.hit_if(
+                    "policy edges",
+                    s.has_policy() && (0..mm).any(|k| (0..d).any(|j| s.policy(k, j))),
+                );
+                cov.hit_if("r→g edges", (0..d).any(|i| s.r_to_g(i)));
+                cov.hit_if("a→g edges", (0..d).any(|i| (0..mm).any(|k| s.a_to_g(i, k))));
+                cov.add("true edges", s.n_edges() as u64);
                 Ok(())
             })
             .unwrap_or_else(|e| panic!("{e}"));
     }
+    cov.require(&[
+        ("policy edges", 0.2),
+        ("r→g edges", 0.4),
+        ("a→g edges", 0.3),
+        ("true edges", 3.0),
+    ]);
 }
 
 /// Relative tolerance for "equal" population quantities: Lyapunov residual 1e-10 and a
@@ -49,16 +66,22 @@ const TOL: f64 = 1e-8;
 
 #[test]
 fn population_partial_correlations_vanish_exactly_off_the_edges() {
+    let cov = Coverage::new("theorem 2, population oracle");
     let mut runner = TestRunner::new(config(128));
     runner
         .run(&sems(MaskSpace::default()), |c: SemCase| {
+            cov.case();
             let pop = c.sem.population().map_err(fail)?;
             for y in c.sem.target_variables() {
                 for (x, rho) in pop.full_conditional(y).map_err(fail)? {
-                    let edge = pop.is_edge(x, y);
+                    // the truth read from the masks, not from the population object
+                    let edge = edge_in(&c, x, y);
+                    prop_assert_eq!(edge, pop.is_edge(x, y), "{} → {}", x, y);
                     if edge {
+                        cov.hit("edges");
                         prop_assert!(rho.abs() > TOL, "edge {x} → {y} has ρ = {rho:e}");
                     } else {
+                        cov.hit("non-edges");
                         prop_assert!(rho.abs() <= TOL, "non-edge {x} → {y} has ρ = {rho:e}");
                     }
                 }
@@ -80,4 +103,19 @@ fn population_partial_correlations_vanish_exactly_off_the_edges() {
             Ok(())
         })
         .unwrap_or_else(|e| panic!("{e}"));
+    cov.require(&[("edges", 2.0), ("non-edges", 10.0)]);
+}
+
+/// Whether x (lag -1) → y (lag 0) is an edge of the generated masks.
+fn edge_in(c: &SemCase, x: adacred_causal::Var, y: adacred_causal::Var) -> bool {
+    use adacred_causal::Node;
+    let s = &c.structure;
+    match (x.node, y.node) {
+        (Node::Latent(j), Node::Latent(i)) => s.g_to_g(i, j),
+        (Node::Action(k), Node::Latent(i)) => s.a_to_g(i, k),
+        (Node::Reward, Node::Latent(i)) => s.r_to_g(i),
+        (Node::Latent(j), Node::Reward) => s.g_to_r(j),
+        (Node::Action(k), Node::Reward) => s.a_to_r(k),
+        _ => false,
+    }
 }
