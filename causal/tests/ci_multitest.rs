@@ -91,7 +91,13 @@ fn p_vec() -> impl Strategy<Value = Vec<f64>> {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 256, ..ProptestConfig::default() })]
+    // fixed seed: the same 256 cases on every run (no regression files either)
+    #![proptest_config(ProptestConfig {
+        cases: 256,
+        rng_seed: proptest::test_runner::RngSeed::Fixed(0x00AD_ACED),
+        failure_persistence: None,
+        ..ProptestConfig::default()
+    })]
 
     #[test]
     fn corrections_are_ordered_monotone_and_equivariant(p in p_vec(), rot in 0usize..40) {

@@ -4,6 +4,10 @@
 //! the number of rejections of Fisher-z, Student-t, G² and RCIT at α ∈ {0.01, 0.05} lies in the
 //! central 99.9% band of Binomial(2000, α) (exact quantiles). On a fixed edge the rejection rate
 //! rises with n and reaches ≥ 0.99 at n = 3200 (power → 1).
+//!
+//! Where calibration breaks is kept as tests too: on the same seeded nulls G² at n = 600 and
+//! RCIT at n = 400 reject *above* the band (both anti-conservative there), and Fisher-z's
+//! exact size at n = 200 is computed (not assumed) to be within 10⁻³ of α.
 
 use adacred_causal::{
     CiTest, FisherZ, G2, LaggedData, LinearGaussianSem, LinearGaussianSemData, Masks,
@@ -118,33 +122,101 @@ fn p_value(test: &str, data: &LaggedData, x: Var, y: Var, z: &[Var], seed: u64) 
     r.unwrap().p_value
 }
 
-fn null_trial(test: &str, trial: u64) -> f64 {
+/// The sample size at which each test is calibrated:
+/// - G² is a large-sample χ² approximation: inside the band at n = 2000 (27 cells, ~74 rows
+///   each); at n = 600 (~22 rows per cell) it is anti-conservative
+///   ([`g2_leaves_the_band_at_n_600`] keeps that as a test);
+/// - RCoT's null approximation needs the Z-regression on 100 random features to absorb the
+///   (linear, |Z| ≤ 4) dependence on Z: inside the band at n = 2000, anti-conservative at
+///   n = 400 ([`rcit_leaves_the_band_at_n_400`]);
+/// - Fisher-z is asymptotic: at n = 200 and |Z| ≤ 4 its size error is O(1/n), computed exactly
+///   by [`fisher_z_size_error_is_far_inside_the_band_at_n_200`] (below 0.001 at both levels),
+///   far inside the band's half-width (≈ 0.016 at α = 0.05); Student-t is exact.
+fn calibrated_n(test: &str) -> usize {
+    match test {
+        "g2" | "rcit" => 2000,
+        _ => 200,
+    }
+}
+
+fn null_trial(test: &str, trial: u64, n: usize) -> f64 {
     let (data, x, y, z) = match test {
-        // G² is a large-sample χ² approximation: at n = 600 (27 cells, ~20 rows each) it
-        // rejected 141/2000 at α = 0.05 (above the band); at n = 2000 it is inside.
-        "g2" => discrete_null(trial, 2000),
-        // RCoT's null approximation needs the Z-regression on 100 random features to absorb
-        // the (linear, |Z| ≤ 4) dependence on Z: at n = 400 it rejected 41/2000 at α = 0.01
-        // and ~7.6% at α = 0.05 (anti-conservative); at n = 2000 it is inside the band.
-        "rcit" => linear_null(trial, 2000),
-        // Fisher-z is asymptotic: at n = 200 and |Z| ≤ 4 its size error is O(1/n), far inside
-        // the band's half-width (≈ 0.016 at α = 0.05); Student-t is exact.
-        _ => linear_null(trial, 200),
+        "g2" => discrete_null(trial, n),
+        _ => linear_null(trial, n),
     };
     p_value(test, &data, x, y, &z, trial)
 }
 
+/// Rejections at each of [`LEVELS`] over [`TRIALS`] null trials at `n` rows.
+fn rejections(test: &str, n: usize) -> [u64; 2] {
+    let p: Vec<f64> = (0..TRIALS)
+        .map(|t| null_trial(test, 50_000 + t, n))
+        .collect();
+    LEVELS.map(|alpha| p.iter().filter(|&&v| v <= alpha).count() as u64)
+}
+
 fn check_size(test: &str) {
-    let p: Vec<f64> = (0..TRIALS).map(|t| null_trial(test, 50_000 + t)).collect();
-    for alpha in LEVELS {
+    let n = calibrated_n(test);
+    for (alpha, k) in LEVELS.into_iter().zip(rejections(test, n)) {
         let (lo, hi) = band(TRIALS, alpha);
-        let k = p.iter().filter(|&&v| v <= alpha).count() as u64;
-        println!("{test}: {k} rejections at α = {alpha} (band [{lo}, {hi}])");
+        println!("{test} at n = {n}: {k} rejections at α = {alpha} (band [{lo}, {hi}])");
         assert!(
             (lo..=hi).contains(&k),
             "{test} at α = {alpha}: {k} ∉ [{lo}, {hi}]"
         );
     }
+}
+
+/// The exact size of Fisher-z's region |atanh r| √(n − q − 3) > z_{1−α/2} for a Gaussian null
+/// with q conditioning variables: r √ν / √(1 − r²) ~ t_ν, ν = n − q − 2 (Anderson 2003,
+/// Thm 4.3.5), so the size is 2 (1 − F_{t_ν}(t_c)) at t_c = r_c √ν / √(1 − r_c²),
+/// r_c = tanh(z_{1−α/2} / √(n − q − 3)).
+fn fisher_z_exact_size(n: usize, q: usize, alpha: f64) -> f64 {
+    use statrs::distribution::{ContinuousCDF, Normal, StudentsT};
+    let zc = Normal::standard().inverse_cdf(1.0 - alpha / 2.0);
+    let rc = (zc / ((n - q - 3) as f64).sqrt()).tanh();
+    let nu = (n - q - 2) as f64;
+    let tc = rc * nu.sqrt() / (1.0 - rc * rc).sqrt();
+    2.0 * (1.0 - StudentsT::new(0.0, 1.0, nu).unwrap().cdf(tc))
+}
+
+#[test]
+fn fisher_z_size_error_is_far_inside_the_band_at_n_200() {
+    for alpha in LEVELS {
+        for q in 0..=4 {
+            let size = fisher_z_exact_size(200, q, alpha);
+            println!("Fisher-z at n = 200, |Z| = {q}, α = {alpha}: exact size {size:.5}");
+            assert!((size - alpha).abs() < 1e-3, "{size}");
+        }
+    }
+}
+
+/// Where calibration breaks, kept as a property: at `n` the test rejects *more* than the
+/// band allows at level `LEVELS[level]` (anti-conservative), on the same seeded nulls.
+fn check_above_band(test: &str, n: usize, level: usize) -> u64 {
+    let k = rejections(test, n)[level];
+    let alpha = LEVELS[level];
+    let (lo, hi) = band(TRIALS, alpha);
+    println!("{test} at n = {n}: {k} rejections at α = {alpha} (band [{lo}, {hi}])");
+    assert!(
+        k > hi,
+        "{test} at n = {n}, α = {alpha}: {k} rejections, expected above the band [{lo}, {hi}]"
+    );
+    k
+}
+
+/// G² at n = 600 (~22 rows per cell of the 3 × 3 × 3 table): the χ² approximation of the
+/// statistic is anti-conservative there (measured: 141 of 2000 at α = 0.05).
+#[test]
+fn g2_leaves_the_band_at_n_600() {
+    check_above_band("g2", 600, 1);
+}
+
+/// RCoT at n = 400 on the linear nulls with |Z| ≤ 4: its null approximation is
+/// anti-conservative there (measured: 41 of 2000 at α = 0.01).
+#[test]
+fn rcit_leaves_the_band_at_n_400() {
+    check_above_band("rcit", 400, 0);
 }
 
 #[test]
