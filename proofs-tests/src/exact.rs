@@ -90,14 +90,18 @@ pub fn det(mut a: Vec<Vec<u64>>) -> u64 {
                 continue;
             }
             let f = mul(a[r][c], iv);
-            for k in c..n {
-                let v = mul(f, a[c][k]);
-                a[r][k] = sub(a[r][k], v);
+            let (top, bottom) = a.split_at_mut(r);
+            for (x, &p) in bottom[0][c..].iter_mut().zip(&top[c][c..]) {
+                *x = sub(*x, mul(f, p));
             }
         }
     }
     d
 }
+
+/// The template edge an unrolled edge comes from: (child local index, parent local index,
+/// lag), the key that ties its weight across slices.
+type EdgeKey = (usize, usize, usize);
 
 /// The DBN unrolled over slices 0..=H, built here from the masks (docs/THEORY.md,
 /// *Definitions*): for t ≥ 1, g_{j,t-1} → g_{i,t} (`g_to_g[i][j]`), a_{k,t-1} → g_{i,t},
@@ -108,8 +112,8 @@ pub struct WindowGraph {
     d: usize,
     m: usize,
     horizon: usize,
-    /// parents of each node, with the template key (child local, parent local, lag) of the edge
-    parents: Vec<Vec<(usize, (usize, usize, usize))>>,
+    /// parents of each node, with the template key of the edge
+    parents: Vec<Vec<(usize, EdgeKey)>>,
     children: Vec<Vec<usize>>,
 }
 

@@ -7,7 +7,7 @@
 //! P(g_{i,t+1} = 1 | g_t, a_t) = p_i(g_{pa(i),t}, a_{pa(i),t}) (a table over the parents'
 //! configurations, drawn per latent, entries in [0.05, 0.95]), and the expected reward of
 //! (g_t, a_t) is either a table over the reward parents' joint configuration (`additive =
-//! false`) or Σ_{i: c_gr[i]} f_i(g_i) + Σ_{k: c_ar[k]} h_k(a_k) (`additive = true`).
+//! false`) or Σ_{i: c_gr(i) = 1} f_i(g_i) + Σ_{k: c_ar(k) = 1} h_k(a_k) (`additive = true`).
 //!
 //! The optimal policy is greedy in Q* = R + γ P V*. A latent j is *read* when flipping g_j
 //! changes the set of optimal actions {a : Q*(s, a) ≥ max_a Q*(s, ·) − [`TIE`]} at some state.

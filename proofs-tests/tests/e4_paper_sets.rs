@@ -270,10 +270,10 @@ fn the_printed_action_rules_test_a_t_and_lose_every_action_edge() {
                             cov.hit_if("true action edge lost", true_edge);
                         } else {
                             // a policy edge g_{i,t} → a_{k,t} makes the printed rule fire
-                            if let adacred_causal::Node::Latent(i) = target.node {
-                                if s.policy(k, i) {
-                                    prop_assert!(found, "policy edge g{i} → a{k} not seen");
-                                }
+                            if let adacred_causal::Node::Latent(i) = target.node
+                                && s.policy(k, i)
+                            {
+                                prop_assert!(found, "policy edge g{i} → a{k} not seen");
                             }
                             cov.hit_if("printed rule reports a non-edge", found && !true_edge);
                         }
