@@ -333,6 +333,118 @@ impl Dataset {
     }
 }
 
+impl Dataset {
+    /// Builds a dataset from a table held in memory (a numpy array and its column names, as
+    /// the Python package passes them): `data` row-major with `header.len()` values per row.
+    /// With a `schema` the columns map as in [`Dataset::load_with_schema`] (any order, the
+    /// user's names kept, unnamed columns ignored and returned); without one the header must be
+    /// the canonical `episode, t, g0.., a0.., r` of a trajectories file. Every row is validated
+    /// as a file row is (integral, contiguous episodes; t increasing by 1; finite values).
+    /// Actions are continuous; no truth is attached.
+    ///
+    /// Errors name `source`: a column problem as `<source> columns`, a value as
+    /// `<source>: line <k>` with k the 1-based row.
+    ///
+    /// # Errors
+    /// [`SynthError::Format`] (a header that is not canonical, a schema column missing from
+    /// it or named twice, a bad value, no rows, `data.len()` not a multiple of the width);
+    /// [`SynthError::InvalidArgument`] / [`SynthError::Causal`] for a bad schema.
+    ///
+    /// ```
+    /// # fn main() -> Result<(), Box<dyn std::error::Error>> {
+    /// use adacred_synthetic::{Dataset, Schema};
+    /// let header: Vec<String> = ["day", "profit", "price"].map(String::from).into();
+    /// let data = [0.0, 1.0, 2.0, 1.0, 1.5, 2.5, 2.0, 0.5, 2.0];
+    /// let schema = Schema::from_flags(Some("price"), None, Some("profit"), None, Some("day"))?.unwrap();
+    /// let load = Dataset::from_table("array", &header, &data, Some(&schema))?;
+    /// assert_eq!(load.dataset.var_names().all(), ["price", "profit"]);
+    /// assert_eq!(load.dataset.rewards(), [1.0, 1.5, 0.5]);
+    /// // canonical columns need no schema
+    /// let header: Vec<String> = ["episode", "t", "g0", "r"].map(String::from).into();
+    /// let ds = Dataset::from_table("array", &header, &[0.0, 0.0, 1.0, 2.0, 0.0, 1.0, 3.0, 4.0], None)?;
+    /// assert_eq!((ds.dataset.d(), ds.dataset.m(), ds.dataset.n_transitions()), (1, 0, 1));
+    /// # Ok(()) }
+    /// ```
+    pub fn from_table(
+        source: &str,
+        header: &[String],
+        data: &[f64],
+        schema: Option<&Schema>,
+    ) -> Result<SchemaLoad> {
+        let file = Path::new(source);
+        let columns_file = std::path::PathBuf::from(format!("{source} columns"));
+        // header problems concern the column names, not a row: line 0
+        let at_header = |e: SynthError| match e {
+            SynthError::Format {
+                column, message, ..
+            } => SynthError::Format {
+                file: columns_file.clone(),
+                line: 0,
+                column,
+                message,
+            },
+            e => e,
+        };
+        let cols = header.len();
+        if cols == 0 || !data.len().is_multiple_of(cols) {
+            return Err(SynthError::Format {
+                file: file.to_path_buf(),
+                line: 0,
+                column: "-".into(),
+                message: format!(
+                    "{} values do not fill rows of {cols} columns (one name per column)",
+                    data.len()
+                ),
+            });
+        }
+        let rows = data.len() / cols;
+        let (mut asm, names, ignored, mut mapper) = match schema {
+            Some(schema) => {
+                schema.check()?;
+                let names = schema.var_names()?;
+                let res = schema.resolve(&columns_file, header).map_err(at_header)?;
+                let asm = Assembler::new(file, names.d(), names.m(), None)
+                    .with_labels(schema.labels(&res));
+                let mapper = RowMapper::new(&res);
+                (asm, names, res.ignored, Some(mapper))
+            }
+            None => {
+                let (d, m) =
+                    crate::io::rows::parse_header(&columns_file, header).map_err(at_header)?;
+                (
+                    Assembler::new(file, d, m, None),
+                    VarNames::canonical(d, m),
+                    vec![],
+                    None,
+                )
+            }
+        };
+        let (d, m) = (names.d(), names.m());
+        asm.reserve(rows);
+        let mut values = vec![0.0; d + m + 3];
+        for i in 0..rows {
+            let row = &data[i * cols..(i + 1) * cols];
+            match mapper.as_mut() {
+                Some(mapper) => {
+                    mapper.map(&mut values, |j, _| Ok(row[j]))?;
+                    asm.push(i + 1, &values)?;
+                }
+                None => asm.push(i + 1, row)?,
+            }
+        }
+        if rows == 0 {
+            return Err(SynthError::Format {
+                file: file.to_path_buf(),
+                line: 0,
+                column: "-".into(),
+                message: "no data rows".into(),
+            });
+        }
+        let dataset = asm.into_dataset(None)?.with_var_names(names)?;
+        Ok(SchemaLoad { dataset, ignored })
+    }
+}
+
 fn read_csv_schema(
     path: &Path,
     schema: &Schema,
@@ -527,6 +639,109 @@ mod tests {
         let eps: Vec<(u32, usize, i64)> =
             ds.episodes().iter().map(|e| (e.id, e.len, e.t0)).collect();
         assert_eq!(eps, [(3, 2, 0), (7, 3, 0)]);
+    }
+
+    #[test]
+    fn a_table_in_memory_equals_the_same_file() {
+        let dir = tempfile::tempdir().unwrap();
+        let text = "rew,junk,step,act,ep,y,x\n4,0,0,3,0,2,1\n8,0,1,7,0,6,5\n12,0,0,11,1,10,9\n16,0,1,15,1,14,13\n";
+        let own = write(dir.path(), "o.csv", text);
+        let schema = Schema {
+            episode: Some("ep".into()),
+            t: Some("step".into()),
+            g: vec!["x".into(), "y".into()],
+            a: vec!["act".into()],
+            r: "rew".into(),
+        };
+        let header: Vec<String> = text
+            .lines()
+            .next()
+            .unwrap()
+            .split(',')
+            .map(String::from)
+            .collect();
+        let data: Vec<f64> = text
+            .lines()
+            .skip(1)
+            .flat_map(|l| l.split(',').map(|x| x.parse::<f64>().unwrap()))
+            .collect();
+        let file = Dataset::load_with_schema(&own, &schema).unwrap();
+        let table = Dataset::from_table("array", &header, &data, Some(&schema)).unwrap();
+        assert_eq!(table.ignored, ["junk"]);
+        assert_eq!(table.dataset.latents(), file.dataset.latents());
+        assert_eq!(table.dataset.actions(), file.dataset.actions());
+        assert_eq!(table.dataset.rewards(), file.dataset.rewards());
+        assert_eq!(table.dataset.episodes(), file.dataset.episodes());
+        assert_eq!(table.dataset.var_names(), file.dataset.var_names());
+        // the canonical layout without a schema: the values of the canonical file
+        let canon = write(
+            dir.path(),
+            "c.csv",
+            "episode,t,g0,g1,a0,r\n0,0,1,2,3,4\n0,1,5,6,7,8\n1,0,9,10,11,12\n1,1,13,14,15,16\n",
+        );
+        let header: Vec<String> = ["episode", "t", "g0", "g1", "a0", "r"]
+            .map(String::from)
+            .into();
+        let data: Vec<f64> = (0..4)
+            .flat_map(|k| {
+                let b = 4.0 * k as f64;
+                [
+                    (k / 2) as f64,
+                    (k % 2) as f64,
+                    b + 1.0,
+                    b + 2.0,
+                    b + 3.0,
+                    b + 4.0,
+                ]
+            })
+            .collect();
+        let table = Dataset::from_table("array", &header, &data, None).unwrap();
+        let want = Dataset::read_csv(&canon, None).unwrap();
+        assert!(table.ignored.is_empty());
+        assert_eq!(table.dataset.latents(), want.latents());
+        assert_eq!(table.dataset.rewards(), want.rewards());
+        assert_eq!(table.dataset.episodes(), want.episodes());
+        assert!(table.dataset.var_names().is_canonical());
+    }
+
+    #[test]
+    fn a_bad_table_names_the_column_and_row() {
+        let header: Vec<String> = ["x", "y"].map(String::from).into();
+        let s = Schema::from_flags(Some("x"), None, Some("z"), None, None)
+            .unwrap()
+            .unwrap();
+        let e = Dataset::from_table("array", &header, &[1.0, 2.0], Some(&s))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.starts_with("array columns: header:") && e.contains("`z`"),
+            "{e}"
+        );
+        let s = Schema::from_flags(Some("x"), None, Some("y"), None, None)
+            .unwrap()
+            .unwrap();
+        let e = Dataset::from_table("array", &header, &[1.0, 2.0, 3.0, f64::NAN], Some(&s))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("array: line 2, column y (#1)") && e.contains("non-finite"),
+            "{e}"
+        );
+        let e = Dataset::from_table("array", &header, &[1.0, 2.0, 3.0], Some(&s))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("3 values") && e.contains("2 columns"), "{e}");
+        let e = Dataset::from_table("array", &header, &[1.0, 2.0], None)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.starts_with("array columns:") && e.contains("episode"),
+            "{e}"
+        );
+        let e = Dataset::from_table("array", &header, &[], Some(&s))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("no data rows"), "{e}");
     }
 
     #[test]
