@@ -101,12 +101,11 @@ pub fn read_masks_file(path: &std::path::Path) -> anyhow::Result<Masks> {
 /// estimate). Validated by the library (unknown keys refused, shapes and 0/1 entries checked).
 pub fn masks_arg(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<Masks> {
     if let Ok(ds) = obj.cast::<crate::dataset::Dataset>() {
-        return ds
-            .get()
-            .inner
-            .masks()
-            .cloned()
-            .ok_or_else(|| bad(format!("{what}: the dataset carries no true masks (no masks.json)")));
+        return ds.get().inner.masks().cloned().ok_or_else(|| {
+            bad(format!(
+                "{what}: the dataset carries no true masks (no masks.json)"
+            ))
+        });
     }
     if let Ok(r) = obj.cast::<crate::recover::Recovery>() {
         return Ok(r.get().masks.clone());
@@ -116,7 +115,8 @@ pub fn masks_arg(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<Masks> {
     }
     if obj.is_instance_of::<PyDict>() {
         let v = to_json(obj, what)?;
-        return Masks::from_json(&v.to_string()).map_err(|e| raise(anyhow::Error::from(e).context(what.to_string())));
+        return Masks::from_json(&v.to_string())
+            .map_err(|e| raise(anyhow::Error::from(e).context(what.to_string())));
     }
     if let Some(p) = as_path(obj)? {
         return read_masks_file(&p).map_err(raise);
@@ -189,10 +189,11 @@ pub fn var_text(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<String> {
         return Ok(s.to_cow()?.into_owned());
     }
     let mut out = Vec::new();
-    for item in obj
-        .try_iter()
-        .map_err(|_| bad(format!("{what}: expected a str like \"g3@4\" or a list of them")))?
-    {
+    for item in obj.try_iter().map_err(|_| {
+        bad(format!(
+            "{what}: expected a str like \"g3@4\" or a list of them"
+        ))
+    })? {
         let item = item?;
         let Ok(s) = item.cast::<PyString>() else {
             return Err(bad(format!(
@@ -201,7 +202,9 @@ pub fn var_text(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<String> {
         };
         let s = s.to_cow()?.into_owned();
         if s.contains(',') {
-            return Err(bad(format!("{what}: `{s}` holds a comma: give one variable per item")));
+            return Err(bad(format!(
+                "{what}: `{s}` holds a comma: give one variable per item"
+            )));
         }
         out.push(s.to_string());
     }

@@ -98,8 +98,7 @@ impl Dataset {
             self.trajectories
                 .get_or_try_init(py, || {
                     let ds = self.inner.clone();
-                    let (rows, cols, values) =
-                        detached(py, move || Ok(trajectory_table(&ds)))?;
+                    let (rows, cols, values) = detached(py, move || Ok(trajectory_table(&ds)))?;
                     readonly_matrix(py, rows, cols, values)
                 })
                 .map(|a| a.clone_ref(py))
@@ -219,7 +218,8 @@ impl Dataset {
         force: bool,
     ) -> PyResult<Vec<String>> {
         guarded(|| {
-            let out = as_path(path)?.ok_or_else(|| bad("save: path must be a str or os.PathLike"))?;
+            let out =
+                as_path(path)?.ok_or_else(|| bad("save: path must be a str or os.PathLike"))?;
             let format = match format {
                 "csv" => TrajectoryFormat::Csv,
                 "npy" => TrajectoryFormat::Npy,
@@ -308,7 +308,11 @@ fn dataset_from_array(
     kwargs.set_item("dtype", "float64")?;
     let arr = np
         .call_method("ascontiguousarray", (array,), Some(&kwargs))
-        .map_err(|e| bad(format!("array: not convertible to a float64 numpy array: {e}")))?;
+        .map_err(|e| {
+            bad(format!(
+                "array: not convertible to a float64 numpy array: {e}"
+            ))
+        })?;
     let ndim: usize = arr.getattr("ndim")?.extract()?;
     if ndim != 2 {
         return Err(bad(format!(
@@ -485,7 +489,15 @@ fn build_config(
             })
             .transpose()
     };
-    let sampler = ["d", "m", "distractors", "reward_parents", "density_gg", "r_to_g", "policy_edges"];
+    let sampler = [
+        "d",
+        "m",
+        "distractors",
+        "reward_parents",
+        "density_gg",
+        "r_to_g",
+        "policy_edges",
+    ];
     let mut sampler_given = false;
     for k in sampler {
         sampler_given |= kw.get_item(k)?.is_some();

@@ -31,7 +31,9 @@ fn panic_message(payload: Box<dyn std::any::Any + Send>) -> String {
         .map(|s| s.to_string())
         .or_else(|| payload.downcast_ref::<String>().cloned())
         .unwrap_or_else(|| "unknown panic".into());
-    format!("internal error in adacred (a bug; please report it with the call that raised it): {what}")
+    format!(
+        "internal error in adacred (a bug; please report it with the call that raised it): {what}"
+    )
 }
 
 /// Runs `f` with the GIL held, turning a Rust error or a panic into `AdacredError`.

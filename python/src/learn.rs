@@ -3,7 +3,7 @@
 
 use adacred_causal::credit::SetMetrics;
 use adacred_causal::recover::compare_masks;
-use adacred_causal::{CreditAnalysis, LaggedData, Masks, MaskLearner, g_min, structural_credit};
+use adacred_causal::{CreditAnalysis, LaggedData, MaskLearner, Masks, g_min, structural_credit};
 use adacred_model::{MaskedWorldModel, WorldModelConfig};
 use anyhow::Result;
 use pyo3::prelude::*;
@@ -151,7 +151,9 @@ pub fn learn_masks(
                 other => anyhow::bail!("method `{other}`: allowed lasso, masked-mlp"),
             };
             if steps.is_some() && lasso {
-                anyhow::bail!("steps applies to method=\"masked-mlp\" only (the Lasso has no steps)");
+                anyhow::bail!(
+                    "steps applies to method=\"masked-mlp\" only (the Lasso has no steps)"
+                );
             }
             let names = ds.var_names();
             let lagged = resampling_units(ds.lagged()?, folds, lasso)?;

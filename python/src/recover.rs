@@ -5,8 +5,8 @@ use std::sync::Arc;
 
 use adacred_causal::ci::student_t::StudentT;
 use adacred_causal::recover::{
-    BlockValues, Conditioning, FullCiParams, Pc1Params, Recovery as CausalRecovery,
-    compare_masks, full_ci,
+    BlockValues, Conditioning, FullCiParams, Pc1Params, Recovery as CausalRecovery, compare_masks,
+    full_ci,
 };
 use adacred_causal::{CiTest, Correction, FisherZ, Masks, TestKind, VarNames};
 use adacred_synthetic::Dataset as SynthDataset;
@@ -100,6 +100,8 @@ pub struct Recovery {
     names: VarNames,
     rec: Arc<CausalRecovery>,
     json: Value,
+    /// graph, p_matrix, val_matrix, exported once on first use
+    tigramite: pyo3::sync::PyOnceLock<[Py<PyAny>; 3]>,
     #[pyo3(get)]
     test: String,
     #[pyo3(get)]
@@ -110,12 +112,20 @@ pub struct Recovery {
     n_tests: usize,
 }
 
+impl Recovery {
+    /// One of the exported Tigramite arrays (read-only numpy), exported on first use.
+    fn tigramite_array(&self, py: Python<'_>, k: usize) -> PyResult<Py<PyAny>> {
+        guarded(|| {
+            let all = self.tigramite.get_or_try_init(py, || {
+                crate::score::tigramite_arrays(py, &self.names, &self.rec)
+            })?;
+            Ok(all[k].clone_ref(py))
+        })
+    }
+}
+
 /// Block values as a dict of numpy arrays (row = child).
-fn blocks_to_py<'py>(
-    py: Python<'py>,
-    b: &BlockValues,
-    m: usize,
-) -> PyResult<Bound<'py, PyDict>> {
+fn blocks_to_py<'py>(py: Python<'py>, b: &BlockValues, m: usize) -> PyResult<Bound<'py, PyDict>> {
     let d = b.g_to_r.len();
     let out = PyDict::new(py);
     out.set_item("g_to_g", float_matrix(py, &b.g_to_g, d)?)?;
@@ -154,24 +164,24 @@ impl Recovery {
     }
 
     /// Tigramite's `graph`: numpy `<U3` of shape (N, N, 2), `"-->"` at `[i, j, 1]` for each
-    /// edge i@t-1 -> j@t, `""` elsewhere.
+    /// edge i@t-1 -> j@t, `""` elsewhere (the graph.npy of `adacred recover --export`).
     #[getter]
-    fn graph<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        guarded(|| crate::score::tigramite_graph(py, &self.names, &self.rec))
+    fn graph(&self, py: Python<'_>) -> PyResult<Py<PyAny>> {
+        self.tigramite_array(py, 0)
     }
 
     /// Tigramite's `p_matrix`: numpy float64 (N, N, 2), raw p-value of each tested lag-1 entry,
-    /// 1 elsewhere.
+    /// 1 elsewhere (the p_matrix.npy of `adacred recover --export`).
     #[getter]
-    fn p_matrix<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        guarded(|| crate::score::tigramite_values(py, &self.names, &self.rec, true))
+    fn p_matrix(&self, py: Python<'_>) -> PyResult<Py<PyAny>> {
+        self.tigramite_array(py, 1)
     }
 
-    /// Tigramite's `val_matrix`: numpy float64 (N, N, 2), effect of each tested lag-1 entry, 0
-    /// elsewhere.
+    /// Tigramite's `val_matrix`: numpy float64 (N, N, 2), effect (partial correlation) of each
+    /// tested lag-1 entry, 0 elsewhere (the val_matrix.npy of `adacred recover --export`).
     #[getter]
-    fn val_matrix<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        guarded(|| crate::score::tigramite_values(py, &self.names, &self.rec, false))
+    fn val_matrix(&self, py: Python<'_>) -> PyResult<Py<PyAny>> {
+        self.tigramite_array(py, 2)
     }
 
     /// The N = d + m + 1 variable names in `[g…, a…, r]` order.
@@ -183,13 +193,19 @@ impl Recovery {
     /// The multiple-testing correction (`holm`, …).
     #[getter]
     fn correction(&self) -> String {
-        self.json["correction"].as_str().unwrap_or_default().to_string()
+        self.json["correction"]
+            .as_str()
+            .unwrap_or_default()
+            .to_string()
     }
 
     /// The conditioning sets (`full` or `paper-form`).
     #[getter]
     fn conditioning(&self) -> String {
-        self.json["conditioning"].as_str().unwrap_or_default().to_string()
+        self.json["conditioning"]
+            .as_str()
+            .unwrap_or_default()
+            .to_string()
     }
 
     /// The comparison with the true masks (dict), or None without truth.
@@ -262,8 +278,11 @@ pub fn recover(
 ) -> PyResult<Recovery> {
     guarded(|| {
         let ds = data_arg(py, data, columns, schema)?;
-        let (test, correction, conditioning) =
-            (test.to_string(), correction.to_string(), conditioning.to_string());
+        let (test, correction, conditioning) = (
+            test.to_string(),
+            correction.to_string(),
+            conditioning.to_string(),
+        );
         detached(py, move || {
             let kind: TestKind = test.parse()?;
             let params = fullci_params(alpha, &correction, &conditioning, preselect)?;
@@ -297,6 +316,7 @@ pub fn recover(
                 n_tests: rec.n_tests,
                 rec: Arc::new(rec),
                 json,
+                tigramite: pyo3::sync::PyOnceLock::new(),
             })
         })
     })

@@ -84,6 +84,18 @@ def test_recover_gives_the_cli_masks(cli, cli_dir, py_ds):
             )
 
 
+def test_tigramite_arrays_equal_the_cli_export(cli, cli_dir, py_ds, tmp_path):
+    cli("recover", "--data", cli_dir, "--export", tmp_path / "export")
+    res = adacred.recover(py_ds)
+    graph = np.load(tmp_path / "export" / "graph.npy")
+    assert graph.dtype == res.graph.dtype and np.array_equal(graph, res.graph)
+    assert json.loads((tmp_path / "export" / "var_names.json").read_text()) == res.var_names
+    # p-values and effects equal to rounding (streamed vs loaded covariance, as above)
+    np.testing.assert_allclose(res.p_matrix, np.load(tmp_path / "export" / "p_matrix.npy"), rtol=1e-9, atol=1e-300)
+    np.testing.assert_allclose(res.val_matrix, np.load(tmp_path / "export" / "val_matrix.npy"), rtol=1e-9, atol=1e-15)
+    assert not res.graph.flags.writeable
+
+
 def test_recover_other_settings_match_the_cli(cli, cli_dir, py_ds):
     args = ["--test", "student-t", "--alpha", "0.01", "--correction", "bh", "--conditioning", "paper-form"]
     want = cli.json("recover", "--data", cli_dir, *args, "--json")
