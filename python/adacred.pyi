@@ -198,8 +198,16 @@ def learn_masks(
 ) -> LearnResult:
     """Lasso / masked world model masks and credit routes, as `adacred learn-masks --json`."""
 
-def score(truth: MasksLike, estimate: Any, **kwargs: Any) -> Dict[str, Any]:
-    """Grade an estimate against the true masks, as `adacred score --json`."""
+def score(
+    truth: MasksLike,
+    estimate: Optional[Union[Mapping[str, Any], npt.ArrayLike, "Recovery", "LearnResult", PathLike, Sequence[Union[int, str]]]] = None,
+    *,
+    credit: Optional[Sequence[Union[int, str]]] = None,
+    var_names: Optional[Union[Sequence[str], PathLike]] = None,
+    truth_names: Optional[Union[Sequence[str], PathLike]] = None,
+    format: Optional[str] = None,
+) -> Dict[str, Any]:
+    """Grade an estimate (masks dict, Tigramite graph array, credit list, file) as `adacred score --json`."""
 
 def errata() -> List[Dict[str, Any]]:
     """The live errata catalogue (E1-E6), as `adacred errata --json`."""

@@ -22,6 +22,14 @@ mod theory;
 
 use pyo3::prelude::*;
 
+/// mimalloc as the extension module's allocator (for the Rust code in it; Python and numpy keep
+/// theirs), as the `adacred` binary chooses it: the streamed covariance and candle allocate a
+/// large buffer per block or op, which glibc's malloc maps, page-faults, zeroes and unmaps
+/// every time. Freed pages go back to the OS after mimalloc's purge delay (1 s), so a
+/// long-lived Python process does not keep a large call's memory.
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 /// adacred: the causal theory of AdaCred as checked code.
 ///
 /// A synthetic latent-MDP generator with known masks (`generate`, `load`, `Dataset`), the theory

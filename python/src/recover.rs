@@ -1,6 +1,7 @@
 //! `adacred.recover` (FullCI, corrected Theorem 2) and `adacred.ci_test`, as `adacred recover`
 //! and `adacred ci-test` run them (`src/cli/recover.rs`), and the `Recovery` result.
 
+use std::path::Path;
 use std::sync::Arc;
 
 use adacred_causal::ci::student_t::StudentT;
@@ -9,13 +10,13 @@ use adacred_causal::recover::{
     full_ci,
 };
 use adacred_causal::{CiTest, Correction, FisherZ, Masks, TestKind, VarNames};
-use adacred_synthetic::Dataset as SynthDataset;
+use adacred_synthetic::{Dataset as SynthDataset, LaggedMoments};
 use anyhow::{Context, Result};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use serde_json::{Value, json};
 
-use crate::convert::{float_matrix, from_json, masks_to_py, var_text};
+use crate::convert::{as_path, float_matrix, from_json, masks_to_py, var_text};
 use crate::dataset::data_arg;
 use crate::errors::{detached, guarded};
 
@@ -247,7 +248,11 @@ impl Recovery {
 /// - `data`: a `Dataset`, a path (dataset directory or trajectories .csv / .npy), or a 2-D
 ///   array-like (numpy, pandas) with `columns` — canonical `episode, t, g0…, a0…, r`, or any
 ///   names mapped by `schema` (`{"episode": COL?, "t": COL?, "g": [COL…], "a": [COL…], "r":
-///   COL}`, or a schema JSON path); the user's names become `var_names`.
+///   COL}`, or a schema JSON path); the user's names become `var_names`. A path with
+///   canonical columns and a covariance test (fisher-z, student-t) is streamed through the
+///   covariance as the CLI streams it (one pass, memory independent of the file's length, the
+///   CLI's p-values bit for bit); loaded data give the same masks and p-values equal to
+///   rounding.
 /// - `test`: fisher-z, student-t, g2, rcit, oracle-dsep (needs the true masks), oracle-pop
 ///   (needs linear-Gaussian weights).
 /// - `alpha`: decision level after correction, in (0, 1).
@@ -277,7 +282,16 @@ pub fn recover(
     seed: u64,
 ) -> PyResult<Recovery> {
     guarded(|| {
-        let ds = data_arg(py, data, columns, schema)?;
+        // a canonical file and a covariance test: the CLI's streamed path (one pass over the
+        // file, memory independent of its length, the CLI's numbers bit for bit)
+        let streamed = match (as_path(data)?, columns.is_none() && schema.is_none()) {
+            (Some(p), true) if !data.is_instance_of::<crate::dataset::Dataset>() => Some(p),
+            _ => None,
+        };
+        let ds = match &streamed {
+            Some(_) => None,
+            None => Some(data_arg(py, data, columns, schema)?),
+        };
         let (test, correction, conditioning) = (
             test.to_string(),
             correction.to_string(),
@@ -287,38 +301,85 @@ pub fn recover(
             let kind: TestKind = test.parse()?;
             let params = fullci_params(alpha, &correction, &conditioning, preselect)?;
             check_discretize(kind, discretize)?;
+            let covariance_test = matches!(kind, TestKind::FisherZ | TestKind::StudentT);
+            let ds = match (ds, streamed) {
+                (Some(ds), _) => ds,
+                (None, Some(path)) if covariance_test => {
+                    return recover_streamed(&path, kind, &params)
+                        .with_context(|| format!("data {}", path.display()));
+                }
+                (None, Some(path)) => Arc::new(
+                    SynthDataset::load(&path)
+                        .with_context(|| format!("data {}", path.display()))?,
+                ),
+                (None, None) => unreachable!("a dataset or a path"),
+            };
             let names = ds.var_names().clone();
             let ci = build_test(kind, &ds, seed, discretize)?;
-            let rec = full_ci(ci.as_ref(), names.d(), names.m(), &params)?;
-            let truth = ds.masks();
-            let metrics = truth.map(|t| compare_masks(t, &rec.masks)).transpose()?;
-            let n = ds.n_transitions();
-            let json = json!({
-                "var_names": names.all(),
-                "masks": rec.masks,
-                "p_values": rec.p_values.blocks(),
-                "adjusted_p_values": rec.adjusted.blocks(),
-                "effects": rec.effects.blocks(),
-                "test": rec.test,
-                "alpha": params.alpha,
-                "correction": params.correction,
-                "conditioning": params.conditioning,
-                "n": n,
-                "n_tests": rec.n_tests,
-                "metrics": metrics,
-            });
-            Ok(Recovery {
-                masks: rec.masks.clone(),
-                names,
-                test: rec.test.to_string(),
-                alpha: params.alpha,
-                n,
-                n_tests: rec.n_tests,
-                rec: Arc::new(rec),
-                json,
-                tigramite: pyo3::sync::PyOnceLock::new(),
-            })
+            finish(ci.as_ref(), names, ds.n_transitions(), ds.masks(), &params)
         })
+    })
+}
+
+/// `adacred recover`'s streamed path: the lagged covariance accumulated while the file is
+/// read (`LaggedMoments`), Fisher-z or Student-t from those moments.
+fn recover_streamed(path: &Path, kind: TestKind, params: &FullCiParams) -> Result<Recovery> {
+    let lm = LaggedMoments::read(path)?;
+    let ci: Box<dyn CiTest> = if kind == TestKind::FisherZ {
+        Box::new(FisherZ::from_moments(
+            lm.columns.clone(),
+            lm.moments.clone(),
+        )?)
+    } else {
+        Box::new(StudentT::from_moments(
+            lm.columns.clone(),
+            lm.moments.clone(),
+        )?)
+    };
+    finish(
+        ci.as_ref(),
+        VarNames::canonical(lm.d, lm.m),
+        lm.n(),
+        lm.masks.as_ref(),
+        params,
+    )
+}
+
+/// FullCI with `ci`, compared with the truth when there is one: the `Recovery` and the JSON of
+/// `adacred recover --json`.
+fn finish(
+    ci: &dyn CiTest,
+    names: VarNames,
+    n: usize,
+    truth: Option<&Masks>,
+    params: &FullCiParams,
+) -> Result<Recovery> {
+    let rec = full_ci(ci, names.d(), names.m(), params)?;
+    let metrics = truth.map(|t| compare_masks(t, &rec.masks)).transpose()?;
+    let json = json!({
+        "var_names": names.all(),
+        "masks": rec.masks,
+        "p_values": rec.p_values.blocks(),
+        "adjusted_p_values": rec.adjusted.blocks(),
+        "effects": rec.effects.blocks(),
+        "test": rec.test,
+        "alpha": params.alpha,
+        "correction": params.correction,
+        "conditioning": params.conditioning,
+        "n": n,
+        "n_tests": rec.n_tests,
+        "metrics": metrics,
+    });
+    Ok(Recovery {
+        masks: rec.masks.clone(),
+        names,
+        test: rec.test.to_string(),
+        alpha: params.alpha,
+        n,
+        n_tests: rec.n_tests,
+        rec: Arc::new(rec),
+        json,
+        tigramite: pyo3::sync::PyOnceLock::new(),
     })
 }
 

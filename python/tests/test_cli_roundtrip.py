@@ -84,6 +84,15 @@ def test_recover_gives_the_cli_masks(cli, cli_dir, py_ds):
             )
 
 
+def test_recover_of_a_path_is_the_cli_bit_for_bit(cli, cli_dir):
+    # a canonical file with a covariance test streams as the CLI does: the same numbers
+    for test in ("fisher-z", "student-t"):
+        want = cli.json("recover", "--data", cli_dir, "--test", test, "--json")
+        assert adacred.recover(cli_dir, test=test).to_dict() == want
+        npy = cli.json("recover", "--data", cli_dir / "trajectories.npy", "--test", test, "--json")
+        assert adacred.recover(str(cli_dir / "trajectories.npy"), test=test).to_dict() == npy
+
+
 def test_tigramite_arrays_equal_the_cli_export(cli, cli_dir, py_ds, tmp_path):
     cli("recover", "--data", cli_dir, "--export", tmp_path / "export")
     res = adacred.recover(py_ds)
