@@ -131,3 +131,22 @@ def test_long_calls_release_the_gil():
         t.join()
         sys.setswitchinterval(old)
     assert all(v > 0 for v in during.values()), during
+
+
+def test_an_array_in_canonical_columns_is_the_same_data(small):
+    back = adacred.Dataset.from_array(small.trajectories, columns=small.columns)
+    assert back.masks is None and back.var_names == small.var_names
+    assert np.array_equal(back.trajectories, small.trajectories)
+    a, b = adacred.recover(small), adacred.recover(small.trajectories, columns=small.columns)
+    assert a.to_dict()["p_values"] == b.to_dict()["p_values"]
+    assert b.metrics is None and a.metrics["exact"]
+
+
+def test_masked_mlp_learns_masks_of_the_right_shape_and_its_credit():
+    ds = adacred.generate(seed=2, d=3, m=1, distractors=1, episodes=40, horizon=30)
+    r = adacred.learn_masks(ds, method="masked-mlp", steps=30)
+    assert r.method == "masked-mlp"
+    assert r.masks["g_to_g"].shape == (3, 3) and r.masks["a_to_g"].shape == (3, 1)
+    assert set(r.credit) == {"structural", "true_g_min"} and r.credit["true_g_min"] == ds.g_min
+    with pytest.raises(adacred.AdacredError, match="steps"):
+        adacred.learn_masks(ds, method="lasso", steps=30)

@@ -187,3 +187,10 @@ def test_learn_masks_equals_the_cli(cli, cli_dir, py_ds):
     assert got.to_dict()["masks"] == want["masks"]
     assert got.credit == want["credit"]
     assert got.to_dict() == want
+
+
+def test_masked_mlp_equals_the_cli(cli, tmp_path):
+    ds = adacred.generate(seed=2, d=3, m=1, distractors=1, episodes=40, horizon=30)
+    ds.save(tmp_path / "d")
+    want = cli.json("learn-masks", "--data", tmp_path / "d", "--method", "masked-mlp", "--steps", 30, "--json")
+    assert adacred.learn_masks(ds, method="masked-mlp", steps=30).to_dict() == want
