@@ -29,7 +29,7 @@ use adacred_causal::{
     default_horizon,
 };
 use adacred_proofs_tests::coverage::Coverage;
-use adacred_proofs_tests::exact::WindowGraph;
+use adacred_proofs_tests::exact::{FieldSem, WindowGraph};
 use adacred_proofs_tests::strategies::{
     Actions, Feedback, MaskSpace, SemCase, Structure, config, describe, masks, sems,
 };
@@ -248,6 +248,8 @@ fn the_printed_action_rules_test_a_t_and_lose_every_action_edge() {
                 let h = default_horizon(&s);
                 let t = (h / 2) as i64;
                 let u = Unrolled::new(&s, h).map_err(fail)?;
+                // the same answers from the field oracle (no code shared with the d-separation)
+                let field = FieldSem::new(WindowGraph::new(&s, h, true), h as u64);
                 let g_prev: Vec<Var> = (0..s.d()).map(|l| Var::g(l, t - 1)).collect();
                 for k in 0..s.m() {
                     let a_t = Var::a(k, t);
@@ -260,6 +262,7 @@ fn the_printed_action_rules_test_a_t_and_lose_every_action_edge() {
                             .d_separated(&[target], &[a_t], &g_prev)
                             .map_err(fail)?
                             .separated;
+                        prop_assert_eq!(found, !field.vanishes_vars(target, a_t, &g_prev));
                         if actions == Actions::Exogenous {
                             prop_assert!(
                                 !found,

@@ -2,11 +2,13 @@
 //! if c^{g→o} = 1 or c^{g→r} = 1 or c^{g→g_j} = 1 for some j ≠ i). g^min ⊆ compact set on every
 //! structure, even with no observation edges; the inclusion is strict on generated cases
 //! (a latent feeding only a non-reward latent), and every compact non-minimal latent is
-//! d-separated from all future reward given S_t.
+//! d-separated from all future reward given S_t (by Bayes-ball and by the field oracle of
+//! `adacred_proofs_tests::exact`); the compact set is checked against its definition.
 
 use adacred_causal::graph::Unrolled;
 use adacred_causal::{Var, compact_set, default_horizon, g_min, g_min_mask, sufficient_set};
 use adacred_proofs_tests::coverage::Coverage;
+use adacred_proofs_tests::exact::{FieldSem, WindowGraph};
 use adacred_proofs_tests::strategies::{MaskSpace, config, describe, masks};
 use proptest::prelude::*;
 use proptest::test_runner::{TestError, TestRunner};
@@ -27,6 +29,13 @@ fn g_min_is_inside_the_compact_set() {
             .run(&masks(space), |s| {
                 cov.case();
                 let c = compact_set(&s);
+                // the definition, recomputed here: c_go[i] or c_gr[i] or C_gg[j][i] for j ≠ i
+                let def: Vec<usize> = (0..s.d())
+                    .filter(|&i| {
+                        s.g_to_o(i) || s.g_to_r(i) || (0..s.d()).any(|j| j != i && s.g_to_g(j, i))
+                    })
+                    .collect();
+                prop_assert_eq!(&c, &def);
                 let gm = g_min(&s);
                 for &i in &gm {
                     prop_assert!(c.contains(&i), "g{i} ∈ g^min not compact");
@@ -67,9 +76,17 @@ fn compact_non_minimal_latents_are_irrelevant_for_reward() {
             }
             let future: Vec<Var> = (t + 1..=h as i64).map(Var::r).collect();
             let u = Unrolled::new(&s, h).map_err(fail)?;
+            let field = FieldSem::new(WindowGraph::new(&s, h, true), s.d() as u64);
+            let g = field.graph();
             for j in compact_set(&s).into_iter().filter(|&j| !gm[j]) {
                 let r = u.d_separated(&[Var::g(j, t)], &future, &st).map_err(fail)?;
                 prop_assert!(r.separated, "compact g{j} reaches future reward");
+                // and in the field oracle: no partial covariance with any future reward
+                prop_assert!(field.vanishes_sets(
+                    &g.indices(&[Var::g(j, t)]),
+                    &g.indices(&future),
+                    &g.indices(&st)
+                ));
                 cov.hit("compact non-minimal latent");
                 // without S_t it is connected to the future reward only when it has some path
                 let free = u.d_separated(&[Var::g(j, t)], &future, &[]).map_err(fail)?;

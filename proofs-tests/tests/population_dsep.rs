@@ -27,8 +27,8 @@
 use adacred_causal::graph::Unrolled;
 use adacred_causal::population::{WindowCovariance, WindowStart};
 use adacred_causal::{
-    ActionConditioning, Method, Node, Theorem1Report, Var, default_horizon, g_min_mask,
-    paper_form_theorem1, theorem1,
+    ActionConditioning, Method, Node, Theorem1Config, Theorem1Report, Var, default_horizon,
+    g_min_mask, paper_form_theorem1, theorem1, theorem1_with,
 };
 use adacred_proofs_tests::coverage::Coverage;
 use adacred_proofs_tests::exact::{FieldSem, WindowGraph};
@@ -291,6 +291,39 @@ fn theorem1_reports_match_the_field_oracle_with_behavior_policies() {
         ("lemma connected", 0.25),
         ("random separated", 1.0),
         ("random connected", 2.0),
+    ]);
+}
+
+#[test]
+fn theorem1_reports_at_twice_the_horizon_match_the_field_oracle() {
+    // the horizon-invariance property (theorem1.rs) compares reports with each other; here the
+    // long report itself is checked against the oracle, on the window 0..=2H at t = H/2
+    let cov = Coverage::new("theorem 1 at 2H vs field oracle");
+    let space = MaskSpace::default().d(1..=6).feedback(Feedback::IntoGMin);
+    let strat = (masks(space), any::<u64>());
+    let mut runner = TestRunner::new(config(48));
+    runner
+        .run(&strat, |(s, wseed)| {
+            cov.case();
+            let h = default_horizon(&s);
+            let sem = FieldSem::new(WindowGraph::new(&s, 2 * h, true), wseed);
+            let u = Unrolled::new(&s, 2 * h).map_err(fail)?;
+            for cfg in [
+                Theorem1Config::new(2 * h).at(h / 2),
+                Theorem1Config::new(2 * h).at(h / 2).paper_form(),
+            ] {
+                let rep = theorem1_with(&s, &cfg).map_err(fail)?;
+                cov.hit_if("violations", !rep.sufficiency_holds());
+                check_report(&s, &rep, &sem, &u, &cov)?;
+            }
+            Ok(())
+        })
+        .unwrap_or_else(|e| panic!("{e}"));
+    cov.require(&[
+        ("violations", 0.2),
+        ("sufficiency separated", 10.0),
+        ("sufficiency connected", 1.0),
+        ("necessity connected", 1.0),
     ]);
 }
 
