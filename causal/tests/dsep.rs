@@ -235,3 +235,31 @@ fn bad_queries_are_typed_errors() {
         assert!(matches!(e, CausalError::InvalidQuery(_)), "{m:?}: {e}");
     }
 }
+
+/// A numeric node equal to `n` (one past the last) is refused by every method, as is any larger
+/// one; `n - 1` is a valid node.
+#[test]
+fn numeric_nodes_past_the_end_are_refused() {
+    let g = Dag::new(3, &[(0, 1), (1, 2)]).unwrap();
+    for m in Method::ALL {
+        for bad in [3usize, 4, 100] {
+            let e = dsep::d_separated_with(&g, m, &[0], &[bad], &[]).unwrap_err();
+            assert!(
+                matches!(&e, CausalError::InvalidQuery(s) if s.contains(&format!("node {bad} "))),
+                "{m:?}: {e}"
+            );
+            let e = dsep::d_separated_with(&g, m, &[0], &[2], &[bad]).unwrap_err();
+            assert!(matches!(e, CausalError::InvalidQuery(_)), "{m:?}: {e}");
+        }
+        assert!(
+            !dsep::d_separated_with(&g, m, &[0], &[2], &[])
+                .unwrap()
+                .separated
+        );
+        assert!(
+            dsep::d_separated_with(&g, m, &[0], &[2], &[1])
+                .unwrap()
+                .separated
+        );
+    }
+}

@@ -28,7 +28,7 @@ const ANC: u8 = 8;
 const NONE: u32 = u32::MAX;
 /// Graphs larger than this use a fresh scratch instead of the cached thread-local one, so a
 /// thread does not keep huge buffers alive.
-const CACHE_LIMIT: usize = 1 << 22;
+const CACHE_LIMIT: usize = 4_194_304; // 2^22 nodes
 
 /// Reusable scratch space for Bayes-ball queries on graphs of any size.
 ///
@@ -62,11 +62,11 @@ impl BayesBall {
     }
 
     fn ensure(&mut self, n: usize) {
-        if self.marks.len() < n {
-            self.marks.resize(n, 0);
-            self.pred.resize(2 * n, NONE);
-            self.visited.resize((2 * n).div_ceil(64), 0);
-        }
+        // Grow only: a smaller graph reuses the larger buffers (resize to the same length is free).
+        let n = n.max(self.marks.len());
+        self.marks.resize(n, 0);
+        self.pred.resize(2 * n, NONE);
+        self.visited.resize((2 * n).div_ceil(64), 0);
     }
 
     /// Answers X ⟂ Y | Z on `g`, with a witness active path when d-connected.

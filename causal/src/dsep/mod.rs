@@ -163,13 +163,9 @@ pub(crate) fn mark_query<G: DsepGraph + ?Sized>(
             let i = g.index(v)?;
             let old = marks[i];
             if old & !bit != 0 {
-                let other = if old & IN_Z != 0 {
-                    IN_Z
-                } else if old & IN_X != 0 {
-                    IN_X
-                } else {
-                    IN_Y
-                };
+                // Z is marked first, then X, then Y: a clash is with Z or, failing that, with X
+                // (a node repeated inside one set is not a clash).
+                let other = if old & IN_Z != 0 { IN_Z } else { IN_X };
                 return Err(CausalError::InvalidQuery(format!(
                     "{v} is in both {} and {}: X, Y and Z must be disjoint",
                     set_name(other),
