@@ -100,6 +100,10 @@ pub struct ForwardOut {
     pub temporal_keep: Vec<Tensor>,
     /// Per temporal block, keep probabilities `[B, K]`.
     pub temporal_prob: Vec<Tensor>,
+    /// Reward heads' predictions `[B, K, H]` of the standardized r_{t+1..t+H} from the last
+    /// spatial summary g^L_t and the actions a_t..a_{t+H−1} (`None` without reward heads, for a
+    /// batch without [`crate::FutureRewards`], and for the Decision Transformer).
+    pub reward_pred: Option<Tensor>,
 }
 
 /// The AdaCred model (see the module docs). Parameters of the crediting functions are named
@@ -122,6 +126,7 @@ pub struct AdaCred {
     t_pred: Vec<(LayerNorm, Mlp)>,
     ln_f: LayerNorm,
     head: Linear,
+    reward_head: Option<(LayerNorm, Mlp)>,
 }
 
 fn credit_fn(ps: &mut ParamStore, name: &str, dim: usize) -> Result<(LayerNorm, Mlp)> {
@@ -283,6 +288,16 @@ impl AdaCred {
         }
         let ln_f = LayerNorm::new(ps, "head.ln", dt)?;
         let head = Linear::new(ps, "head.out", dt, a, true)?;
+        // registered last, so a model without reward heads draws the same initial weights
+        let h = cfg.credit.reward_horizons;
+        let reward_head = if h > 0 {
+            Some((
+                LayerNorm::new(ps, "reward_head.ln", dt)?,
+                Mlp::new(ps, "reward_head.mlp", dt + h * a, 2 * dt, h)?,
+            ))
+        } else {
+            None
+        };
         Ok(AdaCred {
             cfg: cfg.clone(),
             shape,
@@ -300,6 +315,7 @@ impl AdaCred {
             t_pred,
             ln_f,
             head,
+            reward_head,
         })
     }
 
@@ -367,6 +383,7 @@ impl AdaCred {
             spatial_prob: vec![],
             temporal_keep: vec![],
             temporal_prob: vec![],
+            reward_pred: None,
         };
         let ks = ((self.cfg.credit.spatial_keep * n as f64).ceil() as usize).clamp(1, n);
         let kt = ((self.cfg.credit.temporal_keep * k as f64).ceil() as usize).clamp(1, k);
@@ -462,6 +479,14 @@ impl AdaCred {
             };
             let flat = pooled.reshape((b, k, (nf + n) * ds))?;
             let g = self.pool[l].forward(&flat)?.broadcast_add(&t_pos)?; // [B, K, Dt]
+            if l + 1 == self.cfg.layers
+                && let (Some((ln, mlp)), Some(f)) = (&self.reward_head, &batch.future)
+            {
+                // only the credited patches (and a_{t−1}, r_t) reach g^L_t; the actions taken
+                // enter the head directly, so no latent pays for revealing the behavior policy
+                let x = Tensor::cat(&[&ln.forward(&g)?, &f.actions], 2)?;
+                out.reward_pred = Some(mlp.forward(&x)?);
+            }
             // ---- temporal crediting + block ----
             let y = interleave(&g, &h)?; // [B, 2K, Dt]
             h = match mode {

@@ -31,6 +31,8 @@ pub const MAX_BATCH: usize = 65_536;
 /// Most optimizer steps of a run (both stages) and largest step-valued setting. The checkpoint
 /// records the step as an f32 (`meta.step`), exact up to 2^24 = 16 777 216.
 pub const MAX_STEPS: usize = 10_000_000;
+/// Most reward heads (`model.credit.reward_horizons`).
+pub const MAX_REWARD_HORIZONS: usize = 64;
 /// Largest patch count, patch width and action width of the data a model is built for.
 pub const MAX_DATA_WIDTH: usize = 4096;
 
@@ -59,6 +61,17 @@ pub struct CreditConfig {
     pub tau: f64,
     /// Weight α of L_eff in stage 2.
     pub alpha: f64,
+    /// Reward heads (0 = the paper: the action loss alone trains the credit). H > 0 adds an
+    /// MLP head that predicts the standardized rewards r_{t+1}, …, r_{t+H} from the last spatial
+    /// summary g^L_t — which reads only the credited patches (plus a_{t−1} and r_t) — and the
+    /// actions a_t, …, a_{t+H−1} actually taken. By the corrected Theorem 1, g^min_t is
+    /// sufficient for every future reward under any action sequence, so the latents that pay
+    /// for these predictions are g^min; with the actions given, a latent that only reveals the
+    /// episode's behavior policy does not. 0..=64.
+    pub reward_horizons: usize,
+    /// Weight β of the reward heads' loss (mean squared error over the valid horizons) in
+    /// both stages; ignored when `reward_horizons = 0`.
+    pub reward_weight: f64,
 }
 
 impl Default for CreditConfig {
@@ -69,6 +82,8 @@ impl Default for CreditConfig {
             temporal_keep: 0.75,
             tau: 1.0,
             alpha: 2.0,
+            reward_horizons: 0,
+            reward_weight: 1.0,
         }
     }
 }
@@ -198,6 +213,67 @@ pub struct RunConfig {
     pub model: ModelConfig,
     /// Optimization.
     pub train: TrainConfig,
+}
+
+/// A named starting point of a run config (`adacred train --preset`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Preset {
+    /// The paper's architecture and loss ([`RunConfig::default`]): h⁰_t = Embed(o_t) + e_t, the
+    /// action loss (+ α·L_eff) trains the credit, keep 75% / 75%.
+    Paper,
+    /// The variant whose credit keeps g^min (docs/EXPERIMENTS.md, "Credit and g^min"): reward
+    /// heads r_{t+1..t+H} on the credited spatial summary (corrected Theorem 1: g^min is what
+    /// future rewards need), at a budget that trains a d = 8, 300 × 40 patch mixture in a few
+    /// minutes on 2 cores.
+    Credit,
+}
+
+impl Preset {
+    /// Every preset, in `--preset` order.
+    pub const ALL: [Preset; 2] = [Preset::Paper, Preset::Credit];
+
+    /// The `--preset` name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Preset::Paper => "paper",
+            Preset::Credit => "credit",
+        }
+    }
+}
+
+impl std::str::FromStr for Preset {
+    type Err = ModelError;
+    fn from_str(s: &str) -> Result<Self> {
+        Preset::ALL
+            .into_iter()
+            .find(|p| p.name() == s)
+            .ok_or_else(|| ModelError::config("preset", s, "paper, credit"))
+    }
+}
+
+impl RunConfig {
+    /// The run config of a preset ([`Preset`]).
+    pub fn preset(p: Preset) -> RunConfig {
+        match p {
+            Preset::Paper => RunConfig::default(),
+            Preset::Credit => {
+                let mut rc = RunConfig::default();
+                rc.model.spatial_dim = 32;
+                rc.model.temporal_dim = 32;
+                rc.model.layers = 1;
+                rc.model.credit.spatial_keep = 0.5;
+                rc.model.credit.temporal_keep = 1.0;
+                rc.model.credit.reward_horizons = 5;
+                rc.model.credit.reward_weight = 1.0;
+                rc.train.stage1_steps = 800;
+                rc.train.stage2_steps = 800;
+                rc.train.warmup_steps = 80;
+                rc.train.batch_size = 32;
+                rc
+            }
+        }
+    }
 }
 
 fn bad(field: &'static str, v: impl ToString, allowed: &str) -> ModelError {
@@ -376,6 +452,19 @@ impl RunConfig {
         }
         if !(c.alpha >= 0.0 && c.alpha.is_finite()) {
             return Err(bad("model.credit.alpha", c.alpha, ">= 0"));
+        }
+        within(
+            "model.credit.reward_horizons",
+            c.reward_horizons,
+            0,
+            MAX_REWARD_HORIZONS,
+        )?;
+        if !(c.reward_weight >= 0.0 && c.reward_weight.is_finite()) {
+            return Err(bad(
+                "model.credit.reward_weight",
+                c.reward_weight,
+                "finite, >= 0",
+            ));
         }
         let t = &self.train;
         within("train.stage1_steps", t.stage1_steps, 0, MAX_STEPS)?;

@@ -3,6 +3,9 @@
 
 use serde::{Deserialize, Serialize};
 
+use rand::rngs::ChaCha8Rng;
+
+use crate::adacred::CreditMode;
 use crate::data::TrajectoryData;
 use crate::error::{ModelError, Result};
 use crate::train::TrainedRun;
@@ -16,6 +19,13 @@ pub struct CreditReport {
     /// Per patch: mean keep probability of the last spatial block (σ of its crediting logit,
     /// times the earlier blocks' keep decisions) — a tie-free score for AUROCs.
     pub spatial_keep_prob: Vec<f64>,
+    /// Per patch: the held-out **hard keep rate** of training-time crediting — the fraction of
+    /// steps in which the patch survives the last spatial block when every block draws its
+    /// Gumbel-sigmoid straight-through sample (temperature `model.credit.tau`, noise from a
+    /// fixed seed, so the report is reproducible). Unlike the top-⌈ρN⌉ rule it does not fix
+    /// how many patches survive, so it can say which patches the credit keeps
+    /// ([`credit_mask`]). All ones without crediting.
+    pub spatial_hard_keep_rate: Vec<f64>,
     /// Per window position 0..K: fraction of windows in which the g token is kept, averaged
     /// over temporal blocks.
     pub temporal_keep_rate: Vec<f64>,
@@ -53,8 +63,11 @@ pub fn credit_analysis(
     let mut keep = vec![0f64; n];
     let mut prob = vec![0f64; n];
     let mut tkeep = vec![0f64; k];
+    let mut hard = vec![0f64; n];
     let mut steps = 0usize;
     let dev = run.params.device().clone();
+    let gumbel = run.config.model.credit.enabled && run.model.has_credit();
+    let mut noise = <ChaCha8Rng as rand::SeedableRng>::seed_from_u64(HARD_KEEP_SEED);
     for chunk in windows.chunks(batch) {
         let b = data.batch(
             chunk,
@@ -64,6 +77,23 @@ pub fn credit_analysis(
             &dev,
         )?;
         let out = run.predict(&b, false)?;
+        if gumbel {
+            let tau = run.config.model.credit.tau;
+            let g = run
+                .model
+                .forward(&b, CreditMode::Gumbel { tau }, Some(&mut noise))?;
+            if let Some(kk) = g.spatial_keep.last() {
+                for row in kk.to_vec2::<f32>()? {
+                    for (h, v) in hard.iter_mut().zip(row) {
+                        *h += f64::from(v);
+                    }
+                }
+            }
+        } else {
+            for h in hard.iter_mut() {
+                *h += (chunk.len() * k) as f64;
+            }
+        }
         if let (Some(kk), Some(pp)) = (out.spatial_keep.last(), out.spatial_prob.last()) {
             for (row_k, row_p) in kk.to_vec2::<f32>()?.iter().zip(pp.to_vec2::<f32>()?) {
                 for j in 0..n {
@@ -97,9 +127,39 @@ pub fn credit_analysis(
     Ok(CreditReport {
         spatial_keep_rate: keep.iter().map(|x| x / steps as f64).collect(),
         spatial_keep_prob: prob.iter().map(|x| x / steps as f64).collect(),
+        spatial_hard_keep_rate: hard.iter().map(|x| x / steps as f64).collect(),
         temporal_keep_rate: tkeep.iter().map(|x| x / nw).collect(),
         n_windows: windows.len(),
     })
+}
+
+/// Seed of the Gumbel noise behind [`CreditReport::spatial_hard_keep_rate`].
+pub const HARD_KEEP_SEED: u64 = 0x00AD_AC8E;
+
+/// Keep rule of [`credit_mask`]: a latent is kept when its patch's held-out hard keep rate is
+/// above this.
+pub const CREDIT_MASK_THRESHOLD: f64 = 0.5;
+
+/// The latents the trained credit keeps: those whose patch has a held-out hard keep rate
+/// ([`CreditReport::spatial_hard_keep_rate`]) above [`CREDIT_MASK_THRESHOLD`] — kept in more
+/// than half of the steps when crediting runs as in training. The rule reads neither the truth
+/// nor a target count; distractor patches (`None` in `patch_latents`) are not latents and are
+/// left out. Sorted latent indices.
+///
+/// ```
+/// use adacred_model::credit_mask;
+/// let lat = [Some(0), Some(1), Some(2), None];
+/// assert_eq!(credit_mask(&[0.9, 0.2, 0.7, 1.0], &lat), vec![0, 2]);
+/// ```
+pub fn credit_mask(hard_keep_rate: &[f64], patch_latents: &[Option<usize>]) -> Vec<usize> {
+    let mut kept: Vec<usize> = hard_keep_rate
+        .iter()
+        .zip(patch_latents)
+        .filter_map(|(r, l)| l.filter(|_| *r > CREDIT_MASK_THRESHOLD))
+        .collect();
+    kept.sort_unstable();
+    kept.dedup();
+    kept
 }
 
 /// AUROC of per-patch `scores` for the latent patches whose latent is in `positives`, against

@@ -104,6 +104,30 @@ pub struct WindowBatch {
     pub rtg: Tensor,
     /// Action a_t to predict.
     pub target: ActionTarget,
+    /// Targets of the reward heads (training with `model.credit.reward_horizons > 0`).
+    pub future: Option<FutureRewards>,
+}
+
+/// Targets of the reward heads: the standardized future rewards of every step of a batch.
+#[derive(Debug, Clone)]
+pub struct FutureRewards {
+    /// `[B, K, H]`: entry (b, j, h) is (r_{t+1+h} − mean) / std for the step t of window b at
+    /// position j (0 past the episode's end).
+    pub values: Tensor,
+    /// `[B, K, H]`: 1 where t + 1 + h is inside the episode, else 0.
+    pub valid: Tensor,
+    /// `[B, K, H·width]`: the actions a_t, …, a_{t+H−1} taken from step t (one-hot for discrete
+    /// actions; zeros past the episode's end) — the interventions the predicted rewards follow.
+    pub actions: Tensor,
+}
+
+/// Mean and standard deviation of the rewards (the scale of the reward heads' targets).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RewardScale {
+    /// Mean reward.
+    pub mean: f64,
+    /// Standard deviation (1 when the rewards are constant).
+    pub std: f64,
 }
 
 impl WindowBatch {
@@ -303,6 +327,84 @@ impl TrajectoryData {
             reward: Tensor::from_vec(rew, (b, k, 1), device)?,
             rtg: Tensor::from_vec(rtg, (b, k, 1), device)?,
             target,
+            future: None,
+        })
+    }
+
+    /// Mean and standard deviation of every reward of the data (Welford; std 1 when constant).
+    pub fn reward_scale(&self) -> RewardScale {
+        let (mut n, mut mean, mut m2) = (0f64, 0f64, 0f64);
+        for r in self.episodes.iter().flat_map(|e| &e.rewards) {
+            n += 1.0;
+            let x = f64::from(*r);
+            let delta = x - mean;
+            mean += delta / n;
+            m2 += delta * (x - mean);
+        }
+        let std = if n > 1.0 {
+            (m2 / (n - 1.0)).sqrt()
+        } else {
+            0.0
+        };
+        RewardScale {
+            mean,
+            std: if std > 1e-12 { std } else { 1.0 },
+        }
+    }
+
+    /// The reward heads' targets of `windows` (length `k`, as [`TrajectoryData::batch`]):
+    /// r_{t+1}, …, r_{t+h} of every step t, standardized by `scale`, with their validity and
+    /// the actions a_t, …, a_{t+h−1} that earned them.
+    ///
+    /// # Errors
+    /// [`ModelError::Data`] if a window does not fit its episode.
+    pub fn future_rewards(
+        &self,
+        windows: &[(usize, usize)],
+        k: usize,
+        h: usize,
+        scale: RewardScale,
+        device: &Device,
+    ) -> Result<FutureRewards> {
+        let b = windows.len();
+        let w = self.action_space.width();
+        let mut values = vec![0f32; b * k * h];
+        let mut valid = vec![0f32; b * k * h];
+        let mut actions = vec![0f32; b * k * h * w];
+        for (bi, &(e, t0)) in windows.iter().enumerate() {
+            let ep = self
+                .episodes
+                .get(e)
+                .ok_or_else(|| ModelError::Data(format!("window episode {e} out of range")))?;
+            if t0 + k > ep.len() {
+                return Err(ModelError::Data(format!(
+                    "window ({e}, {t0}) of length {k} exceeds episode length {}",
+                    ep.len()
+                )));
+            }
+            for j in 0..k {
+                for hi in 0..h {
+                    let t = t0 + j + 1 + hi;
+                    if let Some(r) = ep.rewards.get(t) {
+                        let at = (bi * k + j) * h + hi;
+                        values[at] = ((f64::from(*r) - scale.mean) / scale.std) as f32;
+                        valid[at] = 1.0;
+                        // a_{t−1}: the action that earned r_t
+                        let dst = &mut actions[at * w..(at + 1) * w];
+                        match self.action_space {
+                            ActionSpace::Continuous { dim } => {
+                                dst.copy_from_slice(&ep.actions[(t - 1) * dim..t * dim])
+                            }
+                            ActionSpace::Discrete { .. } => dst[ep.actions[t - 1] as usize] = 1.0,
+                        }
+                    }
+                }
+            }
+        }
+        Ok(FutureRewards {
+            values: Tensor::from_vec(values, (b, k, h), device)?,
+            valid: Tensor::from_vec(valid, (b, k, h), device)?,
+            actions: Tensor::from_vec(actions, (b, k, h * w), device)?,
         })
     }
 

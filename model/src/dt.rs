@@ -129,6 +129,7 @@ impl DecisionTransformer {
             spatial_prob: vec![],
             temporal_keep: vec![],
             temporal_prob: vec![],
+            reward_pred: None,
         })
     }
 }

@@ -58,11 +58,17 @@ pub use candle_nn;
 pub use checkpoint::{load_tensors, save_tensors, write_json_if_changed};
 pub use config::{
     CreditConfig, MAX_BATCH, MAX_CONTEXT, MAX_DATA_WIDTH, MAX_DIM, MAX_HEADS, MAX_LAYERS,
-    MAX_MLP_RATIO, MAX_STEPS, MemoryEstimate, ModelConfig, ModelKind, RunConfig, TrainConfig,
-    available_memory,
+    MAX_MLP_RATIO, MAX_REWARD_HORIZONS, MAX_STEPS, MemoryEstimate, ModelConfig, ModelKind, Preset,
+    RunConfig, TrainConfig, available_memory,
 };
-pub use credit::{CreditReport, auroc, credit_analysis, latent_auroc};
-pub use data::{ActionSpace, ActionTarget, Episode, TrajectoryData, WindowBatch, returns_to_go};
+pub use credit::{
+    CREDIT_MASK_THRESHOLD, CreditReport, HARD_KEEP_SEED, auroc, credit_analysis, credit_mask,
+    latent_auroc,
+};
+pub use data::{
+    ActionSpace, ActionTarget, Episode, FutureRewards, RewardScale, TrajectoryData, WindowBatch,
+    returns_to_go,
+};
 pub use device::DeviceKind;
 pub use dt::DecisionTransformer;
 pub use error::{ModelError, Result};

@@ -23,6 +23,9 @@ pub struct MetricsRecord {
     pub action_loss: f64,
     /// Efficiency loss L_eff (0 in stage 1).
     pub eff_loss: f64,
+    /// Reward heads' loss (0 without reward heads; absent from older logs).
+    #[serde(default)]
+    pub reward_loss: f64,
     /// Mean spatial keep rate over blocks (1 without crediting).
     pub spatial_keep: f64,
     /// Mean temporal keep rate over blocks (1 without crediting).

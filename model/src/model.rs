@@ -70,7 +70,7 @@ impl Model {
 /// The three loss terms of one batch.
 #[derive(Debug, Clone)]
 pub struct Losses {
-    /// L_action (+ α·L_eff in stage 2).
+    /// L_action (+ α·L_eff in stage 2) (+ β·L_reward with reward heads).
     pub total: Tensor,
     /// Action loss: MSE (continuous) or cross-entropy (discrete), mean over B·K steps.
     pub action: Tensor,
@@ -78,9 +78,13 @@ pub struct Losses {
     /// (per step for spatial blocks, per window for temporal blocks), ω_d = block width / the
     /// largest width. Zero without crediting.
     pub eff: Tensor,
+    /// Reward heads' loss: mean squared error over the valid (step, horizon) entries of the
+    /// standardized future rewards. Zero without reward heads or targets.
+    pub reward: Tensor,
 }
 
-/// Computes the losses (paper §3.2, stage 1 and stage 2).
+/// Computes the losses (paper §3.2, stage 1 and stage 2; the reward heads' term when the model
+/// has them and the batch carries [`crate::FutureRewards`]).
 ///
 /// # Errors
 /// On a shape mismatch.
@@ -119,5 +123,23 @@ pub fn losses(out: &ForwardOut, batch: &WindowBatch, cfg: &ModelConfig) -> Resul
     } else {
         (&action + (&eff * cfg.credit.alpha)?)?
     };
-    Ok(Losses { total, action, eff })
+    let reward = match (&out.reward_pred, &batch.future) {
+        (Some(pred), Some(f)) => {
+            let sq = (pred - &f.values)?.sqr()?.mul(&f.valid)?.sum_all()?;
+            let count = f.valid.sum_all()?.maximum(1f64)?;
+            sq.div(&count)?
+        }
+        _ => Tensor::new(0f32, dev)?,
+    };
+    let total = if out.reward_pred.is_some() && batch.future.is_some() {
+        (&total + (&reward * cfg.credit.reward_weight)?)?
+    } else {
+        total
+    };
+    Ok(Losses {
+        total,
+        action,
+        eff,
+        reward,
+    })
 }

@@ -207,6 +207,7 @@ where
             reward: Tensor::from_vec(br, (e, k, 1), device)?,
             rtg: Tensor::from_vec(bg, (e, k, 1), device)?,
             target: target_t,
+            future: None,
         };
         let pred = policy(&batch)?;
         let dims = pred.dims().to_vec();

@@ -449,8 +449,14 @@ fn train_on_pool(
     }
     let mut log = MetricsLog::open(&RunFile::Metrics.path(out_dir), resumed_from)?;
     let bar = Progress::new(total, start, cfg.train.progress);
+    let reward_h = match cfg.model.kind {
+        crate::config::ModelKind::AdaCred => cfg.model.credit.reward_horizons,
+        crate::config::ModelKind::DecisionTransformer => 0,
+    };
+    let reward_scale = data.reward_scale();
     let (mut acc_loss, mut acc_act, mut acc_eff, mut acc_s, mut acc_t, mut acc_g, mut acc_n) =
         (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0usize);
+    let mut acc_rew = 0.0;
     let mut last = (f64::NAN, f64::NAN, 1.0, 1.0);
     let save_ck = |step: usize, opt: &AdamW| -> Result<String> {
         let mut t = ps.tensors();
@@ -478,7 +484,11 @@ fn train_on_pool(
         }
         let mut rng = ChaCha8Rng::seed_from_u64(step_seed(cfg.train.seed, step));
         let windows = data.sample_windows(cfg.train.batch_size, k, &mut rng)?;
-        let batch = data.batch(&windows, k, cfg.train.gamma, cfg.train.rtg_scale, &device)?;
+        let mut batch = data.batch(&windows, k, cfg.train.gamma, cfg.train.rtg_scale, &device)?;
+        if reward_h > 0 {
+            batch.future =
+                Some(data.future_rewards(&windows, k, reward_h, reward_scale, &device)?);
+        }
         let mode = if stage == 2 {
             CreditMode::Gumbel {
                 tau: cfg.model.credit.tau,
@@ -508,6 +518,7 @@ fn train_on_pool(
         acc_loss += lv;
         acc_act += l.action.to_scalar::<f32>()? as f64;
         acc_eff += l.eff.to_scalar::<f32>()? as f64;
+        acc_rew += l.reward.to_scalar::<f32>()? as f64;
         acc_s += mean_keep(&out.spatial_keep)?;
         acc_t += mean_keep(&out.temporal_keep)?;
         acc_g += info.grad_norm;
@@ -521,6 +532,7 @@ fn train_on_pool(
                 loss: acc_loss / n,
                 action_loss: acc_act / n,
                 eff_loss: acc_eff / n,
+                reward_loss: acc_rew / n,
                 spatial_keep: acc_s / n,
                 temporal_keep: acc_t / n,
                 lr,
@@ -537,6 +549,7 @@ fn train_on_pool(
             );
             (acc_loss, acc_act, acc_eff, acc_s, acc_t, acc_g, acc_n) =
                 (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0);
+            acc_rew = 0.0;
         }
         if (cfg.train.checkpoint_every > 0 && done % cfg.train.checkpoint_every == 0) || done == end
         {

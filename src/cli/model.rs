@@ -14,8 +14,9 @@ use clap::Args;
 
 use adacred::experiments::verify::latent_set;
 use adacred_model::{
-    ModelError, RolloutConfig, RunConfig, RunData, TrainAction, TrajectoryData, credit_analysis,
-    evaluate_run, latent_auroc, read_run, train_on_dataset,
+    CREDIT_MASK_THRESHOLD, HARD_KEEP_SEED, ModelError, Preset, RolloutConfig, RunConfig, RunData,
+    TrainAction, TrajectoryData, credit_analysis, credit_mask, evaluate_run, latent_auroc,
+    read_run, train_on_dataset,
 };
 use adacred_synthetic::Dataset;
 
@@ -24,6 +25,7 @@ use adacred_synthetic::Dataset;
 #[command(after_help = "Examples:\n  \
 adacred generate --reward quadratic --policy mixture --observation patches --seed 1 --out data/mix\n  \
 adacred train --data data/mix --out runs/r1\n  \
+adacred train --data data/mix --preset credit --out runs/r3\n  \
 adacred train --print-default-config > model.json\n  \
 adacred train --data data/mix --config model.json --out runs/r2")]
 pub struct TrainArgs {
@@ -31,8 +33,14 @@ pub struct TrainArgs {
     #[arg(long, required_unless_present = "print_default_config")]
     pub data: Option<PathBuf>,
     /// Run config JSON (`--print-default-config` shows every field; missing fields default).
-    #[arg(long)]
+    #[arg(long, conflicts_with = "preset")]
     pub config: Option<PathBuf>,
+    /// Named run config: `paper` (the paper's architecture and loss, the default) or `credit`
+    /// (reward heads on the credited summary, so the credit keeps g^min; docs/EXPERIMENTS.md).
+    /// The run's config.json records every field; `--print-default-config --preset credit`
+    /// shows them.
+    #[arg(long, value_parser = ["paper", "credit"])]
+    pub preset: Option<String>,
     /// Run directory (created; an existing one with a checkpoint resumes).
     #[arg(long, required_unless_present = "print_default_config")]
     pub out: Option<PathBuf>,
@@ -94,8 +102,12 @@ pub struct CreditArgs {
 
 /// Runs `adacred train`.
 pub fn run_train(args: &TrainArgs) -> Result<()> {
+    let preset: Preset = args.preset.as_deref().unwrap_or("paper").parse()?;
     if args.print_default_config {
-        println!("{}", serde_json::to_string_pretty(&RunConfig::default())?);
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&RunConfig::preset(preset))?
+        );
         return Ok(());
     }
     let (Some(data_dir), Some(out)) = (&args.data, &args.out) else {
@@ -104,7 +116,7 @@ pub fn run_train(args: &TrainArgs) -> Result<()> {
     // unknown keys and out-of-range fields are refused, naming the file (and line / column)
     let cfg: RunConfig = match &args.config {
         Some(p) => RunConfig::from_file(p)?,
-        None => RunConfig::default(),
+        None => RunConfig::preset(preset),
     };
     cfg.check()?;
     let ds = Dataset::load(data_dir)?;
@@ -205,10 +217,17 @@ pub fn run_credit(args: &CreditArgs) -> Result<()> {
     let auroc_reads = reads
         .as_ref()
         .and_then(|r| latent_auroc(&rep.spatial_keep_rate, &latents, r));
+    // the kept latents by a rule that reads neither the truth nor a target count
+    let mask = credit_mask(&rep.spatial_hard_keep_rate, &latents);
+    let exact = gmin.as_ref().map(|g| *g == mask);
     if args.json {
         let v = serde_json::json!({
             "spatial_keep_rate": rep.spatial_keep_rate,
             "spatial_keep_prob": rep.spatial_keep_prob,
+            "spatial_hard_keep_rate": rep.spatial_hard_keep_rate,
+            "credit_mask": mask,
+            "credit_mask_rule": format!("latents whose patch's held-out hard keep rate (Gumbel-sigmoid samples of training, seed {HARD_KEEP_SEED:#x}) is > {CREDIT_MASK_THRESHOLD}"),
+            "g_min_exact": exact,
             "temporal_keep_rate": rep.temporal_keep_rate,
             "patch_latents": latents,
             "g_min": gmin,
@@ -227,7 +246,7 @@ pub fn run_credit(args: &CreditArgs) -> Result<()> {
     if let Some(r) = &reads {
         println!("behavior policy reads {}", latent_set(r));
     }
-    println!("patch  latent     in g^min  keep rate  keep prob");
+    println!("patch  latent     in g^min  keep rate  keep prob  hard keep");
     for (j, l) in latents.iter().enumerate() {
         let (name, inmin) = match l {
             Some(i) => (
@@ -238,8 +257,8 @@ pub fn run_credit(args: &CreditArgs) -> Result<()> {
             None => ("distractor".to_string(), "no"),
         };
         println!(
-            "{j:>5}  {name:<10} {inmin:<9} {:>9.3}  {:>9.3}",
-            rep.spatial_keep_rate[j], rep.spatial_keep_prob[j]
+            "{j:>5}  {name:<10} {inmin:<9} {:>9.3}  {:>9.3}  {:>9.3}",
+            rep.spatial_keep_rate[j], rep.spatial_keep_prob[j], rep.spatial_hard_keep_rate[j]
         );
     }
     let t: Vec<String> = rep
@@ -248,6 +267,15 @@ pub fn run_credit(args: &CreditArgs) -> Result<()> {
         .map(|v| format!("{v:.2}"))
         .collect();
     println!("temporal keep rate per position: [{}]", t.join(", "));
+    println!(
+        "credit keeps {} (hard keep rate > {CREDIT_MASK_THRESHOLD}){}",
+        latent_set(&mask),
+        match exact {
+            Some(true) => ": exactly g^min",
+            Some(false) => ": not g^min",
+            None => "",
+        }
+    );
     let fmt = |x: Option<f64>| x.map_or("n/a".to_string(), |v| format!("{v:.3}"));
     println!(
         "AUROC g^min vs other latents: keep rate {}, keep prob {}; policy-read latents: {}  ({} windows)",

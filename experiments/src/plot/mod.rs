@@ -392,6 +392,7 @@ mod tests {
                 loss: 2.0 / step as f64 + if stage2 { 0.1 } else { 0.0 },
                 action_loss: 2.0 / step as f64,
                 eff_loss: if stage2 { 0.1 } else { 0.0 },
+                reward_loss: 0.0,
                 spatial_keep: keep,
                 temporal_keep: keep,
                 lr: 1e-3,

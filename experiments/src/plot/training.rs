@@ -6,7 +6,7 @@
 //! ```
 //! use adacred_model::MetricsRecord;
 //! let rec = |step: usize, stage: u8, keep: f64| MetricsRecord { step, stage, loss: 1.0 / step as f64,
-//!     action_loss: 1.0 / step as f64, eff_loss: 0.0, spatial_keep: keep, temporal_keep: keep,
+//!     action_loss: 1.0 / step as f64, eff_loss: 0.0, reward_loss: 0.0, spatial_keep: keep, temporal_keep: keep,
 //!     lr: 1e-3, grad_norm: 1.0, elapsed_s: 0.0 };
 //! let c = adacred_experiments::plot::training_curves(&[rec(10, 1, 1.0), rec(20, 2, 0.8)]).unwrap();
 //! assert_eq!((c.steps.clone(), c.stage2_start), (vec![10, 20], Some(20)));

@@ -1,0 +1,439 @@
+//! Experiment: does the AdaCred credit keep exactly g^min? The paper's architecture at several
+//! budgets, against a credit objective tied to Theorem 1 (docs/EXPERIMENTS.md, "Credit and
+//! g^min").
+//!
+//! Per cell and seed:
+//! 1. Generates the companion patch mixture of `verify --with-model` (`PatchMixture::companion`:
+//!    d = 6, two latents without a path to the reward, one 4-dim patch per latent plus 2
+//!    pure-noise patches, random / medium / expert-LQR episodes) with the cell's episode count;
+//!    the data seed is the seed.
+//! 2. Trains AdaCred with the cell's architecture — h⁰ as the paper writes it (`paper`:
+//!    h⁰_t = Embed(o_t) + e_t) or h⁰_t = e_t (`etemp`) — objective (`action`: the paper's action
+//!    loss; `reward`: plus the reward heads r_{t+1..t+H} from the credited summary g^L_t), keep
+//!    ratios, width, layers and steps per stage.
+//! 3. Reads the credit on the held-out 20% of episodes (`credit_analysis`): AUROC of the
+//!    per-patch keep probability for g^min against the other latents, the credit mask (held-out
+//!    hard keep rate > 0.5, [`credit_mask`]) and whether it equals g^min; the same against the
+//!    latents the expert's LQR gain reads (E3: `gain_support ⊊ g^min` on some seeds).
+//! 4. Scores the policy by rollouts (normalized score 100·(R − R_random)/(R_expert − R_random)).
+//!
+//! The JSONL is **resumable**: a (cell, seed) already in the file is skipped, and each finished
+//! one is appended as one line (a reader sees whole lines), so an interrupted study continues
+//! where it stopped. `--shard i/n` runs every n-th job (a job array across machines).
+//!
+//! Run: `cargo run --release --example credit_study -- --grid budget --jsonl docs/figures/credit_study.jsonl`
+//! (`--grid probe|objective|budget|wide|e3|all`, `--summarize FILE` prints the tables only).
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use adacred::causal::g_min;
+use adacred::model::{
+    PatchMixture, RolloutConfig, RunConfig, TrajectoryData, credit_analysis, credit_mask,
+    evaluate_run, latent_auroc, load_run, patch_latents, train,
+};
+use adacred::synthetic::Generator;
+use clap::Parser;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+#[derive(Parser)]
+struct Args {
+    /// Which cells: probe (small budget, every arch × objective at 50/100), objective (the
+    /// ablation arch × objective × keep at 3200 steps), budget (the paper's architecture at
+    /// steps {800, 3200, 12800} × episodes {120, 1000}), wide (D 64, 2 + 2 layers, 3200 steps),
+    /// all.
+    #[arg(long, default_value = "probe")]
+    grid: String,
+    /// Seeds per cell (0..N); the default is the grid's own (5, or 3 for `wide`).
+    #[arg(long)]
+    seeds: Option<u64>,
+    /// Rollout episodes per evaluation.
+    #[arg(long, default_value_t = 10)]
+    episodes: usize,
+    /// Append one JSON line per finished (cell, seed) here, skipping those already present.
+    #[arg(long)]
+    jsonl: Option<PathBuf>,
+    /// Run job i of every n (`i/n`, 0-based), for job arrays.
+    #[arg(long)]
+    shard: Option<String>,
+    /// Do not train: print the tables of a JSONL an earlier run wrote.
+    #[arg(long)]
+    summarize: Option<PathBuf>,
+}
+
+/// One configuration of the study.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+struct Cell {
+    /// `paper` (h⁰ = Embed(o_t) + e_t) or `etemp` (h⁰ = e_t).
+    arch: String,
+    /// `action` (the paper's loss) or `reward` (plus the reward heads).
+    objective: String,
+    spatial_keep: f64,
+    temporal_keep: f64,
+    /// Steps per stage.
+    steps: usize,
+    /// Episodes of the dataset (80% train, 20% held out for the credit).
+    data_episodes: usize,
+    dim: usize,
+    layers: usize,
+    /// Reward heads' weight β (objective `reward`; the credit preset's when absent).
+    #[serde(default)]
+    reward_weight: Option<f64>,
+}
+
+impl Cell {
+    fn label(&self) -> String {
+        let beta = self
+            .reward_weight
+            .map_or(String::new(), |b| format!(" β {b}"));
+        format!(
+            "{} h0, {} loss{beta}, {:.0}/{:.0}, {} steps, {} ep, D {}, {}+{}",
+            self.arch,
+            self.objective,
+            100.0 * self.spatial_keep,
+            100.0 * self.temporal_keep,
+            self.steps,
+            self.data_episodes,
+            self.dim,
+            self.layers,
+            self.layers
+        )
+    }
+
+    /// The run config of this cell for `seed` (the credit preset's reward heads when the
+    /// objective is `reward`).
+    fn run_config(&self, seed: u64) -> RunConfig {
+        let mut rc = RunConfig::default();
+        rc.model.spatial_dim = self.dim;
+        rc.model.temporal_dim = self.dim;
+        rc.model.layers = self.layers;
+        rc.model.context_len = 10;
+        rc.model.state_embedding = self.arch == "paper";
+        rc.model.credit.spatial_keep = self.spatial_keep;
+        rc.model.credit.temporal_keep = self.temporal_keep;
+        if self.objective == "reward" {
+            let credit = RunConfig::preset(adacred::model::Preset::Credit);
+            rc.model.credit.reward_horizons = credit.model.credit.reward_horizons;
+            rc.model.credit.reward_weight = self
+                .reward_weight
+                .unwrap_or(credit.model.credit.reward_weight);
+        }
+        rc.train.seed = seed;
+        rc.train.stage1_steps = self.steps;
+        rc.train.stage2_steps = self.steps;
+        rc.train.warmup_steps = (self.steps / 10).max(1);
+        rc.train.batch_size = 32;
+        rc.train.progress = false;
+        rc.train.checkpoint_every = 0;
+        rc
+    }
+}
+
+/// The measured outcome of one (cell, seed).
+#[derive(Serialize, Deserialize, Clone)]
+struct Outcome {
+    cell: Cell,
+    seed: u64,
+    g_min: Vec<usize>,
+    /// Latents the expert's LQR gain reads.
+    gain_support: Vec<usize>,
+    /// Latents with a patch (the order of `spatial_*` below, distractor patches as null).
+    patch_latents: Vec<Option<usize>>,
+    spatial_keep_prob: Vec<f64>,
+    spatial_hard_keep_rate: Vec<f64>,
+    credit_mask: Vec<usize>,
+    g_min_exact: bool,
+    gain_support_exact: bool,
+    auroc_g_min: Option<f64>,
+    auroc_gain_support: Option<f64>,
+    score_mean: f64,
+    final_action_loss: f64,
+    train_seconds: f64,
+}
+
+fn grid(which: &str) -> anyhow::Result<(Vec<Cell>, u64)> {
+    let cell = |arch: &str, objective: &str, s: f64, t: f64, steps, eps, dim, layers| Cell {
+        arch: arch.into(),
+        objective: objective.into(),
+        spatial_keep: s,
+        temporal_keep: t,
+        steps,
+        data_episodes: eps,
+        dim,
+        layers,
+        reward_weight: None,
+    };
+    let mut probe2 = Vec::new();
+    for (s, t) in [(0.5, 1.0), (0.75, 0.75)] {
+        for beta in [1.0, 4.0] {
+            probe2.push(Cell {
+                reward_weight: Some(beta),
+                ..cell("paper", "reward", s, t, 1600, 300, 32, 1)
+            });
+        }
+    }
+    let mut probe = Vec::new();
+    for arch in ["paper", "etemp"] {
+        for obj in ["action", "reward"] {
+            probe.push(cell(arch, obj, 0.5, 1.0, 800, 300, 32, 1));
+        }
+    }
+    let mut objective = Vec::new();
+    for (s, t) in [(0.75, 0.75), (0.5, 1.0)] {
+        for arch in ["paper", "etemp"] {
+            for obj in ["action", "reward"] {
+                objective.push(cell(arch, obj, s, t, 3200, 300, 32, 1));
+            }
+        }
+    }
+    let mut budget = Vec::new();
+    for (s, t) in [(0.75, 0.75), (0.5, 1.0)] {
+        for eps in [120, 1000] {
+            for steps in [800, 3200, 12800] {
+                budget.push(cell("paper", "action", s, t, steps, eps, 32, 1));
+            }
+        }
+    }
+    let wide: Vec<Cell> = [(0.75, 0.75), (0.5, 1.0)]
+        .into_iter()
+        .map(|(s, t)| cell("paper", "action", s, t, 3200, 1000, 64, 2))
+        .collect();
+    Ok(match which {
+        "probe" => (probe, 2),
+        "probe2" => (probe2, 2),
+        "objective" => (objective, 5),
+        "budget" => (budget, 5),
+        "wide" => (wide, 3),
+        "all" => ([objective, budget, wide].concat(), 5),
+        other => anyhow::bail!("--grid `{other}`: allowed probe, objective, budget, wide, all"),
+    })
+}
+
+fn run_job(cell: &Cell, seed: u64, args: &Args) -> anyhow::Result<Outcome> {
+    let mix = PatchMixture {
+        episodes: cell.data_episodes,
+        ..PatchMixture::companion(seed)
+    };
+    let gcfg = mix.config();
+    let generator = Generator::new(&gcfg)?;
+    let ds = generator.generate()?;
+    let gmin = g_min(generator.masks());
+    let gain = generator
+        .weights()
+        .lqr_gain()
+        .ok_or_else(|| anyhow::anyhow!("seed {seed}: no LQR gain"))?;
+    let support = adacred::synthetic::gain_support(&gain);
+    let latents = patch_latents(&ds)?;
+    let data = TrajectoryData::from_dataset(&ds)?;
+    let (train_data, held) = data.split(0.8, seed)?;
+    let rc = cell.run_config(seed);
+    let out = std::env::temp_dir()
+        .join(format!(
+            "adacred_credit_study_{}_{seed}",
+            std::process::id()
+        ))
+        .join(
+            cell.label()
+                .chars()
+                .filter(char::is_ascii_alphanumeric)
+                .collect::<String>(),
+        );
+    let _ = std::fs::remove_dir_all(&out);
+    let summary = train(&rc, &train_data, &out)?;
+    let run = load_run(&out)?;
+    let ev = evaluate_run(
+        &run,
+        &gcfg,
+        &RolloutConfig {
+            episodes: args.episodes,
+            ..Default::default()
+        },
+    )?;
+    let cr = credit_analysis(&run, &held, 1, 64)?;
+    let _ = std::fs::remove_dir_all(&out);
+    let mask = credit_mask(&cr.spatial_hard_keep_rate, &latents);
+    let o = Outcome {
+        cell: cell.clone(),
+        seed,
+        g_min_exact: mask == gmin,
+        gain_support_exact: mask == support,
+        auroc_g_min: latent_auroc(&cr.spatial_keep_prob, &latents, &gmin),
+        auroc_gain_support: latent_auroc(&cr.spatial_keep_prob, &latents, &support),
+        g_min: gmin,
+        gain_support: support,
+        patch_latents: latents,
+        spatial_keep_prob: cr.spatial_keep_prob,
+        spatial_hard_keep_rate: cr.spatial_hard_keep_rate,
+        credit_mask: mask,
+        score_mean: ev.mean_score,
+        final_action_loss: summary.final_action_loss,
+        train_seconds: summary.seconds,
+    };
+    eprintln!(
+        "{} seed {seed}: g^min {:?}, gain reads {:?}, credit keeps {:?}; AUROC {:?}; score {:.1}; {:.0} s",
+        cell.label(),
+        o.g_min,
+        o.gain_support,
+        o.credit_mask,
+        o.auroc_g_min,
+        o.score_mean,
+        o.train_seconds
+    );
+    Ok(o)
+}
+
+fn read_jsonl(p: &Path) -> anyhow::Result<Vec<Outcome>> {
+    let text = match std::fs::read_to_string(p) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
+        Err(e) => anyhow::bail!("{}: {e}", p.display()),
+    };
+    text.lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty())
+        .map(|(i, l)| {
+            serde_json::from_str(l)
+                .map_err(|e| anyhow::anyhow!("{} line {}: {e}", p.display(), i + 1))
+        })
+        .collect()
+}
+
+fn mean_sd(x: &[f64]) -> String {
+    if x.is_empty() {
+        return "n/a".into();
+    }
+    let n = x.len() as f64;
+    let m = x.iter().sum::<f64>() / n;
+    let sd = if x.len() > 1 {
+        (x.iter().map(|v| (v - m).powi(2)).sum::<f64>() / (n - 1.0)).sqrt()
+    } else {
+        0.0
+    };
+    format!("{m:.2} ± {sd:.2}")
+}
+
+fn summarize(outcomes: &[Outcome]) {
+    let mut cells: Vec<&Cell> = Vec::new();
+    for o in outcomes {
+        if !cells.contains(&&o.cell) {
+            cells.push(&o.cell);
+        }
+    }
+    println!("| cell | seeds | AUROC g^min | credit mask = g^min | normalized score | train s |");
+    println!("|---|---|---|---|---|---|");
+    for c in &cells {
+        let of: Vec<&Outcome> = outcomes.iter().filter(|o| &&o.cell == c).collect();
+        let au: Vec<f64> = of.iter().filter_map(|o| o.auroc_g_min).collect();
+        let sc: Vec<f64> = of.iter().map(|o| o.score_mean).collect();
+        let ts: Vec<f64> = of.iter().map(|o| o.train_seconds).collect();
+        let exact = of.iter().filter(|o| o.g_min_exact).count();
+        println!(
+            "| {} | {} | {} | {exact}/{} | {} | {} |",
+            c.label(),
+            of.len(),
+            mean_sd(&au),
+            of.len(),
+            mean_sd(&sc),
+            mean_sd(&ts)
+        );
+    }
+    // E3: seeds whose expert gain reads a strict subset of g^min
+    println!("\nE3 seeds (gain support ⊊ g^min): which set does the credit mask equal?");
+    println!("| cell | E3 seeds | mask = g^min | mask = gain support | other |");
+    println!("|---|---|---|---|---|");
+    for c in &cells {
+        let of: Vec<&Outcome> = outcomes
+            .iter()
+            .filter(|o| &&o.cell == c)
+            .filter(|o| {
+                o.gain_support.len() < o.g_min.len()
+                    && o.gain_support.iter().all(|i| o.g_min.contains(i))
+            })
+            .collect();
+        if of.is_empty() {
+            continue;
+        }
+        let a = of.iter().filter(|o| o.g_min_exact).count();
+        let b = of.iter().filter(|o| o.gain_support_exact).count();
+        println!(
+            "| {} | {} | {a} | {b} | {} |",
+            c.label(),
+            of.len(),
+            of.len() - a - b
+        );
+    }
+}
+
+fn main() -> anyhow::Result<()> {
+    let args = Args::parse();
+    if let Some(p) = &args.summarize {
+        summarize(&read_jsonl(p)?);
+        return Ok(());
+    }
+    let (cells, default_seeds) = grid(&args.grid)?;
+    let seeds = args.seeds.unwrap_or(default_seeds);
+    let done: Vec<(Cell, u64)> = match &args.jsonl {
+        Some(p) => read_jsonl(p)?
+            .into_iter()
+            .map(|o| (o.cell, o.seed))
+            .collect(),
+        None => Vec::new(),
+    };
+    let (shard, shards) = match &args.shard {
+        Some(s) => {
+            let (i, n) = s
+                .split_once('/')
+                .ok_or_else(|| anyhow::anyhow!("--shard `{s}`: i/n"))?;
+            let (i, n): (usize, usize) = (i.parse()?, n.parse()?);
+            anyhow::ensure!(n >= 1 && i < n, "--shard {s}: 0 <= i < n");
+            (i, n)
+        }
+        None => (0, 1),
+    };
+    let jobs: Vec<(Cell, u64)> = cells
+        .iter()
+        .flat_map(|c| (0..seeds).map(move |s| (c.clone(), s)))
+        .enumerate()
+        .filter(|(j, _)| j % shards == shard)
+        .map(|(_, job)| job)
+        .filter(|job| !done.contains(job))
+        .collect();
+    eprintln!(
+        "{} jobs to run ({} already in the JSONL)",
+        jobs.len(),
+        done.len()
+    );
+    let file = std::sync::Mutex::new(match &args.jsonl {
+        Some(p) => Some(
+            std::fs::OpenOptions::new()
+                .create(true)
+                .append(true)
+                .open(p)
+                .map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?,
+        ),
+        None => None,
+    });
+    let outcomes: Vec<Outcome> = jobs
+        .par_iter()
+        .map(|(c, s)| {
+            let o = run_job(c, *s, &args)?;
+            if let Some(f) = file
+                .lock()
+                .map_err(|_| anyhow::anyhow!("poisoned"))?
+                .as_mut()
+            {
+                // one write of one whole line: an interrupted study leaves whole lines
+                let line = format!("{}\n", serde_json::to_string(&o)?);
+                f.write_all(line.as_bytes())?;
+                f.flush()?;
+            }
+            Ok(o)
+        })
+        .collect::<anyhow::Result<_>>()?;
+    match &args.jsonl {
+        Some(p) => summarize(&read_jsonl(p)?),
+        None => summarize(&outcomes),
+    }
+    Ok(())
+}
