@@ -60,6 +60,10 @@ struct Args {
     /// Do not train: print the tables of a JSONL an earlier run wrote.
     #[arg(long)]
     summarize: Option<PathBuf>,
+    /// Do not train: print the masks, g^min and the expert's gain of the companion data of
+    /// this seed.
+    #[arg(long)]
+    show: Option<u64>,
 }
 
 /// One configuration of the study.
@@ -67,7 +71,8 @@ struct Args {
 struct Cell {
     /// `paper` (h⁰ = Embed(o_t) + e_t) or `etemp` (h⁰ = e_t).
     arch: String,
-    /// `action` (the paper's loss) or `reward` (plus the reward heads).
+    /// `action` (the paper's loss), `reward` (plus the reward heads), or `reward-only` (the
+    /// reward heads alone train the spatial stream and its credit).
     objective: String,
     spatial_keep: f64,
     temporal_keep: f64,
@@ -80,6 +85,11 @@ struct Cell {
     /// Reward heads' weight β (objective `reward`; the credit preset's when absent).
     #[serde(default)]
     reward_weight: Option<f64>,
+    /// Density of the a→g edges of the data (the companion's 0.5 when absent). The `e3` grid
+    /// lowers it so that some reward latents move autonomously: the expert's LQR gain then
+    /// reads a strict subset of g^min (erratum E3), and only seeds where it does are run.
+    #[serde(default)]
+    density_ag: Option<f64>,
 }
 
 impl Cell {
@@ -112,7 +122,8 @@ impl Cell {
         rc.model.state_embedding = self.arch == "paper";
         rc.model.credit.spatial_keep = self.spatial_keep;
         rc.model.credit.temporal_keep = self.temporal_keep;
-        if self.objective == "reward" {
+        if self.objective.starts_with("reward") {
+            rc.model.credit.action_trains_credit = self.objective != "reward-only";
             let credit = RunConfig::preset(adacred::model::Preset::Credit);
             rc.model.credit.reward_horizons = credit.model.credit.reward_horizons;
             rc.model.credit.reward_weight = self
@@ -163,7 +174,21 @@ fn grid(which: &str) -> anyhow::Result<(Vec<Cell>, u64)> {
         dim,
         layers,
         reward_weight: None,
+        density_ag: None,
     };
+    let e3: Vec<Cell> = ["action", "reward"]
+        .into_iter()
+        .map(|obj| Cell {
+            density_ag: Some(E3_DENSITY_AG),
+            ..cell("paper", obj, 0.5, 1.0, 3200, 300, 32, 1)
+        })
+        .collect();
+    let mut probe3 = Vec::new();
+    for (s, t) in [(0.5, 1.0), (0.75, 0.75)] {
+        for arch in ["paper", "etemp"] {
+            probe3.push(cell(arch, "reward-only", s, t, 1600, 300, 32, 1));
+        }
+    }
     let mut probe2 = Vec::new();
     for (s, t) in [(0.5, 1.0), (0.75, 0.75)] {
         for beta in [1.0, 4.0] {
@@ -202,20 +227,69 @@ fn grid(which: &str) -> anyhow::Result<(Vec<Cell>, u64)> {
     Ok(match which {
         "probe" => (probe, 2),
         "probe2" => (probe2, 2),
+        "probe3" => (probe3, 2),
         "objective" => (objective, 5),
         "budget" => (budget, 5),
         "wide" => (wide, 3),
-        "all" => ([objective, budget, wide].concat(), 5),
-        other => anyhow::bail!("--grid `{other}`: allowed probe, objective, budget, wide, all"),
+        "e3" => (e3, 5),
+        "all" => ([objective, budget, wide, e3].concat(), 5),
+        other => {
+            anyhow::bail!(
+                "--grid `{other}`: allowed probe, probe2, objective, budget, wide, e3, all"
+            )
+        }
     })
 }
 
-fn run_job(cell: &Cell, seed: u64, args: &Args) -> anyhow::Result<Outcome> {
+/// a→g density of the `e3` grid's data.
+const E3_DENSITY_AG: f64 = 0.2;
+
+/// The generator config of a cell's data for `seed`.
+fn data_config(cell: &Cell, seed: u64) -> adacred::synthetic::GeneratorConfig {
     let mix = PatchMixture {
         episodes: cell.data_episodes,
         ..PatchMixture::companion(seed)
     };
-    let gcfg = mix.config();
+    let mut gcfg = mix.config();
+    if let (Some(rho), adacred::synthetic::StructureSource::Sampled(spec)) =
+        (cell.density_ag, &mut gcfg.structure)
+    {
+        spec.density_ag = rho;
+    }
+    gcfg
+}
+
+/// Whether the data of (cell, seed) is an E3 instance: the expert's gain reads a strict subset
+/// of g^min.
+fn is_e3(cell: &Cell, seed: u64) -> anyhow::Result<bool> {
+    let generator = Generator::new(&data_config(cell, seed))?;
+    let gmin = g_min(generator.masks());
+    let Some(gain) = generator.weights().lqr_gain() else {
+        return Ok(false);
+    };
+    let support = adacred::synthetic::gain_support(&gain);
+    Ok(support.len() < gmin.len() && support.iter().all(|i| gmin.contains(i)))
+}
+
+/// The seeds of a cell: 0..n, or for the `e3` data the first n E3 instances.
+fn seeds_of(cell: &Cell, n: u64) -> anyhow::Result<Vec<u64>> {
+    if cell.density_ag.is_none() {
+        return Ok((0..n).collect());
+    }
+    let mut out = Vec::new();
+    let mut s = 0;
+    while (out.len() as u64) < n {
+        anyhow::ensure!(s < 10_000, "fewer than {n} E3 instances among 10 000 seeds");
+        if is_e3(cell, s)? {
+            out.push(s);
+        }
+        s += 1;
+    }
+    Ok(out)
+}
+
+fn run_job(cell: &Cell, seed: u64, args: &Args) -> anyhow::Result<Outcome> {
+    let gcfg = data_config(cell, seed);
     let generator = Generator::new(&gcfg)?;
     let ds = generator.generate()?;
     let gmin = g_min(generator.masks());
@@ -371,6 +445,16 @@ fn main() -> anyhow::Result<()> {
         summarize(&read_jsonl(p)?);
         return Ok(());
     }
+    if let Some(seed) = args.show {
+        let generator = Generator::new(&PatchMixture::companion(seed).config())?;
+        println!("{}", generator.masks());
+        println!("g^min = {:?}", g_min(generator.masks()));
+        if let Some(k) = generator.weights().lqr_gain() {
+            println!("LQR gain K =\n{k:.3}");
+        }
+        println!("{}", serde_json::to_string(generator.weights())?);
+        return Ok(());
+    }
     let (cells, default_seeds) = grid(&args.grid)?;
     let seeds = args.seeds.unwrap_or(default_seeds);
     let done: Vec<(Cell, u64)> = match &args.jsonl {
@@ -391,9 +475,14 @@ fn main() -> anyhow::Result<()> {
         }
         None => (0, 1),
     };
-    let jobs: Vec<(Cell, u64)> = cells
-        .iter()
-        .flat_map(|c| (0..seeds).map(move |s| (c.clone(), s)))
+    let mut all = Vec::new();
+    for c in &cells {
+        for s in seeds_of(c, seeds)? {
+            all.push((c.clone(), s));
+        }
+    }
+    let jobs: Vec<(Cell, u64)> = all
+        .into_iter()
         .enumerate()
         .filter(|(j, _)| j % shards == shard)
         .map(|(_, job)| job)

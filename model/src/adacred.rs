@@ -488,6 +488,11 @@ impl AdaCred {
                 out.reward_pred = Some(mlp.forward(&x)?);
             }
             // ---- temporal crediting + block ----
+            let g = if self.cfg.credit.action_trains_credit {
+                g
+            } else {
+                g.detach()
+            };
             let y = interleave(&g, &h)?; // [B, 2K, Dt]
             h = match mode {
                 CreditMode::Off => {

@@ -72,6 +72,12 @@ pub struct CreditConfig {
     /// Weight β of the reward heads' loss (mean squared error over the valid horizons) in
     /// both stages; ignored when `reward_horizons = 0`.
     pub reward_weight: f64,
+    /// Whether the action loss trains the spatial stream and its credit (`true`, the paper).
+    /// `false` (with reward heads) passes g^l_t to the temporal stream detached: the spatial
+    /// transformer, its pooling and the spatial credit are then trained by the reward heads
+    /// (and L_eff) alone, so a patch is not kept for revealing the logged action (the behavior
+    /// policy's inputs, or whatever reveals the episode's behavior type).
+    pub action_trains_credit: bool,
 }
 
 impl Default for CreditConfig {
@@ -84,6 +90,7 @@ impl Default for CreditConfig {
             alpha: 2.0,
             reward_horizons: 0,
             reward_weight: 1.0,
+            action_trains_credit: true,
         }
     }
 }
@@ -459,6 +466,13 @@ impl RunConfig {
             0,
             MAX_REWARD_HORIZONS,
         )?;
+        if !c.action_trains_credit && c.reward_horizons == 0 {
+            return Err(bad(
+                "model.credit.action_trains_credit",
+                false,
+                "true unless model.credit.reward_horizons > 0 (nothing else would train the spatial stream)",
+            ));
+        }
         if !(c.reward_weight >= 0.0 && c.reward_weight.is_finite()) {
             return Err(bad(
                 "model.credit.reward_weight",
