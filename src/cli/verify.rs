@@ -80,6 +80,7 @@ pub fn run(args: &VerifyArgs) -> anyhow::Result<()> {
         let opts = Options {
             model_dir: args.with_model.then(|| args.out.join("model-run")),
             model_run: None,
+            credit_run: None,
         };
         verify_with(&input, &opts, input_seconds, &mut out)?
     };

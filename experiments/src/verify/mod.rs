@@ -20,7 +20,9 @@ mod model_stage;
 mod stages;
 
 pub use input::{Input, Source, read_config};
-pub use model_stage::{model_dataset_config, model_run_config};
+pub use model_stage::{
+    credit_run_dir, model_credit_run_config, model_dataset_config, model_run_config,
+};
 pub use stages::world_model_config;
 
 use std::io::Write;
@@ -240,6 +242,9 @@ pub struct Options {
     pub model_dir: Option<std::path::PathBuf>,
     /// The model stage's run config (`None`: [`model_run_config`] with the input's seed).
     pub model_run: Option<adacred_model::RunConfig>,
+    /// The model stage's credit-preset run config (`None`: [`model_credit_run_config`] with the
+    /// input's seed).
+    pub credit_run: Option<adacred_model::RunConfig>,
 }
 
 /// Everything a verify run found.
@@ -390,7 +395,18 @@ pub fn verify_with(
                     .model_run
                     .clone()
                     .unwrap_or_else(|| model_run_config(input.seed));
-                model_stage::model_stage(input.config.as_ref(), input.seed, &rc, dir, &mut text)
+                let crc = opts
+                    .credit_run
+                    .clone()
+                    .unwrap_or_else(|| model_credit_run_config(input.seed));
+                model_stage::model_stage(
+                    input.config.as_ref(),
+                    input.seed,
+                    &rc,
+                    &crc,
+                    dir,
+                    &mut text,
+                )
             }
             _ => state.run(key, &mut text, &mut report.artifacts),
         };
@@ -555,9 +571,15 @@ mod tests {
         rc.train.stage2_steps = 10;
         rc.train.warmup_steps = 2;
         rc.train.log_every = 5;
+        let mut crc = model_credit_run_config(0);
+        crc.train.stage1_steps = 10;
+        crc.train.stage2_steps = 10;
+        crc.train.warmup_steps = 2;
+        crc.train.log_every = 5;
         let opts = Options {
             model_dir: Some(dir.clone()),
             model_run: Some(rc),
+            credit_run: Some(crc),
         };
         let mut out = Vec::new();
         let report = verify_with(&input, &opts, 0.0, &mut out).unwrap();
@@ -571,6 +593,18 @@ mod tests {
             patches
         );
         assert_eq!(m["train"]["steps"], 20);
+        assert_eq!(m["credit_preset"]["train"]["steps"], 20);
+        assert!(
+            model_stage::credit_run_dir(&dir)
+                .join("model.safetensors")
+                .exists()
+        );
+        assert!(
+            report
+                .findings
+                .iter()
+                .any(|f| f.id == "model_credit_preset_keeps_g_min")
+        );
         for id in ["model_trains", "model_beats_random"] {
             assert!(report.checks.iter().any(|c| c.id == id), "{id}");
         }

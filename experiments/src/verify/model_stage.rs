@@ -1,6 +1,8 @@
-//! `verify --with-model`: a short AdaCred training (paper §3.2, Algorithm 1: stage 1 action
-//! loss, stage 2 + α·L_eff at 75% S / 75% T), its rollout score and its spatial credit read
-//! against g^min.
+//! `verify --with-model`: two short AdaCred trainings on the same data — the paper preset
+//! (paper §3.2, Algorithm 1: stage 1 action loss, stage 2 + α·L_eff at 75% S / 75% T) and the
+//! credit preset (reward heads on the credited summary; `adacred train --preset credit`) — with
+//! their rollout scores and their spatial credit read against g^min. Whether each credit keeps
+//! g^min is a finding.
 //!
 //! The embedded default has identity observations and exogenous actions: there is no patch
 //! token to credit and no behavior policy to imitate. So the model trains on its own companion
@@ -14,8 +16,8 @@ use std::path::Path;
 use crate::error::{ExperimentsError, Result};
 use adacred_causal::g_min;
 use adacred_model::{
-    DatasetRun, RolloutConfig, RunConfig, credit_analysis, evaluate_run, latent_auroc, load_run,
-    patch_latents, train_on_dataset,
+    CREDIT_MASK_THRESHOLD, DatasetRun, RolloutConfig, RunConfig, credit_analysis, credit_mask,
+    evaluate_run, latent_auroc, load_run, patch_latents, train_on_dataset,
 };
 use adacred_synthetic::{Generator, GeneratorConfig, ObservationSpec, PolicySpec};
 use serde_json::json;
@@ -49,8 +51,118 @@ pub fn model_run_config(seed: u64) -> RunConfig {
     rc
 }
 
+/// The credit run of `verify --with-model`: `adacred train --preset credit` (reward heads on
+/// the credited summary, the action loss kept out of the spatial credit) at a reduced budget,
+/// progress off.
+pub fn model_credit_run_config(seed: u64) -> RunConfig {
+    let mut rc = RunConfig::preset(adacred_model::Preset::Credit);
+    rc.train.seed = seed;
+    rc.train.progress = false;
+    rc.train.checkpoint_every = 0;
+    rc
+}
+
+/// Where the credit run of `verify --with-model` is kept: next to the paper run, `-credit`
+/// appended to its directory name.
+pub fn credit_run_dir(paper_run_dir: &Path) -> std::path::PathBuf {
+    let mut name = paper_run_dir
+        .file_name()
+        .map_or_else(|| "model-run".into(), |n| n.to_os_string());
+    name.push("-credit");
+    paper_run_dir.with_file_name(name)
+}
+
 /// The held-out fraction of the model stage's episodes (credit is read on them).
 const HOLDOUT: f64 = 0.2;
+
+/// One trained run of the model stage: its summary, rollouts and held-out credit.
+struct StageRun {
+    summary: adacred_model::RunSummary,
+    rollouts: adacred_model::RolloutReport,
+    credit: adacred_model::CreditReport,
+    mask: Vec<usize>,
+}
+
+/// Trains `rc` on `ds` into `run_dir` (fresh), rolls it out in `gcfg`'s simulator, reads its
+/// credit on the held-out episodes and prints the table.
+fn train_and_read(
+    label: &str,
+    gcfg: &GeneratorConfig,
+    ds: &adacred_synthetic::Dataset,
+    gmin: &[usize],
+    latents: &[Option<usize>],
+    rc: &RunConfig,
+    run_dir: &Path,
+    out: &mut dyn Write,
+) -> Result<StageRun> {
+    // a fresh run each time: an earlier verify's run in the same place would be resumed
+    if run_dir.join("config.json").exists() {
+        std::fs::remove_dir_all(run_dir).map_err(ExperimentsError::io("removing", run_dir))?;
+    }
+    // the split seed is the training seed (`seed` with the default run config)
+    let DatasetRun {
+        summary, held_out, ..
+    } = train_on_dataset(rc, ds, None, HOLDOUT, run_dir)?;
+    let held = held_out.ok_or_else(|| ExperimentsError::Stage {
+        stage: "model",
+        reason: "the holdout left no held-out episodes".into(),
+    })?;
+    writeln!(
+        out,
+        "{label}: trained {} steps in {:.1} s: action loss {:.3}, keep S {:.2} / T {:.2} (targets {:.2} / {:.2}); run kept in {}",
+        summary.steps,
+        summary.seconds,
+        summary.final_action_loss,
+        summary.spatial_keep,
+        summary.temporal_keep,
+        rc.model.credit.spatial_keep,
+        rc.model.credit.temporal_keep,
+        run_dir.display()
+    )?;
+    let run = load_run(run_dir)?;
+    let ev = evaluate_run(
+        &run,
+        gcfg,
+        &RolloutConfig {
+            episodes: 10,
+            ..Default::default()
+        },
+    )?;
+    writeln!(
+        out,
+        "{label}: rollouts (10 episodes, target = expert return): normalized score {:.1} ± {:.1} (random {:.1}, expert {:.1})",
+        ev.mean_score, ev.std_score, ev.random_return, ev.expert_return
+    )?;
+    let cr = credit_analysis(&run, &held, 1, 64)?;
+    writeln!(
+        out,
+        "patch  latent      in g^min  keep rate  keep prob  hard keep"
+    )?;
+    for (j, l) in latents.iter().enumerate() {
+        let (name, inmin) = match l {
+            Some(i) => (format!("g{i}"), if gmin.contains(i) { "yes" } else { "no" }),
+            None => ("distractor".into(), "no"),
+        };
+        writeln!(
+            out,
+            "{j:>5}  {name:<11} {inmin:<9} {:>9.3}  {:>9.3}  {:>9.3}",
+            cr.spatial_keep_rate[j], cr.spatial_keep_prob[j], cr.spatial_hard_keep_rate[j]
+        )?;
+    }
+    let mask = credit_mask(&cr.spatial_hard_keep_rate, latents);
+    writeln!(
+        out,
+        "{label}: the credit keeps {} (held-out hard keep rate > {CREDIT_MASK_THRESHOLD}); g^min = {}",
+        super::latent_set(&mask),
+        super::latent_set(gmin)
+    )?;
+    Ok(StageRun {
+        summary,
+        rollouts: ev,
+        credit: cr,
+        mask,
+    })
+}
 
 /// Trains, evaluates and reads the credit; the run directory is `run_dir`, a complete run
 /// ([`adacred_model::RunFile`]: the dataset is recorded as regenerated from its generator
@@ -59,6 +171,7 @@ pub(super) fn model_stage(
     input_config: Option<&GeneratorConfig>,
     seed: u64,
     rc: &RunConfig,
+    credit_rc: &RunConfig,
     run_dir: &Path,
     out: &mut dyn Write,
 ) -> Result<StageOut> {
@@ -90,70 +203,46 @@ pub(super) fn model_stage(
         read.as_ref()
             .map_or("—".to_string(), |r| super::latent_set(r))
     )?;
-    // a fresh run each time: an earlier verify's run in the same place would be resumed
-    if run_dir.join("config.json").exists() {
-        std::fs::remove_dir_all(run_dir).map_err(ExperimentsError::io("removing", run_dir))?;
-    }
-    // the split seed is the training seed (`seed` with the default run config)
-    let DatasetRun {
-        summary, held_out, ..
-    } = train_on_dataset(rc, &ds, None, HOLDOUT, run_dir)?;
-    let held = held_out.ok_or_else(|| ExperimentsError::Stage {
-        stage: "model",
-        reason: "the holdout left no held-out episodes".into(),
-    })?;
-    writeln!(
-        out,
-        "trained {} steps in {:.1} s: action loss {:.3}, keep S {:.2} / T {:.2} (targets {:.2} / {:.2})",
-        summary.steps,
-        summary.seconds,
-        summary.final_action_loss,
-        summary.spatial_keep,
-        summary.temporal_keep,
-        rc.model.credit.spatial_keep,
-        rc.model.credit.temporal_keep
-    )?;
-    let run = load_run(run_dir)?;
-    let ev = evaluate_run(
-        &run,
+    let paper = train_and_read(
+        "paper preset",
         &gcfg,
-        &RolloutConfig {
-            episodes: 10,
-            ..Default::default()
-        },
-    )?;
-    writeln!(
+        &ds,
+        &gmin,
+        &latents,
+        rc,
+        run_dir,
         out,
-        "rollouts (10 episodes, target = expert return): normalized score {:.1} ± {:.1} (random {:.1}, expert {:.1})",
-        ev.mean_score, ev.std_score, ev.random_return, ev.expert_return
     )?;
-    let cr = credit_analysis(&run, &held, 1, 64)?;
-    writeln!(out, "patch  latent      in g^min  keep rate  keep prob")?;
-    for (j, l) in latents.iter().enumerate() {
-        let (name, inmin) = match l {
-            Some(i) => (format!("g{i}"), if gmin.contains(i) { "yes" } else { "no" }),
-            None => ("distractor".into(), "no"),
-        };
-        writeln!(
-            out,
-            "{j:>5}  {name:<11} {inmin:<9} {:>9.3}  {:>9.3}",
-            cr.spatial_keep_rate[j], cr.spatial_keep_prob[j]
-        )?;
-    }
-    let score_of = |set: &[usize]| latent_auroc(&cr.spatial_keep_prob, &latents, set);
-    let a_gmin = score_of(&gmin);
-    let a_read = read.as_deref().and_then(score_of);
+    let score_of = |cr: &adacred_model::CreditReport, set: &[usize]| {
+        latent_auroc(&cr.spatial_keep_prob, &latents, set)
+    };
+    let a_gmin = score_of(&paper.credit, &gmin);
+    let a_read = read.as_deref().and_then(|r| score_of(&paper.credit, r));
     let fmt = |a: Option<f64>| a.map_or("undefined".to_string(), |a| format!("{a:.3}"));
     writeln!(
         out,
-        "AUROC of the spatial keep probability: g^min vs other latents {}; expert-read vs other latents {}",
+        "paper preset: AUROC of the spatial keep probability: g^min vs other latents {}; expert-read vs other latents {}",
         fmt(a_gmin),
         fmt(a_read)
     )?;
+    let credit_dir = credit_run_dir(run_dir);
+    let credit = train_and_read(
+        "credit preset",
+        &gcfg,
+        &ds,
+        &gmin,
+        &latents,
+        credit_rc,
+        &credit_dir,
+        out,
+    )?;
+    let c_gmin = score_of(&credit.credit, &gmin);
+    let summary = &paper.summary;
     let finite = summary.final_loss.is_finite() && summary.final_action_loss.is_finite();
     let keep_err = (summary.spatial_keep - rc.model.credit.spatial_keep)
         .abs()
         .max((summary.temporal_keep - rc.model.credit.temporal_keep).abs());
+    let ev = &paper.rollouts;
     let checks = vec![
         Check::new(
             "model_trains",
@@ -161,8 +250,12 @@ pub(super) fn model_stage(
             "AdaCred trains with finite losses and its keep rates reach the targets (±0.1)",
             finite && keep_err <= 0.1,
             format!(
-                "final loss {:.3}, keep S {:.2} / T {:.2} vs 0.75 / 0.75",
-                summary.final_loss, summary.spatial_keep, summary.temporal_keep
+                "final loss {:.3}, keep S {:.2} / T {:.2} vs {:.2} / {:.2}",
+                summary.final_loss,
+                summary.spatial_keep,
+                summary.temporal_keep,
+                rc.model.credit.spatial_keep,
+                rc.model.credit.temporal_keep
             ),
         ),
         Check::new(
@@ -173,15 +266,31 @@ pub(super) fn model_stage(
             format!("score {:.1} ± {:.1}", ev.mean_score, ev.std_score),
         ),
     ];
+    // A finding, not a check: on the companion data the reward-aligned credit ranks g^min first
+    // but can keep a non-minimal latent whose patch stands in for a g^min latent's saturated
+    // tanh rendering (docs/EXPERIMENTS.md, "Credit and g^min").
     let findings = vec![Finding {
+        id: "model_credit_preset_keeps_g_min".into(),
+        stage: "model",
+        claim: "the credit preset's credit keeps exactly g^min (held-out hard keep rate > 0.5)".into(),
+        holds: Some(credit.mask == gmin),
+        detail: format!(
+            "keeps {}, g^min = {}; AUROC {}; score {:.1}",
+            super::latent_set(&credit.mask),
+            super::latent_set(&gmin),
+            fmt(c_gmin),
+            credit.rollouts.mean_score
+        ),
+    }, Finding {
         id: "model_credit_auroc".into(),
         stage: "model",
-        claim: "spatial credit separates g^min from the other latents (AUROC ≥ 0.9)".into(),
+        claim: "the paper preset's spatial credit separates g^min from the other latents (AUROC ≥ 0.9)".into(),
         holds: a_gmin.map(|a| a >= 0.9),
         detail: format!(
-            "AUROC {} (expert-read {}); docs/EXPERIMENTS.md has the ablations",
+            "AUROC {} (expert-read {}); it keeps {}; docs/EXPERIMENTS.md has the study",
             fmt(a_gmin),
-            fmt(a_read)
+            fmt(a_read),
+            super::latent_set(&paper.mask)
         ),
     }];
     Ok(StageOut {
@@ -192,11 +301,22 @@ pub(super) fn model_stage(
             "g_min": gmin,
             "expert_reads": read,
             "patch_latents": latents,
-            "train": summary,
-            "rollouts": ev,
-            "credit": cr,
+            "train": paper.summary,
+            "rollouts": paper.rollouts,
+            "credit": paper.credit,
+            "credit_mask": paper.mask,
             "auroc_g_min": a_gmin,
             "auroc_expert_reads": a_read,
+            "credit_preset": {
+                "run_config": credit_rc,
+                "run_dir": credit_dir,
+                "train": credit.summary,
+                "rollouts": credit.rollouts,
+                "credit": credit.credit,
+                "credit_mask": credit.mask,
+                "g_min_exact": credit.mask == gmin,
+                "auroc_g_min": c_gmin,
+            },
         }),
         checks,
         findings,
