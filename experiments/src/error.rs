@@ -226,6 +226,21 @@ pub enum ExperimentsError {
         /// What is wrong, with the expected value.
         reason: String,
     },
+    /// An argument of a job ([`crate::jobs`]) that cannot be used: the message names it as the
+    /// caller spells it (`--folds 1` on the command line, `folds=1` in Python, by
+    /// [`crate::jobs::ArgStyle`]) and says what is allowed.
+    #[error("{0}")]
+    Argument(String),
+    /// A step of a job failed: `what` names the argument or the step (`--x`, `fisher-z test of
+    /// g1@t-1 vs g0@t`), the cause is the `source`.
+    #[error("{what}")]
+    Job {
+        /// The argument or step, as the caller spells it.
+        what: String,
+        /// Why it failed.
+        #[source]
+        source: Box<ExperimentsError>,
+    },
     /// A verify stage name that does not exist.
     #[error("unknown verify stage `{0}`")]
     UnknownStage(String),

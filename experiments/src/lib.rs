@@ -10,6 +10,7 @@
 pub mod errata;
 pub mod error;
 pub mod export;
+pub mod jobs;
 pub mod plot;
 pub mod report;
 pub mod score;

@@ -1,81 +1,24 @@
-//! `adacred.recover` (FullCI, corrected Theorem 2) and `adacred.ci_test`, as `adacred recover`
-//! and `adacred ci-test` run them (`src/cli/recover.rs`), and the `Recovery` result.
+//! `adacred.recover` (FullCI, corrected Theorem 2) and `adacred.ci_test`: the jobs `adacred
+//! recover` and `adacred ci-test` run (`adacred_experiments::jobs::recover`), and the `Recovery`
+//! result.
 
-use std::path::Path;
 use std::sync::Arc;
 
-use adacred_causal::ci::student_t::StudentT;
-use adacred_causal::recover::{
-    BlockValues, Conditioning, FullCiParams, Pc1Params, Recovery as CausalRecovery, compare_masks,
-    full_ci,
+use adacred_causal::recover::{BlockValues, Recovery as CausalRecovery};
+use adacred_causal::{Masks, VarNames};
+use adacred_experiments::jobs::ArgStyle;
+use adacred_experiments::jobs::recover::{
+    CiTestJob, CiTestSettings, RecoverJob, RecoverSettings, RecoveryOutcome,
 };
-use adacred_causal::{CiTest, Correction, FisherZ, Masks, TestKind, VarNames};
 use adacred_synthetic::{Dataset as SynthDataset, LaggedMoments};
 use anyhow::{Context, Result};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
-use serde_json::{Value, json};
+use serde_json::Value;
 
 use crate::convert::{as_path, float_matrix, from_json, masks_to_py, var_text};
 use crate::dataset::data_arg;
 use crate::errors::{detached, guarded};
-
-/// The FullCI settings of the CLI's flags (`fullci_params` of `adacred recover`).
-fn fullci_params(
-    alpha: f64,
-    correction: &str,
-    conditioning: &str,
-    preselect: Option<f64>,
-) -> Result<FullCiParams> {
-    let correction: Correction = correction.parse().map_err(anyhow::Error::from)?;
-    let conditioning = match conditioning {
-        "full" => Conditioning::Full,
-        "paper-form" => Conditioning::PaperForm,
-        other => anyhow::bail!("conditioning `{other}`: allowed full, paper-form"),
-    };
-    let params = FullCiParams {
-        alpha,
-        correction,
-        conditioning,
-        preselect: preselect.map(|alpha_pc| Pc1Params {
-            alpha_pc,
-            max_conds_dim: None,
-        }),
-    };
-    params.check()?;
-    Ok(params)
-}
-
-/// `discretize` belongs to G² only.
-fn check_discretize(kind: TestKind, bins: Option<usize>) -> Result<()> {
-    if bins.is_some() && kind != TestKind::G2 {
-        anyhow::bail!("discretize applies to test=\"g2\" only (got test=\"{kind}\")");
-    }
-    Ok(())
-}
-
-/// The CI test of `kind` on a dataset, as the CLI builds it: Fisher-z on the lagged rows read
-/// in place (bit-identical to Fisher-z on the copied lagged view), the others through
-/// `TestKind::build` on the lagged view; G² with `discretize` bins continuous columns.
-fn build_test(
-    kind: TestKind,
-    data: &SynthDataset,
-    seed: u64,
-    bins: Option<usize>,
-) -> Result<Box<dyn CiTest>> {
-    if kind == TestKind::FisherZ {
-        return Ok(Box::new(FisherZ::from_source(&data.lagged_rows()?)?));
-    }
-    let lagged = data.lagged()?;
-    if kind == TestKind::StudentT {
-        return Ok(Box::new(StudentT::new(&lagged)?));
-    }
-    let sem = data.weights().and_then(|w| w.to_sem().ok());
-    Ok(match bins {
-        Some(b) => Box::new(adacred_causal::ci::G2::discretized(&lagged, b)?),
-        None => kind.build(&lagged, data.masks(), sem.as_ref(), seed)?,
-    })
-}
 
 /// The result of `adacred.recover`: FullCI's estimate of the lagged structure.
 ///
@@ -114,6 +57,23 @@ pub struct Recovery {
 }
 
 impl Recovery {
+    /// The `Recovery` of a job's outcome, with the JSON of `adacred recover --json`.
+    fn of(out: RecoveryOutcome) -> Recovery {
+        let json = out.json();
+        let rec = out.recovery;
+        Recovery {
+            masks: rec.masks.clone(),
+            names: out.names,
+            test: rec.test.to_string(),
+            alpha: rec.params.alpha,
+            n: out.n,
+            n_tests: rec.n_tests,
+            rec: Arc::new(rec),
+            json,
+            tigramite: pyo3::sync::PyOnceLock::new(),
+        }
+    }
+
     /// One of the exported Tigramite arrays (read-only numpy), exported on first use.
     fn tigramite_array(&self, py: Python<'_>, k: usize) -> PyResult<Py<PyAny>> {
         guarded(|| {
@@ -298,15 +258,25 @@ pub fn recover(
             conditioning.to_string(),
         );
         detached(py, move || {
-            let kind: TestKind = test.parse()?;
-            let params = fullci_params(alpha, &correction, &conditioning, preselect)?;
-            check_discretize(kind, discretize)?;
-            let covariance_test = matches!(kind, TestKind::FisherZ | TestKind::StudentT);
+            let job = RecoverJob::new(
+                &RecoverSettings {
+                    test: &test,
+                    alpha,
+                    correction: &correction,
+                    conditioning: &conditioning,
+                    preselect,
+                    discretize,
+                    seed,
+                },
+                ArgStyle::Python,
+            )?;
             let ds = match (ds, streamed) {
                 (Some(ds), _) => ds,
-                (None, Some(path)) if covariance_test => {
-                    return recover_streamed(&path, kind, &params)
-                        .with_context(|| format!("data {}", path.display()));
+                (None, Some(path)) if job.streams() => {
+                    return (|| -> Result<Recovery> {
+                        Ok(Recovery::of(job.on_moments(LaggedMoments::read(&path)?)?))
+                    })()
+                    .with_context(|| format!("data {}", path.display()));
                 }
                 (None, Some(path)) => Arc::new(
                     SynthDataset::load(&path)
@@ -314,72 +284,8 @@ pub fn recover(
                 ),
                 (None, None) => unreachable!("a dataset or a path"),
             };
-            let names = ds.var_names().clone();
-            let ci = build_test(kind, &ds, seed, discretize)?;
-            finish(ci.as_ref(), names, ds.n_transitions(), ds.masks(), &params)
+            Ok(Recovery::of(job.on_dataset(&ds)?))
         })
-    })
-}
-
-/// `adacred recover`'s streamed path: the lagged covariance accumulated while the file is
-/// read (`LaggedMoments`), Fisher-z or Student-t from those moments.
-fn recover_streamed(path: &Path, kind: TestKind, params: &FullCiParams) -> Result<Recovery> {
-    let lm = LaggedMoments::read(path)?;
-    let ci: Box<dyn CiTest> = if kind == TestKind::FisherZ {
-        Box::new(FisherZ::from_moments(
-            lm.columns.clone(),
-            lm.moments.clone(),
-        )?)
-    } else {
-        Box::new(StudentT::from_moments(
-            lm.columns.clone(),
-            lm.moments.clone(),
-        )?)
-    };
-    finish(
-        ci.as_ref(),
-        VarNames::canonical(lm.d, lm.m),
-        lm.n(),
-        lm.masks.as_ref(),
-        params,
-    )
-}
-
-/// FullCI with `ci`, compared with the truth when there is one: the `Recovery` and the JSON of
-/// `adacred recover --json`.
-fn finish(
-    ci: &dyn CiTest,
-    names: VarNames,
-    n: usize,
-    truth: Option<&Masks>,
-    params: &FullCiParams,
-) -> Result<Recovery> {
-    let rec = full_ci(ci, names.d(), names.m(), params)?;
-    let metrics = truth.map(|t| compare_masks(t, &rec.masks)).transpose()?;
-    let json = json!({
-        "var_names": names.all(),
-        "masks": rec.masks,
-        "p_values": rec.p_values.blocks(),
-        "adjusted_p_values": rec.adjusted.blocks(),
-        "effects": rec.effects.blocks(),
-        "test": rec.test,
-        "alpha": params.alpha,
-        "correction": params.correction,
-        "conditioning": params.conditioning,
-        "n": n,
-        "n_tests": rec.n_tests,
-        "metrics": metrics,
-    });
-    Ok(Recovery {
-        masks: rec.masks.clone(),
-        names,
-        test: rec.test.to_string(),
-        alpha: params.alpha,
-        n,
-        n_tests: rec.n_tests,
-        rec: Arc::new(rec),
-        json,
-        tigramite: pyo3::sync::PyOnceLock::new(),
     })
 }
 
@@ -422,28 +328,19 @@ pub fn ci_test<'py>(
             if !(alpha > 0.0 && alpha < 1.0) {
                 anyhow::bail!("alpha = {alpha}: a significance level strictly between 0 and 1");
             }
-            let kind: TestKind = test.parse()?;
-            check_discretize(kind, discretize)?;
-            let names = ds.var_names();
-            let x = names.parse_var_list(&x).context("x")?;
-            let y = names.parse_var_list(&y).context("y")?;
-            let (&[x], &[y]) = (x.as_slice(), y.as_slice()) else {
-                anyhow::bail!("x and y take exactly one variable each");
-            };
-            let z = names.parse_var_list(&z).context("given")?;
-            let ci = build_test(kind, &ds, seed, discretize)?;
-            let (xl, yl) = (names.label(x), names.label(y));
-            let r = ci
-                .test(x, y, &z)
-                .with_context(|| format!("{kind} test of {xl} vs {yl}"))?;
-            let dependent = r.p_value < alpha;
-            let zs: Vec<String> = z.iter().map(|v| names.label(*v)).collect();
-            Ok(json!({
-                "test": kind, "x": xl, "y": yl, "given": zs, "result": r,
-                "alpha": alpha,
-                "decision": if dependent { "dependent" } else { "independent" },
-                "dependent": dependent,
-            }))
+            let job = CiTestJob::new(
+                CiTestSettings {
+                    test: &test,
+                    x: &x,
+                    y: &y,
+                    given: &z,
+                    alpha,
+                    discretize,
+                    seed,
+                },
+                ArgStyle::Python,
+            )?;
+            Ok(job.run(&ds)?.json())
         })?;
         from_json(py, &v)
     })

@@ -5,14 +5,12 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result};
 use clap::Args;
-use serde_json::json;
 
+use adacred_causal::VarNames;
 use adacred_causal::credit::SetMetrics;
-use adacred_causal::recover::{compare_masks, render_comparison_named};
-use adacred_causal::{
-    CreditAnalysis, LassoLearner, LearnedStructure, MaskLearner, VarNames, g_min, structural_credit,
-};
-use adacred_model::{MaskedWorldModel, WorldModelConfig};
+use adacred_causal::recover::render_comparison_named;
+use adacred_experiments::jobs::ArgStyle;
+use adacred_experiments::jobs::learn::{LearnJob, LearnOutcome, LearnSettings, Learner};
 
 /// Learn the transition/reward masks of a dataset by L1-sparse regression.
 #[derive(Debug, Args)]
@@ -116,146 +114,46 @@ fn print_comparison(
     }
 }
 
-/// The learners `--method` names.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Method {
-    Lasso,
-    MaskedMlp,
-}
-
-impl Method {
-    fn parse(name: &str) -> Result<Self> {
-        match name {
-            "lasso" => Ok(Method::Lasso),
-            "masked-mlp" => Ok(Method::MaskedMlp),
-            other => anyhow::bail!("--method `{other}`: allowed lasso, masked-mlp"),
-        }
-    }
-
-    /// The learner behind the common interface.
-    fn learner(
-        self,
-        analysis: &CreditAnalysis,
-        steps: Option<usize>,
-    ) -> Result<Box<dyn MaskLearner>> {
-        Ok(match self {
-            Method::Lasso => Box::new(LassoLearner::new(analysis.lasso_params().clone())),
-            Method::MaskedMlp => {
-                let defaults = WorldModelConfig::default();
-                let config = WorldModelConfig {
-                    seed: analysis.seed(),
-                    steps: steps.unwrap_or(defaults.steps),
-                    ..defaults
-                };
-                config
-                    .check()
-                    .map_err(|e| anyhow::anyhow!("--steps: {e}"))?;
-                Box::new(MaskedWorldModel::new(config))
-            }
-        })
-    }
-}
-
-/// The fewest resampling units (episodes, or `--folds` blocks) the Lasso run needs: 5 CV
-/// folds that never split a unit (`--select cv`, and the λ of every horizon of the direct credit
-/// route), and more units than the d horizons of the direct route's joint clustered test (its
-/// d × d clustered covariance is singular otherwise).
-fn units_needed(d: usize) -> usize {
-    (d + 1).max(5)
-}
-
-/// Applies `--folds N` (contiguous blocks as the resampling unit), or refuses data with too
-/// few episodes for `--select`, naming the flag that helps.
-fn resampling_units(
-    lagged: adacred_causal::LaggedData,
-    args: &LearnArgs,
-    method: Method,
-) -> Result<adacred_causal::LaggedData> {
-    if let Some(n) = args.folds {
-        return lagged
-            .with_contiguous_blocks(n)
-            .map_err(|e| anyhow::anyhow!("--folds {n}: {e}"));
-    }
-    let have = lagged.n_episodes();
-    let need = units_needed(lagged.d());
-    if method == Method::Lasso && have < need {
-        let suggest = (4 * lagged.d()).max(20).min(lagged.n() / 2).max(need);
-        anyhow::bail!(
-            "the data hold {have} episode(s) ({} transitions), and learn-masks resamples whole \
-             episodes (CV folds, stability subsamples, the clustered tests of the direct credit \
-             route), needing at least {need} for d = {}: pass --folds N to split the rows into \
-             N contiguous blocks used as the resampling units instead, e.g. --folds {suggest}",
-            lagged.n(),
-            lagged.d()
-        );
-    }
-    Ok(lagged)
-}
-
 /// Runs `adacred learn-masks`.
 pub fn run(args: &LearnArgs) -> Result<()> {
-    let analysis = CreditAnalysis::builder()
-        .selection(args.select.parse()?)
-        .gamma(args.gamma)
-        .confirm_alpha((!args.no_confirm).then_some(args.confirm_alpha))
-        .seed(args.seed)
-        .build()?;
-    let method = Method::parse(&args.method)?;
-    if args.steps.is_some() && method != Method::MaskedMlp {
-        anyhow::bail!("--steps applies to --method masked-mlp only (the Lasso has no steps)");
-    }
+    let job = LearnJob::new(
+        &LearnSettings {
+            method: &args.method,
+            select: &args.select,
+            gamma: args.gamma,
+            confirm_alpha: (!args.no_confirm).then_some(args.confirm_alpha),
+            seed: args.seed,
+            folds: args.folds,
+            steps: args.steps,
+        },
+        ArgStyle::Cli,
+    )?;
     let data = args.own.load(&args.data)?;
     (|| -> Result<()> {
-        let names = data.var_names();
-        let lagged = data.lagged()?;
-        let lagged = resampling_units(lagged, args, method)?;
-        let truth = data.masks();
-        let report = match method {
-            Method::MaskedMlp => {
-                let learned = method.learner(&analysis, args.steps)?.learn(&lagged)?;
-                return print_masked_mlp(args, &lagged, truth, &learned, names);
-            }
-            // the Lasso and the confirmation's Fisher-z share one pass over the data
-            Method::Lasso => analysis.run(&lagged, truth)?,
-        };
-        let learned = report
-            .learned
-            .as_ref()
-            .ok_or_else(|| anyhow::anyhow!("the credit analysis lost the learned structure"))?;
-        let confirmation = report.confirmation.as_ref();
-        let masks = &report.masks;
-        let metrics = truth.map(|t| compare_masks(t, masks)).transpose()?;
+        let out = job.run(&data)?;
+        let (names, truth, masks) = (&out.names, data.masks(), out.masks());
         if let Some(dir) = &args.export {
-            export(dir, names, masks, confirmation)?;
+            export(dir, names, masks, out.confirmation())?;
         }
-        let (structural, direct, rtg) = (&report.structural, &report.direct, &report.return_to_go);
         if args.json {
-            let out = json!({
-                "var_names": names.all(),
-                "method": learned.method,
-                "select": args.select,
-                "masks": masks,
-                "raw_lasso_masks": learned.masks,
-                "confirmation": confirmation.map(|c| json!({"alpha": args.confirm_alpha, "correction": "holm", "tests": c.tests})),
-                "scores": learned.scores,
-                "score_kind": learned.score_kind,
-                "targets": learned.targets,
-                "warnings": learned.warnings,
-                "metrics": metrics,
-                "credit": {
-                    "structural": {"latents": structural.latents, "vs_g_min": structural.vs_g_min},
-                    "direct": {"method": "multi-horizon: L1 (CV min) of r_(t+1+k) on g_t, r_t per k < H (H = min(d, L+2), L the longest shortest g->r path of the masks), joint episode-clustered Wald test per latent, Holm 0.01",
-                               "horizons": direct.horizons,
-                               "latents": direct.credit.latents, "first_horizon": direct.first_horizon,
-                               "tests": direct.credit.tests, "vs_g_min": direct.vs_g_min},
-                    "return_to_go": {"gamma": rtg.gamma, "latents": rtg.credit.latents, "reward": rtg.credit.reward,
-                               "coef_g": rtg.credit.coef_g, "lambda": rtg.credit.lambda, "vs_g_min": rtg.vs_g_min},
-                    "true_g_min": report.true_g_min,
-                },
-            });
-            println!("{}", serde_json::to_string_pretty(&out)?);
+            println!("{}", serde_json::to_string_pretty(&out.json())?);
             return Ok(());
         }
+        let (learned, report) = match &out.learner {
+            Learner::MaskedMlp {
+                structural,
+                true_g_min,
+                ..
+            } => {
+                print_masked_mlp(&out, truth, structural, true_g_min.as_ref());
+                return Ok(());
+            }
+            Learner::Lasso {
+                learned, report, ..
+            } => (learned, report),
+        };
+        let (structural, direct, rtg) = (&report.structural, &report.direct, &report.return_to_go);
+        let confirmation = out.confirmation();
         println!(
             "Lasso ({}{}) on {} transitions, d = {}, m = {}",
             args.select,
@@ -268,11 +166,11 @@ pub fn run(args: &LearnArgs) -> Result<()> {
                 ),
                 None => String::new(),
             },
-            lagged.n(),
-            lagged.d(),
-            lagged.m()
+            out.n,
+            out.d,
+            out.m
         );
-        print_comparison(truth, masks, metrics.as_ref(), names);
+        print_comparison(truth, masks, out.metrics.as_ref(), names);
         for w in &learned.warnings {
             println!("warning: {w}");
         }
@@ -316,51 +214,26 @@ pub fn run(args: &LearnArgs) -> Result<()> {
 /// `--method masked-mlp`: the nonlinear masked world model's masks (edges are σ(ℓ) > 0.5) and
 /// their structural credit.
 fn print_masked_mlp(
-    args: &LearnArgs,
-    lagged: &adacred_causal::LaggedData,
+    out: &LearnOutcome,
     truth: Option<&adacred_causal::Masks>,
-    learned: &LearnedStructure,
-    names: &VarNames,
-) -> Result<()> {
-    let masks = &learned.masks;
-    let metrics = truth.map(|t| compare_masks(t, masks)).transpose()?;
-    if let Some(dir) = &args.export {
-        export(dir, names, masks, None)?;
-    }
-    let structural = structural_credit(masks);
-    let true_gmin = truth.map(g_min);
-    if args.json {
-        let out = json!({
-            "var_names": names.all(),
-            "method": "masked-mlp",
-            "masks": masks,
-            "inputs": learned.details["inputs"],
-            "targets": learned.details["targets"],
-            "gate_probabilities": learned.details["gate_probabilities"],
-            "metrics": metrics,
-            "credit": {"structural": {"latents": structural, "vs_g_min": true_gmin.as_ref().map(|t| SetMetrics::compare(&structural, t))},
-                       "true_g_min": true_gmin},
-        });
-        println!("{}", serde_json::to_string_pretty(&out)?);
-        return Ok(());
-    }
+    structural: &[usize],
+    true_g_min: Option<&Vec<usize>>,
+) {
+    let names = &out.names;
     println!(
         "masked world model on {} transitions, d = {}, m = {}",
-        lagged.n(),
-        lagged.d(),
-        lagged.m()
+        out.n, out.d, out.m
     );
-    print_comparison(truth, masks, metrics.as_ref(), names);
+    print_comparison(truth, out.masks(), out.metrics.as_ref(), names);
     println!(
         "credit, structural route (g^min of the learned masks): {}",
-        names.latent_set(&structural)
+        names.latent_set(structural)
     );
-    if let Some(t) = &true_gmin {
+    if let Some(t) = true_g_min {
         println!(
             "true g^min: {} ({})",
             names.latent_set(t),
-            if *t == structural { "✓" } else { "✗" }
+            if t == structural { "✓" } else { "✗" }
         );
     }
-    Ok(())
 }

@@ -4,22 +4,15 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result};
 use clap::Args;
-use serde_json::json;
 
-use adacred_causal::ci::student_t::StudentT;
-use adacred_causal::recover::{
-    Conditioning, FullCiParams, Pc1Params, compare_masks, full_ci, render_comparison_named,
-};
-use adacred_causal::{CiTest, Correction, FisherZ, TestKind, VarNames};
+use adacred_causal::recover::render_comparison_named;
 
 use adacred_experiments::export::{ExportInput, write_export};
+use adacred_experiments::jobs::ArgStyle;
+use adacred_experiments::jobs::recover::{
+    CiTestJob, CiTestSettings, RecoverJob, RecoverSettings, RecoveryOutcome,
+};
 use adacred_synthetic::{Dataset, LaggedMoments};
-
-/// The population oracle's SEM when the dataset's weights are linear-Gaussian with exogenous
-/// actions (None otherwise: `oracle-pop` then reports what is missing).
-fn sem_of(data: &Dataset) -> Option<adacred_causal::LinearGaussianSem> {
-    data.weights().and_then(|w| w.to_sem().ok())
-}
 
 /// Recover the lagged causal structure of a dataset by FullCI (corrected Theorem 2).
 #[derive(Debug, Args)]
@@ -94,67 +87,22 @@ fn read_progress(data: &std::path::Path) -> indicatif::ProgressBar {
     bar
 }
 
-/// Parses the FullCI settings of the CLI flags (validated once here).
-pub fn fullci_params(
-    alpha: f64,
-    correction: &str,
-    conditioning: &str,
-    preselect: Option<f64>,
-) -> Result<FullCiParams> {
-    let correction: Correction = correction.parse().map_err(anyhow::Error::from)?;
-    let conditioning = match conditioning {
-        "full" => Conditioning::Full,
-        "paper-form" => Conditioning::PaperForm,
-        other => anyhow::bail!("--conditioning `{other}`: allowed full, paper-form"),
-    };
-    let params = FullCiParams {
-        alpha,
-        correction,
-        conditioning,
-        preselect: preselect.map(|alpha_pc| Pc1Params {
-            alpha_pc,
-            max_conds_dim: None,
-        }),
-    };
-    params.check()?;
-    Ok(params)
-}
-
-/// `--discretize` belongs to G² only.
-fn check_discretize(kind: TestKind, bins: Option<usize>) -> Result<()> {
-    if bins.is_some() && kind != TestKind::G2 {
-        anyhow::bail!("--discretize applies to --test g2 only (got --test {kind})");
-    }
-    Ok(())
-}
-
-/// The CI test of `kind` on the lagged view; G² with `--discretize` bins continuous columns.
-fn build_test(
-    kind: TestKind,
-    lagged: &adacred_causal::LaggedData,
-    data: &Dataset,
-    sem: Option<&adacred_causal::LinearGaussianSem>,
-    seed: u64,
-    bins: Option<usize>,
-) -> Result<Box<dyn CiTest>> {
-    Ok(match bins {
-        Some(b) => Box::new(adacred_causal::ci::G2::discretized(lagged, b)?),
-        None => kind.build(lagged, data.masks(), sem, seed)?,
-    })
-}
-
 /// Runs `adacred recover`.
 pub fn run_recover(args: &RecoverArgs) -> Result<()> {
-    let kind: TestKind = args.test.parse()?;
-    let params = fullci_params(
-        args.alpha,
-        &args.correction,
-        &args.conditioning,
-        args.preselect,
+    let job = RecoverJob::new(
+        &RecoverSettings {
+            test: &args.test,
+            alpha: args.alpha,
+            correction: &args.correction,
+            conditioning: &args.conditioning,
+            preselect: args.preselect,
+            discretize: args.discretize,
+            seed: args.seed,
+        },
+        ArgStyle::Cli,
     )?;
-    check_discretize(kind, args.discretize)?;
     let schema = args.own.schema()?;
-    if schema.is_none() && matches!(kind, TestKind::FisherZ | TestKind::StudentT) {
+    if schema.is_none() && job.streams() {
         // a covariance test needs only the lagged covariance: stream the file through it
         // (constant memory, one pass, data larger than RAM) instead of loading the dataset
         let bar = read_progress(&args.data);
@@ -166,91 +114,30 @@ pub fn run_recover(args: &RecoverArgs) -> Result<()> {
         });
         bar.finish_and_clear();
         let lm = lm?;
-        return (|| -> Result<()> {
-            let n = lm.n();
-            let test: Box<dyn CiTest> = if kind == TestKind::FisherZ {
-                Box::new(FisherZ::from_moments(
-                    lm.columns.clone(),
-                    lm.moments.clone(),
-                )?)
-            } else {
-                Box::new(StudentT::from_moments(
-                    lm.columns.clone(),
-                    lm.moments.clone(),
-                )?)
-            };
-            report_recovery(
-                args,
-                &params,
-                test.as_ref(),
-                &VarNames::canonical(lm.d, lm.m),
-                n,
-                lm.masks.as_ref(),
-            )
-        })()
-        .with_context(|| format!("data {}", args.data.display()));
+        return (|| -> Result<()> { report_recovery(args, &job.on_moments(lm)?) })()
+            .with_context(|| format!("data {}", args.data.display()));
     }
     let data = match &schema {
         Some(s) => args.own.load_with(&args.data, s)?,
         None => Dataset::load(&args.data)?,
     };
-    (|| -> Result<()> {
-        let sem = sem_of(&data);
-        let lagged = data.lagged()?;
-        let test = build_test(
-            kind,
-            &lagged,
-            &data,
-            sem.as_ref(),
-            args.seed,
-            args.discretize,
-        )?;
-        report_recovery(
-            args,
-            &params,
-            test.as_ref(),
-            data.var_names(),
-            lagged.n(),
-            data.masks(),
-        )
-    })()
-    .with_context(|| format!("data {}", args.data.display()))
+    (|| -> Result<()> { report_recovery(args, &job.on_dataset(&data)?) })()
+        .with_context(|| format!("data {}", args.data.display()))
 }
 
-/// Runs FullCI with `test` and prints the estimate (text or JSON) against the truth, if any.
-fn report_recovery(
-    args: &RecoverArgs,
-    params: &FullCiParams,
-    test: &dyn CiTest,
-    names: &VarNames,
-    n: usize,
-    truth: Option<&adacred_causal::Masks>,
-) -> Result<()> {
+/// Prints a recovery's estimate (text or JSON) against the truth, if any, and writes
+/// `--export`.
+fn report_recovery(args: &RecoverArgs, out: &RecoveryOutcome) -> Result<()> {
     let data = &args.data;
+    let (rec, params, names, n) = (&out.recovery, &out.recovery.params, &out.names, out.n);
     let (d, m) = (names.d(), names.m());
-    let rec = full_ci(test, d, m, params)?;
-    let metrics = truth.map(|t| compare_masks(t, &rec.masks)).transpose()?;
     if let Some(dir) = &args.export {
-        let files = write_export(dir, &ExportInput::recovery(names, &rec))
+        let files = write_export(dir, &ExportInput::recovery(names, rec))
             .with_context(|| format!("--export {}", dir.display()))?;
         eprintln!("exported {} files to {}", files.len(), dir.display());
     }
     if args.json {
-        let out = json!({
-            "var_names": names.all(),
-            "masks": rec.masks,
-            "p_values": rec.p_values.blocks(),
-            "adjusted_p_values": rec.adjusted.blocks(),
-            "effects": rec.effects.blocks(),
-            "test": rec.test,
-            "alpha": params.alpha,
-            "correction": params.correction,
-            "conditioning": params.conditioning,
-            "n": n,
-            "n_tests": rec.n_tests,
-            "metrics": metrics,
-        });
-        println!("{}", serde_json::to_string_pretty(&out)?);
+        println!("{}", serde_json::to_string_pretty(&out.json())?);
         return Ok(());
     }
     println!(
@@ -264,8 +151,11 @@ fn report_recovery(
         params.correction,
         rec.n_tests
     );
-    print!("{}", render_comparison_named(truth, &rec.masks, names));
-    if let Some(m) = metrics {
+    print!(
+        "{}",
+        render_comparison_named(out.truth.as_ref(), &rec.masks, names)
+    );
+    if let Some(m) = &out.metrics {
         println!(
             "SHD {}  F1 {:.3}  precision {:.3}  recall {:.3}  exact {}  g^min {} vs true {} ({})",
             m.shd,
@@ -331,64 +221,47 @@ pub struct CiTestArgs {
 
 /// Runs `adacred ci-test`.
 pub fn run_ci_test(args: &CiTestArgs) -> Result<()> {
-    let kind: TestKind = args.test.parse()?;
-    check_discretize(kind, args.discretize)?;
+    let job = CiTestJob::new(
+        CiTestSettings {
+            test: &args.test,
+            x: &args.x,
+            y: &args.y,
+            given: &args.given,
+            alpha: args.alpha,
+            discretize: args.discretize,
+            seed: args.seed,
+        },
+        ArgStyle::Cli,
+    )?;
     let data = args.own.load(&args.data)?;
     (|| -> Result<()> {
-        let names = data.var_names();
-        let x = names.parse_var_list(&args.x).context("--x")?;
-        let y = names.parse_var_list(&args.y).context("--y")?;
-        let (&[x], &[y]) = (x.as_slice(), y.as_slice()) else {
-            anyhow::bail!("--x and --y take exactly one variable each");
-        };
-        let z = names.parse_var_list(&args.given).context("--given")?;
-        let lagged = data.lagged()?;
-        let sem = sem_of(&data);
-        let test = build_test(
-            kind,
-            &lagged,
-            &data,
-            sem.as_ref(),
-            args.seed,
-            args.discretize,
-        )?;
-        let (xl, yl) = (names.label(x), names.label(y));
-        let r = test
-            .test(x, y, &z)
-            .with_context(|| format!("{kind} test of {xl} vs {yl}"))?;
-        let dependent = r.p_value < args.alpha;
-        let decision = if dependent { "dependent" } else { "independent" };
-        let zs: Vec<String> = z.iter().map(|v| names.label(*v)).collect();
+        let out = job.run(&data)?;
         if args.json {
-            println!(
-                "{}",
-                serde_json::to_string_pretty(&json!({
-                    "test": kind, "x": xl, "y": yl, "given": zs, "result": r,
-                    "alpha": args.alpha, "decision": decision, "dependent": dependent,
-                }))?
-            );
-        } else {
-            println!(
-                "{kind}: {xl} vs {yl} given {{{}}}: statistic {:.4}, p-value {:.4e}, effect {:.4}, dof {}, n {}",
-                zs.join(", "),
-                r.statistic,
-                r.p_value,
-                r.effect,
-                r.dof,
-                r.n
-            );
-            println!(
-                "decision at alpha = {}: {} (p {} alpha{})",
-                args.alpha,
-                decision,
-                if dependent { "<" } else { ">=" },
-                if dependent {
-                    format!(": {xl} and {yl} are dependent given the set")
-                } else {
-                    format!(": {xl} ⟂ {yl} | the set is not rejected")
-                }
-            );
+            println!("{}", serde_json::to_string_pretty(&out.json())?);
+            return Ok(());
         }
+        let (r, xl, yl, dependent) = (&out.result, &out.x, &out.y, out.dependent);
+        println!(
+            "{}: {xl} vs {yl} given {{{}}}: statistic {:.4}, p-value {:.4e}, effect {:.4}, dof {}, n {}",
+            out.kind,
+            out.given.join(", "),
+            r.statistic,
+            r.p_value,
+            r.effect,
+            r.dof,
+            r.n
+        );
+        println!(
+            "decision at alpha = {}: {} (p {} alpha{})",
+            args.alpha,
+            out.decision(),
+            if dependent { "<" } else { ">=" },
+            if dependent {
+                format!(": {xl} and {yl} are dependent given the set")
+            } else {
+                format!(": {xl} ⟂ {yl} | the set is not rejected")
+            }
+        );
         Ok(())
     })()
     .with_context(|| format!("data {}", args.data.display()))
