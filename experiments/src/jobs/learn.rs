@@ -196,11 +196,6 @@ impl LearnJob {
         self.method
     }
 
-    /// The credit analysis settings (the Lasso's).
-    pub fn analysis(&self) -> &CreditAnalysis {
-        &self.analysis
-    }
-
     /// Learns the masks of `data` (its lagged view, resampled by [`resampling_units`]) and
     /// compares them with its true masks, if any. The Lasso and its confirmation's Fisher-z share
     /// one pass over the data ([`CreditAnalysis::run`]).
@@ -434,38 +429,46 @@ mod tests {
             folds: None,
             steps: None,
         };
-        let e = LearnJob::new(&s, ArgStyle::Cli).unwrap_err().to_string();
-        assert_eq!(e, "--method `svm`: allowed lasso, masked-mlp");
-        let e = LearnJob::new(&s, ArgStyle::Python).unwrap_err().to_string();
-        assert_eq!(e, "method `svm`: allowed lasso, masked-mlp");
         let lasso_steps = LearnSettings {
             method: "lasso",
             steps: Some(30),
             ..s
         };
-        let e = LearnJob::new(&lasso_steps, ArgStyle::Cli)
-            .unwrap_err()
-            .to_string();
-        assert_eq!(
-            e,
-            "--steps applies to --method masked-mlp only (the Lasso has no steps)"
-        );
-        let e = LearnJob::new(&lasso_steps, ArgStyle::Python)
-            .unwrap_err()
-            .to_string();
-        assert_eq!(
-            e,
-            "steps applies to method=\"masked-mlp\" only (the Lasso has no steps)"
-        );
+        let refusal = |settings: &LearnSettings<'_>, style| {
+            LearnJob::new(settings, style).unwrap_err().to_string()
+        };
+        for (settings, style, want) in [
+            (
+                &s,
+                ArgStyle::Cli,
+                "--method `svm`: allowed lasso, masked-mlp",
+            ),
+            (
+                &s,
+                ArgStyle::Python,
+                "method `svm`: allowed lasso, masked-mlp",
+            ),
+            (
+                &lasso_steps,
+                ArgStyle::Cli,
+                "--steps applies to --method masked-mlp only (the Lasso has no steps)",
+            ),
+            (
+                &lasso_steps,
+                ArgStyle::Python,
+                "steps applies to method=\"masked-mlp\" only (the Lasso has no steps)",
+            ),
+        ] {
+            assert_eq!(refusal(settings, style), want);
+        }
         let zero_steps = LearnSettings {
             method: "masked-mlp",
             steps: Some(0),
             ..s
         };
-        let e = LearnJob::new(&zero_steps, ArgStyle::Cli)
-            .unwrap_err()
-            .to_string();
-        assert!(e.starts_with("--steps: ") && e.contains("steps"), "{e}");
+        let e = refusal(&zero_steps, ArgStyle::Cli);
+        assert!(e.starts_with("--steps: ") && e.contains("= 0"), "{e}");
+        assert!(refusal(&zero_steps, ArgStyle::Python).starts_with("steps: "));
         let mlp = LearnJob::new(
             &LearnSettings {
                 steps: Some(3),
