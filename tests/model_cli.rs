@@ -249,6 +249,21 @@ fn train_eval_credit_round_trip() {
     let def: RunConfig =
         serde_json::from_str(&adacred(&["train", "--print-default-config"], dir)).unwrap();
     assert_eq!(def, RunConfig::default());
+    let credit: RunConfig = serde_json::from_str(&adacred(
+        &["train", "--print-default-config", "--preset", "credit"],
+        dir,
+    ))
+    .unwrap();
+    assert_eq!(credit, RunConfig::preset(adacred_model::Preset::Credit));
+    assert!(credit.model.credit.reward_horizons > 0);
+    // a preset and a config file are two answers to one question
+    let e = adacred_fails(
+        &[
+            "train", "--data", "data", "--preset", "credit", "--config", "x.json", "--out", "r",
+        ],
+        dir,
+    );
+    assert!(e.contains("--preset") && e.contains("--config"), "{e}");
     let rc = tiny_run_config();
     std::fs::write(dir.join("model.json"), serde_json::to_string(&rc).unwrap()).unwrap();
     adacred(
@@ -312,6 +327,34 @@ fn train_eval_credit_round_trip() {
     assert_eq!(cr["temporal_keep_rate"].as_array().unwrap().len(), 4);
     let a = cr["auroc_g_min"].as_f64().unwrap();
     assert!((0.0..=1.0).contains(&a));
+    // the credit mask: the latents whose held-out hard keep rate is above 0.5
+    let hard: Vec<f64> = cr["spatial_hard_keep_rate"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    assert_eq!(hard.len(), latents.len());
+    let want: Vec<u64> = latents
+        .iter()
+        .zip(&hard)
+        .filter(|(l, h)| !l.is_null() && **h > 0.5)
+        .map(|(l, _)| l.as_u64().unwrap())
+        .collect();
+    let mask: Vec<u64> = cr["credit_mask"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_u64().unwrap())
+        .collect();
+    assert_eq!(mask, want);
+    let gmin_idx: Vec<u64> = cr["g_min"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_u64().unwrap())
+        .collect();
+    assert_eq!(cr["g_min_exact"].as_bool().unwrap(), mask == gmin_idx);
     // the text form names g^min in the set notation of `truth` and `verify`
     let gmin: Vec<String> = cr["g_min"]
         .as_array()
@@ -336,7 +379,23 @@ fn verify_with_model_run_feeds_eval_and_credit() {
     let run = dir.join("rep/model-run");
     for f in adacred_model::RunFile::ALL {
         assert!(f.path(&run).exists(), "{f} missing from the verify run");
+        assert!(
+            f.path(&dir.join("rep/model-run-credit")).exists(),
+            "{f} missing from the verify credit run"
+        );
     }
+    // the credit preset's run is a complete run too, with its reward heads in its config
+    let cc: serde_json::Value = serde_json::from_str(&adacred(
+        &["credit", "--run", "rep/model-run-credit", "--json"],
+        dir,
+    ))
+    .unwrap();
+    assert!(cc["g_min_exact"].is_boolean());
+    let crc: RunConfig = serde_json::from_str(
+        &std::fs::read_to_string(dir.join("rep/model-run-credit/config.json")).unwrap(),
+    )
+    .unwrap();
+    assert!(crc.model.credit.reward_horizons > 0);
 
     let cr: serde_json::Value = serde_json::from_str(&adacred(
         &["credit", "--run", "rep/model-run", "--json"],

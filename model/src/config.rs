@@ -273,9 +273,9 @@ impl RunConfig {
                 rc.model.credit.temporal_keep = 1.0;
                 rc.model.credit.reward_horizons = 5;
                 rc.model.credit.reward_weight = 1.0;
-                rc.train.stage1_steps = 800;
-                rc.train.stage2_steps = 800;
-                rc.train.warmup_steps = 80;
+                rc.train.stage1_steps = 1600;
+                rc.train.stage2_steps = 1600;
+                rc.train.warmup_steps = 160;
                 rc.train.batch_size = 32;
                 rc
             }
