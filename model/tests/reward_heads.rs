@@ -236,3 +236,63 @@ fn reward_head_settings_are_validated() {
     assert_eq!(old.model.credit.reward_horizons, 0);
     assert!(old.model.credit.action_trains_credit);
 }
+
+/// A planted easy case (seconds): d = 4 latents, three of them in g^min, two pure-noise
+/// patches, the credit preset at a tiny budget. Its held-out keep probabilities must
+/// rank every g^min patch above every noise patch (AUROC 1 of g^min patches vs noise patches;
+/// the latent outside g^min is left out).
+/// Under chance — exchangeable keep scores — that order has probability 1 / C(5, 2) = 0.1; the
+/// paper preset at the same budget is not asked for it (its credit barely moves, see
+/// docs/EXPERIMENTS.md).
+#[test]
+fn the_credit_preset_ranks_g_min_above_noise_patches() {
+    let mix = adacred_model::PatchMixture {
+        d: 4,
+        n_distractors: 1,
+        distractor_patches: 2,
+        episodes: 60,
+        horizon: 24,
+        ..adacred_model::PatchMixture::companion(2)
+    };
+    let generator = adacred_synthetic::Generator::new(&mix.config()).unwrap();
+    let ds = generator.generate().unwrap();
+    let gmin = adacred_causal::g_min(generator.masks());
+    let latents = adacred_model::patch_latents(&ds).unwrap();
+    let data = TrajectoryData::from_dataset(&ds).unwrap();
+    let (train_data, held) = data.split(0.8, 2).unwrap();
+    let mut rc = RunConfig::preset(adacred_model::Preset::Credit);
+    rc.model.spatial_dim = 16;
+    rc.model.temporal_dim = 16;
+    rc.model.context_len = 4;
+    rc.train.stage1_steps = 800;
+    rc.train.stage2_steps = 800;
+    rc.train.warmup_steps = 80;
+    rc.train.batch_size = 32;
+    rc.train.progress = false;
+    rc.train.checkpoint_every = 0;
+    let dir = tempfile::tempdir().unwrap();
+    adacred_model::train(&rc, &train_data, dir.path()).unwrap();
+    let run = adacred_model::load_run(dir.path()).unwrap();
+    let cr = adacred_model::credit_analysis(&run, &held, 1, 64).unwrap();
+    let (mut scores, mut labels) = (Vec::new(), Vec::new());
+    for (p, l) in cr.spatial_keep_prob.iter().zip(&latents) {
+        match l {
+            Some(i) if gmin.contains(i) => {
+                scores.push(*p);
+                labels.push(true);
+            }
+            None => {
+                scores.push(*p);
+                labels.push(false);
+            }
+            Some(_) => {}
+        }
+    }
+    assert!(labels.iter().filter(|l| **l).count() >= 2, "g^min {gmin:?}");
+    let a = adacred_model::auroc(&scores, &labels).unwrap();
+    assert_eq!(
+        a, 1.0,
+        "keep probabilities {:?} of {latents:?}, g^min {gmin:?}",
+        cr.spatial_keep_prob
+    );
+}
