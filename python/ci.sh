@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The Python package's CI step: a fresh virtual environment, `pip install ./python` (maturin,
 # the build backend, comes from the package index; the crates from crates.io), the test
-# dependencies, then pytest on python/tests.
+# dependencies, then pytest on python/tests and the teaching example python/examples/quickstart.py.
 #
 # Run it after the workspace's cargo tests (.ci/run): they leave the release artifacts of the
 # library crates in target/, which this build reuses where their features agree
@@ -34,4 +34,7 @@ fi
 # from outside the source tree, so that `import adacred` is the installed wheel
 cd "$venv"
 "$venv/bin/python" -m pytest -q -p no:cacheprovider "$root/python/tests"
+# the README's fresh-machine check: the teaching example runs on the installed wheel
+"$venv/bin/python" "$root/python/examples/quickstart.py" > quickstart.out
+echo "python/ci.sh: quickstart.py ran ($(wc -l < quickstart.out) lines)"
 echo "python/ci.sh: wheel + venv $((built - start)) s, tests $(($(date +%s) - built)) s"
