@@ -126,7 +126,8 @@ pub struct AdaCred {
     t_pred: Vec<(LayerNorm, Mlp)>,
     ln_f: LayerNorm,
     head: Linear,
-    reward_head: Option<(LayerNorm, Mlp)>,
+    // boxed: most models have none, and `Model` stays small
+    reward_head: Option<Box<(LayerNorm, Mlp)>>,
 }
 
 fn credit_fn(ps: &mut ParamStore, name: &str, dim: usize) -> Result<(LayerNorm, Mlp)> {
@@ -291,10 +292,10 @@ impl AdaCred {
         // registered last, so a model without reward heads draws the same initial weights
         let h = cfg.credit.reward_horizons;
         let reward_head = if h > 0 {
-            Some((
+            Some(Box::new((
                 LayerNorm::new(ps, "reward_head.ln", dt)?,
                 Mlp::new(ps, "reward_head.mlp", dt + h * a, 2 * dt, h)?,
-            ))
+            )))
         } else {
             None
         };
@@ -480,8 +481,9 @@ impl AdaCred {
             let flat = pooled.reshape((b, k, (nf + n) * ds))?;
             let g = self.pool[l].forward(&flat)?.broadcast_add(&t_pos)?; // [B, K, Dt]
             if l + 1 == self.cfg.layers
-                && let (Some((ln, mlp)), Some(f)) = (&self.reward_head, &batch.future)
+                && let (Some(head), Some(f)) = (&self.reward_head, &batch.future)
             {
+                let (ln, mlp) = &**head;
                 // only the credited patches (and a_{t−1}, r_t) reach g^L_t; the actions taken
                 // enter the head directly, so no latent pays for revealing the behavior policy
                 let x = Tensor::cat(&[&ln.forward(&g)?, &f.actions], 2)?;

@@ -121,6 +121,15 @@ pub struct FutureRewards {
     pub actions: Tensor,
 }
 
+/// Writes action `t` of `ep` as a model input into `dst` (width `space.width()`): its values,
+/// or one-hot for a discrete code.
+fn write_action(space: ActionSpace, ep: &Episode, t: usize, dst: &mut [f32]) {
+    match space {
+        ActionSpace::Continuous { dim } => dst.copy_from_slice(&ep.actions[t * dim..(t + 1) * dim]),
+        ActionSpace::Discrete { .. } => dst[ep.actions[t] as usize] = 1.0,
+    }
+}
+
 /// Mean and standard deviation of the rewards (the scale of the reward heads' targets).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RewardScale {
@@ -304,12 +313,7 @@ impl TrajectoryData {
                 tgt.extend_from_slice(&ep.actions[t * st..(t + 1) * st]);
                 if t > 0 {
                     let dst = &mut prev[(bi * k + j) * w..(bi * k + j + 1) * w];
-                    match self.action_space {
-                        ActionSpace::Continuous { dim } => {
-                            dst.copy_from_slice(&ep.actions[(t - 1) * dim..t * dim])
-                        }
-                        ActionSpace::Discrete { .. } => dst[ep.actions[t - 1] as usize] = 1.0,
-                    }
+                    write_action(self.action_space, ep, t - 1, dst);
                 }
             }
         }
@@ -391,12 +395,7 @@ impl TrajectoryData {
                         valid[at] = 1.0;
                         // a_{t−1}: the action that earned r_t
                         let dst = &mut actions[at * w..(at + 1) * w];
-                        match self.action_space {
-                            ActionSpace::Continuous { dim } => {
-                                dst.copy_from_slice(&ep.actions[(t - 1) * dim..t * dim])
-                            }
-                            ActionSpace::Discrete { .. } => dst[ep.actions[t - 1] as usize] = 1.0,
-                        }
+                        write_action(self.action_space, ep, t - 1, dst);
                     }
                 }
             }

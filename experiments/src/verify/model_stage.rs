@@ -74,6 +74,15 @@ pub fn credit_run_dir(paper_run_dir: &Path) -> std::path::PathBuf {
 /// The held-out fraction of the model stage's episodes (credit is read on them).
 const HOLDOUT: f64 = 0.2;
 
+/// The model stage's data: the generator config, the dataset, its g^min and patch latents.
+#[derive(Clone, Copy)]
+struct StageData<'a> {
+    gcfg: &'a GeneratorConfig,
+    ds: &'a adacred_synthetic::Dataset,
+    gmin: &'a [usize],
+    latents: &'a [Option<usize>],
+}
+
 /// One trained run of the model stage: its summary, rollouts and held-out credit.
 struct StageRun {
     summary: adacred_model::RunSummary,
@@ -86,14 +95,17 @@ struct StageRun {
 /// credit on the held-out episodes and prints the table.
 fn train_and_read(
     label: &str,
-    gcfg: &GeneratorConfig,
-    ds: &adacred_synthetic::Dataset,
-    gmin: &[usize],
-    latents: &[Option<usize>],
+    data: &StageData<'_>,
     rc: &RunConfig,
     run_dir: &Path,
     out: &mut dyn Write,
 ) -> Result<StageRun> {
+    let StageData {
+        gcfg,
+        ds,
+        gmin,
+        latents,
+    } = *data;
     // a fresh run each time: an earlier verify's run in the same place would be resumed
     if run_dir.join("config.json").exists() {
         std::fs::remove_dir_all(run_dir).map_err(ExperimentsError::io("removing", run_dir))?;
@@ -202,16 +214,13 @@ pub(super) fn model_stage(
         read.as_ref()
             .map_or("—".to_string(), |r| super::latent_set(r))
     )?;
-    let paper = train_and_read(
-        "paper preset",
-        &gcfg,
-        &ds,
-        &gmin,
-        &latents,
-        rc,
-        run_dir,
-        out,
-    )?;
+    let data = StageData {
+        gcfg: &gcfg,
+        ds: &ds,
+        gmin: &gmin,
+        latents: &latents,
+    };
+    let paper = train_and_read("paper preset", &data, rc, run_dir, out)?;
     let score_of = |cr: &adacred_model::CreditReport, set: &[usize]| {
         latent_auroc(&cr.spatial_keep_prob, &latents, set)
     };
@@ -225,16 +234,7 @@ pub(super) fn model_stage(
         fmt(a_read)
     )?;
     let credit_dir = credit_run_dir(run_dir);
-    let credit = train_and_read(
-        "credit preset",
-        &gcfg,
-        &ds,
-        &gmin,
-        &latents,
-        credit_rc,
-        &credit_dir,
-        out,
-    )?;
+    let credit = train_and_read("credit preset", &data, credit_rc, &credit_dir, out)?;
     let c_gmin = score_of(&credit.credit, &gmin);
     let summary = &paper.summary;
     let finite = summary.final_loss.is_finite() && summary.final_action_loss.is_finite();
