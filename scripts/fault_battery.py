@@ -977,6 +977,12 @@ def run_config_cases():
         ("zero_steps", {"train": {"stage1_steps": 0, "stage2_steps": 0}}, [("steps",)], "any"),
         ("bad_device", {"train": {"device": "tpu"}}, ["tpu"], "err"),
         ("wrong_type", {"model": {"layers": "two"}}, ["layers"], "err"),
+        ("reward_heads_ok", {"model": {"credit": {"reward_horizons": 3}}}, [], "ok"),
+        ("reward_horizons_1e6", {"model": {"credit": {"reward_horizons": 1000000}}}, ["reward_horizons"], "err"),
+        ("reward_weight_negative", {"model": {"credit": {"reward_horizons": 3, "reward_weight": -1.0}}},
+         ["reward_weight"], "err"),
+        ("action_off_without_heads", {"model": {"credit": {"action_trains_credit": False}}},
+         ["action_trains_credit"], "err"),
     ]
     for name, patch, must, expect in variants:
         def setup(ctx, patch=patch):
@@ -990,6 +996,17 @@ def run_config_cases():
                           ["adacred", "train", "--data", "pds", "--config", "model.json", "--out", "run"],
                           setup=setup, expect=expect, must=["model.json"] + must, check=check,
                           timeout=20 if name.endswith(("1e8", "1e6", "1e7")) else None))
+
+    def preset_setup(ctx):
+        ctx.copy_base("pds", "pds")
+        ctx.write("model.json", json.dumps(TINY_RUN, indent=2))
+    cases.append(Case("configs", "train:preset_with_config",
+                      ["adacred", "train", "--data", "pds", "--preset", "credit", "--config", "model.json",
+                       "--out", "run"],
+                      setup=preset_setup, expect="err", must=["--preset", "--config"]))
+    cases.append(Case("configs", "train:unknown_preset",
+                      ["adacred", "train", "--data", "pds", "--preset", "credt", "--out", "run"],
+                      setup=preset_setup, expect="err", must=["credt", "credit"]))
 
     for name, text, must in (("syntax_error", '{\n "model": {\n  "layers": 2,,\n }\n}\n', [("line 3", ":3:", "line: 3")]),
                              ("empty_file", "", [("empty", "eof", "end of")]),
