@@ -9,7 +9,7 @@
 # mutants-out/, ignored by git): caught.txt, missed.txt, timeout.txt, unviable.txt.
 #
 # Needs `cargo install cargo-mutants` (27.x). Extra arguments go to cargo-mutants, e.g.
-# `scripts/mutants.sh --file causal/src/masks.rs` to run one file, `--list` to count.
+# `scripts/mutants.sh --file causal/src/masks.rs` to run that file only, `--list` to count.
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 work=${ADACRED_MUTANTS_WORKTREE:-/tmp/adacred-mutants}
@@ -24,6 +24,10 @@ cd "$work"
 export CARGO_PROFILE_RELEASE_DEBUG=0 CARGO_PROFILE_RELEASE_INCREMENTAL=true
 files=(--file causal/src/theorem1.rs --file causal/src/masks.rs --file 'causal/src/recover/*.rs'
        --file causal/src/theory.rs --file 'causal/src/dsep/*.rs')
+# a --file among the arguments replaces the default set (one file at a time)
+for a in "$@"; do
+    if [ "$a" = "--file" ]; then files=(); fi
+done
 exec nice -n 10 cargo mutants --in-place --baseline skip --iterate -p adacred-causal \
   "${files[@]}" "$@" \
   --test-package adacred-causal,adacred-proofs-tests \
