@@ -458,6 +458,36 @@ mod tests {
     }
 
     #[test]
+    fn a_policy_block_is_reported_only_when_present() {
+        let m = Masks::new(data()).unwrap();
+        assert!(!m.has_policy() && !m.policy(0, 1));
+        let mut with = data();
+        // an all-zero policy block is still a policy block
+        with.policy = Some(vec![vec![0, 0]]);
+        let m = Masks::new(with).unwrap();
+        assert!(m.has_policy() && !m.policy(0, 1));
+        let mut with = data();
+        with.policy = Some(vec![vec![0, 1]]);
+        let m = Masks::new(with).unwrap();
+        assert!(m.has_policy() && m.policy(0, 1) && !m.policy(0, 0));
+    }
+
+    #[test]
+    fn json_errors_name_the_field_only_below_the_root() {
+        let good = serde_json::to_string(&data()).unwrap();
+        // an error inside a field names it
+        let bad = good.replacen("\"g_to_r\":[1,0]", "\"g_to_r\":[1,\"x\"]", 1);
+        assert_ne!(bad, good);
+        let e = Masks::from_json(&bad).unwrap_err().to_string();
+        assert!(e.contains("field `g_to_r"), "{e}");
+        // an error of the whole document (here: not an object) does not pretend to be in a
+        // field called `.`
+        let e = Masks::from_json("[]").unwrap_err().to_string();
+        assert!(e.contains("masks JSON: "), "{e}");
+        assert!(!e.contains("field `"), "{e}");
+    }
+
+    #[test]
     fn validates_shapes_and_entries() {
         let m = Masks::new(data()).unwrap();
         assert_eq!((m.d(), m.m()), (2, 1));
