@@ -470,6 +470,19 @@ mod tests {
         with.policy = Some(vec![vec![0, 1]]);
         let m = Masks::new(with).unwrap();
         assert!(m.has_policy() && m.policy(0, 1) && !m.policy(0, 0));
+        // two actions reading different latents: rows are actions, columns latents
+        let two = MasksData {
+            a_to_g: vec![vec![1, 0], vec![0, 1]],
+            a_to_r: vec![1, 0],
+            policy: Some(vec![vec![0, 1], vec![1, 0]]),
+            ..data()
+        };
+        let m = Masks::new(two).unwrap();
+        let read: Vec<(usize, usize)> = (0..2)
+            .flat_map(|k| (0..2).map(move |j| (k, j)))
+            .filter(|&(k, j)| m.policy(k, j))
+            .collect();
+        assert_eq!(read, vec![(0, 1), (1, 0)]);
     }
 
     #[test]
