@@ -582,5 +582,21 @@ mod tests {
         let back = Masks::from_json(&serde_json::to_string(&m).unwrap()).unwrap();
         assert_eq!(back, m);
         assert!(m.to_string().contains("g_to_g"));
+        // no action block is printed without actions, and one is with them
+        assert!(!m.to_string().contains("a_to_g"));
+        assert!(Masks::empty(3, 1).unwrap().to_string().contains("a_to_g"));
+    }
+
+    #[test]
+    fn set_policy_writes_the_entry_of_its_action() {
+        let mut m = Masks::empty(2, 2).unwrap();
+        m.set_policy(1, 0, true).unwrap();
+        m.set_policy(0, 1, true).unwrap();
+        let read: Vec<(usize, usize)> = (0..2)
+            .flat_map(|k| (0..2).map(move |j| (k, j)))
+            .filter(|&(k, j)| m.policy(k, j))
+            .collect();
+        assert_eq!(read, vec![(0, 1), (1, 0)]);
+        assert!(m.set_policy(2, 0, true).is_err());
     }
 }
