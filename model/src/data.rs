@@ -294,16 +294,7 @@ impl TrajectoryData {
         let mut rtg = Vec::with_capacity(b * k);
         let mut tgt = Vec::with_capacity(b * k * st);
         for (bi, &(e, t0)) in windows.iter().enumerate() {
-            let ep = self
-                .episodes
-                .get(e)
-                .ok_or_else(|| ModelError::Data(format!("window episode {e} out of range")))?;
-            if t0 + k > ep.len() {
-                return Err(ModelError::Data(format!(
-                    "window ({e}, {t0}) of length {k} exceeds episode length {}",
-                    ep.len()
-                )));
-            }
+            let ep = self.window_episode(e, t0, k)?;
             let r2g = returns_to_go(&ep.rewards, gamma)?;
             obs.extend_from_slice(&ep.observations[t0 * np * pd..(t0 + k) * np * pd]);
             for j in 0..k {
@@ -333,6 +324,21 @@ impl TrajectoryData {
             target,
             future: None,
         })
+    }
+
+    /// The episode of window (`e`, `t0`) of length `k`, checked to hold it.
+    fn window_episode(&self, e: usize, t0: usize, k: usize) -> Result<&Episode> {
+        let ep = self
+            .episodes
+            .get(e)
+            .ok_or_else(|| ModelError::Data(format!("window episode {e} out of range")))?;
+        if t0 + k > ep.len() {
+            return Err(ModelError::Data(format!(
+                "window ({e}, {t0}) of length {k} exceeds episode length {}",
+                ep.len()
+            )));
+        }
+        Ok(ep)
     }
 
     /// Mean and standard deviation of every reward of the data (Welford; std 1 when constant).
@@ -376,16 +382,7 @@ impl TrajectoryData {
         let mut valid = vec![0f32; b * k * h];
         let mut actions = vec![0f32; b * k * h * w];
         for (bi, &(e, t0)) in windows.iter().enumerate() {
-            let ep = self
-                .episodes
-                .get(e)
-                .ok_or_else(|| ModelError::Data(format!("window episode {e} out of range")))?;
-            if t0 + k > ep.len() {
-                return Err(ModelError::Data(format!(
-                    "window ({e}, {t0}) of length {k} exceeds episode length {}",
-                    ep.len()
-                )));
-            }
+            let ep = self.window_episode(e, t0, k)?;
             for j in 0..k {
                 for hi in 0..h {
                     let t = t0 + j + 1 + hi;
