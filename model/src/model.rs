@@ -123,18 +123,14 @@ pub fn losses(out: &ForwardOut, batch: &WindowBatch, cfg: &ModelConfig) -> Resul
     } else {
         (&action + (&eff * cfg.credit.alpha)?)?
     };
-    let reward = match (&out.reward_pred, &batch.future) {
+    let (total, reward) = match (&out.reward_pred, &batch.future) {
         (Some(pred), Some(f)) => {
             let sq = (pred - &f.values)?.sqr()?.mul(&f.valid)?.sum_all()?;
             let count = f.valid.sum_all()?.maximum(1f64)?;
-            sq.div(&count)?
+            let reward = sq.div(&count)?;
+            ((&total + (&reward * cfg.credit.reward_weight)?)?, reward)
         }
-        _ => Tensor::new(0f32, dev)?,
-    };
-    let total = if out.reward_pred.is_some() && batch.future.is_some() {
-        (&total + (&reward * cfg.credit.reward_weight)?)?
-    } else {
-        total
+        _ => (total, Tensor::new(0f32, dev)?),
     };
     Ok(Losses {
         total,

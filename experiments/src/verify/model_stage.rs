@@ -52,7 +52,7 @@ pub fn model_run_config(seed: u64) -> RunConfig {
 }
 
 /// The credit run of `verify --with-model`: `adacred train --preset credit` (reward heads on
-/// the credited summary; 1600 + 1600 steps, about 50 s on 2 cores), progress off.
+/// the credited summary; 1600 + 1600 steps, docs/BENCHMARKS.md has its time), progress off.
 pub fn model_credit_run_config(seed: u64) -> RunConfig {
     let mut rc = RunConfig::preset(adacred_model::Preset::Credit);
     rc.train.seed = seed;
