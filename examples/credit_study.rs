@@ -22,7 +22,8 @@
 //! where it stopped. `--shard i/n` runs every n-th job (a job array across machines).
 //!
 //! Run: `cargo run --release --example credit_study -- --grid budget --jsonl docs/figures/credit_study.jsonl`
-//! (`--grid probe|objective|budget|wide|e3|all`, `--summarize FILE` prints the tables only).
+//! (`--grid probe|objective|budget|wide|e3|preset|all`, `--summarize FILE` prints the tables
+//! only).
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -42,7 +43,8 @@ struct Args {
     /// Which cells: probe (small budget, every arch × objective at 50/100), objective (the
     /// ablation arch × objective × keep at 3200 steps), budget (the paper's architecture at
     /// steps {800, 3200, 12800} × episodes {120, 1000}), wide (D 64, 2 + 2 layers, 3200 steps),
-    /// all.
+    /// e3 (data whose expert gain reads a strict subset of g^min), preset (`--preset credit` and
+    /// its 100% baseline on d = 6 and d = 8, 10 seeds), all.
     #[arg(long, default_value = "probe")]
     grid: String,
     /// Seeds per cell (0..N); the default is the grid's own (5, or 3 for `wide`).
@@ -90,6 +92,14 @@ struct Cell {
     /// reads a strict subset of g^min (erratum E3), and only seeds where it does are run.
     #[serde(default)]
     density_ag: Option<f64>,
+    /// `credit`: the run config is `RunConfig::preset(Preset::Credit)` itself (its keep ratios
+    /// replaced by this cell's, for the 100% baseline); the fields above only label it.
+    #[serde(default)]
+    preset: Option<String>,
+    /// Latents of the data (the companion's d = 6 with 2 distractor latents when absent; 8
+    /// means the larger mixture, d = 8 with 3 distractor latents, 2 noise patches as ever).
+    #[serde(default)]
+    data_d: Option<usize>,
 }
 
 impl Cell {
@@ -97,8 +107,13 @@ impl Cell {
         let beta = self
             .reward_weight
             .map_or(String::new(), |b| format!(" β {b}"));
+        let preset = self
+            .preset
+            .as_ref()
+            .map_or(String::new(), |p| format!("--preset {p}, "));
+        let data = self.data_d.map_or(String::new(), |d| format!(", d {d}"));
         format!(
-            "{} h0, {} loss{beta}, {:.0}/{:.0}, {} steps, {} ep, D {}, {}+{}",
+            "{preset}{} h0, {} loss{beta}, {:.0}/{:.0}, {} steps, {} ep{data}, D {}, {}+{}",
             self.arch,
             self.objective,
             100.0 * self.spatial_keep,
@@ -114,6 +129,15 @@ impl Cell {
     /// The run config of this cell for `seed` (the credit preset's reward heads when the
     /// objective is `reward`).
     fn run_config(&self, seed: u64) -> RunConfig {
+        if self.preset.is_some() {
+            let mut rc = RunConfig::preset(adacred::model::Preset::Credit);
+            rc.model.credit.spatial_keep = self.spatial_keep;
+            rc.model.credit.temporal_keep = self.temporal_keep;
+            rc.train.seed = seed;
+            rc.train.progress = false;
+            rc.train.checkpoint_every = 0;
+            return rc;
+        }
         let mut rc = RunConfig::default();
         rc.model.spatial_dim = self.dim;
         rc.model.temporal_dim = self.dim;
@@ -175,7 +199,37 @@ fn grid(which: &str) -> anyhow::Result<(Vec<Cell>, u64)> {
         layers,
         reward_weight: None,
         density_ag: None,
+        preset: None,
+        data_d: None,
     };
+    // the credit preset as `adacred train --preset credit` runs it, and its 100% baseline,
+    // on the companion (d = 6) and the larger d = 8 mixture, 300 episodes each
+    let credit = RunConfig::preset(adacred::model::Preset::Credit);
+    let mut preset = Vec::new();
+    for data_d in [None, Some(8)] {
+        for (s, t) in [
+            (
+                credit.model.credit.spatial_keep,
+                credit.model.credit.temporal_keep,
+            ),
+            (1.0, 1.0),
+        ] {
+            preset.push(Cell {
+                preset: Some("credit".into()),
+                data_d,
+                ..cell(
+                    "paper",
+                    "reward",
+                    s,
+                    t,
+                    credit.train.stage1_steps,
+                    300,
+                    credit.model.spatial_dim,
+                    credit.model.layers,
+                )
+            });
+        }
+    }
     let e3: Vec<Cell> = ["action", "reward"]
         .into_iter()
         .map(|obj| Cell {
@@ -232,10 +286,12 @@ fn grid(which: &str) -> anyhow::Result<(Vec<Cell>, u64)> {
         "budget" => (budget, 5),
         "wide" => (wide, 3),
         "e3" => (e3, 5),
+        "preset" => (preset, 10),
         "all" => ([objective, budget, wide, e3].concat(), 5),
         other => {
             anyhow::bail!(
-                "--grid `{other}`: allowed probe, probe2, objective, budget, wide, e3, all"
+                "--grid `{other}`: allowed probe, probe2, probe3, objective, budget, wide, e3, \
+                 preset, all"
             )
         }
     })
@@ -246,9 +302,18 @@ const E3_DENSITY_AG: f64 = 0.2;
 
 /// The generator config of a cell's data for `seed`.
 fn data_config(cell: &Cell, seed: u64) -> adacred::synthetic::GeneratorConfig {
-    let mix = PatchMixture {
-        episodes: cell.data_episodes,
-        ..PatchMixture::companion(seed)
+    let companion = PatchMixture::companion(seed);
+    let mix = match cell.data_d {
+        Some(d) => PatchMixture {
+            d,
+            n_distractors: d - companion.d + companion.n_distractors,
+            episodes: cell.data_episodes,
+            ..companion
+        },
+        None => PatchMixture {
+            episodes: cell.data_episodes,
+            ..companion
+        },
     };
     let mut gcfg = mix.config();
     if let (Some(rho), adacred::synthetic::StructureSource::Sampled(spec)) =
