@@ -100,6 +100,10 @@ struct Cell {
     /// means the larger mixture, d = 8 with 3 distractor latents, 2 noise patches as ever).
     #[serde(default)]
     data_d: Option<usize>,
+    /// `model.credit.keep_penalty` γ with `keep_rule = at_most` (the paper's target ratio and no
+    /// penalty when absent).
+    #[serde(default)]
+    keep_penalty: Option<f64>,
 }
 
 impl Cell {
@@ -112,8 +116,11 @@ impl Cell {
             .as_ref()
             .map_or(String::new(), |p| format!("--preset {p}, "));
         let data = self.data_d.map_or(String::new(), |d| format!(", d {d}"));
+        let keep = self
+            .keep_penalty
+            .map_or(String::new(), |g| format!(" at most, γ {g}"));
         format!(
-            "{preset}{} h0, {} loss{beta}, {:.0}/{:.0}, {} steps, {} ep{data}, D {}, {}+{}",
+            "{preset}{} h0, {} loss{beta}, {:.0}/{:.0}{keep}, {} steps, {} ep{data}, D {}, {}+{}",
             self.arch,
             self.objective,
             100.0 * self.spatial_keep,
@@ -133,6 +140,10 @@ impl Cell {
             let mut rc = RunConfig::preset(adacred::model::Preset::Credit);
             rc.model.credit.spatial_keep = self.spatial_keep;
             rc.model.credit.temporal_keep = self.temporal_keep;
+            if let Some(g) = self.keep_penalty {
+                rc.model.credit.keep_rule = adacred::model::KeepRule::AtMost;
+                rc.model.credit.keep_penalty = g;
+            }
             rc.train.seed = seed;
             rc.train.progress = false;
             rc.train.checkpoint_every = 0;
@@ -201,6 +212,7 @@ fn grid(which: &str) -> anyhow::Result<(Vec<Cell>, u64)> {
         density_ag: None,
         preset: None,
         data_d: None,
+        keep_penalty: None,
     };
     // the credit preset as `adacred train --preset credit` runs it, and its 100% baseline,
     // on the companion (d = 6) and the larger d = 8 mixture, 300 episodes each
@@ -237,6 +249,17 @@ fn grid(which: &str) -> anyhow::Result<(Vec<Cell>, u64)> {
             ..cell("paper", obj, 0.5, 1.0, 3200, 300, 32, 1)
         })
         .collect();
+    // the credit preset with ρ_S a budget (at most 100%) and the sparsity term
+    let mut probe4 = Vec::new();
+    for gamma in [0.02, 0.1] {
+        for data_d in [None, Some(8)] {
+            let mut c = preset[0].clone();
+            c.spatial_keep = 1.0;
+            c.data_d = data_d;
+            c.keep_penalty = Some(gamma);
+            probe4.push(c);
+        }
+    }
     let mut probe3 = Vec::new();
     for (s, t) in [(0.5, 1.0), (0.75, 0.75)] {
         for arch in ["paper", "etemp"] {
@@ -282,6 +305,7 @@ fn grid(which: &str) -> anyhow::Result<(Vec<Cell>, u64)> {
         "probe" => (probe, 2),
         "probe2" => (probe2, 2),
         "probe3" => (probe3, 2),
+        "probe4" => (probe4, 2),
         "objective" => (objective, 5),
         "budget" => (budget, 5),
         "wide" => (wide, 3),
@@ -290,7 +314,7 @@ fn grid(which: &str) -> anyhow::Result<(Vec<Cell>, u64)> {
         "all" => ([objective, budget, wide, e3].concat(), 5),
         other => {
             anyhow::bail!(
-                "--grid `{other}`: allowed probe, probe2, probe3, objective, budget, wide, e3, \
+                "--grid `{other}`: allowed probe, probe2, probe3, probe4, objective, budget, wide, e3, \
                  preset, all"
             )
         }

@@ -33,6 +33,9 @@ pub const MAX_BATCH: usize = 65_536;
 pub const MAX_STEPS: usize = 10_000_000;
 /// Most reward heads (`model.credit.reward_horizons`).
 pub const MAX_REWARD_HORIZONS: usize = 64;
+/// Largest `model.credit.keep_penalty`.
+pub const MAX_KEEP_PENALTY: f64 = 100.0;
+
 /// Largest patch count, patch width and action width of the data a model is built for.
 pub const MAX_DATA_WIDTH: usize = 4096;
 
@@ -44,6 +47,19 @@ pub enum ModelKind {
     AdaCred,
     /// A plain GPT-style Decision Transformer over (R̂, s, a) tokens (Chen et al. 2021).
     DecisionTransformer,
+}
+
+/// How L_eff holds a block's kept fraction to its keep ratio ρ.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum KeepRule {
+    /// (kept − ρ)²: the paper's target ratio, so every block keeps about ρ of its tokens
+    /// (paper §3.2, L_eff).
+    #[default]
+    Target,
+    /// max(0, kept − ρ)²: ρ is a budget, not a target; with `keep_penalty` the credit keeps
+    /// only the tokens that pay for themselves, however many that is.
+    AtMost,
 }
 
 /// Token crediting (paper §3.2 "feature crediting"). `enabled = false` is the 100%-token
@@ -78,6 +94,16 @@ pub struct CreditConfig {
     /// (and L_eff) alone, so a patch is not kept for revealing the logged action (the behavior
     /// policy's inputs, or whatever reveals the episode's behavior type).
     pub action_trains_credit: bool,
+    /// How L_eff holds each block's kept fraction to ρ ([`KeepRule`]; `target`, the paper,
+    /// or `at_most`).
+    pub keep_rule: KeepRule,
+    /// Weight γ of a sparsity term in L_eff: γ times the mean of the sampled spatial keep
+    /// masks, the fraction of patches kept (in expectation; the L0 relaxation of Louizos et al. 2018, "Learning
+    /// Sparse Neural Networks through L0 Regularization"). A patch then stays only while it
+    /// lowers the other losses by more than α·γ/P (P patches). With reward heads this is the
+    /// Lagrangian of Theorem 1's minimality: g^min is the smallest set sufficient for future
+    /// reward, and every non-member adds nothing once g^min is kept. 0 (the paper) ..= 100.
+    pub keep_penalty: f64,
 }
 
 impl Default for CreditConfig {
@@ -91,6 +117,8 @@ impl Default for CreditConfig {
             reward_horizons: 0,
             reward_weight: 1.0,
             action_trains_credit: true,
+            keep_rule: KeepRule::Target,
+            keep_penalty: 0.0,
         }
     }
 }
@@ -478,6 +506,13 @@ impl RunConfig {
                 "model.credit.reward_weight",
                 c.reward_weight,
                 "finite, >= 0",
+            ));
+        }
+        if !(0.0..=MAX_KEEP_PENALTY).contains(&c.keep_penalty) {
+            return Err(bad(
+                "model.credit.keep_penalty",
+                c.keep_penalty,
+                &format!("0..={MAX_KEEP_PENALTY}"),
             ));
         }
         let t = &self.train;

@@ -57,9 +57,9 @@ pub use candle_core;
 pub use candle_nn;
 pub use checkpoint::{load_tensors, save_tensors, write_json_if_changed};
 pub use config::{
-    CreditConfig, MAX_BATCH, MAX_CONTEXT, MAX_DATA_WIDTH, MAX_DIM, MAX_HEADS, MAX_LAYERS,
-    MAX_MLP_RATIO, MAX_REWARD_HORIZONS, MAX_STEPS, MemoryEstimate, ModelConfig, ModelKind, Preset,
-    RunConfig, TrainConfig, available_memory,
+    CreditConfig, KeepRule, MAX_BATCH, MAX_CONTEXT, MAX_DATA_WIDTH, MAX_DIM, MAX_HEADS,
+    MAX_KEEP_PENALTY, MAX_LAYERS, MAX_MLP_RATIO, MAX_REWARD_HORIZONS, MAX_STEPS, MemoryEstimate,
+    ModelConfig, ModelKind, Preset, RunConfig, TrainConfig, available_memory,
 };
 pub use credit::{
     CREDIT_MASK_THRESHOLD, CreditReport, HARD_KEEP_SEED, auroc, credit_analysis, credit_mask,

@@ -4,7 +4,7 @@ use candle_core::{Device, Tensor};
 use rand::rngs::ChaCha8Rng;
 
 use crate::adacred::{AdaCred, CreditMode, DataShape, ForwardOut};
-use crate::config::{ModelConfig, ModelKind};
+use crate::config::{KeepRule, ModelConfig, ModelKind};
 use crate::data::{ActionTarget, WindowBatch};
 use crate::dt::DecisionTransformer;
 use crate::error::Result;
@@ -76,7 +76,8 @@ pub struct Losses {
     pub action: Tensor,
     /// L_eff = mean over blocks of MSE(ω_d·T_activ/T_total, ω_d·T_target/T_total), per sample
     /// (per step for spatial blocks, per window for temporal blocks), ω_d = block width / the
-    /// largest width. Zero without crediting.
+    /// largest width (with [`KeepRule::AtMost`] only the excess over the target counts), plus
+    /// γ·(mean of the spatial keep masks) when `keep_penalty` γ > 0. Zero without crediting.
     pub eff: Tensor,
     /// Reward heads' loss: mean squared error over the valid (step, horizon) entries of the
     /// standardized future rewards. Zero without reward heads or targets.
@@ -110,14 +111,28 @@ pub fn losses(out: &ForwardOut, batch: &WindowBatch, cfg: &ModelConfig) -> Resul
     ] {
         for k in keeps {
             let ratio = k.mean(1)?; // per sample
-            terms.push((((ratio - rho)? * w)?.sqr()?.mean_all())?);
+            let excess = match cfg.credit.keep_rule {
+                KeepRule::Target => (ratio - rho)?,
+                KeepRule::AtMost => (ratio - rho)?.relu()?,
+            };
+            terms.push(((excess * w)?.sqr()?.mean_all())?);
         }
     }
-    let eff = if terms.is_empty() {
+    let mut eff = if terms.is_empty() {
         Tensor::new(0f32, dev)?
     } else {
         (Tensor::stack(&terms, 0)?.mean_all())?
     };
+    // the sparsity term: γ · the expected fraction of patches kept, mean over spatial blocks
+    if cfg.credit.keep_penalty > 0.0 && !out.spatial_keep.is_empty() {
+        let kept: Vec<Tensor> = out
+            .spatial_keep
+            .iter()
+            .map(|k| k.mean_all())
+            .collect::<candle_core::Result<_>>()?;
+        let kept = Tensor::stack(&kept, 0)?.mean_all()?;
+        eff = (eff + (kept * cfg.credit.keep_penalty)?)?;
+    }
     let total = if terms.is_empty() {
         action.clone()
     } else {

@@ -5,8 +5,8 @@
 use adacred_model::candle_core::{Device, Tensor};
 use adacred_model::toy::toy_trajectories;
 use adacred_model::{
-    CreditMode, DataShape, Model, ModelConfig, ModelError, ModelKind, RunConfig, TrajectoryData,
-    WindowBatch, losses,
+    CreditMode, DataShape, KeepRule, Model, ModelConfig, ModelError, ModelKind, RunConfig,
+    TrajectoryData, WindowBatch, losses,
 };
 use rand::SeedableRng;
 use rand::rngs::ChaCha8Rng;
@@ -295,4 +295,126 @@ fn the_credit_preset_ranks_g_min_above_noise_patches() {
         "keep probabilities {:?} of {latents:?}, g^min {gmin:?}",
         cr.spatial_keep_prob
     );
+}
+
+/// Mean of a keep tensor.
+fn mean_of(t: &Tensor) -> f64 {
+    t.mean_all().unwrap().to_scalar::<f32>().unwrap() as f64
+}
+
+/// L_eff recomputed from the keep masks: the ratio terms ((mean per sample − ρ)·ω)², with only
+/// the excess counted under `at_most`, averaged over blocks, plus γ·(mean spatial kept
+/// fraction).
+fn eff_by_hand(out: &adacred_model::ForwardOut, cfg: &ModelConfig) -> f64 {
+    let wmax = cfg.spatial_dim.max(cfg.temporal_dim) as f64;
+    let mut terms = Vec::new();
+    for (keeps, rho, w) in [
+        (
+            &out.spatial_keep,
+            cfg.credit.spatial_keep,
+            cfg.spatial_dim as f64 / wmax,
+        ),
+        (
+            &out.temporal_keep,
+            cfg.credit.temporal_keep,
+            cfg.temporal_dim as f64 / wmax,
+        ),
+    ] {
+        for k in keeps {
+            let per_sample = k.mean(1).unwrap().to_vec1::<f32>().unwrap();
+            let sq: Vec<f64> = per_sample
+                .iter()
+                .map(|&r| {
+                    let e = r as f64 - rho;
+                    let e = match cfg.credit.keep_rule {
+                        KeepRule::Target => e,
+                        KeepRule::AtMost => e.max(0.0),
+                    };
+                    (e * w).powi(2)
+                })
+                .collect();
+            terms.push(sq.iter().sum::<f64>() / sq.len() as f64);
+        }
+    }
+    let ratio = terms.iter().sum::<f64>() / terms.len() as f64;
+    let kept = out.spatial_keep.iter().map(mean_of).sum::<f64>() / out.spatial_keep.len() as f64;
+    ratio + cfg.credit.keep_penalty * kept
+}
+
+/// `keep_rule = at_most` counts only a kept fraction above ρ (so a 100% budget costs nothing),
+/// and `keep_penalty` γ adds γ times the mean kept fraction of the spatial blocks; both checked
+/// against a recomputation from the same forward pass, with ρ below and above the kept
+/// fractions so that each branch of the rule is taken.
+#[test]
+fn the_keep_rule_and_the_keep_penalty_enter_l_eff_as_documented() {
+    let d = data(false);
+    let base = tiny(3);
+    let (model, _) = Model::build(&base, shape(&d), 1, &Device::Cpu).unwrap();
+    let (_, b) = batch(&d, 4, 3);
+    let mut rng = ChaCha8Rng::seed_from_u64(9);
+    let out = model
+        .forward(&b, CreditMode::Gumbel { tau: 1.0 }, Some(&mut rng))
+        .unwrap();
+    let kept: Vec<f64> = out.spatial_keep.iter().map(mean_of).collect();
+    // the kept fractions lie strictly inside (0, 1), so ρ = 0.05 and ρ = 1 sit on either side
+    assert!(kept.iter().all(|k| *k > 0.05 && *k < 1.0), "{kept:?}");
+    let mut seen_zero = false;
+    for rule in [KeepRule::Target, KeepRule::AtMost] {
+        for rho in [0.05, 0.5, 1.0] {
+            for gamma in [0.0, 0.3] {
+                let mut cfg = base.clone();
+                cfg.credit.keep_rule = rule;
+                cfg.credit.spatial_keep = rho;
+                cfg.credit.temporal_keep = rho;
+                cfg.credit.keep_penalty = gamma;
+                let l = losses(&out, &b, &cfg).unwrap();
+                let eff = l.eff.to_scalar::<f32>().unwrap() as f64;
+                let want = eff_by_hand(&out, &cfg);
+                // f32 sums of a few hundred values: 1e-5 relative is ~50 ulps of slack
+                assert!(
+                    (eff - want).abs() <= 1e-5 * want.abs().max(1e-3),
+                    "{rule:?} ρ {rho} γ {gamma}: {eff} vs {want}"
+                );
+                if rule == KeepRule::AtMost && rho == 1.0 && gamma == 0.0 {
+                    assert_eq!(eff, 0.0, "a 100% budget is never exceeded");
+                    seen_zero = true;
+                }
+                if rule == KeepRule::Target && rho == 1.0 {
+                    assert!(eff > 0.0, "the target rule pulls toward 100%");
+                }
+            }
+        }
+    }
+    assert!(seen_zero);
+}
+
+#[test]
+fn keep_settings_are_validated_and_default_to_the_paper() {
+    for bad in [
+        -0.1,
+        f64::NAN,
+        f64::INFINITY,
+        adacred_model::MAX_KEEP_PENALTY * 2.0,
+    ] {
+        let mut rc = RunConfig::default();
+        rc.model.credit.keep_penalty = bad;
+        let e = rc.check().unwrap_err();
+        assert!(
+            matches!(&e, ModelError::Config { field, .. } if *field == "model.credit.keep_penalty"),
+            "{bad}: {e}"
+        );
+    }
+    let e =
+        serde_json::from_str::<RunConfig>(r#"{"model": {"credit": {"keep_rule": "at_least"}}}"#)
+            .unwrap_err();
+    assert!(e.to_string().contains("at_most"), "{e}");
+    let old: RunConfig = serde_json::from_str(r#"{"model": {"credit": {"alpha": 1.0}}}"#).unwrap();
+    assert_eq!(old.model.credit.keep_rule, KeepRule::Target);
+    assert_eq!(old.model.credit.keep_penalty, 0.0);
+    let rc: RunConfig = serde_json::from_str(
+        r#"{"model": {"credit": {"keep_rule": "at_most", "keep_penalty": 0.5}}}"#,
+    )
+    .unwrap();
+    rc.check().unwrap();
+    assert_eq!(rc.model.credit.keep_rule, KeepRule::AtMost);
 }
