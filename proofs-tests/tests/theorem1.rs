@@ -233,3 +233,109 @@ fn a_short_horizon_only_loses_violations() {
         ("fewer violations at the short horizon", 0.0),
     ]);
 }
+
+/// The lag bound by brute force on an explicitly unrolled graph (written here from the masks,
+/// sharing no code with the checker's 0-1 search over the template): for every node u of slice
+/// 0, the first slice k ≥ 1 whose reward a forward search from u reaches; the bound is the
+/// largest such k (0 if no node reaches a reward). A shortest lag visits each template node at
+/// most once and each edge adds at most one slice, so d + m + 2 slices hold every shortest lag.
+fn lag_bound_by_unrolling(s: &adacred_causal::Masks, policy: bool) -> usize {
+    let (d, m) = (s.d(), s.m());
+    let per = d + m + 1; // g_0..g_{d-1}, a_0..a_{m-1}, r
+    let slices = d + m + 3;
+    let idx = |v: usize, t: usize| t * per + v;
+    // children of each unrolled node
+    let mut children = vec![Vec::new(); per * slices];
+    for t in 0..slices {
+        for v in 0..d {
+            if t + 1 < slices {
+                for c in 0..d {
+                    if s.g_to_g(c, v) {
+                        children[idx(v, t)].push(idx(c, t + 1));
+                    }
+                }
+                if s.g_to_r(v) {
+                    children[idx(v, t)].push(idx(d + m, t + 1));
+                }
+            }
+            if policy {
+                for l in 0..m {
+                    if s.policy(l, v) {
+                        children[idx(v, t)].push(idx(d + l, t));
+                    }
+                }
+            }
+        }
+        if t + 1 < slices {
+            for k in 0..m {
+                for c in 0..d {
+                    if s.a_to_g(c, k) {
+                        children[idx(d + k, t)].push(idx(c, t + 1));
+                    }
+                }
+                if s.a_to_r(k) {
+                    children[idx(d + k, t)].push(idx(d + m, t + 1));
+                }
+            }
+            for c in 0..d {
+                if s.r_to_g(c) {
+                    children[idx(d + m, t)].push(idx(c, t + 1));
+                }
+            }
+        }
+    }
+    let mut bound = 0;
+    for u in 0..per {
+        let mut seen = vec![false; per * slices];
+        let mut stack = vec![idx(u, 0)];
+        seen[idx(u, 0)] = true;
+        while let Some(x) = stack.pop() {
+            for &c in &children[x] {
+                if !seen[c] {
+                    seen[c] = true;
+                    stack.push(c);
+                }
+            }
+        }
+        if let Some(k) = (1..slices).find(|&k| seen[idx(d + m, k)]) {
+            bound = bound.max(k);
+        }
+    }
+    bound
+}
+
+/// [`sufficiency_lag_bound`] equals the brute-force bound on the unrolled graph, with and
+/// without the behavior policy's edges (`intervened` removes them), over structures with
+/// actions, policies reading any latents, and r → g feedback. Counters: a policy that changes
+/// the bound, actions that reach the reward, bounds above 1.
+#[test]
+fn the_lag_bound_is_the_longest_shortest_lag_of_the_unrolled_graph() {
+    let cov = Coverage::new("theorem 1, lag bound");
+    for space in [
+        MaskSpace::default().actions(Actions::ReadsAny),
+        MaskSpace::default()
+            .actions(Actions::ReadsNonMinimal)
+            .feedback(Feedback::IntoGMin),
+    ] {
+        let mut runner = TestRunner::new(config(300));
+        runner
+            .run(&masks(space), |s| {
+                cov.case();
+                let h = default_horizon(&s);
+                let observed = sufficiency_lag_bound(&s, &Theorem1Config::new(h));
+                let under_do = sufficiency_lag_bound(&s, &Theorem1Config::new(h).intervened());
+                prop_assert_eq!(observed, lag_bound_by_unrolling(&s, s.has_policy()));
+                prop_assert_eq!(under_do, lag_bound_by_unrolling(&s, false));
+                cov.hit_if("the policy changes the bound", observed != under_do);
+                cov.hit_if("an action reaches r", (0..s.m()).any(|k| s.a_to_r(k)));
+                cov.hit_if("bound > 1", observed > 1);
+                Ok(())
+            })
+            .unwrap_or_else(|e| panic!("{e}"));
+    }
+    cov.require(&[
+        ("the policy changes the bound", 0.02),
+        ("an action reaches r", 0.2),
+        ("bound > 1", 0.2),
+    ]);
+}
