@@ -500,7 +500,8 @@ pub fn theorem1_queries(masks: &Masks, cfg: &Theorem1Config) -> u64 {
 /// non-g^min latent one forward sweep of n (two with exogenous actions, and with a policy in
 /// the graph one more per lag k, limited to (t + k + 1)·S); for necessity the smaller of one
 /// reverse sweep per lag k = 1..=min(L, H - t) limited to (t + k + 1)·S and one forward sweep
-/// per g^min latent i limited to (t + L_i + 1)·S (L_i: its shortest path to r); and per
+/// per g^min latent i limited to (t + L_i + 1)·S (L_i: its shortest path to r; the first is
+/// never larger, so it is the one counted); and per
 /// g^min latent a witness search that stops at its witness, estimated at the slices within
 /// 4·L_i + 1 of t. Every term but the last is an upper bound, and sweeps usually visit far
 /// less (a chain's sweeps follow a few diagonals): measured (release, 2-core EPYC shared with
@@ -538,15 +539,13 @@ pub fn theorem1_work(masks: &Masks, cfg: &Theorem1Config) -> u64 {
         .map(|&l| (4 * l + 1).min(h + 1).saturating_mul(slice))
         .fold(0u64, u64::saturating_add);
     // necessity: the reverse sweeps, or (when a timed forward sweep says they are cheaper)
-    // one forward sweep per latent over the slices up to t + L_i
-    let forward = gm
-        .iter()
-        .map(|&l| (t + l + 1).min(h + 1).saturating_mul(slice))
-        .fold(0u64, u64::saturating_add);
+    // one forward sweep per latent over the slices up to t + L_i. The reverse sweeps' bound
+    // is never the larger: g^min is ancestrally closed, so every distance 1..=max L_i is some
+    // latent's, and Σ_i min(t + L_i + 1, H + 1) ≥ Σ_{k=1..=depth} (t + k + 1).
     graph
         .saturating_mul(2)
         .saturating_add(nonmin.saturating_mul(per_nonmin))
-        .saturating_add(limited(depth).min(forward))
+        .saturating_add(limited(depth))
         .saturating_add(witnesses)
 }
 

@@ -326,3 +326,34 @@ fn progress_is_monotone_and_ends_at_the_total() {
         }
     }
 }
+
+/// [`adacred_causal::theorem1_work`] on two structures counted by hand (S: nodes and edges of
+/// one slice; n = (H + 1)·S; limited(k) = Σ_{j=1..=k} (t + j + 1)·S; the witness term
+/// Σ_i min(4·L_i + 1, H + 1)·S over g^min latents at distance L_i).
+#[test]
+fn the_work_estimate_matches_hand_counts() {
+    use adacred_causal::theorem1_work;
+    // A: d = 3, m = 1; g0 → g1 → r, g2 → g2 (outside g^min), a0 → g0, policy g2 → a0.
+    // L = (2, 1); S = 5 nodes + 4 edges + 1 policy edge = 10; H = 8, t = 4, n = 90.
+    let mut a = Masks::empty(3, 1).unwrap();
+    a.set_g_to_g(1, 0, true).unwrap();
+    a.set_g_to_g(2, 2, true).unwrap();
+    a.set_g_to_r(1, true).unwrap();
+    a.set_a_to_g(0, 0, true).unwrap();
+    a.set_policy(0, 2, true).unwrap();
+    let cfg = Theorem1Config::new(8).at(4);
+    // 2n + [n + limited(4) = 90 + 300] + limited(2) = 130 + witnesses (9 + 5)·10 = 140
+    assert_eq!(theorem1_work(&a, &cfg), 180 + 390 + 130 + 140);
+    // under do(a) the policy edge is out of the graph: the non-minimal latent costs 2n
+    assert_eq!(theorem1_work(&a, &cfg.intervened()), 180 + 180 + 130 + 140);
+    // B: d = 3, m = 0; g0 → r, g1 → r, g2 → g2. L = (1, 1); S = 3 + 3 = 7; H = 10 and the
+    // default t = 5, n = 77: 2n + n + limited(1) = 49 + witnesses 2·5·7 = 70
+    let mut b = Masks::empty(3, 0).unwrap();
+    b.set_g_to_r(0, true).unwrap();
+    b.set_g_to_r(1, true).unwrap();
+    b.set_g_to_g(2, 2, true).unwrap();
+    assert_eq!(
+        theorem1_work(&b, &Theorem1Config::new(10)),
+        154 + 77 + 49 + 70
+    );
+}
