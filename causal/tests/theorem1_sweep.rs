@@ -154,8 +154,18 @@ fn sweeps_return_the_per_query_report_on_random_structures() {
             );
         }
     }
+    // the deep structures, where necessity switches to forward sweeps per latent
+    for masks in deep_structures() {
+        let c = Theorem1Config::new(2 * reward_path_depth(&masks) + 2);
+        assert_eq!(
+            theorem1_with(&masks, &c).unwrap(),
+            reference(&masks, &c),
+            "{masks}"
+        );
+        compared += 1;
+    }
     // the comparison covers failing checks, including violations that need the action sweep
-    assert_eq!(compared, 1200);
+    assert_eq!(compared, 1200 + deep_structures().len());
     assert!(with_violations > 20, "{with_violations}");
     assert!(with_all_violations > 10, "{with_all_violations}");
 }
@@ -295,15 +305,43 @@ fn a_longer_past_only_adds_paths_and_the_past_needed_is_not_the_depth() {
     assert!(paper_at(l + 3));
 }
 
+/// Deep structures, where the necessity sweeps switch from reverse sweeps per lag to forward
+/// sweeps per latent once those are cheaper: chains g_{d−1} → … → g0 → r, and chains with a
+/// fan of extra reward parents (many latents resolved at k = 1, a long tail left).
+fn deep_structures() -> Vec<Masks> {
+    let mut out = Vec::new();
+    for d in [12, 24, 40] {
+        for fan in [0, d / 2] {
+            let mut ms = Masks::empty(d, 1).unwrap();
+            ms.set_g_to_r(0, true).unwrap();
+            for i in 1..d - fan {
+                ms.set_g_to_g(i - 1, i, true).unwrap();
+            }
+            for i in d - fan..d {
+                ms.set_g_to_r(i, true).unwrap();
+                ms.set_g_to_g(i, i, true).unwrap();
+            }
+            ms.set_a_to_g(0, 0, true).unwrap();
+            out.push(ms);
+        }
+    }
+    out
+}
+
 /// Progress only moves forward and ends at the number of queries the check decides.
 #[test]
 fn progress_is_monotone_and_ends_at_the_total() {
     let mut r = rng(31);
-    for case in 0..60 {
-        let d = r.random_range(1..=6);
-        let m = r.random_range(0..=2);
-        let policy = [None, Some(false), Some(true)][case % 3];
-        let masks = random_masks(&mut r, d, m, 0.3, policy);
+    let deep = deep_structures();
+    for case in 0..60 + deep.len() {
+        let masks = if case < 60 {
+            let d = r.random_range(1..=6);
+            let m = r.random_range(0..=2);
+            let policy = [None, Some(false), Some(true)][case % 3];
+            random_masks(&mut r, d, m, 0.3, policy)
+        } else {
+            deep[case - 60].clone()
+        };
         let cfg = Theorem1Config::new((2 * reward_path_depth(&masks)).max(2) + 4);
         let mut seen: Vec<(u64, u64)> = Vec::new();
         let rep = theorem1_with_progress(&masks, &cfg, &mut |a, b| seen.push((a, b))).unwrap();
