@@ -265,9 +265,11 @@ pub(super) fn model_stage(
             format!("score {:.1} ± {:.1}", ev.mean_score, ev.std_score),
         ),
     ];
-    // A finding, not a check: on the companion data the reward-aligned credit ranks g^min first
-    // but can keep a non-minimal latent whose patch stands in for a g^min latent's saturated
-    // tanh rendering (docs/EXPERIMENTS.md, "Credit and g^min").
+    // A finding, not a check: the credit preset keeps exactly g^min on 9 of 10 companion seeds,
+    // and verify's seed 0 is the tenth — there the patches of {g1, g2, g3, g4} predict future
+    // reward better than g^min's (g5's patch adds nothing measurable), so an exact mask holds
+    // only by a thin margin that training noise can tip (docs/EXPERIMENTS.md, "Credit and
+    // g^min").
     let findings = vec![Finding {
         id: "model_credit_preset_keeps_g_min".into(),
         stage: "model",
