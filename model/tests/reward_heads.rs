@@ -2,41 +2,24 @@
 //! summary (given the actions taken), and the option that keeps the action loss out of the
 //! spatial stream.
 
+mod common;
+
 use adacred_model::candle_core::{Device, Tensor};
-use adacred_model::toy::toy_trajectories;
 use adacred_model::{
-    CreditMode, DataShape, KeepRule, Model, ModelConfig, ModelError, ModelKind, RunConfig,
-    TrajectoryData, WindowBatch, losses,
+    CreditMode, KeepRule, Model, ModelConfig, ModelError, ModelKind, RunConfig, TrajectoryData,
+    WindowBatch, losses,
 };
+use common::shape;
 use rand::SeedableRng;
 use rand::rngs::ChaCha8Rng;
 
 fn data(discrete: bool) -> TrajectoryData {
-    toy_trajectories(4, 2, 4, 2, discrete, 4, 24, 11).unwrap()
+    common::toy(discrete, 4)
 }
 
-fn shape(d: &TrajectoryData) -> DataShape {
-    DataShape {
-        n_patches: d.n_patches(),
-        patch_dim: d.patch_dim(),
-        action_space: d.action_space(),
-    }
-}
-
+/// The tiny AdaCred config with `h` reward heads.
 fn tiny(h: usize) -> ModelConfig {
-    let mut c = ModelConfig {
-        kind: ModelKind::AdaCred,
-        spatial_dim: 16,
-        temporal_dim: 16,
-        spatial_heads: 2,
-        temporal_heads: 2,
-        layers: 2,
-        mlp_ratio: 2,
-        context_len: 4,
-        ..ModelConfig::default()
-    };
-    c.credit.spatial_keep = 0.5;
-    c.credit.temporal_keep = 0.5;
+    let mut c = common::tiny(ModelKind::AdaCred);
     c.credit.reward_horizons = h;
     c
 }

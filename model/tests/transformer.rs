@@ -1,42 +1,19 @@
-//! Issue 6 tests of the AdaCred transformer and the DT baseline on the in-crate toy data.
+//! Tests of the AdaCred transformer and the DT baseline on the in-crate toy data.
+
+mod common;
 
 use adacred_model::candle_core::{Device, Tensor};
-use adacred_model::toy::toy_trajectories;
 use adacred_model::{
-    CREDIT_PREFIX, CreditMode, DataShape, ModelConfig, ModelKind, RunConfig, TrainConfig,
-    TrajectoryData, load_run, losses, train,
+    CREDIT_PREFIX, CreditMode, ModelConfig, ModelKind, RunConfig, TrainConfig, TrajectoryData,
+    load_run, losses, train,
 };
 use adacred_model::{MetricsLog, Model};
+use common::{shape, tiny};
 use rand::SeedableRng;
 use rand::rngs::ChaCha8Rng;
 
 fn data(discrete: bool, episodes: usize) -> TrajectoryData {
-    toy_trajectories(4, 2, 4, 2, discrete, episodes, 24, 11).unwrap()
-}
-
-fn shape(d: &TrajectoryData) -> DataShape {
-    DataShape {
-        n_patches: d.n_patches(),
-        patch_dim: d.patch_dim(),
-        action_space: d.action_space(),
-    }
-}
-
-fn tiny(kind: ModelKind) -> ModelConfig {
-    let mut c = ModelConfig {
-        kind,
-        spatial_dim: 16,
-        temporal_dim: 16,
-        spatial_heads: 2,
-        temporal_heads: 2,
-        layers: 2,
-        mlp_ratio: 2,
-        context_len: 4,
-        ..ModelConfig::default()
-    };
-    c.credit.spatial_keep = 0.5;
-    c.credit.temporal_keep = 0.5;
-    c
+    common::toy(discrete, episodes)
 }
 
 fn grad_norms(
