@@ -983,6 +983,11 @@ def run_config_cases():
          ["reward_weight"], "err"),
         ("action_off_without_heads", {"model": {"credit": {"action_trains_credit": False}}},
          ["action_trains_credit"], "err"),
+        ("keep_at_most_ok", {"model": {"credit": {"keep_rule": "at_most", "keep_penalty": 0.05}}},
+         [], "ok"),
+        ("keep_rule_unknown", {"model": {"credit": {"keep_rule": "at_least"}}}, ["keep_rule"], "err"),
+        ("keep_penalty_negative", {"model": {"credit": {"keep_penalty": -0.5}}}, ["keep_penalty"], "err"),
+        ("keep_penalty_1e9", {"model": {"credit": {"keep_penalty": 1e9}}}, ["keep_penalty"], "err"),
     ]
     for name, patch, must, expect in variants:
         def setup(ctx, patch=patch):
