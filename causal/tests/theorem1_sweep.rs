@@ -154,6 +154,26 @@ fn sweeps_return_the_per_query_report_on_random_structures() {
             );
         }
     }
+    // dense and larger structures (d up to 10, edge probability up to 0.6), where An(Z) holds
+    // more than Z and paths through its colliders decide paper-form verdicts
+    let mut dense = rng(777);
+    for case in 0..1500 {
+        let d = dense.random_range(1..=10);
+        let m = dense.random_range(0..=2);
+        let policy = [None, Some(false), Some(true)][case % 3];
+        let p = dense.random_range(0.1..0.6);
+        let masks = random_masks(&mut dense, d, m, p, policy);
+        let h = (2 * reward_path_depth(&masks)).max(2) + dense.random_range(0..=6);
+        let cfg = Theorem1Config::new(h);
+        for c in [cfg, cfg.paper_form(), cfg.intervened()] {
+            assert_eq!(
+                theorem1_with(&masks, &c).unwrap(),
+                reference(&masks, &c),
+                "dense {case}: {c:?}\n{masks}"
+            );
+            compared += 1;
+        }
+    }
     // the deep structures, where necessity switches to forward sweeps per latent
     for masks in deep_structures() {
         let c = Theorem1Config::new(2 * reward_path_depth(&masks) + 2);
@@ -165,7 +185,7 @@ fn sweeps_return_the_per_query_report_on_random_structures() {
         compared += 1;
     }
     // the comparison covers failing checks, including violations that need the action sweep
-    assert_eq!(compared, 1200 + deep_structures().len());
+    assert_eq!(compared, 1200 + 4500 + deep_structures().len());
     assert!(with_violations > 20, "{with_violations}");
     assert!(with_all_violations > 10, "{with_all_violations}");
 }
