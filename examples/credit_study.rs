@@ -592,10 +592,18 @@ fn main() -> anyhow::Result<()> {
         ),
         None => None,
     });
-    let outcomes: Vec<Outcome> = jobs
+    let outcomes: Vec<Option<Outcome>> = jobs
         .par_iter()
         .map(|(c, s)| {
-            let o = run_job(c, *s, &args)?;
+            // one job's failure (e.g. a diverged training) is reported and skipped, not the
+            // end of the study; it is not recorded, so a rerun tries it again
+            let o = match run_job(c, *s, &args) {
+                Ok(o) => o,
+                Err(e) => {
+                    eprintln!("{} seed {s}: FAILED: {e}", c.label());
+                    return Ok(None);
+                }
+            };
             if let Some(f) = file
                 .lock()
                 .map_err(|_| anyhow::anyhow!("poisoned"))?
@@ -606,9 +614,14 @@ fn main() -> anyhow::Result<()> {
                 f.write_all(line.as_bytes())?;
                 f.flush()?;
             }
-            Ok(o)
+            Ok(Some(o))
         })
         .collect::<anyhow::Result<_>>()?;
+    let failed = outcomes.iter().filter(|o| o.is_none()).count();
+    let outcomes: Vec<Outcome> = outcomes.into_iter().flatten().collect();
+    if failed > 0 {
+        eprintln!("{failed} job(s) failed (see above); a rerun retries them");
+    }
     match &args.jsonl {
         Some(p) => summarize(&read_jsonl(p)?),
         None => summarize(&outcomes),
