@@ -263,4 +263,41 @@ mod tests {
         assert_eq!(b.r_to_g, vec![0.0, 0.0, 1.0]);
         assert_eq!(Block::of(Node::Reward, Node::Reward), None);
     }
+
+    /// Every cell distinct (value = 10·row + column), so each block entry names its cell: the
+    /// blocks read the right row and column for every latent, action and r, and the indices
+    /// just past each range are refused.
+    #[test]
+    fn blocks_and_indices_address_every_cell() {
+        let (d, m) = (3, 2);
+        let mut e = EdgeMatrix::filled(d, m, 0.0);
+        assert_eq!((e.d(), e.m()), (d, m));
+        for (i, t) in e.targets().into_iter().enumerate() {
+            for (j, c) in e.candidates().into_iter().enumerate() {
+                e.set(t, c, (10 * i + j) as f64).unwrap();
+            }
+        }
+        let cell = |i: usize, j: usize| (10 * i + j) as f64;
+        let b = e.blocks();
+        for i in 0..d {
+            for j in 0..d {
+                assert_eq!(b.g_to_g[i][j], cell(i, j));
+            }
+            for k in 0..m {
+                assert_eq!(b.a_to_g[i][k], cell(i, d + k));
+            }
+            assert_eq!(b.r_to_g[i], cell(i, d + m));
+            assert_eq!(b.g_to_r[i], cell(d, i));
+        }
+        for k in 0..m {
+            assert_eq!(b.a_to_r[k], cell(d, d + k));
+        }
+        assert_eq!(b.r_to_r, cell(d, d + m));
+        assert_eq!(e.col_of(Var::a(m - 1, -1)).unwrap(), d + m - 1);
+        assert_eq!(e.col_of(Var::r(-1)).unwrap(), d + m);
+        for bad in [Var::a(m, -1), Var::g(d, -1), Var::g(0, 0)] {
+            assert!(e.col_of(bad).is_err(), "{bad:?}");
+        }
+        assert!(e.row_of(Var::g(d, 0)).is_err());
+    }
 }
