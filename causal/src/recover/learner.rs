@@ -154,6 +154,9 @@ mod tests {
         let p = rec.adjusted.get(Var::g(1, 0), Var::g(0, -1)).unwrap();
         assert_eq!(s.scores.g_to_g[1][0], p);
         assert_eq!(s.targets.len(), 3);
+        // each target's summary counts its selected parents: g0 ← {g0, a0}, g1 ← {g0, g1}, r ← g1
+        let counts: Vec<usize> = s.targets.iter().map(|t| t.n_selected).collect();
+        assert_eq!(counts, vec![2, 2, 1]);
         let oracle = FullCiLearner {
             test: TestKind::OracleDsep,
             ..FullCiLearner::default()
