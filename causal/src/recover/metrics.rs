@@ -198,6 +198,37 @@ mod tests {
         assert!(compare_masks(&truth, &Masks::empty(3, 2).unwrap()).is_err());
     }
 
+    /// Precision, recall and F1 worked by hand, including a count with no true positive
+    /// beside false ones (precision or recall 0, not the empty-set 1).
+    #[test]
+    fn rates_match_hand_counts() {
+        let c = Confusion {
+            tp: 3,
+            fp: 1,
+            fn_: 2,
+            tn: 4,
+        };
+        assert_eq!((c.precision(), c.recall()), (0.75, 0.6));
+        assert!((c.f1() - 2.0 * 0.75 * 0.6 / 1.35).abs() < 1e-15);
+        assert_eq!(c.errors(), 3);
+        let only_fp = Confusion {
+            fp: 2,
+            ..Confusion::default()
+        };
+        assert_eq!(
+            (only_fp.precision(), only_fp.recall(), only_fp.f1()),
+            (0.0, 1.0, 0.0)
+        );
+        let only_fn = Confusion {
+            fn_: 2,
+            ..Confusion::default()
+        };
+        assert_eq!(
+            (only_fn.precision(), only_fn.recall(), only_fn.f1()),
+            (1.0, 0.0, 0.0)
+        );
+    }
+
     #[test]
     fn empty_sets_never_nan() {
         let c = Confusion::default();
