@@ -98,3 +98,69 @@ pub fn pc1(test: &dyn CiTest, y: Var, candidates: &[Var], params: &Pc1Params) ->
     }
     Ok(parents.into_iter().map(|(v, _)| v).collect())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ci::CiResult;
+    use std::sync::Mutex;
+
+    /// A scripted test over candidates a, b, d of y (statistics 4, 5, 3; c is independent):
+    /// a ⟂ y exactly when b is given and d is not, so a is removed at p = 1 (given its
+    /// strongest other candidate, b) but conditioning on everything would keep it. Records
+    /// the size of every conditioning set asked.
+    struct Scripted {
+        sizes: Mutex<Vec<usize>>,
+    }
+
+    const A: Var = Var::g(0, -1);
+    const B: Var = Var::g(1, -1);
+    const C: Var = Var::g(2, -1);
+    const D: Var = Var::g(3, -1);
+
+    impl CiTest for Scripted {
+        fn name(&self) -> &'static str {
+            "scripted"
+        }
+        fn test(&self, x: Var, _y: Var, z: &[Var]) -> Result<CiResult> {
+            self.sizes.lock().unwrap().push(z.len());
+            let (independent, stat) = match x {
+                a if a == A => (z.contains(&B) && !z.contains(&D), 4.0),
+                b if b == B => (false, 5.0),
+                c if c == C => (true, 0.0),
+                _ => (false, 3.0),
+            };
+            Ok(CiResult {
+                statistic: if independent { 0.0 } else { stat },
+                p_value: if independent { 1.0 } else { 0.0 },
+                effect: 0.0,
+                dof: 0.0,
+                n: 0,
+            })
+        }
+    }
+
+    /// PC1's rounds by hand: p = 0 removes c; p = 1 tests each survivor given the strongest
+    /// other (a | b removes a); two left, so no p = 2 round. Strongest first: b, d.
+    #[test]
+    fn pc1_removes_in_rounds_of_growing_conditioning_sets() {
+        let t = Scripted {
+            sizes: Mutex::new(Vec::new()),
+        };
+        let got = pc1(&t, Var::r(0), &[A, B, C, D], &Pc1Params::default()).unwrap();
+        assert_eq!(got, vec![B, D]);
+        assert_eq!(*t.sizes.lock().unwrap(), vec![0, 0, 0, 0, 1, 1, 1]);
+        // a cap of 0 stops after the marginal round
+        let t0 = Scripted {
+            sizes: Mutex::new(Vec::new()),
+        };
+        let capped = Pc1Params {
+            max_conds_dim: Some(0),
+            ..Pc1Params::default()
+        };
+        assert_eq!(
+            pc1(&t0, Var::r(0), &[A, B, C, D], &capped).unwrap(),
+            vec![B, A, D]
+        );
+    }
+}
