@@ -104,3 +104,40 @@ pub fn render_comparison_named(truth: Option<&Masks>, est: &Masks, names: &VarNa
     }
     out
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every cell of a small comparison: rows g0, g1, r at t; columns g0, g1, a0, r at t-1.
+    #[test]
+    fn every_cell_carries_its_mark() {
+        let mut truth = Masks::empty(2, 1).unwrap();
+        truth.set_g_to_r(0, true).unwrap();
+        truth.set_a_to_g(1, 0, true).unwrap();
+        let mut est = Masks::empty(2, 1).unwrap();
+        est.set_g_to_r(0, true).unwrap(); // found
+        est.set_g_to_g(1, 0, true).unwrap(); // extra
+        let names = VarNames::new(
+            vec!["price".into(), "stock".into()],
+            vec!["promo".into()],
+            "profit".into(),
+        )
+        .unwrap();
+        let cells = |s: &str, row: &str| -> String {
+            let line = s
+                .lines()
+                .find(|l| l.trim_start().starts_with(&format!("{row}@t |")))
+                .unwrap_or_else(|| panic!("no row {row} in\n{s}"));
+            line.split_once('|').unwrap().1.split_whitespace().collect()
+        };
+        let s = render_comparison_named(Some(&truth), &est, &names);
+        assert_eq!(cells(&s, "price"), "....", "{s}");
+        assert_eq!(cells(&s, "stock"), "+.-.", "{s}");
+        assert_eq!(cells(&s, "profit"), "1..x", "{s}");
+        assert!(s.contains("promo@t-1") && s.contains("+ extra"), "{s}");
+        let plain = render_comparison_named(None, &est, &names);
+        assert_eq!(cells(&plain, "stock"), "1...", "{plain}");
+        assert!(plain.contains("legend: 1 edge"), "{plain}");
+    }
+}
