@@ -115,7 +115,10 @@ impl Cell {
             .preset
             .as_ref()
             .map_or(String::new(), |p| format!("--preset {p}, "));
-        let data = self.data_d.map_or(String::new(), |d| format!(", d {d}"));
+        let data = self.data_d.map_or(String::new(), |d| format!(", d {d}"))
+            + &self
+                .density_ag
+                .map_or(String::new(), |r| format!(", a→g density {r}"));
         let keep = self
             .keep_penalty
             .map_or(String::new(), |g| format!(" at most, γ {g}"));
