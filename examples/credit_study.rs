@@ -97,7 +97,8 @@ struct Cell {
     #[serde(default)]
     preset: Option<String>,
     /// Latents of the data (the companion's d = 6 with 2 distractor latents when absent; 8
-    /// means the larger mixture, d = 8 with 3 distractor latents, 2 noise patches as ever).
+    /// means the larger mixture: d = 8 with the companion's 4 non-distractor latents, so 4
+    /// distractor latents, 2 noise patches as ever).
     #[serde(default)]
     data_d: Option<usize>,
     /// `model.credit.keep_penalty` γ with `keep_rule = at_most` (the paper's target ratio and no
@@ -333,7 +334,8 @@ fn data_config(cell: &Cell, seed: u64) -> adacred::synthetic::GeneratorConfig {
     let mix = match cell.data_d {
         Some(d) => PatchMixture {
             d,
-            n_distractors: d - companion.d + companion.n_distractors,
+            // the companion's reward-relevant latent count (d − n_distractors = 4) is kept
+            n_distractors: d - (companion.d - companion.n_distractors),
             episodes: cell.data_episodes,
             ..companion
         },
