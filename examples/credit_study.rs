@@ -140,40 +140,36 @@ impl Cell {
     /// The run config of this cell for `seed` (the credit preset's reward heads when the
     /// objective is `reward`).
     fn run_config(&self, seed: u64) -> RunConfig {
-        if self.preset.is_some() {
-            let mut rc = RunConfig::preset(adacred::model::Preset::Credit);
-            rc.model.credit.spatial_keep = self.spatial_keep;
-            rc.model.credit.temporal_keep = self.temporal_keep;
-            if let Some(g) = self.keep_penalty {
-                rc.model.credit.keep_rule = adacred::model::KeepRule::AtMost;
-                rc.model.credit.keep_penalty = g;
+        let credit = RunConfig::preset(adacred::model::Preset::Credit);
+        let mut rc = if self.preset.is_some() {
+            credit
+        } else {
+            let mut rc = RunConfig::default();
+            rc.model.spatial_dim = self.dim;
+            rc.model.temporal_dim = self.dim;
+            rc.model.layers = self.layers;
+            rc.model.context_len = 10;
+            rc.model.state_embedding = self.arch == "paper";
+            if self.objective.starts_with("reward") {
+                rc.model.credit.action_trains_credit = self.objective != "reward-only";
+                rc.model.credit.reward_horizons = credit.model.credit.reward_horizons;
+                rc.model.credit.reward_weight = self
+                    .reward_weight
+                    .unwrap_or(credit.model.credit.reward_weight);
             }
-            rc.train.seed = seed;
-            rc.train.progress = false;
-            rc.train.checkpoint_every = 0;
-            return rc;
-        }
-        let mut rc = RunConfig::default();
-        rc.model.spatial_dim = self.dim;
-        rc.model.temporal_dim = self.dim;
-        rc.model.layers = self.layers;
-        rc.model.context_len = 10;
-        rc.model.state_embedding = self.arch == "paper";
+            rc.train.stage1_steps = self.steps;
+            rc.train.stage2_steps = self.steps;
+            rc.train.warmup_steps = (self.steps / 10).max(1);
+            rc.train.batch_size = 32;
+            rc
+        };
         rc.model.credit.spatial_keep = self.spatial_keep;
         rc.model.credit.temporal_keep = self.temporal_keep;
-        if self.objective.starts_with("reward") {
-            rc.model.credit.action_trains_credit = self.objective != "reward-only";
-            let credit = RunConfig::preset(adacred::model::Preset::Credit);
-            rc.model.credit.reward_horizons = credit.model.credit.reward_horizons;
-            rc.model.credit.reward_weight = self
-                .reward_weight
-                .unwrap_or(credit.model.credit.reward_weight);
+        if let Some(g) = self.keep_penalty {
+            rc.model.credit.keep_rule = adacred::model::KeepRule::AtMost;
+            rc.model.credit.keep_penalty = g;
         }
         rc.train.seed = seed;
-        rc.train.stage1_steps = self.steps;
-        rc.train.stage2_steps = self.steps;
-        rc.train.warmup_steps = (self.steps / 10).max(1);
-        rc.train.batch_size = 32;
         rc.train.progress = false;
         rc.train.checkpoint_every = 0;
         rc
