@@ -101,6 +101,11 @@ struct Cell {
     /// distractor latents, 2 noise patches as ever).
     #[serde(default)]
     data_d: Option<usize>,
+    /// Distractor latents of the `data_d` mixture (d − 4 when absent: the companion's 4
+    /// non-distractor latents kept). `Some(3)` with `data_d = 8` is the larger mixture:
+    /// 5 latents that may reach the reward, 3 that cannot, 10 patches.
+    #[serde(default)]
+    data_distractors: Option<usize>,
     /// `model.credit.keep_penalty` γ with `keep_rule = at_most` (the paper's target ratio and no
     /// penalty when absent).
     #[serde(default)]
@@ -117,6 +122,9 @@ impl Cell {
             .as_ref()
             .map_or(String::new(), |p| format!("--preset {p}, "));
         let data = self.data_d.map_or(String::new(), |d| format!(", d {d}"))
+            + &self
+                .data_distractors
+                .map_or(String::new(), |k| format!(" ({k} distractors)"))
             + &self
                 .density_ag
                 .map_or(String::new(), |r| format!(", a→g density {r}"));
@@ -212,13 +220,15 @@ fn grid(which: &str) -> anyhow::Result<(Vec<Cell>, u64)> {
         density_ag: None,
         preset: None,
         data_d: None,
+        data_distractors: None,
         keep_penalty: None,
     };
     // the credit preset as `adacred train --preset credit` runs it, and its 100% baseline,
-    // on the companion (d = 6) and the larger d = 8 mixture, 300 episodes each
+    // on the companion (d = 6) and the larger d = 8 mixtures (4 or 3 distractor latents), 300
+    // episodes each
     let credit = RunConfig::preset(adacred::model::Preset::Credit);
     let mut preset = Vec::new();
-    for data_d in [None, Some(8)] {
+    for (data_d, data_distractors) in [(None, None), (Some(8), None), (Some(8), Some(3))] {
         for (s, t) in [
             (
                 credit.model.credit.spatial_keep,
@@ -229,6 +239,7 @@ fn grid(which: &str) -> anyhow::Result<(Vec<Cell>, u64)> {
             preset.push(Cell {
                 preset: Some("credit".into()),
                 data_d,
+                data_distractors,
                 ..cell(
                     "paper",
                     "reward",
@@ -330,8 +341,10 @@ fn data_config(cell: &Cell, seed: u64) -> adacred::synthetic::GeneratorConfig {
     let mix = match cell.data_d {
         Some(d) => PatchMixture {
             d,
-            // the companion's reward-relevant latent count (d − n_distractors = 4) is kept
-            n_distractors: d - (companion.d - companion.n_distractors),
+            // by default the companion's reward-relevant latent count (d − n_distractors = 4)
+            n_distractors: cell
+                .data_distractors
+                .unwrap_or(d - (companion.d - companion.n_distractors)),
             episodes: cell.data_episodes,
             ..companion
         },
