@@ -783,6 +783,59 @@ fn strong_rule_violation_is_caught_by_the_kkt_check() {
 }
 
 #[test]
+fn strong_rule_miss_is_caught_when_the_sweeps_update_only_the_strong_set() {
+    // Features 0 and 1 orthogonal (so coordinate descent solves their subproblem in one sweep,
+    // before any active-set step refreshes the whole gradient), feature 2 correlated with both,
+    // padded with 37 orthogonal features of zero correlation with y. Along the path
+    // β_A = ±(0.5 − λ), so h_2 = −1.2·(0.5 − λ): slope 1.2 > 1, which the strong rule does not
+    // expect. At λ = 0.26 (threshold 2·0.26 − 0.5 = 0.02 > |h_2(β = 0)| = 0) feature 2 is
+    // screened out, yet |h_2| = 0.288 > λ at the strong set's solution. The strong set {0, 1}
+    // is far below half of p = 40, so the sweeps keep only its gradient entries current and
+    // feature 2 is seen only through the sync before the KKT check; without it h_2 stays 0
+    // and feature 2 stays out of the solution.
+    let p = 40;
+    let mut g = DMatrix::identity(p, p);
+    let head = [1.0, 0.0, 0.6, 0.0, 1.0, -0.6, 0.6, -0.6, 1.0];
+    for i in 0..3 {
+        for j in 0..3 {
+            g[(i, j)] = head[3 * i + j];
+        }
+    }
+    let mut c = vec![0.0; p];
+    c[0] = 0.5;
+    c[1] = -0.5;
+    let prob = GramProblem::new(g, c, 10.0).unwrap();
+    let lams = [0.5, 0.26, 0.1];
+    let tol = 1e-14;
+    let with = solve_path(
+        &prob,
+        &lams,
+        &SolverOptions::new(tol, 100_000, true).unwrap(),
+    )
+    .unwrap();
+    let without = solve_path(
+        &prob,
+        &lams,
+        &SolverOptions::new(tol, 100_000, false).unwrap(),
+    )
+    .unwrap();
+    assert!(with.kkt_readds[1] >= 1, "{:?}", with.kkt_readds);
+    assert!(with.coefs[1][2] != 0.0);
+    for k in 0..lams.len() {
+        // ½‖δ‖²_G ≤ gap for both; the head's eigenvalues are 1 and 1 ± 0.6·√2, so
+        // μ_min(G) ≈ 0.15 > 0.1 ⇒ ‖δ‖ ≤ 2√(2·tol·yy/0.1)
+        let bound = 2.0 * (2.0 * tol * 10.0 / 0.1f64).sqrt();
+        for j in 0..p {
+            assert!((with.coefs[k][j] - without.coefs[k][j]).abs() < bound);
+        }
+        // the padding never enters: its gradient is c_j − G_jA β_A = 0
+        assert!(with.coefs[k][3..].iter().all(|&b| b == 0.0));
+        let v = prob.kkt_violation(&with.coefs[k], lams[k]);
+        assert!(v <= (2.0 * with.gaps[k]).sqrt() + 1e-12, "KKT {v}");
+    }
+}
+
+#[test]
 fn active_set_solve_lands_on_the_exact_solution_of_an_ill_conditioned_path() {
     // AR(1) correlation G_ij = 0.95^|i−j| (condition number ≈ (1+ρ)/(1−ρ) = 39, where cyclic
     // coordinate descent needs many sweeps), c = Gβ* with a dense β* of alternating signs,

@@ -535,6 +535,29 @@ fn dots(beta: &[f64], c: &[f64], h: &[f64]) -> (f64, f64, f64) {
     (bc, bh, l1)
 }
 
+/// Brings the entries of h outside the strong set from β = `synced` to the current β
+/// (h_i −= Σ_k G_ik (β_k − synced_k)), then `synced` = β.
+fn sync_off_strong(
+    g: &[f64],
+    p: usize,
+    in_strong: &[bool],
+    beta: &[f64],
+    synced: &mut [f64],
+    h: &mut [f64],
+) {
+    for k in 0..p {
+        let delta = beta[k] - synced[k];
+        if delta != 0.0 {
+            for ((hi, gi), &s) in h.iter_mut().zip(&g[k * p..(k + 1) * p]).zip(in_strong) {
+                if !s {
+                    *hi -= delta * gi;
+                }
+            }
+            synced[k] = beta[k];
+        }
+    }
+}
+
 /// Duality gap from the maintained quantities; `dn` is ‖h‖_∞ over the features considered.
 fn gap_from(yy: f64, beta: &[f64], c: &[f64], h: &[f64], dn: f64, lambda: f64) -> f64 {
     let (bc, bh, l1) = dots(beta, c, h);
@@ -618,9 +641,9 @@ pub struct PathSolution {
 /// decreasing sequence is what makes warm starts and the strong rule effective).
 ///
 /// # Complexity
-/// O(p·|A|) per λ for the exact gradient refresh (|A| nonzero coefficients), O(p) per
-/// coordinate change and O(|A|³) per active-set solve; no pass over
-/// the data (that was paid once for G).
+/// O(p·|A|) per λ for the exact gradient refresh (|A| nonzero coefficients), O(|S|) per
+/// coordinate change (S the strong set), O(p) per moved coefficient at each KKT check and
+/// O(|A|³) per active-set solve; no pass over the data (that was paid once for G).
 ///
 /// # Errors
 /// [`CausalError::InvalidParam`] (`lambdas`) if a λ is not finite and > 0.
@@ -656,6 +679,7 @@ pub fn solve_path(
     let yy = problem.yty;
     let tol_abs = opts.tol * yy;
     let mut beta = vec![0.0; p];
+    let mut synced = vec![0.0; p];
     let mut in_strong = vec![false; p];
     let mut face = FaceChol::new(p);
     let mut strong: Vec<usize> = Vec::with_capacity(p);
@@ -674,6 +698,11 @@ pub fn solve_path(
     for &lam in lambdas {
         // Exact gradient at the warm start (removes drift of the incremental updates).
         let mut h = problem.gradient(&beta);
+        // h is exact on every feature here. During the sweeps only the strong set's entries
+        // follow each coordinate change (O(|S|), not O(p)); the others are exact at `synced`
+        // and are brought to the current β before every KKT check (O(p) per moved
+        // coefficient, once, instead of O(p) per change).
+        synced.copy_from_slice(&beta);
         strong.clear();
         let thr = 2.0 * lam - lambda_prev;
         for j in 0..p {
@@ -703,8 +732,24 @@ pub fn solve_path(
                 if nb != bj {
                     let delta = nb - bj;
                     beta[j] = nb;
-                    for (hi, gi) in h.iter_mut().zip(&g[j * p..(j + 1) * p]) {
-                        *hi -= delta * gi;
+                    let gj = &g[j * p..(j + 1) * p];
+                    if 2 * strong.len() >= p {
+                        // a strong set of half the features or more: the contiguous update
+                        // of every entry is cheaper than the gather, and keeps them all exact
+                        for (hi, gi) in h.iter_mut().zip(gj) {
+                            *hi -= delta * gi;
+                        }
+                        // the other entries are now exact at synced_j + delta (= nb when
+                        // they were in step before)
+                        synced[j] = if synced[j] == bj {
+                            nb
+                        } else {
+                            synced[j] + delta
+                        };
+                    } else {
+                        for &i in &strong {
+                            h[i] -= delta * gj[i];
+                        }
                     }
                     changed = true;
                 }
@@ -714,6 +759,7 @@ pub fn solve_path(
             gap = gap_from(yy, &beta, c, &h, dn, lam);
             if gap <= tol_abs || !changed {
                 // Strong-set subproblem solved: KKT check of the screened-out features.
+                sync_off_strong(g, p, &in_strong, &beta, &mut synced, &mut h);
                 let before = strong.len();
                 for j in 0..p {
                     if !in_strong[j] && h[j].abs() > lam {
@@ -741,7 +787,10 @@ pub fn solve_path(
             }
             if sweeps == next_newton {
                 next_newton = next_newton.saturating_mul(2);
-                active_set_step(problem, &mut face, &mut beta, &mut h, lam);
+                if active_set_step(problem, &mut face, &mut beta, &mut h, lam) {
+                    // it set h to the exact gradient at its β
+                    synced.copy_from_slice(&beta);
+                }
             }
         }
         if !gap.is_finite() {
