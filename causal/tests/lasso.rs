@@ -7,8 +7,9 @@
 #![allow(clippy::needless_range_loop)]
 
 use adacred_causal::lasso::{
-    Design, Feature, GramProblem, LassoParams, LassoValidParams, Refinement, Selection,
-    SolverOptions, StabilityParams, SubsampleUnit, episode_folds, lasso_paths, solve_path,
+    Design, Feature, GramProblem, LassoParams, LassoValidParams, PathSolution, Refinement,
+    Selection, SolverOptions, StabilityParams, SubsampleUnit, episode_folds, lasso_paths,
+    solve_path,
 };
 use adacred_causal::{
     CausalError, LaggedData, LassoLearner, MaskLearner, Masks, SetMetrics, Var, direct_credit,
@@ -182,6 +183,20 @@ fn kkt_conditions_hold_at_every_returned_solution() {
     }
 }
 
+/// The path with the strong rule and KKT re-adds, and without screening (every feature swept),
+/// both to duality gap ≤ tol·yy.
+fn screened_and_plain(prob: &GramProblem, lams: &[f64], tol: f64) -> (PathSolution, PathSolution) {
+    let solve = |screening| {
+        solve_path(
+            prob,
+            lams,
+            &SolverOptions::new(tol, 100_000, screening).unwrap(),
+        )
+        .unwrap()
+    };
+    (solve(true), solve(false))
+}
+
 /// Naive cyclic coordinate descent on the data (residual updates, no Gram, no screening).
 fn naive_cd(x: &[f64], n: usize, p: usize, y: &[f64], lambdas: &[f64]) -> Vec<Vec<f64>> {
     let mut beta = vec![0.0; p];
@@ -252,18 +267,7 @@ fn path_agrees_with_naive_coordinate_descent() {
         .map(|k| lmax * 0.001f64.powf(k as f64 / 29.0))
         .collect();
     let tol = 1e-14;
-    let fast = solve_path(
-        &prob,
-        &lambdas,
-        &SolverOptions::new(tol, 100_000, true).unwrap(),
-    )
-    .unwrap();
-    let plain = solve_path(
-        &prob,
-        &lambdas,
-        &SolverOptions::new(tol, 100_000, false).unwrap(),
-    )
-    .unwrap();
+    let (fast, plain) = screened_and_plain(&prob, &lambdas, tol);
     let naive = naive_cd(&x, n, p, &y, &lambdas);
     let mu = prob.gram().clone().symmetric_eigenvalues().min();
     for k in 0..lambdas.len() {
@@ -753,18 +757,7 @@ fn strong_rule_violation_is_caught_by_the_kkt_check() {
     let prob = GramProblem::new(g, vec![0.5, -0.5, 0.0], 10.0).unwrap();
     let lams = [0.5, 0.35];
     let tol = 1e-14;
-    let with = solve_path(
-        &prob,
-        &lams,
-        &SolverOptions::new(tol, 100_000, true).unwrap(),
-    )
-    .unwrap();
-    let without = solve_path(
-        &prob,
-        &lams,
-        &SolverOptions::new(tol, 100_000, false).unwrap(),
-    )
-    .unwrap();
+    let (with, without) = screened_and_plain(&prob, &lams, tol);
     assert!(
         with.kkt_readds[1] >= 1,
         "expected a strong-rule miss: {:?}",
@@ -807,18 +800,7 @@ fn strong_rule_miss_is_caught_when_the_sweeps_update_only_the_strong_set() {
     let prob = GramProblem::new(g, c, 10.0).unwrap();
     let lams = [0.5, 0.26, 0.1];
     let tol = 1e-14;
-    let with = solve_path(
-        &prob,
-        &lams,
-        &SolverOptions::new(tol, 100_000, true).unwrap(),
-    )
-    .unwrap();
-    let without = solve_path(
-        &prob,
-        &lams,
-        &SolverOptions::new(tol, 100_000, false).unwrap(),
-    )
-    .unwrap();
+    let (with, without) = screened_and_plain(&prob, &lams, tol);
     assert!(with.kkt_readds[1] >= 1, "{:?}", with.kkt_readds);
     assert!(with.coefs[1][2] != 0.0);
     for k in 0..lams.len() {
