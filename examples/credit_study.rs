@@ -23,7 +23,7 @@
 //!
 //! Run: `cargo run --release --example credit_study -- --grid budget --jsonl docs/figures/credit_study.jsonl`
 //! (`--grid probe|objective|budget|wide|e3|preset|all`, `--summarize FILE` prints the tables
-//! only).
+//! only, `--summarize FILE --figure DIR` also draws `DIR/credit_budget.{svg,png}`).
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -62,6 +62,11 @@ struct Args {
     /// Do not train: print the tables of a JSONL an earlier run wrote.
     #[arg(long)]
     summarize: Option<PathBuf>,
+    /// With `--summarize`: also draw the budget figure (AUROC g^min and normalized score vs
+    /// steps, one curve per cell of the `budget` and `wide` grids) as `credit_budget.{svg,png}`
+    /// in this directory.
+    #[arg(long, requires = "summarize")]
+    figure: Option<PathBuf>,
     /// Do not train: print the masks, g^min and the expert's gain of the companion data of
     /// this seed.
     #[arg(long)]
@@ -542,10 +547,56 @@ fn summarize(outcomes: &[Outcome]) {
     }
 }
 
+/// Draws `credit_budget.{svg,png}` into `dir` from the outcomes of the `budget` and `wide`
+/// grids' cells (a curve per cell without its step count).
+fn budget_figure(outcomes: &[Outcome], dir: &Path) -> anyhow::Result<()> {
+    use adacred::experiments::plot::{BudgetRun, budget_curves, write_budget_figure};
+    let unstepped = |c: &Cell| Cell {
+        steps: 0,
+        ..c.clone()
+    };
+    let cells: Vec<Cell> = [grid("budget")?.0, grid("wide")?.0]
+        .concat()
+        .iter()
+        .map(unstepped)
+        .collect();
+    let runs: Vec<BudgetRun> = outcomes
+        .iter()
+        .filter(|o| cells.contains(&unstepped(&o.cell)))
+        .map(|o| BudgetRun {
+            label: format!(
+                "{:.0}/{:.0}, {} ep, D {}, {}+{}",
+                100.0 * o.cell.spatial_keep,
+                100.0 * o.cell.temporal_keep,
+                o.cell.data_episodes,
+                o.cell.dim,
+                o.cell.layers,
+                o.cell.layers
+            ),
+            steps: o.cell.steps as u64,
+            auroc: o.auroc_g_min,
+            score: o.score_mean,
+        })
+        .collect();
+    anyhow::ensure!(
+        !runs.is_empty(),
+        "--figure: no outcome of the budget or wide grids in the JSONL"
+    );
+    std::fs::create_dir_all(dir).map_err(|e| anyhow::anyhow!("{}: {e}", dir.display()))?;
+    for f in write_budget_figure(&budget_curves(&runs), dir, "credit_budget")? {
+        eprintln!("wrote {}", f.display());
+    }
+    Ok(())
+}
+
 fn main() -> anyhow::Result<()> {
     let args = Args::parse();
     if let Some(p) = &args.summarize {
-        summarize(&read_jsonl(p)?);
+        let outcomes = read_jsonl(p)?;
+        summarize(&outcomes);
+        if let Some(dir) = &args.figure {
+            budget_figure(&outcomes, dir)?;
+        }
         return Ok(());
     }
     if let Some(seed) = args.show {

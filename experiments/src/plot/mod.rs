@@ -14,7 +14,9 @@
 //!
 //! Modules: [`input`] (JSONL reading, typed sweep rows), [`stats`] (Wilson intervals, mean
 //! bands), [`render`] (panels, fonts, SVG / PNG encoding; shared with the report's figures),
-//! one module per figure.
+//! one module per figure. [`mod@budget`] (credit AUROC and score vs training steps) is drawn by
+//! `examples/credit_study.rs --figure`, not by `adacred plot`.
+pub mod budget;
 pub mod input;
 pub mod render;
 pub mod sample_complexity;
@@ -26,6 +28,7 @@ use std::fmt;
 use std::path::{Path, PathBuf};
 use std::str::FromStr;
 
+pub use budget::{BudgetCurves, BudgetPoint, BudgetRun, budget_curves, write_budget_figure};
 pub use input::{Line, PlotError, SweepRow, read_jsonl, sweep_rows};
 pub use render::{BandPoint, FIGURE_SIZE, Series, ensure_fonts};
 pub use sample_complexity::{
