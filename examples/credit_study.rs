@@ -44,7 +44,8 @@ struct Args {
     /// ablation arch × objective × keep at 3200 steps), budget (the paper's architecture at
     /// steps {800, 3200, 12800} × episodes {120, 1000}), wide (D 64, 2 + 2 layers, 3200 steps),
     /// e3 (data whose expert gain reads a strict subset of g^min), preset (`--preset credit` and
-    /// its 100% baseline on d = 6 and d = 8, 10 seeds), all.
+    /// its 100% baseline on d = 6 and d = 8, 10 seeds), preset3200 (the preset at 3200 steps
+    /// per stage on d = 6 and d = 8 with 3 distractors), all.
     #[arg(long, default_value = "probe")]
     grid: String,
     /// Seeds per cell (0..N); the default is the grid's own (5, or 3 for `wide`).
@@ -98,7 +99,8 @@ struct Cell {
     #[serde(default)]
     density_ag: Option<f64>,
     /// `credit`: the run config is `RunConfig::preset(Preset::Credit)` itself (its keep ratios
-    /// replaced by this cell's, for the 100% baseline); the fields above only label it.
+    /// replaced by this cell's, for the 100% baseline, and its steps per stage by `steps` when
+    /// they differ, warm-up a tenth of them); the other fields above only label it.
     #[serde(default)]
     preset: Option<String>,
     /// Latents of the data (the companion's d = 6 with 2 distractor latents when absent; 8
@@ -155,7 +157,13 @@ impl Cell {
     fn run_config(&self, seed: u64) -> RunConfig {
         let credit = RunConfig::preset(adacred::model::Preset::Credit);
         let mut rc = if self.preset.is_some() {
-            credit
+            let mut rc = credit;
+            if self.steps != rc.train.stage1_steps {
+                rc.train.stage1_steps = self.steps;
+                rc.train.stage2_steps = self.steps;
+                rc.train.warmup_steps = (self.steps / 10).max(1);
+            }
+            rc
         } else {
             let mut rc = RunConfig::default();
             rc.model.spatial_dim = self.dim;
@@ -258,6 +266,16 @@ fn grid(which: &str) -> anyhow::Result<(Vec<Cell>, u64)> {
             });
         }
     }
+    // the credit preset at twice its steps, on the companion and the d = 8 / 3-distractor
+    // mixture (its 100% baselines are the preset grid's)
+    let preset3200: Vec<Cell> = preset
+        .iter()
+        .filter(|c| c.spatial_keep < 1.0 && (c.data_d.is_none() || c.data_distractors == Some(3)))
+        .map(|c| Cell {
+            steps: 2 * credit.train.stage1_steps,
+            ..c.clone()
+        })
+        .collect();
     let e3: Vec<Cell> = ["action", "reward"]
         .into_iter()
         .map(|obj| Cell {
@@ -327,11 +345,12 @@ fn grid(which: &str) -> anyhow::Result<(Vec<Cell>, u64)> {
         "wide" => (wide, 3),
         "e3" => (e3, 5),
         "preset" => (preset, 10),
+        "preset3200" => (preset3200, 10),
         "all" => ([objective, budget, wide, e3].concat(), 5),
         other => {
             anyhow::bail!(
                 "--grid `{other}`: allowed probe, probe2, probe3, probe4, objective, budget, wide, e3, \
-                 preset, all"
+                 preset, preset3200, all"
             )
         }
     })
