@@ -72,6 +72,14 @@ struct Args {
     /// this seed.
     #[arg(long)]
     show: Option<u64>,
+    /// Do not train: print the generator config (JSON, for `adacred generate --config`) of the
+    /// data of `--grid`'s cell number `--cell` at this seed.
+    #[arg(long)]
+    data_config: Option<u64>,
+    /// With `--data-config`: the cell's index in the grid (0-based, the order of
+    /// `--summarize`'s table for a complete grid).
+    #[arg(long, default_value_t = 0, requires = "data_config")]
+    cell: usize,
 }
 
 /// One configuration of the study.
@@ -629,6 +637,19 @@ fn main() -> anyhow::Result<()> {
         return Ok(());
     }
     let (cells, default_seeds) = grid(&args.grid)?;
+    if let Some(seed) = args.data_config {
+        let c = cells.get(args.cell).ok_or_else(|| {
+            anyhow::anyhow!(
+                "--cell {}: grid `{}` has {} cells",
+                args.cell,
+                args.grid,
+                cells.len()
+            )
+        })?;
+        eprintln!("{}, seed {seed}", c.label());
+        println!("{}", serde_json::to_string_pretty(&data_config(c, seed))?);
+        return Ok(());
+    }
     let seeds = args.seeds.unwrap_or(default_seeds);
     let done: Vec<(Cell, u64)> = match &args.jsonl {
         Some(p) => read_jsonl(p)?
