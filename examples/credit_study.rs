@@ -45,7 +45,8 @@ struct Args {
     /// steps {800, 3200, 12800} × episodes {120, 1000}), wide (D 64, 2 + 2 layers, 3200 steps),
     /// e3 (data whose expert gain reads a strict subset of g^min), preset (`--preset credit` and
     /// its 100% baseline on d = 6 and d = 8, 10 seeds), preset3200 (the preset at 3200 steps
-    /// per stage on d = 6 and d = 8 with 3 distractors), all.
+    /// per stage on d = 6 and d = 8 with 3 distractors), preset1000 (the preset on 1000
+    /// episodes of d = 8 with 3 distractors, 5 seeds), all.
     #[arg(long, default_value = "probe")]
     grid: String,
     /// Seeds per cell (0..N); the default is the grid's own (5, or 3 for `wide`).
@@ -284,6 +285,16 @@ fn grid(which: &str) -> anyhow::Result<(Vec<Cell>, u64)> {
             ..c.clone()
         })
         .collect();
+    // the credit preset on 1000 episodes of the d = 8 / 3-distractor mixture: are its misses
+    // there a data-size effect?
+    let preset1000: Vec<Cell> = preset
+        .iter()
+        .filter(|c| c.spatial_keep < 1.0 && c.data_distractors == Some(3))
+        .map(|c| Cell {
+            data_episodes: 1000,
+            ..c.clone()
+        })
+        .collect();
     let e3: Vec<Cell> = ["action", "reward"]
         .into_iter()
         .map(|obj| Cell {
@@ -354,11 +365,12 @@ fn grid(which: &str) -> anyhow::Result<(Vec<Cell>, u64)> {
         "e3" => (e3, 5),
         "preset" => (preset, 10),
         "preset3200" => (preset3200, 10),
+        "preset1000" => (preset1000, 5),
         "all" => ([objective, budget, wide, e3].concat(), 5),
         other => {
             anyhow::bail!(
                 "--grid `{other}`: allowed probe, probe2, probe3, probe4, objective, budget, wide, e3, \
-                 preset, preset3200, all"
+                 preset, preset3200, preset1000, all"
             )
         }
     })
