@@ -44,9 +44,9 @@ struct Args {
     /// ablation arch × objective × keep at 3200 steps), budget (the paper's architecture at
     /// steps {800, 3200, 12800} × episodes {120, 1000}), wide (D 64, 2 + 2 layers, 3200 steps),
     /// e3 (data whose expert gain reads a strict subset of g^min), preset (`--preset credit` and
-    /// its 100% baseline on d = 6 and d = 8, 10 seeds), preset3200 (the preset at 3200 steps
-    /// per stage on d = 6 and d = 8 with 3 distractors), preset1000 (the preset on 1000
-    /// episodes of d = 8 with 3 distractors, 5 seeds), all.
+    /// its 100% baseline on d = 6 and d = 8, 10 seeds), preset1600 (the same at 1600 steps per
+    /// stage), preset1000 (the credit cell of d = 8 with 3 distractors at 1600 steps, on 1000
+    /// episodes, 5 seeds), all.
     #[arg(long, default_value = "probe")]
     grid: String,
     /// Seeds per cell (0..N); the default is the grid's own (5, or 3 for `wide`).
@@ -245,49 +245,45 @@ fn grid(which: &str) -> anyhow::Result<(Vec<Cell>, u64)> {
         data_distractors: None,
         keep_penalty: None,
     };
-    // the credit preset as `adacred train --preset credit` runs it, and its 100% baseline,
-    // on the companion (d = 6) and the larger d = 8 mixtures (4 or 3 distractor latents), 300
-    // episodes each
+    // the credit preset as `adacred train --preset credit` runs it (at `steps` per stage), and
+    // its 100% baseline, on the companion (d = 6) and the larger d = 8 mixtures (4 or 3
+    // distractor latents), 300 episodes each
     let credit = RunConfig::preset(adacred::model::Preset::Credit);
-    let mut preset = Vec::new();
-    for (data_d, data_distractors) in [(None, None), (Some(8), None), (Some(8), Some(3))] {
-        for (s, t) in [
-            (
-                credit.model.credit.spatial_keep,
-                credit.model.credit.temporal_keep,
-            ),
-            (1.0, 1.0),
-        ] {
-            preset.push(Cell {
-                preset: Some("credit".into()),
-                data_d,
-                data_distractors,
-                ..cell(
-                    "paper",
-                    "reward",
-                    s,
-                    t,
-                    credit.train.stage1_steps,
-                    300,
-                    credit.model.spatial_dim,
-                    credit.model.layers,
-                )
-            });
+    let preset_at = |steps: usize| {
+        let mut cells = Vec::new();
+        for (data_d, data_distractors) in [(None, None), (Some(8), None), (Some(8), Some(3))] {
+            for (s, t) in [
+                (
+                    credit.model.credit.spatial_keep,
+                    credit.model.credit.temporal_keep,
+                ),
+                (1.0, 1.0),
+            ] {
+                cells.push(Cell {
+                    preset: Some("credit".into()),
+                    data_d,
+                    data_distractors,
+                    ..cell(
+                        "paper",
+                        "reward",
+                        s,
+                        t,
+                        steps,
+                        300,
+                        credit.model.spatial_dim,
+                        credit.model.layers,
+                    )
+                });
+            }
         }
-    }
-    // the credit preset at twice its steps, on the companion and the d = 8 / 3-distractor
-    // mixture (its 100% baselines are the preset grid's)
-    let preset3200: Vec<Cell> = preset
-        .iter()
-        .filter(|c| c.spatial_keep < 1.0 && (c.data_d.is_none() || c.data_distractors == Some(3)))
-        .map(|c| Cell {
-            steps: 2 * credit.train.stage1_steps,
-            ..c.clone()
-        })
-        .collect();
-    // the credit preset on 1000 episodes of the d = 8 / 3-distractor mixture: are its misses
-    // there a data-size effect?
-    let preset1000: Vec<Cell> = preset
+        cells
+    };
+    let preset = preset_at(credit.train.stage1_steps);
+    // the preset at its earlier budget, 1600 steps per stage
+    let preset1600 = preset_at(1600);
+    // at 1600 steps, on 1000 episodes of the d = 8 / 3-distractor mixture: are its misses there
+    // a data-size effect?
+    let preset1000: Vec<Cell> = preset1600
         .iter()
         .filter(|c| c.spatial_keep < 1.0 && c.data_distractors == Some(3))
         .map(|c| Cell {
@@ -306,7 +302,7 @@ fn grid(which: &str) -> anyhow::Result<(Vec<Cell>, u64)> {
     let mut probe4 = Vec::new();
     for gamma in [0.02, 0.1] {
         for data_d in [None, Some(8)] {
-            let mut c = preset[0].clone();
+            let mut c = preset1600[0].clone();
             c.spatial_keep = 1.0;
             c.data_d = data_d;
             c.keep_penalty = Some(gamma);
@@ -364,13 +360,13 @@ fn grid(which: &str) -> anyhow::Result<(Vec<Cell>, u64)> {
         "wide" => (wide, 3),
         "e3" => (e3, 5),
         "preset" => (preset, 10),
-        "preset3200" => (preset3200, 10),
+        "preset1600" => (preset1600, 10),
         "preset1000" => (preset1000, 5),
         "all" => ([objective, budget, wide, e3].concat(), 5),
         other => {
             anyhow::bail!(
                 "--grid `{other}`: allowed probe, probe2, probe3, probe4, objective, budget, wide, e3, \
-                 preset, preset3200, preset1000, all"
+                 preset, preset1600, preset1000, all"
             )
         }
     })

@@ -301,9 +301,11 @@ impl RunConfig {
                 rc.model.credit.temporal_keep = 1.0;
                 rc.model.credit.reward_horizons = 5;
                 rc.model.credit.reward_weight = 1.0;
-                rc.train.stage1_steps = 1600;
-                rc.train.stage2_steps = 1600;
-                rc.train.warmup_steps = 160;
+                // 3200 steps per stage: on the companion mixture the credit keeps exactly
+                // g^min on 10 of 10 seeds, against 9 of 10 at 1600 (docs/EXPERIMENTS.md)
+                rc.train.stage1_steps = 3200;
+                rc.train.stage2_steps = 3200;
+                rc.train.warmup_steps = 320;
                 rc.train.batch_size = 32;
                 rc
             }

@@ -52,14 +52,22 @@ pub fn model_run_config(seed: u64) -> RunConfig {
 }
 
 /// The credit run of `verify --with-model`: `adacred train --preset credit` (reward heads on
-/// the credited summary; 1600 + 1600 steps, docs/BENCHMARKS.md has its time), progress off.
+/// the credited summary) at a reduced budget, 1600 + 1600 steps instead of the preset's 3200
+/// (docs/BENCHMARKS.md has its time), progress off.
 pub fn model_credit_run_config(seed: u64) -> RunConfig {
     let mut rc = RunConfig::preset(adacred_model::Preset::Credit);
+    rc.train.stage1_steps = VERIFY_CREDIT_STEPS;
+    rc.train.stage2_steps = VERIFY_CREDIT_STEPS;
+    rc.train.warmup_steps = VERIFY_CREDIT_STEPS / 10;
     rc.train.seed = seed;
     rc.train.progress = false;
     rc.train.checkpoint_every = 0;
     rc
 }
+
+/// Steps per stage of verify's credit run: half the preset's, so that the whole stage stays
+/// within 2 minutes on 2 cores.
+const VERIFY_CREDIT_STEPS: usize = 1600;
 
 /// Where the credit run of `verify --with-model` is kept: next to the paper run, `-credit`
 /// appended to its directory name.
@@ -265,8 +273,8 @@ pub(super) fn model_stage(
             format!("score {:.1} ± {:.1}", ev.mean_score, ev.std_score),
         ),
     ];
-    // A finding, not a check: the credit preset keeps exactly g^min on 9 of 10 companion seeds,
-    // and verify's seed 0 is the tenth — there the patches of {g1, g2, g3, g4} predict future
+    // A finding, not a check: at verify's 1600 steps the credit preset keeps exactly g^min on 9
+    // of 10 companion seeds (10 of 10 at the preset's 3200), and verify's seed 0 is the tenth — there the patches of {g1, g2, g3, g4} predict future
     // reward better than g^min's (g5's patch adds nothing measurable), so an exact mask holds
     // only by a thin margin that training noise can tip (docs/EXPERIMENTS.md, "Credit and
     // g^min").
