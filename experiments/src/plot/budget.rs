@@ -38,10 +38,13 @@ pub struct BudgetPoint {
     /// Runs at this point.
     pub runs: usize,
     /// Mean AUROC and its ± 1.96 s.e. band, over the runs with an AUROC (`None`: none has).
-    pub auroc: Option<(f64, (f64, f64))>,
+    pub auroc: Option<MeanBand>,
     /// Mean normalized score and its ± 1.96 s.e. band.
-    pub score: (f64, (f64, f64)),
+    pub score: MeanBand,
 }
+
+/// A mean and its ± 1.96 s.e. band (lower end clamped at 0, as [`mean_band`] gives it).
+pub type MeanBand = (f64, (f64, f64));
 
 /// Budget curves: label → points sorted by steps.
 pub type BudgetCurves = BTreeMap<String, Vec<BudgetPoint>>;
@@ -91,7 +94,7 @@ impl Figure for BudgetFigure<'_> {
         if curves.values().all(Vec::is_empty) {
             return Err(ExperimentsError::Figure("no budget runs to plot".into()));
         }
-        let to_series = |value: &dyn Fn(&BudgetPoint) -> Option<(f64, (f64, f64))>| -> Series {
+        let to_series = |value: &dyn Fn(&BudgetPoint) -> Option<MeanBand>| -> Series {
             curves
                 .iter()
                 .map(|(label, pts)| {
