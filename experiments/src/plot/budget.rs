@@ -11,7 +11,7 @@ use plotters::prelude::*;
 
 use super::render::{
     BandPoint, FIGURE_SIZE, Figure, PanelSpec, Series, distinct_x, line_panel, render_png,
-    render_svg, write_figure,
+    render_svg, series_of, write_figure,
 };
 use super::stats::mean_band;
 use crate::error::{ExperimentsError, Result};
@@ -95,22 +95,13 @@ impl Figure for BudgetFigure<'_> {
             return Err(ExperimentsError::Figure("no budget runs to plot".into()));
         }
         let to_series = |value: &dyn Fn(&BudgetPoint) -> Option<MeanBand>| -> Series {
-            curves
-                .iter()
-                .map(|(label, pts)| {
-                    let v = pts
-                        .iter()
-                        .filter_map(|p| {
-                            value(p).map(|(y, band)| BandPoint {
-                                x: p.steps as f64,
-                                y,
-                                band,
-                            })
-                        })
-                        .collect();
-                    (label.clone(), v)
+            series_of(curves, |p| {
+                value(p).map(|(y, band)| BandPoint {
+                    x: p.steps as f64,
+                    y,
+                    band,
                 })
-                .collect()
+            })
         };
         let auroc = to_series(&|p| p.auroc);
         let score = to_series(&|p| Some(p.score));

@@ -290,6 +290,18 @@ where
     }
 }
 
+/// One series per curve of `curves` (label → points), each point drawn as `point` says (`None`:
+/// left out of the line).
+pub(crate) fn series_of<P>(
+    curves: &BTreeMap<String, Vec<P>>,
+    point: impl Fn(&P) -> Option<BandPoint>,
+) -> Series {
+    curves
+        .iter()
+        .map(|(label, pts)| (label.clone(), pts.iter().filter_map(&point).collect()))
+        .collect()
+}
+
 /// The sorted distinct x values of a set of series (tick positions for log axes).
 pub(crate) fn distinct_x(series: &Series) -> Vec<f64> {
     let mut xs: Vec<f64> = series.values().flatten().map(|p| p.x).collect();

@@ -12,7 +12,7 @@ use serde_json::Value;
 use super::input::{Line, PlotError, SweepRow, curve_labels, numbered, sweep_rows};
 use super::render::{
     BandPoint, FIGURE_SIZE, Figure, PanelSpec, Series, distinct_x, line_panel, render_png,
-    render_svg,
+    render_svg, series_of,
 };
 use super::stats::{Z95, mean_band, wilson};
 use crate::error::{ExperimentsError, Result};
@@ -109,23 +109,14 @@ impl Figure for SampleComplexityFigure<'_> {
             return Err(ExperimentsError::Figure("no results to plot".into()));
         }
         let to_series = |value: fn(&CurvePoint) -> (f64, (f64, f64))| -> Series {
-            curves
-                .iter()
-                .map(|(m, pts)| {
-                    let v = pts
-                        .iter()
-                        .map(|p| {
-                            let (y, band) = value(p);
-                            BandPoint {
-                                x: p.n as f64,
-                                y,
-                                band,
-                            }
-                        })
-                        .collect();
-                    (m.clone(), v)
+            series_of(curves, |p| {
+                let (y, band) = value(p);
+                Some(BandPoint {
+                    x: p.n as f64,
+                    y,
+                    band,
                 })
-                .collect()
+            })
         };
         let rate = to_series(|p| (p.rate, p.rate_band));
         let shd = to_series(|p| (p.shd_mean, p.shd_band));
