@@ -77,8 +77,9 @@ struct Args {
     /// data of `--grid`'s cell number `--cell` at this seed.
     #[arg(long)]
     data_config: Option<u64>,
-    /// With `--data-config`: the cell's index in the grid (0-based, the order of
-    /// `--summarize`'s table for a complete grid).
+    /// With `--data-config`: the cell's index in the grid (0-based, in the order `grid` builds
+    /// the cells; `--summarize` lists cells in the order the JSONL first holds them, which can
+    /// differ).
     #[arg(long, default_value_t = 0, requires = "data_config")]
     cell: usize,
 }

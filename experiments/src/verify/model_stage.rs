@@ -52,8 +52,8 @@ pub fn model_run_config(seed: u64) -> RunConfig {
 }
 
 /// The credit run of `verify --with-model`: `adacred train --preset credit` (reward heads on
-/// the credited summary) at a reduced budget, 1600 + 1600 steps instead of the preset's 3200
-/// (docs/BENCHMARKS.md has its time), progress off.
+/// the credited summary) at a reduced budget, `VERIFY_CREDIT_STEPS` (1600) per stage instead
+/// of the preset's (docs/BENCHMARKS.md has its time), progress off.
 pub fn model_credit_run_config(seed: u64) -> RunConfig {
     let mut rc = RunConfig::preset(adacred_model::Preset::Credit);
     rc.train.stage1_steps = VERIFY_CREDIT_STEPS;
@@ -274,7 +274,8 @@ pub(super) fn model_stage(
         ),
     ];
     // A finding, not a check: at verify's 1600 steps the credit preset keeps exactly g^min on 9
-    // of 10 companion seeds (10 of 10 at the preset's 3200), and verify's seed 0 is the tenth — there the patches of {g1, g2, g3, g4} predict future
+    // of 10 companion seeds (10 of 10 at the preset's 3200), and verify's seed 0 is the tenth —
+    // there the patches of {g1, g2, g3, g4} predict future
     // reward better than g^min's (g5's patch adds nothing measurable), so an exact mask holds
     // only by a thin margin that training noise can tip (docs/EXPERIMENTS.md, "Credit and
     // g^min").
