@@ -222,3 +222,52 @@ fn covariance_does_not_depend_on_the_thread_count() {
         assert_eq!(c, base, "{threads} threads");
     }
 }
+
+#[test]
+fn target_blocks_match_the_two_pass_estimator_in_both_layouts() {
+    // targets_from(q): the lagged block, targets × lagged and the targets' variances (taken in
+    // the centring pass) against the textbook estimator, for column- and row-major blocks of the
+    // same partition; the entries between two targets are not computed (0)
+    let sem = common::random_sem(3, 1, 0.4, 11);
+    let data = sem.sample_lagged(20_000, 3).unwrap();
+    let (n, p) = (data.n(), data.p());
+    let q = p - 3;
+    let want = two_pass(&data);
+    let rows = block_rows(p);
+    let (mut cols, mut rowm) = (
+        CovAccumulator::new(p).targets_from(q),
+        CovAccumulator::new(p).targets_from(q),
+    );
+    for r0 in (0..n).step_by(rows) {
+        let len = rows.min(n - r0);
+        let mut block = Vec::with_capacity(len * p);
+        for j in 0..p {
+            block.extend_from_slice(&data.col(j)[r0..r0 + len]);
+        }
+        cols.push(block, len).unwrap();
+        let mut block = Vec::with_capacity(len * p);
+        for r in r0..r0 + len {
+            block.extend((0..p).map(|j| data.col(j)[r]));
+        }
+        rowm.push_rows(block, len).unwrap();
+    }
+    let (a, b) = (cols.finish().unwrap(), rowm.finish().unwrap());
+    assert_eq!(a.targets_from, Some(q));
+    for m in [&a, &b] {
+        for i in 0..p {
+            for j in 0..p {
+                let got = m.cov[(i, j)];
+                if i >= q && j >= q && i != j {
+                    assert_eq!(got, 0.0, "({i}, {j}) between two targets");
+                } else {
+                    // backward stable to ~n·ε relative to the variances (≈ 1): 1e-9 absolute
+                    assert!((got - want[i * p + j]).abs() < 1e-9, "({i}, {j})");
+                }
+            }
+        }
+    }
+    // the targets' variances add the same centred values in the same order in both layouts
+    for j in q..p {
+        assert_eq!(a.cov[(j, j)], b.cov[(j, j)], "variance of column {j}");
+    }
+}

@@ -273,16 +273,26 @@ fn block_moments(
         }
     }
     let mean: Vec<f64> = sum.iter().map(|s| s / len as f64).collect();
+    let q = targets_from.unwrap_or(p);
+    // the targets' sums of squares (their Gram is only its diagonal) are taken in the centring
+    // pass: the same centred values added in row order, without a second pass over the block
+    let mut sq = vec![0.0f64; p - q];
     if row_major {
         for row in x.chunks_exact_mut(p) {
             for (v, mu) in row.iter_mut().zip(&mean) {
                 *v -= mu;
             }
+            for (a, &v) in sq.iter_mut().zip(&row[q..]) {
+                *a += v * v;
+            }
         }
     } else {
-        for (col, mu) in x.chunks_exact_mut(len).zip(&mean) {
+        for (j, (col, mu)) in x.chunks_exact_mut(len).zip(&mean).enumerate() {
             for v in col.iter_mut() {
                 *v -= mu;
+            }
+            if j >= q {
+                sq[j - q] = col.iter().fold(0.0, |a, &v| a + v * v);
             }
         }
     }
@@ -291,7 +301,6 @@ fn block_moments(
     } else {
         faer::MatRef::from_column_major_slice(&x, len, p)
     };
-    let q = targets_from.unwrap_or(p);
     let (xl, xt) = (xm.subcols(0, q), xm.subcols(q, p - q));
     tri_matmul(
         m2.as_mut().submatrix_mut(0, 0, q, q),
@@ -313,13 +322,6 @@ fn block_moments(
             1.0,
             faer::Par::Seq,
         );
-        let mut sq = vec![0.0f64; p - q];
-        for r in 0..len {
-            for (a, j) in sq.iter_mut().zip(q..p) {
-                let v = x[at(r, j)];
-                *a += v * v;
-            }
-        }
         for (a, j) in sq.into_iter().zip(q..p) {
             m2[(j, j)] = a;
         }
