@@ -114,6 +114,7 @@ pub(crate) fn spd_solve_sub(g: &[f64], p: usize, idx: &[usize], rhs: &mut [f64])
 }
 
 /// P(β) from the maintained gradient h = c − Gβ: ½(yy − βᵀc − βᵀh) + λ‖β‖₁.
+#[inline(always)]
 fn objective_from(yy: f64, beta: &[f64], c: &[f64], h: &[f64], lambda: f64) -> f64 {
     let (bc, bh, l1) = dots(beta, c, h);
     0.5 * (yy - bc - bh) + lambda * l1
@@ -122,6 +123,7 @@ fn objective_from(yy: f64, beta: &[f64], c: &[f64], h: &[f64], lambda: f64) -> f
 /// aᵀb over the common length with 8 independent partial sums (a single running sum is a
 /// chain of dependent additions that does not vectorize: it was half the solver's time in the
 /// face updates at d = 500).
+#[inline(always)]
 fn dot(a: &[f64], b: &[f64]) -> f64 {
     let n = a.len().min(b.len());
     let (a, b) = (&a[..n], &b[..n]);
@@ -168,6 +170,7 @@ impl FaceChol {
 
     /// Deletes position k: drops row k and entry k of every later row, then restores the
     /// trailing block with the rank-one update L₂₂L₂₂ᵀ + xxᵀ (x = the deleted column below k).
+    #[inline(always)]
     fn remove(&mut self, k: usize) {
         self.idx.remove(k);
         self.rows.remove(k);
@@ -191,6 +194,7 @@ impl FaceChol {
 
     /// Appends feature j: L's new row is (l, √(G_jj − ‖l‖²)) with L l = G[F, j]. False if that
     /// pivot is not clearly positive (G_FF numerically singular).
+    #[inline(always)]
     fn push(&mut self, g: &[f64], p: usize, j: usize) -> bool {
         let col = &g[j * p..(j + 1) * p];
         let s = self.idx.len();
@@ -212,6 +216,7 @@ impl FaceChol {
     /// Makes the face the set `act` (kept members stay in place, new ones are appended in the
     /// order given). False (and the factor is dropped) if G_FF is numerically singular or a
     /// pivot is not finite.
+    #[inline(always)]
     fn sync(&mut self, g: &[f64], p: usize, act: &[usize]) -> bool {
         for &j in act {
             self.want[j] = true;
@@ -246,6 +251,7 @@ impl FaceChol {
     }
 
     /// Solves G_FF x = b in place (b in face order): L y = b, then Lᵀ x = y by rows of L.
+    #[inline(always)]
     fn solve(&self, b: &mut [f64]) -> bool {
         let s = self.idx.len();
         for i in 0..s {
@@ -267,6 +273,7 @@ impl FaceChol {
 /// One active-set step at λ (module docs): moves `beta` towards the exact minimizer of P on
 /// its current face and refreshes `h` exactly. False (nothing changed) if the support is empty,
 /// G_AA is not positive definite, or the step would not lower P.
+#[inline(always)]
 fn active_set_step(
     problem: &GramProblem,
     face: &mut FaceChol,
@@ -476,6 +483,7 @@ impl GramProblem {
     ///
     /// # Panics
     /// If `beta.len() != p` (caller invariant).
+    #[inline(always)]
     pub fn gradient(&self, beta: &[f64]) -> Vec<f64> {
         assert_eq!(beta.len(), self.p(), "gradient: beta must have p entries");
         let p = self.p();
@@ -522,6 +530,7 @@ impl GramProblem {
     }
 }
 
+#[inline(always)]
 fn dots(beta: &[f64], c: &[f64], h: &[f64]) -> (f64, f64, f64) {
     let (mut bc, mut bh, mut l1) = (0.0, 0.0, 0.0);
     for j in 0..beta.len() {
@@ -537,6 +546,7 @@ fn dots(beta: &[f64], c: &[f64], h: &[f64]) -> (f64, f64, f64) {
 
 /// Brings the entries of h outside the strong set from β = `synced` to the current β
 /// (h_i −= Σ_k G_ik (β_k − synced_k)), then `synced` = β.
+#[inline(always)]
 fn sync_off_strong(
     g: &[f64],
     p: usize,
@@ -559,6 +569,7 @@ fn sync_off_strong(
 }
 
 /// Duality gap from the maintained quantities; `dn` is ‖h‖_∞ over the features considered.
+#[inline(always)]
 fn gap_from(yy: f64, beta: &[f64], c: &[f64], h: &[f64], dn: f64, lambda: f64) -> f64 {
     let (bc, bh, l1) = dots(beta, c, h);
     let rr = (yy - bc - bh).max(0.0);
@@ -658,6 +669,50 @@ pub struct PathSolution {
 /// assert!((sol.coefs[1][1] + 0.2).abs() < 1e-12);
 /// ```
 pub fn solve_path(
+    problem: &GramProblem,
+    lambdas: &[f64],
+    opts: &SolverOptions,
+) -> Result<PathSolution> {
+    solve_path_at(Dispatch::Best, problem, lambdas, opts)
+}
+
+/// The instruction set the path solver is compiled for at run time.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Dispatch {
+    /// The widest the CPU has (AVX2 + FMA where present, detected once by `pulp`).
+    Best,
+    /// The build's baseline (SSE2 on x86-64), for the tests that compare the levels.
+    #[cfg(test)]
+    Baseline,
+}
+
+/// [`solve_path`] at a chosen instruction set. The loops are elementwise (h_i −= δ·G_ij, no
+/// fused multiply-add: Rust never contracts `a - b * c`) or sequential reductions, so every
+/// level gives the same bits; the wider one only does more entries per instruction.
+pub(crate) fn solve_path_at(
+    level: Dispatch,
+    problem: &GramProblem,
+    lambdas: &[f64],
+    opts: &SolverOptions,
+) -> Result<PathSolution> {
+    struct Op<'a>(&'a GramProblem, &'a [f64], &'a SolverOptions);
+    impl pulp::WithSimd for Op<'_> {
+        type Output = Result<PathSolution>;
+        #[inline(always)]
+        fn with_simd<S: pulp::Simd>(self, _: S) -> Self::Output {
+            // inlined into pulp's `#[target_feature]` frame: its loops are vectorized for S
+            solve_path_body(self.0, self.1, self.2)
+        }
+    }
+    match level {
+        Dispatch::Best => pulp::Arch::new().dispatch(Op(problem, lambdas, opts)),
+        #[cfg(test)]
+        Dispatch::Baseline => solve_path_body(problem, lambdas, opts),
+    }
+}
+
+#[inline(always)]
+fn solve_path_body(
     problem: &GramProblem,
     lambdas: &[f64],
     opts: &SolverOptions,
@@ -870,6 +925,54 @@ mod tests {
         let mut f2 = FaceChol::new(3);
         assert!(!f2.sync(g2.as_slice(), 3, &[0, 1, 2]));
         assert!(f2.idx.is_empty());
+    }
+
+    #[test]
+    fn every_dispatch_level_gives_the_same_path_bits() {
+        // 80 correlated features (equicorrelation 0.5 plus an AR(1) part), y loaded on a dozen:
+        // down to 1e-3·λ_max nearly every feature enters, so the path runs the gathered and
+        // the contiguous updates, the KKT syncs and the active-set steps; each level must give
+        // the same bits (elementwise loops, sequential reductions, no fused multiply-add)
+        let p = 80;
+        let g = DMatrix::from_fn(p, p, |i, j| {
+            if i == j {
+                1.0
+            } else {
+                0.5 + 0.3 * 0.8f64.powi((i as i32 - j as i32).abs())
+            }
+        });
+        let beta_true: Vec<f64> = (0..p)
+            .map(|j| {
+                if j % 7 == 0 {
+                    0.3 - 0.05 * j as f64 / 7.0
+                } else {
+                    0.0
+                }
+            })
+            .collect();
+        let c: Vec<f64> = (0..p)
+            .map(|i| {
+                (0..p).map(|j| g[(i, j)] * beta_true[j]).sum::<f64>() + 0.01 * (i as f64).sin()
+            })
+            .collect();
+        let prob = GramProblem::new(g, c, 1.0).unwrap();
+        let lmax = prob.lambda_max();
+        let lams: Vec<f64> = (0..40)
+            .map(|k| lmax * 1e-3f64.powf(k as f64 / 39.0))
+            .collect();
+        let o = SolverOptions::new(1e-12, 1000, true).unwrap();
+        let best = solve_path_at(Dispatch::Best, &prob, &lams, &o).unwrap();
+        let base = solve_path_at(Dispatch::Baseline, &prob, &lams, &o).unwrap();
+        assert_eq!(best, base);
+        let last = best.coefs.last().unwrap();
+        assert!(
+            last.iter().filter(|b| **b != 0.0).count() * 2 >= p,
+            "dense tail reached"
+        );
+        assert!(
+            best.sweeps.iter().any(|&s| s > NEWTON_FIRST_SWEEP),
+            "active-set steps ran"
+        );
     }
 
     #[test]
