@@ -23,10 +23,8 @@
 //! (`--cells keep|context|dt|all`, `--steps N` per stage, `--jsonl FILE`).
 
 use adacred::causal::g_min;
-use adacred::model::{
-    ModelKind, RolloutConfig, RunConfig, TrajectoryData, auroc, credit_analysis, evaluate_run,
-    latent_auroc, load_run, patch_latents, train,
-};
+use adacred::experiments::model_run::{scratch_dir, train_score_credit};
+use adacred::model::{ModelKind, RunConfig, TrajectoryData, auroc, latent_auroc, patch_latents};
 use adacred::synthetic::Generator;
 use clap::Parser;
 use rayon::prelude::*;
@@ -184,39 +182,31 @@ fn run_cell(cell: Cell, seed: u64, args: &Args) -> anyhow::Result<Outcome> {
     rc.train.progress = false;
     rc.train.checkpoint_every = 0;
     rc.train.warmup_steps = (args.steps / 10).max(1);
-    let out = std::env::temp_dir().join(format!(
-        "adacred_ablation_{}_{seed}_{}",
-        cell.label
-            .chars()
-            .filter(char::is_ascii_alphanumeric)
-            .collect::<String>(),
-        std::process::id()
-    ));
-    let _ = std::fs::remove_dir_all(&out);
-    let summary = train(&rc, &train_data, &out)?;
-    let t_eval = std::time::Instant::now();
-    let run = load_run(&out)?;
-    let ev = evaluate_run(
-        &run,
+    let credit = cell.kind == ModelKind::AdaCred && cell.credit;
+    let scratch = scratch_dir("ablation", seed, cell.label);
+    let run = train_score_credit(
+        &rc,
         &gcfg,
-        &RolloutConfig {
-            episodes: args.episodes,
-            ..Default::default()
-        },
+        &train_data,
+        credit.then_some(&held),
+        args.episodes,
+        &scratch,
     )?;
-    let (auroc_gmin, auroc_policy, prob) = if cell.kind == ModelKind::AdaCred && cell.credit {
-        let cr = credit_analysis(&run, &held, 1, 64)?;
-        let score_of = |set: &[usize]| latent_auroc(&cr.spatial_keep_prob, &latents, set);
-        (score_of(&gmin), score_of(&read), cr.spatial_keep_prob)
-    } else {
-        (None, None, Vec::new())
+    let (summary, ev) = (&run.summary, &run.rollouts);
+    let (auroc_gmin, auroc_policy, prob) = match &run.credit {
+        Some(cr) => {
+            let score_of = |set: &[usize]| latent_auroc(&cr.spatial_keep_prob, &latents, set);
+            (
+                score_of(&gmin),
+                score_of(&read),
+                cr.spatial_keep_prob.clone(),
+            )
+        }
+        None => (None, None, Vec::new()),
     };
-    let _ = std::fs::remove_dir_all(&out);
     eprintln!(
         "{} seed {seed}: g^min {gmin:?}, expert reads {read:?}, action-driven {action_driven:?}; train {:.1} s, eval + credit {:.1} s",
-        cell.label,
-        summary.seconds,
-        t_eval.elapsed().as_secs_f64()
+        cell.label, summary.seconds, run.eval_seconds
     );
     Ok(Outcome {
         cell: cell.label.to_string(),

@@ -29,9 +29,9 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use adacred::causal::g_min;
+use adacred::experiments::model_run::{scratch_dir, train_score_credit};
 use adacred::model::{
-    PatchMixture, RolloutConfig, RunConfig, TrajectoryData, credit_analysis, credit_mask,
-    evaluate_run, latent_auroc, load_run, patch_latents, train,
+    PatchMixture, RunConfig, TrajectoryData, credit_mask, latent_auroc, patch_latents,
 };
 use adacred::synthetic::Generator;
 use clap::Parser;
@@ -446,30 +446,17 @@ fn run_job(cell: &Cell, seed: u64, args: &Args) -> anyhow::Result<Outcome> {
     let data = TrajectoryData::from_dataset(&ds)?;
     let (train_data, held) = data.split(0.8, seed)?;
     let rc = cell.run_config(seed);
-    let out = std::env::temp_dir()
-        .join(format!(
-            "adacred_credit_study_{}_{seed}",
-            std::process::id()
-        ))
-        .join(
-            cell.label()
-                .chars()
-                .filter(char::is_ascii_alphanumeric)
-                .collect::<String>(),
-        );
-    let _ = std::fs::remove_dir_all(&out);
-    let summary = train(&rc, &train_data, &out)?;
-    let run = load_run(&out)?;
-    let ev = evaluate_run(
-        &run,
+    let scratch = scratch_dir("credit_study", seed, &cell.label());
+    let run = train_score_credit(
+        &rc,
         &gcfg,
-        &RolloutConfig {
-            episodes: args.episodes,
-            ..Default::default()
-        },
+        &train_data,
+        Some(&held),
+        args.episodes,
+        &scratch,
     )?;
-    let cr = credit_analysis(&run, &held, 1, 64)?;
-    let _ = std::fs::remove_dir_all(&out);
+    let (summary, ev) = (run.summary, run.rollouts);
+    let cr = run.credit.expect("asked for the credit");
     let mask = credit_mask(&cr.spatial_hard_keep_rate, &latents);
     let o = Outcome {
         cell: cell.clone(),

@@ -11,6 +11,7 @@ pub mod errata;
 pub mod error;
 pub mod export;
 pub mod jobs;
+pub mod model_run;
 pub mod plot;
 pub mod report;
 pub mod score;
