@@ -176,12 +176,10 @@ fn run_cell(cell: Cell, seed: u64, args: &Args) -> anyhow::Result<Outcome> {
     rc.model.credit.spatial_keep = cell.s;
     rc.model.credit.temporal_keep = cell.t;
     rc.train.seed = seed;
-    rc.train.stage1_steps = args.steps;
-    rc.train.stage2_steps = args.steps;
+    rc.train.set_steps(args.steps);
     rc.train.batch_size = args.batch;
     rc.train.progress = false;
     rc.train.checkpoint_every = 0;
-    rc.train.warmup_steps = (args.steps / 10).max(1);
     let credit = cell.kind == ModelKind::AdaCred && cell.credit;
     let scratch = scratch_dir("ablation", seed, cell.label);
     let run = train_score_credit(

@@ -169,9 +169,7 @@ impl Cell {
         let mut rc = if self.preset.is_some() {
             let mut rc = credit;
             if self.steps != rc.train.stage1_steps {
-                rc.train.stage1_steps = self.steps;
-                rc.train.stage2_steps = self.steps;
-                rc.train.warmup_steps = (self.steps / 10).max(1);
+                rc.train.set_steps(self.steps);
             }
             rc
         } else {
@@ -188,9 +186,7 @@ impl Cell {
                     .reward_weight
                     .unwrap_or(credit.model.credit.reward_weight);
             }
-            rc.train.stage1_steps = self.steps;
-            rc.train.stage2_steps = self.steps;
-            rc.train.warmup_steps = (self.steps / 10).max(1);
+            rc.train.set_steps(self.steps);
             rc.train.batch_size = 32;
             rc
         };

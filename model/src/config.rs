@@ -219,6 +219,22 @@ pub struct TrainConfig {
     pub stop_after: usize,
 }
 
+impl TrainConfig {
+    /// Sets both stages to `steps` and the learning-rate warm-up to a tenth of them (at least
+    /// 1): the budget rule of the presets, `verify` and the credit studies.
+    ///
+    /// ```
+    /// let mut t = adacred_model::TrainConfig::default();
+    /// t.set_steps(1600);
+    /// assert_eq!((t.stage1_steps, t.stage2_steps, t.warmup_steps), (1600, 1600, 160));
+    /// ```
+    pub fn set_steps(&mut self, steps: usize) {
+        self.stage1_steps = steps;
+        self.stage2_steps = steps;
+        self.warmup_steps = (steps / 10).max(1);
+    }
+}
+
 impl Default for TrainConfig {
     fn default() -> Self {
         TrainConfig {
@@ -303,9 +319,7 @@ impl RunConfig {
                 rc.model.credit.reward_weight = 1.0;
                 // 3200 steps per stage: on the companion mixture the credit keeps exactly
                 // g^min on 10 of 10 seeds, against 9 of 10 at 1600 (docs/EXPERIMENTS.md)
-                rc.train.stage1_steps = 3200;
-                rc.train.stage2_steps = 3200;
-                rc.train.warmup_steps = 320;
+                rc.train.set_steps(3200);
                 rc.train.batch_size = 32;
                 rc
             }

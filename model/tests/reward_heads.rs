@@ -247,9 +247,7 @@ fn the_credit_preset_ranks_g_min_above_noise_patches() {
     rc.model.spatial_dim = 16;
     rc.model.temporal_dim = 16;
     rc.model.context_len = 4;
-    rc.train.stage1_steps = 800;
-    rc.train.stage2_steps = 800;
-    rc.train.warmup_steps = 80;
+    rc.train.set_steps(800);
     rc.train.batch_size = 32;
     rc.train.progress = false;
     rc.train.checkpoint_every = 0;

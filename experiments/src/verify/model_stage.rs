@@ -42,9 +42,7 @@ pub fn model_run_config(seed: u64) -> RunConfig {
     rc.model.layers = 1;
     rc.model.context_len = 10;
     rc.train.seed = seed;
-    rc.train.stage1_steps = 600;
-    rc.train.stage2_steps = 600;
-    rc.train.warmup_steps = 60;
+    rc.train.set_steps(600);
     rc.train.batch_size = 32;
     rc.train.progress = false;
     rc.train.checkpoint_every = 0;
@@ -56,9 +54,7 @@ pub fn model_run_config(seed: u64) -> RunConfig {
 /// of the preset's (docs/BENCHMARKS.md has its time), progress off.
 pub fn model_credit_run_config(seed: u64) -> RunConfig {
     let mut rc = RunConfig::preset(adacred_model::Preset::Credit);
-    rc.train.stage1_steps = VERIFY_CREDIT_STEPS;
-    rc.train.stage2_steps = VERIFY_CREDIT_STEPS;
-    rc.train.warmup_steps = VERIFY_CREDIT_STEPS / 10;
+    rc.train.set_steps(VERIFY_CREDIT_STEPS);
     rc.train.seed = seed;
     rc.train.progress = false;
     rc.train.checkpoint_every = 0;
