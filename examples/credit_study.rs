@@ -82,6 +82,10 @@ struct Args {
     /// differ).
     #[arg(long, default_value_t = 0, requires = "data_config")]
     cell: usize,
+    /// Run only these cells of the grid (0-based indices in the order `grid` builds them,
+    /// comma-separated, e.g. `--only 1,5`), to spend the CPU on the cells a question needs.
+    #[arg(long, value_delimiter = ',')]
+    only: Vec<usize>,
 }
 
 /// One configuration of the study.
@@ -661,8 +665,19 @@ fn main() -> anyhow::Result<()> {
         }
         None => (0, 1),
     };
+    if let Some(bad) = args.only.iter().find(|&&i| i >= cells.len()) {
+        anyhow::bail!(
+            "--only {bad}: grid `{}` has {} cells (0..{})",
+            args.grid,
+            cells.len(),
+            cells.len()
+        );
+    }
     let mut all = Vec::new();
-    for c in &cells {
+    for (i, c) in cells.iter().enumerate() {
+        if !args.only.is_empty() && !args.only.contains(&i) {
+            continue;
+        }
         for s in seeds_of(c, seeds)? {
             all.push((c.clone(), s));
         }
