@@ -38,6 +38,11 @@
 //! the step lands on the exact solution and the gap test passes at once. Further attempts
 //! follow at geometrically spaced sweep counts.
 //!
+//! **Instruction set**: the path runs inside `pulp`'s run-time dispatch (AVX2 where the CPU has
+//! it); the solver and its helpers are `#[inline(always)]` so that their loops are compiled
+//! for that level. They are elementwise or sequential reductions without fused multiply-add,
+//! so every level gives the same bits.
+//!
 //! A λ is done when gap ≤ tol·yy — exactly scikit-learn's test gap_sk < tol·‖y‖², since
 //! gap_sk = n·gap. P(β) − P(β*) ≤ gap, and ½‖β − β*‖²_G ≤ P(β) − P(β*), so every
 //! |h_j − h*_j| ≤ √(2·gap) (G_jj = 1): the KKT conditions hold to √(2·gap).
