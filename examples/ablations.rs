@@ -191,14 +191,10 @@ fn run_cell(cell: Cell, seed: u64, args: &Args) -> anyhow::Result<Outcome> {
         &scratch,
     )?;
     let (summary, ev) = (&run.summary, &run.rollouts);
-    let (auroc_gmin, auroc_policy, prob) = match &run.credit {
+    let (auroc_gmin, auroc_policy, prob) = match run.credit {
         Some(cr) => {
             let score_of = |set: &[usize]| latent_auroc(&cr.spatial_keep_prob, &latents, set);
-            (
-                score_of(&gmin),
-                score_of(&read),
-                cr.spatial_keep_prob.clone(),
-            )
+            (score_of(&gmin), score_of(&read), cr.spatial_keep_prob)
         }
         None => (None, None, Vec::new()),
     };

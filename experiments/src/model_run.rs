@@ -73,8 +73,9 @@ pub fn train_score_credit(
 }
 
 /// A scratch directory for one run under the system's temp directory:
-/// `adacred_{study}_{pid}_{seed}_{label}` with the label's non-alphanumeric characters dropped
-/// (two processes, seeds or cells never share one).
+/// `adacred_{study}_{pid}_{seed}_{label}` with the label's non-alphanumeric characters dropped:
+/// distinct for two processes or seeds, and for two cells whose labels differ in a letter or
+/// digit (labels differing only in punctuation would share one).
 pub fn scratch_dir(study: &str, seed: u64, label: &str) -> PathBuf {
     let label: String = label.chars().filter(char::is_ascii_alphanumeric).collect();
     std::env::temp_dir().join(format!(

@@ -271,10 +271,9 @@ pub(super) fn model_stage(
     ];
     // A finding, not a check: at verify's 1600 steps the credit preset keeps exactly g^min on 9
     // of 10 companion seeds (10 of 10 at the preset's 3200), and verify's seed 0 is the tenth —
-    // there the patches of {g1, g2, g3, g4} predict future
-    // reward better than g^min's (g5's patch adds nothing measurable), so an exact mask holds
-    // only by a thin margin that training noise can tip (docs/EXPERIMENTS.md, "Credit and
-    // g^min").
+    // there the patches of {g1, g2, g3, g4} predict future reward better than g^min's (g5's
+    // patch adds nothing measurable), so an exact mask holds only by a thin margin that
+    // training noise can tip (docs/EXPERIMENTS.md, "Credit and g^min").
     let findings = vec![Finding {
         id: "model_credit_preset_keeps_g_min".into(),
         stage: "model",
