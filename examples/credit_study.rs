@@ -456,7 +456,9 @@ fn run_job(cell: &Cell, seed: u64, args: &Args) -> anyhow::Result<Outcome> {
         &scratch,
     )?;
     let (summary, ev) = (run.summary, run.rollouts);
-    let cr = run.credit.expect("asked for the credit");
+    let cr = run
+        .credit
+        .ok_or_else(|| anyhow::anyhow!("seed {seed}: the run returned no credit report"))?;
     let mask = credit_mask(&cr.spatial_hard_keep_rate, &latents);
     let o = Outcome {
         cell: cell.clone(),

@@ -63,8 +63,29 @@ fn e1_paper_form_fails_with_the_design_witness_and_s_t_fixes_it() {
     assert_eq!(fixed.conditioning, vec![Var::g(0, t), Var::r(t)]);
     assert!(fixed.holds(), "{fixed}");
     assert!(fixed.sufficiency_tests >= h - fixed.t);
-    // the printed report names the witness
-    assert!(paper.to_string().contains(&first.witness_text));
+    // the printed report names the witness, the conditioning sets and each violation's set
+    let printed = paper.to_string();
+    assert!(printed.contains(&first.witness_text));
+    assert!(
+        printed.contains(&format!("conditioning set at t: {{g0@{t}}}")),
+        "{printed}"
+    );
+    assert!(
+        printed.contains(&format!("g1@{t} not ⟂ r@{} | {{g0@{t}}}", t + 2)),
+        "{printed}"
+    );
+    assert!(
+        fixed
+            .to_string()
+            .contains(&format!("conditioning set at t: {{g0@{t}, r@{t}}}")),
+        "{fixed}"
+    );
+    // each necessity entry prints its lag and witness
+    for c in &fixed.necessity {
+        let (k, w) = (c.k.unwrap(), c.witness_text.as_ref().unwrap());
+        let line = format!("g{} reaches r at k = {k}: {w}", c.latent);
+        assert!(fixed.to_string().contains(&line), "{line}\n{fixed}");
+    }
 }
 
 /// d = 2, m = 1: g0 -> r, g1 -> g1, a0 -> r, policy g1 -> a0 (and optionally g0 -> a0).

@@ -273,7 +273,9 @@ pub(super) fn model_stage(
     // of 10 companion seeds (10 of 10 at the preset's 3200), and verify's seed 0 is the tenth —
     // there the patches of {g1, g2, g3, g4} predict future reward better than g^min's (g5's
     // patch adds nothing measurable), so an exact mask holds only by a thin margin that
-    // training noise can tip (docs/EXPERIMENTS.md, "Credit and g^min").
+    // training noise tips: on this same data, training seeds 1–5 keep exactly g^min on 1 of 5
+    // at 1600 steps, and the preset's 3200 steps do not make it robust (docs/EXPERIMENTS.md,
+    // "Credit and g^min").
     let findings = vec![Finding {
         id: "model_credit_preset_keeps_g_min".into(),
         stage: "model",
