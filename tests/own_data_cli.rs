@@ -43,24 +43,6 @@ fn write_own_csv(data: &Path, dir: &Path) -> (usize, usize) {
     (d, m)
 }
 
-/// Every number of `a` within 1e-10 of the one at the same place in `b`.
-fn close(a: &serde_json::Value, b: &serde_json::Value) {
-    match (a, b) {
-        (serde_json::Value::Array(x), serde_json::Value::Array(y)) => {
-            assert_eq!(x.len(), y.len());
-            x.iter().zip(y).for_each(|(u, v)| close(u, v));
-        }
-        (serde_json::Value::Object(x), serde_json::Value::Object(y)) => {
-            assert_eq!(x.len(), y.len());
-            x.iter().for_each(|(k, u)| close(u, &y[k]));
-        }
-        _ => {
-            let (u, v) = (a.as_f64().unwrap(), b.as_f64().unwrap());
-            assert!((u - v).abs() <= 1e-10, "{u} vs {v}");
-        }
-    }
-}
-
 fn json_of(args: &[&str]) -> serde_json::Value {
     let o = adacred(args);
     assert!(o.status.success(), "{}", text(&o));
@@ -106,9 +88,9 @@ fn own_columns_in_any_order_are_recovered_as_the_canonical_file_with_their_names
     // the same masks and p-values as the canonical file: only names and order differ
     for est in [&by_file, &by_flags] {
         assert_eq!(est["masks"], canon["masks"]);
-        // the canonical file streams through the blocked covariance, the schema path builds it
-        // in memory: the same statistic summed in another order, equal to rounding (1e-10)
-        close(&est["p_values"], &canon["p_values"]);
+        // both stream the same rows in the same order through the blocked covariance: the
+        // same bits
+        assert_eq!(est["p_values"], canon["p_values"]);
         let names: Vec<String> = serde_json::from_value(est["var_names"].clone()).unwrap();
         let want: Vec<String> = g
             .iter()

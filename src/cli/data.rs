@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result};
 use clap::Args;
 
-use adacred_synthetic::{Dataset, Schema};
+use adacred_synthetic::{Dataset, LaggedMoments, Schema};
 
 /// Column flags of the user's own trajectories.
 #[derive(Debug, Clone, Default, Args)]
@@ -82,6 +82,41 @@ impl SchemaArgs {
     }
 }
 
+impl SchemaArgs {
+    /// [`LaggedMoments::read_with_schema`] (the lagged covariance streamed from the user's
+    /// file) with the note about ignored columns on stderr, the error naming the `--schema`
+    /// file when the schema came from one.
+    ///
+    /// # Errors
+    /// As [`LaggedMoments::read_with_schema`].
+    pub fn stream_with(
+        &self,
+        path: &Path,
+        schema: &Schema,
+        progress: &(dyn Fn(u64, Option<u64>) + Sync),
+    ) -> Result<LaggedMoments> {
+        let r = LaggedMoments::read_with_schema(path, schema, progress)
+            .with_context(|| format!("data {} read through a schema", path.display()));
+        let lm = match &self.schema {
+            Some(file) => r.with_context(|| format!("schema {}", file.display()))?,
+            None => r?,
+        };
+        note_ignored(&lm.ignored);
+        Ok(lm)
+    }
+}
+
+/// The note on stderr about the columns a schema did not name.
+fn note_ignored(ignored: &[String]) {
+    if !ignored.is_empty() {
+        eprintln!(
+            "note: {} column(s) not named by the schema, ignored: {}",
+            ignored.len(),
+            ignored.join(", ")
+        );
+    }
+}
+
 /// [`Dataset::load_with_schema`] with the note about ignored columns on stderr.
 ///
 /// # Errors
@@ -89,12 +124,6 @@ impl SchemaArgs {
 pub fn load_with(path: &Path, schema: &Schema) -> Result<Dataset> {
     let load = Dataset::load_with_schema(path, schema)
         .with_context(|| format!("data {} read through a schema", path.display()))?;
-    if !load.ignored.is_empty() {
-        eprintln!(
-            "note: {} column(s) not named by the schema, ignored: {}",
-            load.ignored.len(),
-            load.ignored.join(", ")
-        );
-    }
+    note_ignored(&load.ignored);
     Ok(load.dataset)
 }

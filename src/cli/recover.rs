@@ -102,16 +102,20 @@ pub fn run_recover(args: &RecoverArgs) -> Result<()> {
         ArgStyle::Cli,
     )?;
     let schema = args.own.schema()?;
-    if schema.is_none() && job.streams() {
+    if job.streams() {
         // a covariance test needs only the lagged covariance: stream the file through it
         // (constant memory, one pass, data larger than RAM) instead of loading the dataset
         let bar = read_progress(&args.data);
-        let lm = LaggedMoments::read_with_progress(&args.data, &|rows, total| {
+        let progress = |rows, total: Option<u64>| {
             if let Some(t) = total {
                 bar.set_length(t);
             }
             bar.set_position(rows);
-        });
+        };
+        let lm = match &schema {
+            None => LaggedMoments::read_with_progress(&args.data, &progress).map_err(Into::into),
+            Some(s) => args.own.stream_with(&args.data, s, &progress),
+        };
         bar.finish_and_clear();
         let lm = lm?;
         return (|| -> Result<()> { report_recovery(args, &job.on_moments(lm)?) })()

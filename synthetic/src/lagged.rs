@@ -4,11 +4,12 @@ use std::ops::Range;
 use std::path::{Path, PathBuf};
 
 use adacred_causal::ci::covariance::{ColumnSource, CovAccumulator, Moments, block_rows};
-use adacred_causal::{CausalError, LaggedData, Masks, Var};
+use adacred_causal::{CausalError, LaggedData, Masks, Var, VarNames};
 
 use crate::dataset::Dataset;
 use crate::error::{Result, SynthError};
 use crate::io::dir::{check_manifest_hashing, names};
+use crate::io::schema::Schema;
 
 /// The lagged view of a [`Dataset`] read on the fly, without the n × p copy of
 /// [`Dataset::lagged`]: the same columns in the same order and the same row order, each value
@@ -257,6 +258,11 @@ pub struct LaggedMoments {
     pub masks: Option<Masks>,
     /// The trajectories file that was read.
     pub file: PathBuf,
+    /// The variables' names: canonical (`g0…`, `a0…`, `r`), or the user's read through a
+    /// [`Schema`] ([`LaggedMoments::read_with_schema`]).
+    pub names: VarNames,
+    /// The file's columns the schema did not name (none for a canonical file).
+    pub ignored: Vec<String>,
 }
 
 /// The lagged columns for d latents and m actions ([`Dataset::lagged`] order).
@@ -426,9 +432,9 @@ impl LaggedMoments {
             }
             (path.to_path_buf(), None, None)
         };
-        let csv = match file.extension().and_then(|e| e.to_str()) {
-            Some("csv") => true,
-            Some("npy") => false,
+        let source = match file.extension().and_then(|e| e.to_str()) {
+            Some("csv") => FileSource::Csv,
+            Some("npy") => FileSource::Npy,
             _ => {
                 return Err(SynthError::config(
                     "data",
@@ -437,42 +443,21 @@ impl LaggedMoments {
                 ));
             }
         };
-        // FullCI reads each target's covariance with the lagged slice, never two targets'
-        let lagged_only =
-            |p: usize, targets: usize| CovAccumulator::new(p).targets_from(p - targets);
-        let total = if csv {
-            None
-        } else {
-            crate::io::npy::npy_layout(&file)
-                .ok()
-                .map(|(rows, ..)| rows as u64)
-        };
-        let first = stream_pass(
-            &file,
-            csv,
-            |p, t| Ok(lagged_only(p, t)),
-            expected.is_some(),
-            &|rows| progress(rows, total),
-        );
+        let first = two_passes(&file, source, expected.is_some(), progress);
         if let Some(want) = &expected {
             let streamed = match &first {
-                Ok((.., Some(d))) => Some(d.clone()),
+                Ok(pass) => pass.digest.clone(),
                 _ => None,
             };
             crate::io::dir::check_digest(&file, streamed, want)?;
         }
-        let (mut moments, d, m, episodes, _) = first?;
-        if let Some(scale) = moments.extreme_scales() {
-            let (again, ..) = stream_pass(
-                &file,
-                csv,
-                |p, t| Ok(lagged_only(p, t).scaled(scale.clone())?),
-                false,
-                &|rows| progress(rows, total),
-            )?;
-            // `scaled` records the magnitudes of the values as given, as the first pass did
-            moments = again;
-        }
+        let Pass {
+            moments,
+            d,
+            m,
+            episodes,
+            ..
+        } = first?;
         if let Some(t) = &masks
             && (t.d() != d || t.m() != m)
         {
@@ -495,6 +480,51 @@ impl LaggedMoments {
             episodes,
             masks,
             file,
+            names: VarNames::canonical(d, m),
+            ignored: Vec::new(),
+        })
+    }
+
+    /// Streams the user's trajectories file (a `.csv` with a header, or a `.npy` with its
+    /// `<stem>.columns.json`) through `schema`, as [`Dataset::load_with_schema`] reads it —
+    /// every row validated, errors naming the user's column — and accumulates the covariance
+    /// of the lagged rows as [`LaggedMoments::read`] does: memory holds blocks of rows, never
+    /// the file. The user's names are kept ([`LaggedMoments::names`]); no truth is attached.
+    /// `progress` as for [`LaggedMoments::read_with_progress`].
+    ///
+    /// # Errors
+    /// As [`Dataset::load_with_schema`]; [`SynthError::Causal`] with fewer than 2 transitions.
+    ///
+    /// ```
+    /// # fn main() -> Result<(), Box<dyn std::error::Error>> {
+    /// use adacred_synthetic::{LaggedMoments, Schema};
+    /// let dir = tempfile::tempdir()?;
+    /// let file = dir.path().join("shop.csv");
+    /// std::fs::write(&file, "day,price,profit\n0,1.0,2.0\n1,1.5,2.5\n2,0.5,2.0\n3,1.2,1.0\n")?;
+    /// let schema = Schema::from_flags(Some("price"), None, Some("profit"), None, None)?.unwrap();
+    /// let lm = LaggedMoments::read_with_schema(&file, &schema, &|_, _| {})?;
+    /// assert_eq!((lm.n(), lm.d, lm.m), (3, 1, 0));
+    /// assert_eq!(lm.names.all(), ["price", "profit"]);
+    /// assert_eq!(lm.ignored, ["day"]);
+    /// # Ok(()) }
+    /// ```
+    pub fn read_with_schema(
+        path: &Path,
+        schema: &Schema,
+        progress: &(dyn Fn(u64, Option<u64>) + Sync),
+    ) -> Result<LaggedMoments> {
+        let pass = two_passes(path, FileSource::Schema(schema), false, progress)?;
+        let (d, m) = (pass.d, pass.m);
+        Ok(LaggedMoments {
+            columns: lagged_columns(d, m),
+            moments: pass.moments,
+            d,
+            m,
+            episodes: pass.episodes,
+            masks: None,
+            file: path.to_path_buf(),
+            names: schema.var_names()?,
+            ignored: pass.ignored,
         })
     }
 
@@ -504,14 +534,68 @@ impl LaggedMoments {
     }
 }
 
-/// One pass over a trajectories file: (moments, d, m, episodes, SHA-256 when `hash`).
+/// How a trajectories file is read: canonical columns, or the user's through a schema.
+#[derive(Clone, Copy)]
+enum FileSource<'a> {
+    Csv,
+    Npy,
+    Schema(&'a Schema),
+}
+
+/// What one pass over a trajectories file found.
+struct Pass {
+    moments: Moments,
+    d: usize,
+    m: usize,
+    episodes: usize,
+    /// SHA-256 of the file, when asked for.
+    digest: Option<String>,
+    /// Columns a schema did not name.
+    ignored: Vec<String>,
+}
+
+/// The covariance of a file's lagged rows in one pass, and in a second one when a column's
+/// scale is extreme ([`Moments::extreme_scales`]); the digest is the first pass's.
+fn two_passes(
+    file: &Path,
+    source: FileSource<'_>,
+    hash: bool,
+    progress: &(dyn Fn(u64, Option<u64>) + Sync),
+) -> Result<Pass> {
+    // FullCI reads each target's covariance with the lagged slice, never two targets'
+    let lagged_only = |p: usize, targets: usize| CovAccumulator::new(p).targets_from(p - targets);
+    let total = match source {
+        FileSource::Csv => None,
+        _ if file.extension().is_some_and(|e| e == "npy") => crate::io::npy::npy_layout(file)
+            .ok()
+            .map(|(rows, ..)| rows as u64),
+        _ => None,
+    };
+    let mut pass = stream_pass(file, source, |p, t| Ok(lagged_only(p, t)), hash, &|rows| {
+        progress(rows, total)
+    })?;
+    if let Some(scale) = pass.moments.extreme_scales() {
+        let again = stream_pass(
+            file,
+            source,
+            |p, t| Ok(lagged_only(p, t).scaled(scale.clone())?),
+            false,
+            &|rows| progress(rows, total),
+        )?;
+        // `scaled` records the magnitudes of the values as given, as the first pass did
+        pass.moments = again.moments;
+    }
+    Ok(pass)
+}
+
+/// One pass over a trajectories file.
 fn stream_pass(
     file: &Path,
-    csv: bool,
+    source: FileSource<'_>,
     make: impl Fn(usize, usize) -> Result<CovAccumulator>,
     hash: bool,
     progress: &(dyn Fn(u64) + Sync),
-) -> Result<(Moments, usize, usize, usize, Option<String>)> {
+) -> Result<Pass> {
     use std::sync::mpsc::sync_channel;
     // blocks travel with the number of target columns (d + 1) of their layout
     let (tx, rx) = sync_channel::<(Vec<f64>, usize, usize)>(2 * rayon::current_num_threads());
@@ -519,7 +603,8 @@ fn stream_pass(
     // per block
     let (spare_tx, spare_rx) = std::sync::mpsc::channel::<Vec<f64>>();
     std::thread::scope(|scope| {
-        let reader = scope.spawn(move || -> Result<(usize, usize, usize, Option<String>)> {
+        type Read = (usize, usize, usize, Option<String>, Vec<String>);
+        let reader = scope.spawn(move || -> Result<Read> {
             let mut hasher = hash.then(sha2::Sha256::default);
             let mut blocks: Option<LaggedBlocks> = None;
             let mut each = |asm: &crate::io::rows::Assembler, v: &[f64]| -> Result<()> {
@@ -536,10 +621,19 @@ fn stream_pass(
                 }
                 Ok(())
             };
-            let asm = if csv {
-                crate::io::csv::scan_csv(file, None, false, hasher.as_mut(), &mut each)?
-            } else {
-                crate::io::npy::scan_npy(file, None, false, hasher.as_mut(), &mut each)?
+            let (asm, ignored) = match source {
+                FileSource::Csv => (
+                    crate::io::csv::scan_csv(file, None, false, hasher.as_mut(), &mut each)?,
+                    Vec::new(),
+                ),
+                FileSource::Npy => (
+                    crate::io::npy::scan_npy(file, None, false, hasher.as_mut(), &mut each)?,
+                    Vec::new(),
+                ),
+                // a user's file has no manifest to check a digest against
+                FileSource::Schema(schema) => {
+                    crate::io::schema::scan_schema(file, schema, false, &mut each)?
+                }
             };
             let (d, m) = asm.dims();
             if let Some((last, len)) = blocks.as_mut().and_then(|b| b.take(None)) {
@@ -553,6 +647,7 @@ fn stream_pass(
                 m,
                 asm.episodes().len(),
                 hasher.map(crate::io::atomic::sha256_hex),
+                ignored,
             ))
         });
         let mut acc: Option<CovAccumulator> = None;
@@ -584,7 +679,7 @@ fn stream_pass(
         if let Some(e) = failed {
             return Err(e);
         }
-        let (d, m, episodes, digest) = read?;
+        let (d, m, episodes, digest, ignored) = read?;
         let acc = match acc {
             Some(a) => a,
             None => make(2 * d + m + 2, d + 1)?,
@@ -594,6 +689,13 @@ fn stream_pass(
             file: file.to_path_buf(),
             error: Box::new(e.into()),
         })?;
-        Ok((moments, d, m, episodes, digest))
+        Ok(Pass {
+            moments,
+            d,
+            m,
+            episodes,
+            digest,
+            ignored,
+        })
     })
 }

@@ -296,3 +296,120 @@ fn streamed_extreme_scale_column_takes_the_rescaled_pass() {
         got.moments.cov[(0, 0)]
     );
 }
+
+/// The user's own columns streamed through a schema: the file's columns renamed, reordered and
+/// padded with an unnamed one give the canonical file's moments bit for bit, as a CSV and as an
+/// NPY with its columns file; the user's names are kept and the unnamed column reported; a bad
+/// value names the user's column as the loader does; the file is streamed, so the rescaled
+/// second pass works too.
+#[test]
+fn streamed_schema_reads_give_the_canonical_moments_under_the_users_names() {
+    use adacred_synthetic::{LaggedMoments, Schema};
+    let ds = generated();
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("ds");
+    ds.write_dir(&dir).unwrap();
+    let canon = LaggedMoments::read(&dir).unwrap();
+    // own columns: reversed order, renamed, plus a column the schema does not name
+    let text = std::fs::read_to_string(dir.join("trajectories.csv")).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let rename = |c: &str| match c {
+        "episode" => "shop".to_string(),
+        "t" => "day".to_string(),
+        "r" => "profit".to_string(),
+        c => format!("my_{c}"),
+    };
+    let mut own_header: Vec<String> = header.iter().rev().map(|c| rename(c)).collect();
+    own_header.push("extra".into());
+    let mut rows: Vec<Vec<f64>> = Vec::new();
+    for l in lines {
+        let mut v: Vec<f64> = l.split(',').rev().map(|x| x.parse().unwrap()).collect();
+        v.push(-1.0);
+        rows.push(v);
+    }
+    let csv = tmp.path().join("own.csv");
+    let mut out = own_header.join(",") + "\n";
+    for r in &rows {
+        let f: Vec<String> = r.iter().map(|x| format!("{x:?}")).collect();
+        out += &(f.join(",") + "\n");
+    }
+    std::fs::write(&csv, out).unwrap();
+    let npy = tmp.path().join("own.npy");
+    let flat: Vec<f64> = rows.concat();
+    let mut bytes = adacred_synthetic::io::npy::npy_header(rows.len(), own_header.len());
+    bytes.extend(flat.iter().flat_map(|x| x.to_le_bytes()));
+    std::fs::write(&npy, bytes).unwrap();
+    std::fs::write(
+        tmp.path().join("own.columns.json"),
+        serde_json::to_string(&own_header).unwrap(),
+    )
+    .unwrap();
+    let g: Vec<String> = (0..6).map(|i| format!("my_g{i}")).collect();
+    let a: Vec<String> = (0..2).map(|k| format!("my_a{k}")).collect();
+    let schema = Schema {
+        episode: Some("shop".into()),
+        t: Some("day".into()),
+        g: g.clone(),
+        a: a.clone(),
+        r: "profit".into(),
+    };
+    for path in [&csv, &npy] {
+        let got = LaggedMoments::read_with_schema(path, &schema, &|_, _| {}).unwrap();
+        assert_eq!(got.moments, canon.moments, "{}", path.display());
+        assert_eq!((got.d, got.m, got.episodes), (6, 2, 100));
+        assert_eq!(got.columns, canon.columns);
+        assert!(got.masks.is_none());
+        assert_eq!(got.ignored, ["extra"]);
+        let want: Vec<String> = g
+            .iter()
+            .chain(&a)
+            .cloned()
+            .chain(["profit".into()])
+            .collect();
+        assert_eq!(got.names.all(), want);
+    }
+    // a bad value: the loader's message, naming the user's column and the line
+    let bad = tmp.path().join("bad.csv");
+    std::fs::write(&bad, "x,y,z\n1,2,3\n2,oops,4\n").unwrap();
+    let s = Schema::from_flags(Some("x,y"), None, Some("z"), None, None)
+        .unwrap()
+        .unwrap();
+    let streamed = LaggedMoments::read_with_schema(&bad, &s, &|_, _| {})
+        .unwrap_err()
+        .to_string();
+    assert_eq!(
+        streamed,
+        Dataset::load_with_schema(&bad, &s).unwrap_err().to_string()
+    );
+    assert!(
+        streamed.contains("y (#1)") && streamed.contains("line 3"),
+        "{streamed}"
+    );
+    // a directory has canonical columns: refused with the loader's message
+    assert_eq!(
+        LaggedMoments::read_with_schema(&dir, &schema, &|_, _| {})
+            .unwrap_err()
+            .to_string(),
+        Dataset::load_with_schema(&dir, &schema)
+            .unwrap_err()
+            .to_string()
+    );
+    // values ~1e-200 take the rescaled second pass, as a canonical file does
+    let tiny_csv = tmp.path().join("tiny.csv");
+    let mut out = "x,r\n".to_string();
+    for t in 0..40 {
+        out += &format!("{:e},{}\n", ((t * 7) % 11) as f64 * 1e-200, t % 3);
+    }
+    std::fs::write(&tiny_csv, out).unwrap();
+    let s = Schema::from_flags(Some("x"), None, Some("r"), None, None)
+        .unwrap()
+        .unwrap();
+    let got = LaggedMoments::read_with_schema(&tiny_csv, &s, &|_, _| {}).unwrap();
+    assert_eq!(got.n(), 39);
+    assert!(
+        got.moments.cov[(0, 0)] > 1e-3,
+        "{}",
+        got.moments.cov[(0, 0)]
+    );
+}

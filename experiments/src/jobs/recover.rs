@@ -194,16 +194,15 @@ impl RecoverJob {
         streams(self.kind)
     }
 
-    /// FullCI on moments streamed from a canonical file (names `g0…`, `a0…`, `r`; the truth
-    /// from the directory's `masks.json`, if any).
+    /// FullCI on moments streamed from a file (its names: canonical, or the user's through a
+    /// schema; the truth from the directory's `masks.json`, if any).
     ///
     /// # Errors
     /// As [`moments_test`] and [`full_ci`]; a truth of another shape than the estimate.
     pub fn on_moments(&self, lm: LaggedMoments) -> Result<RecoveryOutcome> {
         let n = lm.n();
-        let names = VarNames::canonical(lm.d, lm.m);
         let test = moments_test(self.kind, lm.columns, lm.moments)?;
-        self.finish(test.as_ref(), names, n, lm.masks.as_ref())
+        self.finish(test.as_ref(), lm.names, n, lm.masks.as_ref())
     }
 
     /// FullCI on a loaded dataset (its names; its masks as the truth, if any).

@@ -309,27 +309,53 @@ impl Dataset {
     /// column missing from the header, a duplicate header name, a bad value);
     /// [`SynthError::InvalidArgument`] for a dataset directory (its columns are canonical).
     pub fn load_with_schema(path: &Path, schema: &Schema) -> Result<SchemaLoad> {
-        schema.check()?;
-        if path.is_dir() {
-            return Err(SynthError::InvalidArgument {
-                name: "--schema",
-                value: path.display().to_string(),
-                allowed: "a trajectories .csv or .npy file (a dataset directory from `adacred \
-                          generate` has canonical columns: read it without a schema)"
-                    .into(),
-            });
-        }
-        if !path.exists() {
-            return Err(SynthError::io(path, "no such file or directory"));
-        }
-        let names = schema.var_names()?;
-        let (d, m) = (names.d(), names.m());
-        let (asm, ignored) = match path.extension().and_then(|e| e.to_str()) {
-            Some("npy") => read_npy_schema(path, schema, d, m)?,
-            _ => read_csv_schema(path, schema, d, m)?,
-        };
-        let dataset = asm.into_dataset(None)?.with_var_names(names)?;
+        let (asm, ignored) = scan_schema(path, schema, true, |_, _| Ok(()))?;
+        let dataset = asm
+            .into_dataset(None)?
+            .with_var_names(schema.var_names()?)?;
         Ok(SchemaLoad { dataset, ignored })
+    }
+}
+
+/// Reads the user's file through `schema` row by row, validating each row as
+/// [`Dataset::load_with_schema`] does, and calls `each` with the assembler and the canonical
+/// row `[episode, t, g…, a…, r]` after validation; the assembler keeps the rows only with
+/// `store` (the streamed covariance keeps none). Also returns the ignored columns.
+///
+/// # Errors
+/// As [`Dataset::load_with_schema`]; errors of `each`.
+pub(crate) fn scan_schema(
+    path: &Path,
+    schema: &Schema,
+    store: bool,
+    each: impl FnMut(&Assembler, &[f64]) -> Result<()>,
+) -> Result<(Assembler, Vec<String>)> {
+    schema.check()?;
+    if path.is_dir() {
+        return Err(SynthError::InvalidArgument {
+            name: "--schema",
+            value: path.display().to_string(),
+            allowed: "a trajectories .csv or .npy file (a dataset directory from `adacred \
+                      generate` has canonical columns: read it without a schema)"
+                .into(),
+        });
+    }
+    if !path.exists() {
+        return Err(SynthError::io(path, "no such file or directory"));
+    }
+    let names = schema.var_names()?;
+    let (d, m) = (names.d(), names.m());
+    let assembler = |labels: Vec<String>| {
+        let a = if store {
+            Assembler::new(path, d, m, None)
+        } else {
+            Assembler::validating(path, d, m, None)
+        };
+        a.with_labels(labels)
+    };
+    match path.extension().and_then(|e| e.to_str()) {
+        Some("npy") => scan_npy_schema(path, schema, d, m, assembler, each),
+        _ => scan_csv_schema(path, schema, d, m, assembler, each),
     }
 }
 
@@ -445,11 +471,13 @@ impl Dataset {
     }
 }
 
-fn read_csv_schema(
+fn scan_csv_schema(
     path: &Path,
     schema: &Schema,
     d: usize,
     m: usize,
+    assembler: impl FnOnce(Vec<String>) -> Assembler,
+    mut each: impl FnMut(&Assembler, &[f64]) -> Result<()>,
 ) -> Result<(Assembler, Vec<String>)> {
     let f = File::open(path).map_err(|e| SynthError::io(path, e))?;
     let mut rd = BufReader::with_capacity(1 << 20, f);
@@ -466,7 +494,7 @@ fn read_csv_schema(
         .map(|s| s.trim().trim_matches('"').to_string())
         .collect();
     let res = schema.resolve(path, &header)?;
-    let mut asm = Assembler::new(path, d, m, None).with_labels(schema.labels(&res));
+    let mut asm = assembler(schema.labels(&res));
     let mut mapper = RowMapper::new(&res);
     let mut values = vec![0.0; d + m + 3];
     let mut lineno = 1;
@@ -503,6 +531,7 @@ fn read_csv_schema(
                 .map_err(|_| asm.error(lineno, Some(canon), format!("`{field}` is not a number")))
         })?;
         asm.push(lineno, &values)?;
+        each(&asm, &values)?;
     }
     if asm.rows() == 0 {
         return Err(SynthError::Format {
@@ -515,16 +544,19 @@ fn read_csv_schema(
     Ok((asm, res.ignored))
 }
 
-fn read_npy_schema(
+fn scan_npy_schema(
     path: &Path,
     schema: &Schema,
     d: usize,
     m: usize,
+    assembler: impl FnOnce(Vec<String>) -> Assembler,
+    mut each: impl FnMut(&Assembler, &[f64]) -> Result<()>,
 ) -> Result<(Assembler, Vec<String>)> {
     let cols_path = path.with_extension("columns.json");
     let text = std::fs::read_to_string(&cols_path).map_err(|e| SynthError::io(&cols_path, e))?;
     let header: Vec<String> = crate::io::parse_json(&cols_path, &text)?;
-    let (rows, cols, data) = crate::io::npy::read_npy_matrix(path)?;
+    let layout = crate::io::npy::npy_layout(path)?;
+    let (rows, cols, _) = layout;
     if cols != header.len() {
         return Err(SynthError::Format {
             file: cols_path.clone(),
@@ -538,14 +570,6 @@ fn read_npy_schema(
         });
     }
     let res = schema.resolve(&cols_path, &header)?;
-    let mut asm = Assembler::new(path, d, m, None).with_labels(schema.labels(&res));
-    let mut mapper = RowMapper::new(&res);
-    let mut values = vec![0.0; d + m + 3];
-    for i in 0..rows {
-        let row = &data[i * cols..(i + 1) * cols];
-        mapper.map(&mut values, |j, _| Ok(row[j]))?;
-        asm.push(i + 1, &values)?;
-    }
     if rows == 0 {
         return Err(SynthError::Format {
             file: path.to_path_buf(),
@@ -554,6 +578,28 @@ fn read_npy_schema(
             message: "no data rows".into(),
         });
     }
+    let mut asm = assembler(schema.labels(&res));
+    let mut mapper = RowMapper::new(&res);
+    let mut values = vec![0.0; d + m + 3];
+    // chunks hold whole values but not whole rows: carry a partial row over
+    let mut row = Vec::with_capacity(cols);
+    let mut line = 0;
+    crate::io::npy::scan_npy_values(path, layout, None, |chunk| {
+        let mut rest = chunk;
+        while !rest.is_empty() {
+            let take = (cols - row.len()).min(rest.len());
+            row.extend_from_slice(&rest[..take]);
+            rest = &rest[take..];
+            if row.len() == cols {
+                line += 1;
+                mapper.map(&mut values, |j, _| Ok(row[j]))?;
+                asm.push(line, &values)?;
+                each(&asm, &values)?;
+                row.clear();
+            }
+        }
+        Ok(())
+    })?;
     Ok((asm, res.ignored))
 }
 
