@@ -176,4 +176,14 @@ mod tests {
         let e = d_separated_with_budget(&g, &[0], &[n - 1], &[], 1).unwrap_err();
         assert!(e.to_string().contains("max_steps"), "{e}");
     }
+
+    #[test]
+    fn a_budget_of_exactly_the_steps_taken_is_enough() {
+        // chain 0 -> 1 -> 2: the search tries 0 -> 1, then 1 -> 2 (the way back to 0 is on
+        // the path and not counted): two steps
+        let g = Dag::new(3, &[(0, 1), (1, 2)]).unwrap();
+        let r = d_separated_with_budget(&g, &[0], &[2], &[], 2).unwrap();
+        assert_eq!(r.witness, Some(vec![0, 1, 2]));
+        assert!(d_separated_with_budget(&g, &[0], &[2], &[], 1).is_err());
+    }
 }
