@@ -208,11 +208,11 @@ impl Recovery {
 /// - `data`: a `Dataset`, a path (dataset directory or trajectories .csv / .npy), or a 2-D
 ///   array-like (numpy, pandas) with `columns` — canonical `episode, t, g0…, a0…, r`, or any
 ///   names mapped by `schema` (`{"episode": COL?, "t": COL?, "g": [COL…], "a": [COL…], "r":
-///   COL}`, or a schema JSON path); the user's names become `var_names`. A path with
-///   canonical columns and a covariance test (fisher-z, student-t) is streamed through the
-///   covariance as the CLI streams it (one pass, memory independent of the file's length, the
-///   CLI's p-values bit for bit); loaded data give the same masks and p-values equal to
-///   rounding.
+///   COL}`, or a schema JSON path); the user's names become `var_names`. A path (canonical
+///   columns, or the user's through `schema`) and a covariance test (fisher-z, student-t) is
+///   streamed through the covariance as the CLI streams it (one pass, memory independent of
+///   the file's length, the CLI's p-values bit for bit); loaded data give the same masks and
+///   p-values equal to rounding.
 /// - `test`: fisher-z, student-t, g2, rcit, oracle-dsep (needs the true masks), oracle-pop
 ///   (needs linear-Gaussian weights).
 /// - `alpha`: decision level after correction, in (0, 1).
@@ -242,10 +242,13 @@ pub fn recover(
     seed: u64,
 ) -> PyResult<Recovery> {
     guarded(|| {
-        // a canonical file and a covariance test: the CLI's streamed path (one pass over the
-        // file, memory independent of its length, the CLI's numbers bit for bit)
-        let streamed = match (as_path(data)?, columns.is_none() && schema.is_none()) {
-            (Some(p), true) if !data.is_instance_of::<crate::dataset::Dataset>() => Some(p),
+        // a file (canonical, or the user's through a schema) and a covariance test: the CLI's
+        // streamed path (one pass over the file, memory independent of its length, the CLI's
+        // numbers bit for bit)
+        let streamed = match (as_path(data)?, columns.is_none()) {
+            (Some(p), true) if !data.is_instance_of::<crate::dataset::Dataset>() => {
+                Some((p, schema.map(crate::convert::schema_arg).transpose()?))
+            }
             _ => None,
         };
         let ds = match &streamed {
@@ -272,16 +275,26 @@ pub fn recover(
             )?;
             let ds = match (ds, streamed) {
                 (Some(ds), _) => ds,
-                (None, Some(path)) if job.streams() => {
+                (None, Some((path, schema))) if job.streams() => {
                     return (|| -> Result<Recovery> {
-                        Ok(Recovery::of(job.on_moments(LaggedMoments::read(&path)?)?))
+                        let lm = match &schema {
+                            None => LaggedMoments::read(&path)?,
+                            Some(s) => LaggedMoments::read_with_schema(&path, s, &|_, _| {})
+                                .context("read through a schema")?,
+                        };
+                        Ok(Recovery::of(job.on_moments(lm)?))
                     })()
                     .with_context(|| format!("data {}", path.display()));
                 }
-                (None, Some(path)) => Arc::new(
-                    SynthDataset::load(&path)
+                (None, Some((path, schema))) => Arc::new(match schema {
+                    None => SynthDataset::load(&path)
                         .with_context(|| format!("data {}", path.display()))?,
-                ),
+                    Some(s) => SynthDataset::load_with_schema(&path, &s)
+                        .with_context(|| {
+                            format!("data {} read through a schema", path.display())
+                        })?
+                        .dataset,
+                }),
                 (None, None) => unreachable!("a dataset or a path"),
             };
             Ok(Recovery::of(job.on_dataset(&ds)?))

@@ -127,14 +127,24 @@ def test_recover_own_columns_equals_the_cli_schema_path(cli, py_ds, tmp_path):
     sfile = tmp_path / "schema.json"
     sfile.write_text(json.dumps(schema))
     want = cli.json("recover", "--data", csv, "--schema", sfile, "--json")
+    # a path with a schema (dict or file) streams through the covariance as the CLI does:
+    # the same numbers
+    for s in (schema, str(sfile)):
+        assert adacred.recover(csv, schema=s).to_dict() == want
+    # the table is loaded rows: the same masks and names, p-values and effects equal to
+    # rounding (the same estimator with another block layout)
     got = adacred.recover(table, columns=columns, schema=schema).to_dict()
     assert got["var_names"] == want["var_names"] == names[2:]
     assert got["masks"] == want["masks"]
-    # both read the loaded rows: the same floating-point operations
-    assert got["p_values"] == want["p_values"]
-    assert got["effects"] == want["effects"]
-    # a path with a schema file, and a DataFrame-like object, go the same way
-    assert adacred.recover(csv, schema=str(sfile)).to_dict()["masks"] == want["masks"]
+    for key, atol in (("p_values", 1e-300), ("effects", 1e-15)):
+        for block in ("g_to_g", "a_to_g", "r_to_g", "g_to_r", "a_to_r"):
+            np.testing.assert_allclose(
+                np.asarray(got[key][block], dtype=float),
+                np.asarray(want[key][block], dtype=float),
+                rtol=1e-9,
+                atol=atol,
+                err_msg=f"{key} {block}",
+            )
 
 
 def test_ci_test_equals_the_cli(cli, cli_dir, py_ds):
