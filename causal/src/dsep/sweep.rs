@@ -130,8 +130,9 @@ impl Sweep {
             s = self.pred[s as usize];
         }
         let src = self.source as usize;
-        let cut = rev.iter().position(|&v| v == src).unwrap_or(rev.len() - 1);
-        rev.truncate(cut + 1);
+        if let Some(cut) = rev.iter().position(|&v| v == src) {
+            rev.truncate(cut + 1);
+        }
         rev.reverse();
         rev
     }

@@ -251,6 +251,9 @@ mod tests {
         m.set_r_to_g(2, true).unwrap();
         m.set_g_to_r(1, true).unwrap();
         m.set_a_to_r(0, true).unwrap();
+        // a second action dimension: its a→r column is d + 1 (d + 0 = d − 0 hides an offset
+        // sign for the first)
+        m.set_a_to_r(1, true).unwrap();
         let e = EdgeMatrix::from_masks(&m);
         assert_eq!(e.to_masks(|x| x > 0.5), m);
         assert_eq!(e.get(Var::g(1, 0), Var::a(1, -1)).unwrap(), 1.0);

@@ -140,4 +140,19 @@ mod tests {
         assert_eq!(cells(&plain, "stock"), "1...", "{plain}");
         assert!(plain.contains("legend: 1 edge"), "{plain}");
     }
+
+    /// Columns are one wider than their longest label, so labels never run together; the
+    /// unnamed form is the named one with the canonical names.
+    #[test]
+    fn columns_are_separated_and_the_canonical_form_uses_canonical_names() {
+        let mut est = Masks::empty(2, 0).unwrap();
+        est.set_g_to_r(1, true).unwrap();
+        let s = render_comparison(None, &est);
+        assert_eq!(
+            s,
+            render_comparison_named(None, &est, &VarNames::canonical(2, 0))
+        );
+        let header = s.lines().next().unwrap();
+        assert!(header.ends_with(" g0@t-1 g1@t-1  r@t-1"), "{s}");
+    }
 }
