@@ -218,7 +218,25 @@ pub(crate) fn scan_npy(
     } else {
         Assembler::validating(path, d, m, action_levels)
     };
-    // chunks hold whole values but not whole rows: carry a partial row over
+    scan_npy_rows(path, layout, hash, |line, row| {
+        asm.push(line, row)?;
+        each(&asm, row)
+    })?;
+    Ok(asm)
+}
+
+/// [`scan_npy_values`] row by row: `each(line, row)` for every whole row (line = 1-based row
+/// number); a row split across two chunks is carried over.
+///
+/// # Errors
+/// As [`scan_npy_values`]; errors of `each`.
+pub(crate) fn scan_npy_rows(
+    path: &Path,
+    layout: (usize, usize, u64),
+    hash: Option<&mut sha2::Sha256>,
+    mut each: impl FnMut(usize, &[f64]) -> Result<()>,
+) -> Result<()> {
+    let cols = layout.1;
     let mut row = Vec::with_capacity(cols);
     let mut line = 0;
     scan_npy_values(path, layout, hash, |chunk| {
@@ -229,14 +247,12 @@ pub(crate) fn scan_npy(
             rest = &rest[take..];
             if row.len() == cols {
                 line += 1;
-                asm.push(line, &row)?;
-                each(&asm, &row)?;
+                each(line, &row)?;
                 row.clear();
             }
         }
         Ok(())
-    })?;
-    Ok(asm)
+    })
 }
 
 /// Whether the file starts with the NPY magic `\x93NUMPY`.

@@ -581,24 +581,10 @@ fn scan_npy_schema(
     let mut asm = assembler(schema.labels(&res));
     let mut mapper = RowMapper::new(&res);
     let mut values = vec![0.0; d + m + 3];
-    // chunks hold whole values but not whole rows: carry a partial row over
-    let mut row = Vec::with_capacity(cols);
-    let mut line = 0;
-    crate::io::npy::scan_npy_values(path, layout, None, |chunk| {
-        let mut rest = chunk;
-        while !rest.is_empty() {
-            let take = (cols - row.len()).min(rest.len());
-            row.extend_from_slice(&rest[..take]);
-            rest = &rest[take..];
-            if row.len() == cols {
-                line += 1;
-                mapper.map(&mut values, |j, _| Ok(row[j]))?;
-                asm.push(line, &values)?;
-                each(&asm, &values)?;
-                row.clear();
-            }
-        }
-        Ok(())
+    crate::io::npy::scan_npy_rows(path, layout, None, |line, row| {
+        mapper.map(&mut values, |j, _| Ok(row[j]))?;
+        asm.push(line, &values)?;
+        each(&asm, &values)
     })?;
     Ok((asm, res.ignored))
 }
