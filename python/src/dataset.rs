@@ -2,7 +2,7 @@
 //! generator and dataset I/O of `adacred-synthetic`, as `adacred generate` calls them
 //! (`src/cli/generate.rs`).
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use adacred_causal::g_min;
@@ -367,10 +367,15 @@ pub fn data_arg(
 fn load_path(py: Python<'_>, path: PathBuf, schema: Option<Schema>) -> PyResult<SynthDataset> {
     detached(py, move || match schema {
         None => Ok(SynthDataset::load(&path)?),
-        Some(s) => Ok(SynthDataset::load_with_schema(&path, &s)
-            .with_context(|| format!("data {} read through a schema", path.display()))?
-            .dataset),
+        Some(s) => load_through_schema(&path, &s),
     })
+}
+
+/// [`SynthDataset::load_with_schema`]'s dataset, the error naming the file read.
+pub(crate) fn load_through_schema(path: &Path, schema: &Schema) -> anyhow::Result<SynthDataset> {
+    Ok(SynthDataset::load_with_schema(path, schema)
+        .with_context(|| format!("data {} read through a schema", path.display()))?
+        .dataset)
 }
 
 /// Loads a dataset: a directory written by `adacred generate` (or `Dataset.save`; the truth

@@ -289,11 +289,7 @@ pub fn recover(
                 (None, Some((path, schema))) => Arc::new(match schema {
                     None => SynthDataset::load(&path)
                         .with_context(|| format!("data {}", path.display()))?,
-                    Some(s) => SynthDataset::load_with_schema(&path, &s)
-                        .with_context(|| {
-                            format!("data {} read through a schema", path.display())
-                        })?
-                        .dataset,
+                    Some(s) => crate::dataset::load_through_schema(&path, &s)?,
                 }),
                 (None, None) => unreachable!("a dataset or a path"),
             };
