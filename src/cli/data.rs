@@ -74,15 +74,9 @@ impl SchemaArgs {
     /// # Errors
     /// As [`Dataset::load_with_schema`].
     pub fn load_with(&self, path: &Path, schema: &Schema) -> Result<Dataset> {
-        let r = load_with(path, schema);
-        match &self.schema {
-            Some(file) => r.with_context(|| format!("schema {}", file.display())),
-            None => r,
-        }
+        self.naming_schema_file(load_with(path, schema))
     }
-}
 
-impl SchemaArgs {
     /// [`LaggedMoments::read_with_schema`] (the lagged covariance streamed from the user's
     /// file) with the note about ignored columns on stderr, the error naming the `--schema`
     /// file when the schema came from one.
@@ -95,14 +89,20 @@ impl SchemaArgs {
         schema: &Schema,
         progress: &(dyn Fn(u64, Option<u64>) + Sync),
     ) -> Result<LaggedMoments> {
-        let r = LaggedMoments::read_with_schema(path, schema, progress)
-            .with_context(|| format!("data {} read through a schema", path.display()));
-        let lm = match &self.schema {
-            Some(file) => r.with_context(|| format!("schema {}", file.display()))?,
-            None => r?,
-        };
+        let lm = self.naming_schema_file(
+            LaggedMoments::read_with_schema(path, schema, progress)
+                .with_context(|| format!("data {} read through a schema", path.display())),
+        )?;
         note_ignored(&lm.ignored);
         Ok(lm)
+    }
+
+    /// `r` with the `--schema` file named in its error, when the schema came from one.
+    fn naming_schema_file<T>(&self, r: Result<T>) -> Result<T> {
+        match &self.schema {
+            Some(file) => r.with_context(|| format!("schema {}", file.display())),
+            None => r,
+        }
     }
 }
 

@@ -564,12 +564,13 @@ fn two_passes(
 ) -> Result<Pass> {
     // FullCI reads each target's covariance with the lagged slice, never two targets'
     let lagged_only = |p: usize, targets: usize| CovAccumulator::new(p).targets_from(p - targets);
-    let total = match source {
-        FileSource::Csv => None,
-        _ if file.extension().is_some_and(|e| e == "npy") => crate::io::npy::npy_layout(file)
+    // an NPY's row count is in its header; a CSV's is known only at the end
+    let total = if file.extension().is_some_and(|e| e == "npy") {
+        crate::io::npy::npy_layout(file)
             .ok()
-            .map(|(rows, ..)| rows as u64),
-        _ => None,
+            .map(|(rows, ..)| rows as u64)
+    } else {
+        None
     };
     let mut pass = stream_pass(file, source, |p, t| Ok(lagged_only(p, t)), hash, &|rows| {
         progress(rows, total)
