@@ -127,24 +127,35 @@ fn objective_from(yy: f64, beta: &[f64], c: &[f64], h: &[f64], lambda: f64) -> f
 
 /// aᵀb over the common length with 8 independent partial sums (a single running sum is a
 /// chain of dependent additions that does not vectorize: it was half the solver's time in the
-/// face updates at d = 500).
+/// face updates at d = 500). Partial sum k takes the indices ≡ k (mod 8), held as two 4-lane
+/// halves so that each half is one vector register (an 8-array summed as (0+4)+(1+5)… was
+/// split by the vectorizer into shuffled 2-lane pairs); the final tree is (s0+s1)+(s2+s3)
+/// with s_k = lo_k + hi_k, the same additions in the same order as before.
 #[inline(always)]
 fn dot(a: &[f64], b: &[f64]) -> f64 {
     let n = a.len().min(b.len());
     let (a, b) = (&a[..n], &b[..n]);
-    let mut acc = [0.0f64; 8];
+    let mut lo = [0.0f64; 4];
+    let mut hi = [0.0f64; 4];
     let (ca, cb) = (a.chunks_exact(8), b.chunks_exact(8));
     let (ra, rb) = (ca.remainder(), cb.remainder());
     for (x, y) in ca.zip(cb) {
-        for k in 0..8 {
-            acc[k] += x[k] * y[k];
+        for k in 0..4 {
+            lo[k] += x[k] * y[k];
+        }
+        for k in 0..4 {
+            hi[k] += x[4 + k] * y[4 + k];
         }
     }
     let mut tail = 0.0;
     for (x, y) in ra.iter().zip(rb) {
         tail += x * y;
     }
-    ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7])) + tail
+    // the barrier keeps the vectorizer from choosing the register layout from this final
+    // tree (it paired lanes 0 and 2, which costs a shuffle per load in the loop)
+    let (lo, hi) = std::hint::black_box((lo, hi));
+    let s = [lo[0] + hi[0], lo[1] + hi[1], lo[2] + hi[2], lo[3] + hi[3]];
+    (s[0] + s[1]) + (s[2] + s[3]) + tail
 }
 
 /// The Cholesky factor L (G_FF = LLᵀ) of the Gram restricted to an ordered face F, kept
