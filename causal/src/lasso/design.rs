@@ -509,11 +509,23 @@ pub(crate) fn block_sse(
             .zip(coef)
             .map(|(&j, &c)| c * shift[j])
             .sum::<f64>();
+    // wᵀCw by columns of C (contiguous in the column-major store) with four partial sums per
+    // column: one running sum over all |w|² terms was a chain of dependent additions
+    let p = b.cross.nrows();
+    let cross = b.cross.as_slice();
     let mut quad = 0.0;
     for &(i, wi) in &w {
-        for &(j, wj) in &w {
-            quad += wi * wj * b.cross[(i, j)];
+        let col = &cross[i * p..(i + 1) * p];
+        let mut acc = [0.0f64; 4];
+        let chunks = w.chunks_exact(4);
+        let rest = chunks.remainder();
+        for q in chunks {
+            for k in 0..4 {
+                acc[k] += q[k].1 * col[q[k].0];
+            }
         }
+        let tail: f64 = rest.iter().map(|&(j, wj)| wj * col[j]).sum();
+        quad += wi * (((acc[0] + acc[1]) + (acc[2] + acc[3])) + tail);
     }
     let lin: f64 = w.iter().map(|&(i, wi)| wi * b.sum[i]).sum();
     (quad + 2.0 * c0 * lin + b.n as f64 * c0 * c0).max(0.0)
