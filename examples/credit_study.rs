@@ -46,7 +46,8 @@ struct Args {
     /// e3 (data whose expert gain reads a strict subset of g^min), preset (`--preset credit` and
     /// its 100% baseline on d = 6 and d = 8, 10 seeds), preset1600 (the same at 1600 steps per
     /// stage), preset1000 (the credit cell of d = 8 with 3 distractors at 1600 steps, on 1000
-    /// episodes, 5 seeds), all.
+    /// episodes, 5 seeds), horizons (the credit preset with H = 10 reward heads on the d = 8 /
+    /// 3-distractor mixture, then the companion, 10 seeds), all.
     #[arg(long, default_value = "probe")]
     grid: String,
     /// Seeds per cell (0..N); the default is the grid's own (5, or 3 for `wide`).
@@ -131,6 +132,9 @@ struct Cell {
     /// penalty when absent).
     #[serde(default)]
     keep_penalty: Option<f64>,
+    /// Reward heads H (`model.credit.reward_horizons`; the credit preset's 5 when absent).
+    #[serde(default)]
+    reward_horizons: Option<usize>,
 }
 
 impl Cell {
@@ -152,6 +156,10 @@ impl Cell {
         let keep = self
             .keep_penalty
             .map_or(String::new(), |g| format!(" at most, γ {g}"));
+        let beta = beta
+            + &self
+                .reward_horizons
+                .map_or(String::new(), |h| format!(" H {h}"));
         format!(
             "{preset}{} h0, {} loss{beta}, {:.0}/{:.0}{keep}, {} steps, {} ep{data}, D {}, {}+{}",
             self.arch,
@@ -200,6 +208,9 @@ impl Cell {
             rc.model.credit.keep_rule = adacred::model::KeepRule::AtMost;
             rc.model.credit.keep_penalty = g;
         }
+        if let Some(h) = self.reward_horizons {
+            rc.model.credit.reward_horizons = h;
+        }
         rc.train.seed = seed;
         rc.train.progress = false;
         rc.train.checkpoint_every = 0;
@@ -245,6 +256,7 @@ fn grid(which: &str) -> anyhow::Result<(Vec<Cell>, u64)> {
         data_d: None,
         data_distractors: None,
         keep_penalty: None,
+        reward_horizons: None,
     };
     // the credit preset as `adacred train --preset credit` runs it (at `steps` per stage), and
     // its 100% baseline, on the companion (d = 6) and the larger d = 8 mixtures (4 or 3
@@ -310,6 +322,16 @@ fn grid(which: &str) -> anyhow::Result<(Vec<Cell>, u64)> {
             probe4.push(c);
         }
     }
+    // the credit preset (3200 steps, keep 50/100) with H = 10 reward heads: one per patch of
+    // the d = 8 mixtures, enough for any member's shortest path to r (at most d − 1 g→g edges,
+    // so r by horizon d ≤ 10); first the 3-distractor mixture, then the companion
+    let horizons: Vec<Cell> = [4, 0]
+        .into_iter()
+        .map(|i| Cell {
+            reward_horizons: Some(10),
+            ..preset[i].clone()
+        })
+        .collect();
     let mut probe3 = Vec::new();
     for (s, t) in [(0.5, 1.0), (0.75, 0.75)] {
         for arch in ["paper", "etemp"] {
@@ -363,11 +385,12 @@ fn grid(which: &str) -> anyhow::Result<(Vec<Cell>, u64)> {
         "preset" => (preset, 10),
         "preset1600" => (preset1600, 10),
         "preset1000" => (preset1000, 5),
+        "horizons" => (horizons, 10),
         "all" => ([objective, budget, wide, e3].concat(), 5),
         other => {
             anyhow::bail!(
                 "--grid `{other}`: allowed probe, probe2, probe3, probe4, objective, budget, wide, e3, \
-                 preset, preset1600, preset1000, all"
+                 preset, preset1600, preset1000, horizons, all"
             )
         }
     })
