@@ -907,6 +907,59 @@ mod tests {
     }
 
     #[test]
+    fn a_shared_face_is_solved_before_the_first_sweep() {
+        // 20 equicorrelated features (ρ = 0.6), every one in the model with alternating signs:
+        // at these small λ the solution keeps the full support and its signs, so from the
+        // second λ on the warm start's face is the solution's face. The active-set solve made
+        // before any sweep lands on β(λ), and one sweep confirms it (sweeping first, the solve
+        // would come after two sweeps: 3 per λ)
+        let p = 20;
+        let g = DMatrix::from_fn(p, p, |i, j| if i == j { 1.0 } else { 0.6 });
+        let beta_true: Vec<f64> = (0..p)
+            .map(|j| if j % 2 == 0 { 0.5 } else { -0.4 })
+            .collect();
+        let c: Vec<f64> = (0..p)
+            .map(|i| (0..p).map(|j| g[(i, j)] * beta_true[j]).sum())
+            .collect();
+        // yy = 3 > βᵀGβ = 2.24: a residual variance of 0.76, as data could give
+        let prob = GramProblem::new(g, c, 3.0).unwrap();
+        let lams = [0.02, 0.015, 0.01, 0.005];
+        let o = SolverOptions::new(1e-12, 1000, true).unwrap();
+        let sol = solve_path(&prob, &lams, &o).unwrap();
+        assert!(sol.converged.iter().all(|&c| c));
+        for (k, beta) in sol.coefs.iter().enumerate() {
+            assert!(
+                beta.iter().zip(&beta_true).all(|(b, t)| b * t > 0.0),
+                "λ {}: full support, true signs",
+                lams[k]
+            );
+        }
+        assert!(sol.sweeps[0] > 1, "the cold start needs sweeps");
+        assert_eq!(
+            &sol.sweeps[1..],
+            &[1, 1, 1],
+            "one confirming sweep per warm λ"
+        );
+        // and β(λ) is the face's closed form G⁻¹(c − λ·s): the face solve is exact to rounding
+        // (κ(G) = 31), so 1e-9 is far above rounding (the 1e-12 gap alone would only bound the
+        // error by √(2·gap/λ_min(G)) ≈ 4e-6)
+        let s: Vec<f64> = beta_true.iter().map(|b| b.signum()).collect();
+        for (k, &lam) in lams.iter().enumerate() {
+            let mut x: Vec<f64> = prob
+                .xty()
+                .iter()
+                .zip(&s)
+                .map(|(c, s)| c - lam * s)
+                .collect();
+            let idx: Vec<usize> = (0..p).collect();
+            assert!(spd_solve_sub(prob.gram().as_slice(), p, &idx, &mut x));
+            for (b, want) in sol.coefs[k].iter().zip(&x) {
+                assert!((b - want).abs() < 1e-9, "λ {lam}: {b} vs {want}");
+            }
+        }
+    }
+
+    #[test]
     fn face_factor_updates_match_a_fresh_solve() {
         // AR(1) correlation ρ = 0.7: condition number ≈ 5.7, so a solve's relative error is
         // ~1e-15; 1e-11 covers the rounding of a dozen rank-one updates and appends
