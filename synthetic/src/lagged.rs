@@ -674,6 +674,9 @@ fn stream_pass(
                 }
             }
         }
+        // after an error above the reader must not wait on a full channel that nobody drains:
+        // with the receiver gone its next send fails and ends it with an error
+        drop(rx);
         let read = reader
             .join()
             .map_err(|_| SynthError::io(file, "the reader thread panicked"))?;
@@ -699,4 +702,49 @@ fn stream_pass(
             ignored,
         })
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::io::dir::TrajectoryFormat;
+    use crate::{Generator, GeneratorConfig};
+
+    #[test]
+    fn a_reducer_that_fails_ends_the_pass_with_its_error() {
+        // 300 episodes × 101 steps: 30 000 lagged rows, four 8192-row blocks, more than one
+        // reducing thread's channel (2 blocks) and the reader's own block hold. A reader whose
+        // blocks nobody takes would wait on the full channel for ever; with the receiver
+        // dropped its send fails and the pass returns the reducer's error
+        let mut cfg = GeneratorConfig::default();
+        cfg.episodes.n_episodes = 300;
+        cfg.episodes.horizon = 101;
+        let ds = Generator::new(&cfg).unwrap().generate().unwrap();
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = tmp.path().join("d");
+        ds.write_dir_as(&dir, TrajectoryFormat::Npy).unwrap();
+        let file = dir.join(names::NPY);
+        let p = 2 * ds.d() + ds.m() + 2;
+        assert!(
+            30_000 > 3 * block_rows(p),
+            "more blocks than the channel holds"
+        );
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .unwrap();
+        let err = pool
+            .install(|| {
+                stream_pass(
+                    &file,
+                    FileSource::Npy,
+                    |_, _| Err(SynthError::io("reducer", "refused")),
+                    false,
+                    &|_| {},
+                )
+            })
+            .err()
+            .expect("the failing reducer's error");
+        assert!(err.to_string().contains("refused"), "{err}");
+    }
 }
