@@ -129,9 +129,9 @@ fn objective_from(yy: f64, beta: &[f64], c: &[f64], h: &[f64], lambda: f64) -> f
 /// aᵀb over the common length with 8 independent partial sums (a single running sum is a
 /// chain of dependent additions that does not vectorize: it was half the solver's time in the
 /// face updates at d = 500). Partial sum k takes the indices ≡ k (mod 8), held as two 4-lane
-/// halves so that each half is one vector register (an 8-array summed as (0+4)+(1+5)… was
-/// split by the vectorizer into shuffled 2-lane pairs); the final tree is (s0+s1)+(s2+s3)
-/// with s_k = lo_k + hi_k, the same additions in the same order as before.
+/// halves, one vector register each; the final tree is (s0+s1)+(s2+s3) with s_k = lo_k + hi_k.
+/// (Written as one 8-array with that tree, the vectorizer packed lanes (0, 2) and (1, 3) into
+/// 2-lane registers and shuffled every load.)
 #[inline(always)]
 fn dot(a: &[f64], b: &[f64]) -> f64 {
     let n = a.len().min(b.len());
