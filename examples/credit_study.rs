@@ -325,11 +325,19 @@ fn grid(which: &str) -> anyhow::Result<(Vec<Cell>, u64)> {
     // the credit preset (3200 steps, keep 50/100) with H = 10 reward heads: one per patch of
     // the d = 8 mixtures, enough for any member's shortest path to r (at most d − 1 g→g edges,
     // so r by horizon d ≤ 10); first the 3-distractor mixture, then the companion
-    let horizons: Vec<Cell> = [4, 0]
+    let credit_cell_of = |data_d: Option<usize>, distractors: Option<usize>| {
+        preset
+            .iter()
+            .find(|c| {
+                c.spatial_keep < 1.0 && c.data_d == data_d && c.data_distractors == distractors
+            })
+            .expect("the preset grid has a credit cell for each mixture")
+    };
+    let horizons: Vec<Cell> = [credit_cell_of(Some(8), Some(3)), credit_cell_of(None, None)]
         .into_iter()
-        .map(|i| Cell {
+        .map(|c| Cell {
             reward_horizons: Some(10),
-            ..preset[i].clone()
+            ..c.clone()
         })
         .collect();
     let mut probe3 = Vec::new();
