@@ -725,9 +725,10 @@ mod tests {
         ds.write_dir_as(&dir, TrajectoryFormat::Npy).unwrap();
         let file = dir.join(names::NPY);
         let p = 2 * ds.d() + ds.m() + 2;
+        assert_eq!(ds.n_transitions(), 30_000);
         assert!(
-            30_000 > 3 * block_rows(p),
-            "more blocks than the channel holds"
+            ds.n_transitions() > 3 * block_rows(p),
+            "more blocks than the channel and the reader hold"
         );
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(1)
