@@ -15,6 +15,11 @@ prefer the other set.
 Usage:
   adacred generate --config CONFIG.json --out DIR --format npy
   python3 scripts/credit_obs_probe.py DIR --k 4 [--horizons 5] [--top 8]
+  python3 scripts/credit_obs_probe.py DIR --sets 1,2,4,6,7 [--sets ...]   # only these (and g^min)
+
+`--sets` scores only the named patch sets and g^min: cheap enough for large samples (e.g. the
+same generator config with ten times the episodes), to ask whether an ordering seen on the
+training data's size holds as the sample grows.
 
 Needs numpy only. DIR must hold observations.npy (patch observations, `patch_dim` 4 unless
 --patch-dim says otherwise) and trajectories.npy with its columns file.
@@ -43,6 +48,8 @@ def main():
     ap.add_argument("--patch-dim", type=int, default=4)
     ap.add_argument("--ridge", type=float, default=1.0, help="ridge penalty (standardized features)")
     ap.add_argument("--top", type=int, default=8)
+    ap.add_argument("--sets", action="append", default=[],
+                    help="score only this comma-separated patch set (repeatable) and g^min")
     a = ap.parse_args()
     tr = np.load(os.path.join(a.dir, "trajectories.npy"))
     obs = np.load(os.path.join(a.dir, "observations.npy"))
@@ -72,16 +79,26 @@ def main():
         w = np.linalg.solve(x[train].T @ x[train] + a.ridge * np.eye(x.shape[1]),
                             x[train].T @ y[train])
         e = y[~train] - x[~train] @ w
-        return 1.0 - (e ** 2).sum() / ((y[~train] - y[train].mean(0)) ** 2).sum()
+        sst = ((y[~train] - y[train].mean(0)) ** 2).sum()
+        return 1.0 - (e ** 2).sum() / sst, (e ** 2).sum(1), sst
 
-    res = []
-    for s in itertools.combinations(range(npatch), a.k):
-        from_patches = r2(np.concatenate([obs[rows][:, j * p:(j + 1) * p] for j in s], 1))
-        from_latents = (r2(np.stack([tr[rows][:, gi[j]] for j in s], 1))
+    if a.sets:
+        named = [tuple(sorted(int(v) for v in x.split(","))) for x in a.sets]
+        bad = [s for s in named if not s or max(s) >= npatch]
+        if bad:
+            ap.error(f"--sets {list(bad[0])}: patch indices are 0..{npatch - 1}")
+        sets = list(dict.fromkeys(named + [tuple(gmin)]))
+    else:
+        sets = list(itertools.combinations(range(npatch), a.k))
+    res, sq = [], {}
+    for s in sets:
+        from_patches, sq[s], sst = r2(np.concatenate([obs[rows][:, j * p:(j + 1) * p] for j in s], 1))
+        from_latents = (r2(np.stack([tr[rows][:, gi[j]] for j in s], 1))[0]
                         if all(j < len(gi) for j in s) else float("nan"))
         res.append((from_patches, s, from_latents))
     res.sort(key=lambda z: -z[0])
     best_lat = max((z for z in res if not np.isnan(z[2])), key=lambda z: z[2])
+    print(f"{len(rows)} rows ({int(train.sum())} fitted, {int((~train).sum())} held out)")
     print(f"g^min = {gmin}; patches >= {len(gi)} are pure noise")
     print("| rank | patch set | held-out R² from patches | from latents |")
     print("|---|---|---|---|")
@@ -89,7 +106,23 @@ def main():
         if i < a.top or list(s) == gmin:
             tag = " (g^min)" if list(s) == gmin else ""
             print(f"| {i + 1} | {list(s)}{tag} | {v:.4f} | {lat:.4f} |")
-    print(f"best set from the latents: {list(best_lat[1])} (R² {best_lat[2]:.4f})")
+    if a.sets:
+        # R²(S) − R²(g^min) from the patches on the same held-out rows, with a 95% interval
+        # from the spread of the per-episode differences (rows of one episode are dependent,
+        # episodes are independent: a cluster-robust normal interval)
+        held = ep[rows][~train]
+        ids, inv = np.unique(held, return_inverse=True)
+        for s in sets:
+            if s == tuple(gmin):
+                continue
+            per_ep = np.bincount(inv, weights=sq[tuple(gmin)] - sq[s], minlength=len(ids))
+            diff = per_ep.sum() / sst
+            se = np.sqrt(len(ids)) * per_ep.std(ddof=1) / sst
+            print(f"R²({list(s)}) − R²(g^min) from the patches: {diff:+.4f} "
+                  f"(95% interval {diff - 1.96 * se:+.4f} to {diff + 1.96 * se:+.4f}, "
+                  f"{len(ids)} held-out episodes)")
+    what = "from the latents" + (" among these sets" if a.sets else "")
+    print(f"best set {what}: {list(best_lat[1])} (R² {best_lat[2]:.4f})")
 
 
 def g_min(masks):

@@ -276,15 +276,20 @@ pub fn recover(
             let ds = match (ds, streamed) {
                 (Some(ds), _) => ds,
                 (None, Some((path, schema))) if job.streams() => {
-                    return (|| -> Result<Recovery> {
-                        let lm = match &schema {
-                            None => LaggedMoments::read(&path)?,
-                            Some(s) => LaggedMoments::read_with_schema(&path, s, &|_, _| {})
-                                .context("read through a schema")?,
-                        };
-                        Ok(Recovery::of(job.on_moments(lm)?))
-                    })()
-                    .with_context(|| format!("data {}", path.display()));
+                    // the loaded path's wording (`load_through_schema`), so that an error
+                    // reads the same whichever route the call takes
+                    let lm = match &schema {
+                        None => LaggedMoments::read(&path)
+                            .with_context(|| format!("data {}", path.display()))?,
+                        Some(s) => LaggedMoments::read_with_schema(&path, s, &|_, _| {})
+                            .with_context(|| {
+                                format!("data {} read through a schema", path.display())
+                            })?,
+                    };
+                    return Ok(Recovery::of(
+                        job.on_moments(lm)
+                            .with_context(|| format!("data {}", path.display()))?,
+                    ));
                 }
                 (None, Some((path, schema))) => Arc::new(match schema {
                     None => SynthDataset::load(&path)

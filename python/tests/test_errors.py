@@ -70,3 +70,16 @@ def test_no_panic_escapes_as_panic_exception():
     for bad in [dict(horizon=0), dict(d=0), dict(episodes=0), dict(density_gg=2.0)]:
         with pytest.raises(adacred.AdacredError):
             adacred.generate(**bad)
+
+
+def test_a_file_read_through_a_bad_schema_words_the_error_alike_on_both_routes(tmp_path):
+    # fisher-z streams the file through the covariance, g2 loads it: one wording for both
+    ds = adacred.generate(seed=1, episodes=5)
+    path = tmp_path / "traj.csv"
+    ds.save(str(tmp_path / "set"), format="csv")
+    (tmp_path / "set" / "trajectories.csv").rename(path)
+    bad = {"g": ["zz"], "r": "r"}
+    streamed = raises("not in the header", adacred.recover, str(path), schema=bad)
+    loaded = raises("not in the header", adacred.recover, str(path), schema=bad, test="g2", discretize=3)
+    prefix = f"data {path} read through a schema"
+    assert streamed.startswith(prefix) and loaded.startswith(prefix), (streamed, loaded)
