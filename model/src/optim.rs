@@ -129,6 +129,34 @@ pub(crate) fn global_grad_norm(grads: &GradStore, params: &[(String, Param)]) ->
     Ok(total.sqrt())
 }
 
+/// Which parameters' gradients are not finite, for the error of a diverged step: the first
+/// few names in registration order and how many of how many (a reader then knows where in the
+/// network the NaN/Inf arose).
+fn non_finite_grads(grads: &GradStore, params: &[(String, Param)]) -> Result<String> {
+    const SHOWN: usize = 4;
+    let mut bad = Vec::new();
+    let mut with_grad = 0;
+    for (name, p) in params {
+        if let Some(g) = grads.get(p.var.as_tensor()) {
+            with_grad += 1;
+            let sq = g.sqr()?.sum_all()?.to_scalar::<f32>()?;
+            if !sq.is_finite() {
+                bad.push(name.as_str());
+            }
+        }
+    }
+    let more = if bad.len() > SHOWN { ", …" } else { "" };
+    Ok(format!(
+        "not finite for {} of {with_grad} parameters: {}{more}",
+        bad.len(),
+        bad.iter()
+            .take(SHOWN)
+            .copied()
+            .collect::<Vec<_>>()
+            .join(", ")
+    ))
+}
+
 impl AdamW {
     /// An optimizer over `params` (name, parameter) in the given order.
     ///
@@ -173,7 +201,7 @@ impl AdamW {
         if !grad_norm.is_finite() {
             return Err(ModelError::NonFinite {
                 step: self.t + 1,
-                what: "gradient norm".into(),
+                what: format!("gradient norm ({})", non_finite_grads(grads, &self.params)?),
             });
         }
         let clip = if self.cfg.grad_clip > 0.0 && grad_norm > self.cfg.grad_clip {

@@ -160,6 +160,28 @@ fn clipping_scales_the_global_norm() {
 }
 
 #[test]
+fn a_non_finite_gradient_is_refused_and_named() {
+    let dev = Device::Cpu;
+    let mut ps = ParamStore::new(0, &dev);
+    let w = ps.constant("fine.w", &[2], 1.0, ParamGroup::Decay).unwrap();
+    let v = ps.constant("bad.v", &[2], 0.0, ParamGroup::Decay).unwrap();
+    let mut opt = AdamW::new(ps.trainable(&[]), AdamWConfig::default()).unwrap();
+    // d/dv sqrt(v) at v = 0 is +inf: a finite loss whose gradient is not finite for `bad.v` only
+    let loss = (w.sum_all().unwrap() + v.sqrt().unwrap().sum_all().unwrap()).unwrap();
+    let err = opt.step(&loss.backward().unwrap(), 0.1).unwrap_err();
+    let msg = err.to_string();
+    assert!(
+        msg.contains("not finite for 1 of 2 parameters: bad.v"),
+        "{msg}"
+    );
+    assert!(!msg.contains("fine.w"), "{msg}");
+    // no parameter moved, and the step was not counted
+    let wv: Vec<f32> = ps.get("fine.w").unwrap().var.to_vec1().unwrap();
+    assert_eq!(wv, vec![1.0, 1.0]);
+    assert_eq!(opt.steps(), 0);
+}
+
+#[test]
 fn checkpoint_roundtrip_and_non_finite_guard() {
     let dev = Device::Cpu;
     let dir = tempfile::tempdir().unwrap();
