@@ -192,6 +192,16 @@ impl Kernel for AttnBwd {
 
 /// Multi-head attention core over a fused projection `qkv` `[b, n, 3·dim]` (per token
 /// `[q_heads…, k_heads…, v_heads…]`), returning `[b, n, dim]` with heads side by side: scores
+/// The cap on the exponent `s − max` of an entry that carries no weight (a pruned key), in
+/// nats above the row max over the entries that do. Forward, such an entry is multiplied by 0,
+/// so the cap only bounds the gradient a pruned key's keep weight receives,
+/// `(dA − Σ dA·a)/den · exp(s − max)`: uncapped (or at 80, where exp stays finite) one key
+/// scoring far above the kept ones sends ~10³⁵ into the credit and overflows f32 on the way to
+/// the credit net's weights (a deterministic divergence of training). At 30 nats the factor is
+/// at most e³⁰ ≈ 1.1·10¹³: finite through every sum, and the global gradient clip then bounds
+/// the step.
+pub const POLICY_EXP_CAP: f32 = 30.0;
+
 /// q·k/√d_h, an optional causal mask, the DynamicViT policy softmax with key-keep `policy`
 /// `[b, n]` (a pruned key is invisible to the others; every token still attends to itself, so
 /// no row is empty), then the weighted sum of values. One op forward, one backward (gradients

@@ -137,8 +137,8 @@ impl LaneBlock {
     }
 
     /// Loads head `h` of `qkv` (`[lanes, n, 3·dim]`) and computes its policy softmax: scores
-    /// q·k/√d_h, the row max over the entries that carry weight, exponentials clamped at 80
-    /// above it, probabilities, denominators (+1e-20).
+    /// q·k/√d_h, the row max over the entries that carry weight, exponentials clamped at
+    /// [`POLICY_EXP_CAP`](crate::POLICY_EXP_CAP) above it, probabilities, denominators (+1e-20).
     #[inline(always)]
     fn head(&mut self, sh: &AttnShape, qkv: &[f32], lanes: usize, h: usize) {
         let (n, dh, dim) = (self.n, self.dh, sh.dim);
@@ -167,7 +167,7 @@ impl LaneBlock {
                 .zip(&self.w[i * n..i * n + jmax])
             {
                 for l in 0..LANES {
-                    e[l] = exp_f32((e[l] - m[l]).min(80.0));
+                    e[l] = exp_f32((e[l] - m[l]).min(crate::POLICY_EXP_CAP));
                     den[l] += e[l] * w[l];
                 }
             }

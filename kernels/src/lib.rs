@@ -81,7 +81,7 @@ mod test_util;
 mod tokens;
 mod uninit;
 
-pub use attention::attention;
+pub use attention::{POLICY_EXP_CAP, attention};
 pub use block::{BlockWeights, block};
 pub use dispatch::{
     LEVEL_ENV, Level, LevelError, available_levels, best_level, env_level, level, set_level,

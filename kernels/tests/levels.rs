@@ -181,7 +181,7 @@ fn linear_ref(x: &Tensor, w: &Tensor, b: &Tensor) -> Tensor {
 
 /// DynamicViT `softmax_with_policy` over `[b, h, n, n]` scores: weight w[i, j] = keep[j] off
 /// the diagonal, 1 on it, 0 above it when causal; exp of the scores less the row max over the
-/// weighted entries (clamped at 80), times w, normalized (+1e-20).
+/// weighted entries (clamped at `POLICY_EXP_CAP`), times w, normalized (+1e-20).
 fn policy_softmax_ref(s: &Tensor, keep: &Tensor, causal: bool) -> Tensor {
     let (b, _, n, _) = s.dims4().unwrap();
     let eye = Tensor::eye(n, DType::F32, s.device()).unwrap();
@@ -206,7 +206,7 @@ fn policy_softmax_ref(s: &Tensor, keep: &Tensor, causal: bool) -> Tensor {
     let e = s
         .broadcast_sub(&max)
         .unwrap()
-        .minimum(80.0)
+        .minimum(adacred_kernels::POLICY_EXP_CAP as f64)
         .unwrap()
         .exp()
         .unwrap();
@@ -398,6 +398,49 @@ fn attention_is_bit_identical_across_levels_and_matches_the_composed_policy_soft
             );
         }
     }
+}
+
+#[test]
+fn a_pruned_key_far_above_the_kept_ones_gets_a_bounded_keep_gradient() {
+    // one head of width 4, three tokens; token 2 is pruned and its key scores 200 nats above
+    // every kept key (q·k/√4 = 200): forward it is invisible, and its keep weight's gradient,
+    // (dA − Σ dA·a)/den · exp(s − max), is bounded by e^POLICY_EXP_CAP · |dA − Σ dA·a| ≤
+    // e³⁰ · 2·max|v|·|dy| summed over 2 queries. Clamped at 80 it would be ~e⁸⁰ ≈ 5.5·10³⁴.
+    let dim = 4;
+    let mut v = vec![0f32; 3 * 3 * dim];
+    let q = [1.0, 0.0, 0.0, 0.0];
+    for t in 0..3 {
+        v[t * 3 * dim..t * 3 * dim + dim].copy_from_slice(&q);
+        v[t * 3 * dim + 2 * dim..t * 3 * dim + 3 * dim].copy_from_slice(&[t as f32 + 1.0; 4]);
+    }
+    v[2 * 3 * dim + dim] = 400.0; // k_2 = (400, 0, 0, 0): q·k/√4 = 200
+    let qkv =
+        Var::from_tensor(&Tensor::from_vec(v, (1, 3, 3 * dim), &Device::Cpu).unwrap()).unwrap();
+    let keep = Var::from_tensor(&Tensor::new(&[[1f32, 1.0, 0.0]], &Device::Cpu).unwrap()).unwrap();
+    let y = adacred_kernels::attention(qkv.as_tensor(), 1, false, Some(keep.as_tensor())).unwrap();
+    let yv = flat(&y);
+    // queries 0 and 1 see only tokens 0 and 1 (equal scores 0): the mean of their values
+    assert!(
+        yv[..2 * dim].iter().all(|&x| (x - 1.5).abs() < 1e-6),
+        "{yv:?}"
+    );
+    let g = y.sum_all().unwrap().backward().unwrap();
+    let dkeep = flat(g.get(keep.as_tensor()).unwrap());
+    let bound = (adacred_kernels::POLICY_EXP_CAP as f64).exp() * 2.0 * 2.0 * 3.0 * dim as f64;
+    assert!(
+        dkeep
+            .iter()
+            .all(|d| d.is_finite() && (*d as f64).abs() <= bound),
+        "keep gradient {dkeep:?} vs bound {bound:e}"
+    );
+    // and it is the capped value, not zero: per query (dA − Σ dA·a)/den = (3·4 − 1.5·4)/2 = 3
+    // (den: two kept keys at e⁰), two queries (0 and 1), times e^cap
+    let want = 2.0 * 3.0 * (adacred_kernels::POLICY_EXP_CAP as f64).exp();
+    assert!(
+        ((dkeep[2] as f64) - want).abs() < 1e-5 * want,
+        "{} vs {want:e}",
+        dkeep[2]
+    );
 }
 
 #[test]

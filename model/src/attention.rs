@@ -7,7 +7,9 @@
 //! as an additive bias of −1e9 before the exponent. Weights are
 //! `exp(s − max) · w / (Σ exp(s − max) · w + 1e-20)`; the row max is taken (detached) over the
 //! entries that carry weight — the diagonal always does — so a kept row never underflows, and
-//! exponents of weightless entries are clamped at 80 so none overflows (inf · 0 would be NaN).
+//! exponents of weightless entries are clamped at [`adacred_kernels::POLICY_EXP_CAP`] (30)
+//! above it: none overflows (inf · 0 would be NaN), and the gradient a pruned key's keep
+//! weight receives stays finite through the credit net (see the constant's docs).
 
 use candle_core::{D, DType, Device, Tensor};
 use rand::rngs::ChaCha8Rng;
@@ -58,7 +60,10 @@ pub fn softmax_with_policy(
     let max = carries
         .where_cond(&s.detach(), &floor)?
         .max_keepdim(D::Minus1)?;
-    let e = s.broadcast_sub(&max)?.minimum(80.0)?.exp()?;
+    let e = s
+        .broadcast_sub(&max)?
+        .minimum(adacred_kernels::POLICY_EXP_CAP as f64)?
+        .exp()?;
     let num = e.broadcast_mul(&w)?;
     let den = (num.sum_keepdim(D::Minus1)? + 1e-20)?;
     Ok(num.broadcast_div(&den)?)
