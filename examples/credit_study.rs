@@ -551,6 +551,72 @@ fn mean_sd(x: &[f64]) -> String {
     format!("{m:.2} ± {sd:.2}")
 }
 
+/// One-sided Fisher exact test that arm B's rate exceeds arm A's: P(X ≥ `b`) for X the
+/// successes of B under the hypergeometric law with B's `nb` runs, A's `na`, and `a + b`
+/// successes in all.
+fn fisher_greater(a: usize, na: usize, b: usize, nb: usize) -> f64 {
+    let choose = |n: usize, k: usize| -> f64 {
+        (0..k).fold(1.0, |acc, i| acc * (n - i) as f64 / (i + 1) as f64)
+    };
+    let (k, n) = (a + b, na + nb);
+    let total = choose(n, k);
+    (b..=k.min(nb))
+        .filter(|&x| k - x <= na)
+        .map(|x| choose(nb, x) * choose(na, k - x) / total)
+        .sum()
+}
+
+/// The objective grid pooled over its keep ratios: {paper h⁰, h⁰ = e_t} × {action, + reward
+/// heads}, with the exact rate of h⁰ = e_t tested against the paper's h⁰ per loss.
+fn summarize_objective(outcomes: &[Outcome]) -> anyhow::Result<()> {
+    let cells = grid("objective")?.0;
+    let arm = |arch: &str, obj: &str| -> Vec<&Outcome> {
+        outcomes
+            .iter()
+            .filter(|o| cells.contains(&o.cell) && o.cell.arch == arch && o.cell.objective == obj)
+            .collect()
+    };
+    if cells.iter().all(|c| !outcomes.iter().any(|o| &o.cell == c)) {
+        return Ok(());
+    }
+    println!(
+        "
+The objective grid pooled over keep ratios:"
+    );
+    println!("| loss | h⁰ | runs | AUROC g^min | credit mask = g^min | normalized score |");
+    println!("|---|---|---|---|---|---|");
+    for obj in ["action", "reward"] {
+        let mut exact = Vec::new();
+        for arch in ["paper", "etemp"] {
+            let of = arm(arch, obj);
+            let au: Vec<f64> = of.iter().filter_map(|o| o.auroc_g_min).collect();
+            let sc: Vec<f64> = of.iter().map(|o| o.score_mean).collect();
+            let e = of.iter().filter(|o| o.g_min_exact).count();
+            exact.push((e, of.len()));
+            println!(
+                "| {obj} | {} | {} | {} | {e}/{} | {} |",
+                if arch == "paper" {
+                    "Embed(o_t) + e_t"
+                } else {
+                    "e_t"
+                },
+                of.len(),
+                mean_sd(&au),
+                of.len(),
+                mean_sd(&sc)
+            );
+        }
+        let ((a, na), (b, nb)) = (exact[0], exact[1]);
+        if na > 0 && nb > 0 {
+            println!(
+                "{obj} loss: exact rate with h⁰ = e_t above the paper's h⁰, one-sided Fisher p = {:.3}",
+                fisher_greater(a, na, b, nb)
+            );
+        }
+    }
+    Ok(())
+}
+
 fn summarize(outcomes: &[Outcome]) {
     let mut cells: Vec<&Cell> = Vec::new();
     for o in outcomes {
@@ -600,6 +666,9 @@ fn summarize(outcomes: &[Outcome]) {
             of.len(),
             of.len() - a - b
         );
+    }
+    if let Err(e) = summarize_objective(outcomes) {
+        eprintln!("objective grid summary: {e}");
     }
 }
 
