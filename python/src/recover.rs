@@ -11,7 +11,7 @@ use adacred_experiments::jobs::recover::{
     CiTestJob, CiTestSettings, RecoverJob, RecoverSettings, RecoveryOutcome,
 };
 use adacred_synthetic::{Dataset as SynthDataset, LaggedMoments};
-use anyhow::{Context, Result};
+use anyhow::Context;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use serde_json::Value;
