@@ -579,10 +579,7 @@ fn summarize_objective(outcomes: &[Outcome]) -> anyhow::Result<()> {
     if cells.iter().all(|c| !outcomes.iter().any(|o| &o.cell == c)) {
         return Ok(());
     }
-    println!(
-        "
-The objective grid pooled over keep ratios:"
-    );
+    println!("\nThe objective grid pooled over keep ratios:");
     println!("| loss | h⁰ | runs | AUROC g^min | credit mask = g^min | normalized score |");
     println!("|---|---|---|---|---|---|");
     for obj in ["action", "reward"] {

@@ -190,8 +190,6 @@ impl Kernel for AttnBwd {
     }
 }
 
-/// Multi-head attention core over a fused projection `qkv` `[b, n, 3·dim]` (per token
-/// `[q_heads…, k_heads…, v_heads…]`), returning `[b, n, dim]` with heads side by side: scores
 /// The cap on the exponent `s − max` of an entry that carries no weight (a pruned key), in
 /// nats above the row max over the entries that do. Forward, such an entry is multiplied by 0,
 /// so the cap only bounds the gradient a pruned key's keep weight receives,
@@ -202,6 +200,8 @@ impl Kernel for AttnBwd {
 /// the step.
 pub const POLICY_EXP_CAP: f32 = 30.0;
 
+/// Multi-head attention core over a fused projection `qkv` `[b, n, 3·dim]` (per token
+/// `[q_heads…, k_heads…, v_heads…]`), returning `[b, n, dim]` with heads side by side: scores
 /// q·k/√d_h, an optional causal mask, the DynamicViT policy softmax with key-keep `policy`
 /// `[b, n]` (a pruned key is invisible to the others; every token still attends to itself, so
 /// no row is empty), then the weighted sum of values. One op forward, one backward (gradients
