@@ -111,49 +111,49 @@ pub struct AdamW {
     cfg: AdamWConfig,
 }
 
-/// Global L2 norm of the gradients of `vars` found in `grads`: sqrt(Σ‖g‖²).
-///
-/// # Errors
-/// On a tensor error.
-pub(crate) fn global_grad_norm(grads: &GradStore, params: &[(String, Param)]) -> Result<f64> {
+/// ‖g‖² of every parameter with a gradient in `grads`, with its name, in registration order
+/// (scalar tensors: the norm sums them in one reduction, and a diverged step reads them one by
+/// one to name the culprits).
+fn grad_squares<'a>(
+    grads: &GradStore,
+    params: &'a [(String, Param)],
+) -> Result<Vec<(&'a str, Tensor)>> {
     let mut sq = Vec::with_capacity(params.len());
-    for (_, p) in params {
+    for (name, p) in params {
         if let Some(g) = grads.get(p.var.as_tensor()) {
-            sq.push(g.sqr()?.sum_all()?);
+            sq.push((name.as_str(), g.sqr()?.sum_all()?));
         }
     }
+    Ok(sq)
+}
+
+/// The global L2 norm of the gradients, sqrt(Σ‖g‖²), from [`grad_squares`].
+fn norm_of(sq: &[(&str, Tensor)]) -> Result<f64> {
     if sq.is_empty() {
         return Ok(0.0);
     }
-    let total = Tensor::stack(&sq, 0)?.sum_all()?.to_scalar::<f32>()? as f64;
+    let all: Vec<&Tensor> = sq.iter().map(|(_, t)| t).collect();
+    let total = Tensor::stack(&all, 0)?.sum_all()?.to_scalar::<f32>()? as f64;
     Ok(total.sqrt())
 }
 
 /// Which parameters' gradients are not finite, for the error of a diverged step: the first
 /// few names in registration order and how many of how many (a reader then knows where in the
 /// network the NaN/Inf arose).
-fn non_finite_grads(grads: &GradStore, params: &[(String, Param)]) -> Result<String> {
+fn non_finite_grads(sq: &[(&str, Tensor)]) -> Result<String> {
     const SHOWN: usize = 4;
     let mut bad = Vec::new();
-    let mut with_grad = 0;
-    for (name, p) in params {
-        if let Some(g) = grads.get(p.var.as_tensor()) {
-            with_grad += 1;
-            let sq = g.sqr()?.sum_all()?.to_scalar::<f32>()?;
-            if !sq.is_finite() {
-                bad.push(name.as_str());
-            }
+    for (name, t) in sq {
+        if !t.to_scalar::<f32>()?.is_finite() {
+            bad.push(*name);
         }
     }
     let more = if bad.len() > SHOWN { ", …" } else { "" };
     Ok(format!(
-        "not finite for {} of {with_grad} parameters: {}{more}",
+        "not finite for {} of {} parameters: {}{more}",
         bad.len(),
-        bad.iter()
-            .take(SHOWN)
-            .copied()
-            .collect::<Vec<_>>()
-            .join(", ")
+        sq.len(),
+        bad[..bad.len().min(SHOWN)].join(", ")
     ))
 }
 
@@ -197,11 +197,12 @@ impl AdamW {
     /// [`ModelError::NonFinite`] (step = the optimizer's next step) if the gradient norm is
     /// NaN/Inf — no parameter is changed then.
     pub fn step(&mut self, grads: &GradStore, lr: f64) -> Result<StepInfo> {
-        let grad_norm = global_grad_norm(grads, &self.params)?;
+        let sq = grad_squares(grads, &self.params)?;
+        let grad_norm = norm_of(&sq)?;
         if !grad_norm.is_finite() {
             return Err(ModelError::NonFinite {
                 step: self.t + 1,
-                what: format!("gradient norm ({})", non_finite_grads(grads, &self.params)?),
+                what: format!("gradient norm ({})", non_finite_grads(&sq)?),
             });
         }
         let clip = if self.cfg.grad_clip > 0.0 && grad_norm > self.cfg.grad_clip {
