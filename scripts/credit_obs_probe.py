@@ -16,6 +16,7 @@ Usage:
   adacred generate --config CONFIG.json --out DIR --format npy
   python3 scripts/credit_obs_probe.py DIR --k 4 [--horizons 5] [--top 8]
   python3 scripts/credit_obs_probe.py DIR --sets 1,2,4,6,7 [--sets ...]   # only these (and g^min)
+  python3 scripts/credit_obs_probe.py DIR --plus-one   # g^min plus each non-member latent
 
 `--sets` scores only the named patch sets and g^min: cheap enough for large samples (e.g. the
 same generator config with ten times the episodes), to ask whether an ordering seen on the
@@ -50,6 +51,8 @@ def main():
     ap.add_argument("--top", type=int, default=8)
     ap.add_argument("--sets", action="append", default=[],
                     help="score only this comma-separated patch set (repeatable) and g^min")
+    ap.add_argument("--plus-one", action="store_true",
+                    help="also score g^min plus each latent outside it (implies named sets)")
     a = ap.parse_args()
     tr = np.load(os.path.join(a.dir, "trajectories.npy"))
     obs = np.load(os.path.join(a.dir, "observations.npy"))
@@ -82,6 +85,8 @@ def main():
         sst = ((y[~train] - y[train].mean(0)) ** 2).sum()
         return 1.0 - (e ** 2).sum() / sst, (e ** 2).sum(1), sst
 
+    if a.plus_one:
+        a.sets += [",".join(map(str, sorted(gmin + [i]))) for i in range(len(gi)) if i not in gmin]
     if a.sets:
         named = [tuple(sorted(int(v) for v in x.split(","))) for x in a.sets]
         bad = [s for s in named if not s or max(s) >= npatch]
@@ -90,12 +95,13 @@ def main():
         sets = list(dict.fromkeys(named + [tuple(gmin)]))
     else:
         sets = list(itertools.combinations(range(npatch), a.k))
-    res, sq = [], {}
+    res, sq, lat_r2 = [], {}, {}
     for s in sets:
         from_patches, sq[s], sst = r2(np.concatenate([obs[rows][:, j * p:(j + 1) * p] for j in s], 1))
         from_latents = (r2(np.stack([tr[rows][:, gi[j]] for j in s], 1))[0]
                         if all(j < len(gi) for j in s) else float("nan"))
         res.append((from_patches, s, from_latents))
+        lat_r2[s] = from_latents
     res.sort(key=lambda z: -z[0])
     best_lat = max((z for z in res if not np.isnan(z[2])), key=lambda z: z[2])
     print(f"{len(rows)} rows ({int(train.sum())} fitted, {int((~train).sum())} held out)")
@@ -120,7 +126,8 @@ def main():
             se = np.sqrt(len(ids)) * per_ep.std(ddof=1) / sst
             print(f"R²({list(s)}) − R²(g^min) from the patches: {diff:+.4f} "
                   f"(95% interval {diff - 1.96 * se:+.4f} to {diff + 1.96 * se:+.4f}, "
-                  f"{len(ids)} held-out episodes)")
+                  f"{len(ids)} held-out episodes); from the latents: "
+                  f"{lat_r2[s] - lat_r2[tuple(gmin)]:+.4f}")
     what = "from the latents" + (" among these sets" if a.sets else "")
     print(f"best set {what}: {list(best_lat[1])} (R² {best_lat[2]:.4f})")
 
