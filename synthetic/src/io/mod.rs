@@ -25,6 +25,7 @@
 //! accepted.
 
 pub mod atomic;
+pub(crate) mod chunks;
 pub mod csv;
 pub mod dir;
 #[doc(hidden)]

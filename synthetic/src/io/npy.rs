@@ -124,46 +124,83 @@ pub(crate) fn npy_layout(path: &Path) -> Result<(usize, usize, u64)> {
 
 /// Streams the values of an NPY file validated by [`npy_layout`] (its `layout`) in row-major
 /// chunks of whole 8-byte values (≈ 8 MB each) to `each`; `hash`, when given, sees every byte
-/// of the file.
+/// of the file. The reads run ahead on their own thread (and bypass the page cache for files
+/// of a gigabyte or more: [`crate::io::chunks`]); on a little-endian host with the data at a
+/// multiple of 8 bytes (numpy pads headers to 64) the values are handed on in place.
 ///
 /// # Errors
 /// [`SynthError::Io`] (also for a file that shrank while being read); errors of `each`.
 pub(crate) fn scan_npy_values(
     path: &Path,
+    layout: (usize, usize, u64),
+    hash: Option<&mut sha2::Sha256>,
+    each: impl FnMut(&[f64]) -> Result<()>,
+) -> Result<()> {
+    let len = layout.2 + (layout.0 * layout.1 * 8) as u64;
+    let direct = len >= crate::io::chunks::DIRECT_MIN_BYTES;
+    scan_npy_values_with(
+        path,
+        layout,
+        hash,
+        direct,
+        crate::io::chunks::CHUNK_BYTES,
+        each,
+    )
+}
+
+/// [`scan_npy_values`] with the `O_DIRECT` choice and the chunk size (a multiple of 4096)
+/// given: what the tests use to exercise both read paths on small files.
+pub(crate) fn scan_npy_values_with(
+    path: &Path,
     (rows, cols, header): (usize, usize, u64),
-    mut hash: Option<&mut sha2::Sha256>,
+    hash: Option<&mut sha2::Sha256>,
+    direct: bool,
+    chunk_bytes: usize,
     mut each: impl FnMut(&[f64]) -> Result<()>,
 ) -> Result<()> {
-    use sha2::Digest;
-    use std::io::Read;
-    let mut f = File::open(path).map_err(|e| SynthError::io(path, e))?;
-    let mut head = vec![0u8; header as usize];
-    f.read_exact(&mut head)
-        .map_err(|e| SynthError::io(path, e))?;
-    if let Some(h) = hash.as_deref_mut() {
-        h.update(&head);
+    let end = header + (rows * cols * 8) as u64;
+    if cfg!(target_endian = "little") && header.is_multiple_of(8) {
+        return crate::io::chunks::scan_chunks(path, end, direct, chunk_bytes, hash, |c| {
+            // the data bytes of this chunk, [header, end) ∩ [pos, pos + filled)
+            let from = c.pos.max(header);
+            let to = (c.pos + c.filled as u64).min(end);
+            if from >= to {
+                return Ok(());
+            }
+            let lo = ((from - c.pos) / 8) as usize;
+            let hi = ((to - c.pos) / 8) as usize;
+            each(c.values(lo, hi))
+        });
     }
-    let total = rows * cols;
-    let chunk = (1usize << 20).min(total.max(1));
-    let mut bytes = vec![0u8; chunk * 8];
-    let mut vals = Vec::with_capacity(chunk);
-    let mut done = 0;
-    while done < total {
-        let k = chunk.min(total - done);
-        let buf = &mut bytes[..k * 8];
-        f.read_exact(buf).map_err(|e| SynthError::io(path, e))?;
-        if let Some(h) = hash.as_deref_mut() {
-            h.update(&*buf);
-        }
+    // a header of odd length (or a big-endian host): values are decoded from the bytes
+    let mut carry: Vec<u8> = Vec::with_capacity(8);
+    let mut vals = Vec::with_capacity(chunk_bytes / 8 + 1);
+    crate::io::chunks::scan_chunks(path, end, direct, chunk_bytes, hash, |c| {
+        let bytes = c.bytes();
+        let skip = header.saturating_sub(c.pos).min(bytes.len() as u64) as usize;
+        let mut rest = &bytes[skip..];
         vals.clear();
+        if !carry.is_empty() {
+            let take = (8 - carry.len()).min(rest.len());
+            carry.extend_from_slice(&rest[..take]);
+            rest = &rest[take..];
+            if carry.len() == 8 {
+                vals.push(f64::from_le_bytes(carry[..].try_into().expect("8 bytes")));
+                carry.clear();
+            }
+        }
+        let whole = rest.len() / 8 * 8;
         vals.extend(
-            buf.chunks_exact(8)
+            rest[..whole]
+                .chunks_exact(8)
                 .map(|b| f64::from_le_bytes(b.try_into().expect("8-byte chunk"))),
         );
-        each(&vals)?;
-        done += k;
-    }
-    Ok(())
+        carry.extend_from_slice(&rest[whole..]);
+        if vals.is_empty() {
+            return Ok(());
+        }
+        each(&vals)
+    })
 }
 
 /// Reads a trajectories NPY row by row: validates the header, the shape against the column
