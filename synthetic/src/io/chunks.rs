@@ -3,7 +3,9 @@
 //! and the caller's work overlap. Files of at least [`DIRECT_MIN_BYTES`] are opened with
 //! `O_DIRECT` on Linux: an 8 GB trajectories file read once is not copied through the page
 //! cache (whose page fills cost CPU the covariance needs). Where the file system refuses
-//! `O_DIRECT` the reads fall back to buffered ones, with the same bytes.
+//! `O_DIRECT` the reads fall back to buffered ones, with the same bytes. The price: a large
+//! file the page cache already holds is read from disk again; the read-ahead overlaps that
+//! with the caller's work, which at d = 1000 needs the data at a few hundred MB/s.
 
 use std::fs::File;
 use std::io::{Read, Seek, SeekFrom};
@@ -202,8 +204,8 @@ pub(crate) fn scan_chunks(
                         let _ = full_tx.send(Err(SynthError::io(
                             path,
                             format!(
-                                "the file ended at byte {}, before the {len} its header \
-                                 announced (it shrank while being read?)",
+                                "the file ended at byte {}, short of the {len} bytes its \
+                                 header's shape needs (it shrank while being read?)",
                                 pos + n as u64
                             ),
                         )));
