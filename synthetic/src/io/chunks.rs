@@ -165,6 +165,9 @@ pub(crate) fn scan_chunks(
 ) -> Result<()> {
     use std::sync::mpsc::{channel, sync_channel};
     debug_assert!(chunk_bytes > 0 && chunk_bytes.is_multiple_of(ALIGN));
+    // a small file gets one buffer of its own size, not 8 MB
+    let chunk_bytes = chunk_bytes
+        .min(usize::try_from(len).map_or(chunk_bytes, |l| l.next_multiple_of(ALIGN).max(ALIGN)));
     let mut source = Source::open(path, direct).map_err(|e| SynthError::io(path, e))?;
     let (full_tx, full_rx) = sync_channel::<Result<Chunk>>(1);
     let (back_tx, back_rx) = channel::<Chunk>();
