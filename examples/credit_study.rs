@@ -553,17 +553,62 @@ fn mean_sd(x: &[f64]) -> String {
 
 /// One-sided Fisher exact test that arm B's rate exceeds arm A's: P(X ≥ `b`) for X the
 /// successes of B under the hypergeometric law with B's `nb` runs, A's `na`, and `a + b`
-/// successes in all.
+/// successes in all (statrs' hypergeometric survival function).
 fn fisher_greater(a: usize, na: usize, b: usize, nb: usize) -> f64 {
-    let choose = |n: usize, k: usize| -> f64 {
-        (0..k).fold(1.0, |acc, i| acc * (n - i) as f64 / (i + 1) as f64)
-    };
-    let (k, n) = (a + b, na + nb);
-    let total = choose(n, k);
-    (b..=k.min(nb))
-        .filter(|&x| k - x <= na)
-        .map(|x| choose(nb, x) * choose(na, k - x) / total)
+    use statrs::distribution::{DiscreteCDF, Hypergeometric};
+    let law = Hypergeometric::new((na + nb) as u64, (a + b) as u64, nb as u64)
+        .expect("a + b <= na + nb successes, nb <= na + nb draws");
+    if b == 0 { 1.0 } else { law.sf(b as u64 - 1) }
+}
+
+/// Mann–Whitney U of `x` against `y`: pairs with x > y, ties counting ½.
+fn mann_whitney_u(x: &[f64], y: &[f64]) -> f64 {
+    x.iter()
+        .flat_map(|a| {
+            y.iter()
+                .map(move |b| (a > b) as u8 as f64 + 0.5 * (a == b) as u8 as f64)
+        })
         .sum()
+}
+
+/// Two-sided exact permutation p-value of the Mann–Whitney U between `x` and `y`: the share
+/// of the C(n, |x|) relabelings of the pooled values whose U is at least as far from its mean
+/// |x|·|y|/2 as the observed one. `None` past a million relabelings.
+fn permutation_p_u(x: &[f64], y: &[f64]) -> Option<f64> {
+    let pooled: Vec<f64> = x.iter().chain(y).copied().collect();
+    let (n, k) = (pooled.len(), x.len());
+    let relabelings = (0..k).fold(1.0, |acc, i| acc * (n - i) as f64 / (i + 1) as f64);
+    if k == 0 || k == n || relabelings > 1e6 {
+        return None;
+    }
+    let centre = (k * (n - k)) as f64 / 2.0;
+    let observed = (mann_whitney_u(x, y) - centre).abs();
+    // the k-subsets of 0..n in lexicographic order
+    let mut idx: Vec<usize> = (0..k).collect();
+    let (mut hits, mut total) = (0u64, 0u64);
+    loop {
+        let (mut xs, mut ys) = (Vec::with_capacity(k), Vec::with_capacity(n - k));
+        let mut next = idx.iter().peekable();
+        for (i, &v) in pooled.iter().enumerate() {
+            if next.peek() == Some(&&i) {
+                next.next();
+                xs.push(v);
+            } else {
+                ys.push(v);
+            }
+        }
+        total += 1;
+        // the tolerance keeps relabelings tied with the observed |U − centre| (halves) in
+        hits += ((mann_whitney_u(&xs, &ys) - centre).abs() >= observed - 1e-9) as u64;
+        let Some(i) = (0..k).rev().find(|&i| idx[i] < n - k + i) else {
+            break;
+        };
+        idx[i] += 1;
+        for j in i + 1..k {
+            idx[j] = idx[j - 1] + 1;
+        }
+    }
+    Some(hits as f64 / total as f64)
 }
 
 /// The objective grid pooled over its keep ratios: {paper h⁰, h⁰ = e_t} × {action, + reward
@@ -583,7 +628,7 @@ fn summarize_objective(outcomes: &[Outcome]) -> anyhow::Result<()> {
     println!("| loss | h⁰ | runs | AUROC g^min | credit mask = g^min | normalized score |");
     println!("|---|---|---|---|---|---|");
     for obj in ["action", "reward"] {
-        let mut exact = Vec::new();
+        let (mut exact, mut aurocs) = (Vec::new(), Vec::new());
         for arch in ["paper", "etemp"] {
             let of = arm(arch, obj);
             let au: Vec<f64> = of.iter().filter_map(|o| o.auroc_g_min).collect();
@@ -602,12 +647,18 @@ fn summarize_objective(outcomes: &[Outcome]) -> anyhow::Result<()> {
                 of.len(),
                 mean_sd(&sc)
             );
+            aurocs.push(au);
         }
         let ((a, na), (b, nb)) = (exact[0], exact[1]);
         if na > 0 && nb > 0 {
             println!(
                 "{obj} loss: exact rate with h⁰ = e_t above the paper's h⁰, one-sided Fisher p = {:.3}",
                 fisher_greater(a, na, b, nb)
+            );
+        }
+        if let Some(p) = permutation_p_u(&aurocs[0], &aurocs[1]) {
+            println!(
+                "{obj} loss: AUROC, h⁰ = e_t against the paper's h⁰, two-sided exact permutation p of the Mann–Whitney U = {p:.3}"
             );
         }
     }
@@ -838,4 +889,32 @@ fn main() -> anyhow::Result<()> {
         None => summarize(&outcomes),
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// 0 of 10 against 5 of 10: P(X ≥ 5) = C(10,5)·C(10,0) / C(20,5) = 252 / 15504, the only
+    /// table as extreme; and a B that is not above A is not significant.
+    #[test]
+    fn fisher_greater_matches_the_hypergeometric_tail() {
+        assert!((fisher_greater(0, 10, 5, 10) - 252.0 / 15504.0).abs() < 1e-12);
+        assert!((fisher_greater(3, 10, 0, 10) - 1.0).abs() < 1e-12);
+        // the reversed arms: 5 of 10 against 0 of 10 is the other tail entirely
+        assert!(fisher_greater(5, 10, 0, 10) > 0.99);
+    }
+
+    /// Fully separated 3 vs 3: of the C(6,3) = 20 relabelings only the observed one and its
+    /// mirror are as extreme, p = 2/20; identical samples give p = 1; U counts ties as ½.
+    #[test]
+    fn the_permutation_p_of_u_counts_relabelings_as_extreme() {
+        assert_eq!(mann_whitney_u(&[1.0, 2.0], &[2.0, 0.0]), 2.5);
+        let p = permutation_p_u(&[4.0, 5.0, 6.0], &[1.0, 2.0, 3.0]).unwrap();
+        assert!((p - 0.1).abs() < 1e-12, "{p}");
+        let q = permutation_p_u(&[1.0, 2.0, 3.0], &[4.0, 5.0, 6.0]).unwrap();
+        assert_eq!(p, q, "two-sided");
+        assert_eq!(permutation_p_u(&[1.0; 3], &[1.0; 3]), Some(1.0));
+        assert_eq!(permutation_p_u(&[], &[1.0]), None);
+    }
 }
