@@ -5,7 +5,8 @@
 //! cache (whose page fills cost CPU the covariance needs). Where the file system refuses
 //! `O_DIRECT` the reads fall back to buffered ones, with the same bytes. The price: a large
 //! file the page cache already holds is read from disk again; the read-ahead overlaps that
-//! with the caller's work, which at d = 1000 needs the data at a few hundred MB/s.
+//! with the caller's work, which at d = 1000 consumes the 8 GB in about 50 s (160 MB/s, a
+//! quarter of the project VM's disk).
 
 use std::fs::File;
 use std::io::{Read, Seek, SeekFrom};
@@ -13,8 +14,9 @@ use std::path::Path;
 
 use crate::error::{Result, SynthError};
 
-/// Files this large are read with `O_DIRECT` (Linux): a one-pass scan of data that size gains
-/// nothing from the page cache, and filling it is a third of the reader's CPU on a cold file.
+/// Files this large are read with `O_DIRECT` (Linux): on the cold 8 GB d = 1000 file the page
+/// cache's fills cost 6.0–7.6 s of system time against 0.4–1.7 s direct, and the run 63–64 s
+/// against 50–56 s (docs/BENCHMARKS.md, "Cost growth past d = 50").
 pub(crate) const DIRECT_MIN_BYTES: u64 = 1 << 30;
 
 /// The alignment `O_DIRECT` asks of the buffer, the file offset and the length of each read.

@@ -123,7 +123,7 @@ pub(crate) fn npy_layout(path: &Path) -> Result<(usize, usize, u64)> {
 }
 
 /// Streams the values of an NPY file validated by [`npy_layout`] (its `layout`) in row-major
-/// chunks of whole 8-byte values (≈ 8 MB each) to `each`; `hash`, when given, sees every byte
+/// chunks of whole 8-byte values (at most 8 MB each) to `each`; `hash`, when given, sees every byte
 /// of the file. The reads run ahead on their own thread (and bypass the page cache for files
 /// of a gigabyte or more: [`crate::io::chunks`]); on a little-endian host with the data at a
 /// multiple of 8 bytes (numpy pads headers to 64) the values are handed on in place.
