@@ -611,6 +611,61 @@ fn permutation_p_u(x: &[f64], y: &[f64]) -> Option<f64> {
     Some(hits as f64 / total as f64)
 }
 
+/// The budget and wide grids seed by seed (each seed's AUROC, the table EXPERIMENTS shows),
+/// and the budget grid pooled: exact masks with their Wilson 95% interval, the mean AUROC
+/// with mean ± 1.96 standard errors.
+fn summarize_budget(outcomes: &[Outcome]) -> anyhow::Result<()> {
+    use adacred::experiments::plot::{
+        stats::{Z95, mean_band},
+        wilson,
+    };
+    let budget = grid("budget")?.0;
+    let wide = grid("wide")?.0;
+    let mut pooled: Vec<&Outcome> = Vec::new();
+    let mut header = false;
+    for c in budget.iter().chain(&wide) {
+        let mut of: Vec<&Outcome> = outcomes.iter().filter(|o| &o.cell == c).collect();
+        if of.is_empty() {
+            continue;
+        }
+        if !header {
+            println!(
+                "
+The budget and wide grids, seed by seed:"
+            );
+            println!("| cell | seeds | AUROC g^min (each seed) | credit mask = g^min |");
+            println!("|---|---|---|---|");
+            header = true;
+        }
+        of.sort_by_key(|o| o.seed);
+        let each =
+            |f: &dyn Fn(&Outcome) -> String| of.iter().map(|o| f(o)).collect::<Vec<_>>().join(", ");
+        println!(
+            "| {} | {} | {} | {}/{} |",
+            c.label(),
+            each(&|o| o.seed.to_string()),
+            each(&|o| o.auroc_g_min.map_or("n/a".into(), |a| format!("{a:.2}"))),
+            of.iter().filter(|o| o.g_min_exact).count(),
+            of.len()
+        );
+        if budget.contains(c) {
+            pooled.extend(of);
+        }
+    }
+    if pooled.is_empty() {
+        return Ok(());
+    }
+    let exact = pooled.iter().filter(|o| o.g_min_exact).count();
+    let (lo, hi) = wilson(exact, pooled.len(), Z95);
+    let au: Vec<f64> = pooled.iter().filter_map(|o| o.auroc_g_min).collect();
+    let (m, (alo, ahi)) = mean_band(&au);
+    println!(
+        "budget grid pooled: {} runs, {exact} exact (Wilson 95% {lo:.2}–{hi:.2}); mean AUROC {m:.2} (95% interval of the mean {alo:.2}–{ahi:.2})",
+        pooled.len()
+    );
+    Ok(())
+}
+
 /// The objective grid pooled over its keep ratios: {paper h⁰, h⁰ = e_t} × {action, + reward
 /// heads}, with the exact rate of h⁰ = e_t tested against the paper's h⁰ per loss.
 fn summarize_objective(outcomes: &[Outcome]) -> anyhow::Result<()> {
@@ -714,6 +769,9 @@ fn summarize(outcomes: &[Outcome]) {
             of.len(),
             of.len() - a - b
         );
+    }
+    if let Err(e) = summarize_budget(outcomes) {
+        eprintln!("budget grid summary: {e}");
     }
     if let Err(e) = summarize_objective(outcomes) {
         eprintln!("objective grid summary: {e}");
