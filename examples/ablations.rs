@@ -1,8 +1,8 @@
 //! Experiment: the paper's ablations (§4, Tables 3–5) on synthetic data.
 //!
 //! What it does, per cell and seed:
-//! 1. Generates the companion latent MDP of `verify --with-model`
-//!    (`adacred::experiments::verify::model_dataset_config`: d = 6, two of them distractors). It is rendered
+//! 1. Generates the companion latent MDP (`adacred::experiments::verify::model_dataset_config`:
+//!    d = 6, two of them distractors; `verify --with-model` trains on its seed-4 instance). It is rendered
 //!    as one 4-dim patch per latent plus 2 pure-noise patches, with a mixture of random /
 //!    medium / expert-LQR episodes. The data seed is the cell's seed.
 //! 2. Trains the model of the cell: AdaCred at keep ratios (S, T), the 100% baseline, or the

@@ -95,8 +95,9 @@ fn lesson(set: &Settings) -> anyhow::Result<Summary> {
     // 1. A linear-quadratic latent MDP: 6 latents, 2 of them distractors (no path to reward),
     //    rendered as one 4-dim patch each plus 2 pure-noise patches. The behavior data mixes
     //    random, medium (a damped LQR gain) and expert (LQR) episodes.
-    //    (`adacred::experiments::verify::model_dataset_config`, shared with `verify --with-model` and the
-    //    ablations; quadratic reward, so the LQ expert is the exact optimum.)
+    //    (`adacred::experiments::verify::model_dataset_config`, shared with the ablations;
+    //    `verify --with-model` trains on its seed-4 instance at 300 episodes; quadratic reward,
+    //    so the LQ expert is the exact optimum.)
     let mut g = adacred::experiments::verify::model_dataset_config(set.seed);
     g.episodes.n_episodes = set.episodes;
     g.episodes.horizon = 40;

@@ -3,7 +3,8 @@
 //! g^min").
 //!
 //! Per cell and seed:
-//! 1. Generates the companion patch mixture of `verify --with-model` (`PatchMixture::companion`:
+//! 1. Generates the companion patch mixture (`PatchMixture::companion`, whose seed-4 instance
+//!    `verify --with-model` trains on:
 //!    d = 6, two latents without a path to the reward, one 4-dim patch per latent plus 2
 //!    pure-noise patches, random / medium / expert-LQR episodes) with the cell's episode count;
 //!    the data seed is the seed.

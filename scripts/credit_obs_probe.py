@@ -17,6 +17,7 @@ Usage:
   python3 scripts/credit_obs_probe.py DIR --k 4 [--horizons 5] [--top 8]
   python3 scripts/credit_obs_probe.py DIR --sets 1,2,4,6,7 [--sets ...]   # only these (and g^min)
   python3 scripts/credit_obs_probe.py DIR --plus-one   # g^min plus each non-member latent
+  python3 scripts/credit_obs_probe.py DIR --minus-one  # g^min less each member: its margin
 
 `--sets` scores only the named patch sets and g^min: cheap enough for large samples (e.g. the
 same generator config with ten times the episodes), to ask whether an ordering seen on the
@@ -53,6 +54,9 @@ def main():
                     help="score only this comma-separated patch set (repeatable) and g^min")
     ap.add_argument("--plus-one", action="store_true",
                     help="also score g^min plus each latent outside it (implies named sets)")
+    ap.add_argument("--minus-one", action="store_true",
+                    help="also score g^min less each member, and print each member's margin: "
+                         "what it adds to g^min's held-out R² from the latents (implies named sets)")
     a = ap.parse_args()
     tr = np.load(os.path.join(a.dir, "trajectories.npy"))
     obs = np.load(os.path.join(a.dir, "observations.npy"))
@@ -87,6 +91,8 @@ def main():
 
     if a.plus_one:
         a.sets += [",".join(map(str, sorted(gmin + [i]))) for i in range(len(gi)) if i not in gmin]
+    if a.minus_one:
+        a.sets += [",".join(str(k) for k in gmin if k != m) for m in gmin if len(gmin) > 1]
     if a.sets:
         named = [tuple(sorted(int(v) for v in x.split(","))) for x in a.sets]
         bad = [s for s in named if not s or max(s) >= npatch]
@@ -128,6 +134,15 @@ def main():
                   f"(95% interval {diff - 1.96 * se:+.4f} to {diff + 1.96 * se:+.4f}, "
                   f"{len(ids)} held-out episodes); from the latents: "
                   f"{lat_r2[s] - lat_r2[tuple(gmin)]:+.4f}")
+    if a.minus_one:
+        # a member's margin: R²(g^min) − R²(g^min less it), from the latents (Theorem 1's
+        # objects); the weakest margin says how hard exact g^min is for a predictive credit
+        margins = {m: lat_r2[tuple(gmin)] - lat_r2[tuple(k for k in gmin if k != m)]
+                   for m in gmin if len(gmin) > 1}
+        print("member margins from the latents: "
+              + ", ".join(f"g{m} {v:+.4f}" for m, v in margins.items())
+              + (f"; weakest g{min(margins, key=margins.get)} {min(margins.values()):+.4f}"
+                 if margins else ""))
     what = "from the latents" + (" among these sets" if a.sets else "")
     print(f"best set {what}: {list(best_lat[1])} (R² {best_lat[2]:.4f})")
 

@@ -390,7 +390,19 @@ fn verify_with_model_run_feeds_eval_and_credit() {
         dir,
     ))
     .unwrap();
-    assert!(cc["g_min_exact"].is_boolean());
+    // verify checks that the credit preset keeps exactly g^min on its companion instance (its
+    // exit status says so); `credit --json` on the kept run reads the same mask back
+    assert_eq!(cc["g_min_exact"], serde_json::json!(true), "{cc}");
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("rep/report.json")).unwrap())
+            .unwrap();
+    let check = report["checks"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|c| c["id"] == "model_credit_preset_keeps_g_min")
+        .unwrap_or_else(|| panic!("no credit check in {report}"));
+    assert_eq!(check["verdict"], "pass", "{check}");
     let crc: RunConfig = serde_json::from_str(
         &std::fs::read_to_string(dir.join("rep/model-run-credit/config.json")).unwrap(),
     )

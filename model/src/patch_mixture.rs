@@ -29,9 +29,9 @@ pub struct PatchMixture {
 }
 
 impl PatchMixture {
-    /// The companion latent MDP of the model experiments (`verify --with-model`, the
-    /// ablations): d = 6 (2 distractors), 4-dim patches + 2 noise patches, 120 × 40 rows,
-    /// 30% / 30% / 40% random / medium / expert.
+    /// The companion latent MDP of the model experiments (the ablations; `verify --with-model`
+    /// trains on its seed-4 instance at 300 episodes): d = 6 (2 distractors), 4-dim patches + 2
+    /// noise patches, 120 × 40 rows, 30% / 30% / 40% random / medium / expert.
     pub fn companion(seed: u64) -> Self {
         PatchMixture {
             seed,

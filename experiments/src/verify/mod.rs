@@ -21,7 +21,8 @@ mod stages;
 
 pub use input::{Input, Source, read_config};
 pub use model_stage::{
-    credit_run_dir, model_credit_run_config, model_dataset_config, model_run_config,
+    VERIFY_MODEL_DATA_SEED, VERIFY_MODEL_EPISODES, credit_run_dir, model_credit_run_config,
+    model_dataset_config, model_run_config, verify_model_dataset_config,
 };
 pub use stages::world_model_config;
 
@@ -399,14 +400,7 @@ pub fn verify_with(
                     .credit_run
                     .clone()
                     .unwrap_or_else(|| model_credit_run_config(input.seed));
-                model_stage::model_stage(
-                    input.config.as_ref(),
-                    input.seed,
-                    &rc,
-                    &crc,
-                    dir,
-                    &mut text,
-                )
+                model_stage::model_stage(input.config.as_ref(), &rc, &crc, dir, &mut text)
             }
             _ => state.run(key, &mut text, &mut report.artifacts),
         };
