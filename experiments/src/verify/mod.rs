@@ -593,16 +593,31 @@ mod tests {
                 .join("model.safetensors")
                 .exists()
         );
-        assert!(
-            report
-                .findings
-                .iter()
-                .any(|f| f.id == "model_credit_preset_keeps_g_min")
-        );
-        for id in ["model_trains", "model_beats_random"] {
+        // on the companion instance the credit preset's mask is a check (a 20-step run fails
+        // it or passes it, either way it is counted), the paper preset's credit a finding
+        let credit_id = "model_credit_preset_keeps_g_min";
+        for id in ["model_trains", "model_beats_random", credit_id] {
             assert!(report.checks.iter().any(|c| c.id == id), "{id}");
         }
+        assert!(!report.findings.iter().any(|f| f.id == credit_id));
+        assert!(report.findings.iter().any(|f| f.id == "model_credit_auroc"));
         assert!(dir.join("config.json").exists());
+
+        // the user's own patch data with a behavior policy (here another companion instance,
+        // from a config file): the model trains on it, and the same mask is a finding
+        let own = dir.with_extension("own.json");
+        std::fs::write(
+            &own,
+            serde_json::to_string(&model_dataset_config(1)).unwrap(),
+        )
+        .unwrap();
+        let input = Input::from_config_file(&own, None).unwrap();
+        let report = verify_with(&input, &opts, 0.0, &mut Vec::new()).unwrap();
+        let m = report.section("model");
+        assert_eq!(m["dataset_config"]["seed"], 1);
+        assert!(!report.checks.iter().any(|c| c.id == credit_id));
+        assert!(report.findings.iter().any(|f| f.id == credit_id));
         let _ = std::fs::remove_dir_all(&dir);
+        let _ = std::fs::remove_file(&own);
     }
 }
