@@ -21,8 +21,8 @@ mod stages;
 
 pub use input::{Input, Source, read_config};
 pub use model_stage::{
-    VERIFY_MODEL_DATA_SEED, VERIFY_MODEL_EPISODES, credit_run_dir, model_credit_run_config,
-    model_dataset_config, model_run_config, verify_model_dataset_config,
+    VERIFY_CREDIT_STEPS, VERIFY_MODEL_DATA_SEED, VERIFY_MODEL_EPISODES, credit_run_dir,
+    model_credit_run_config, model_dataset_config, model_run_config, verify_model_dataset_config,
 };
 pub use stages::world_model_config;
 

@@ -1,9 +1,9 @@
 //! `verify --with-model`: two AdaCred trainings on the same data — the paper preset (paper
 //! §3.2, Algorithm 1: stage 1 action loss, stage 2 + α·L_eff at 75% S / 75% T), briefly, and the
-//! credit preset (reward heads on the credited summary; `adacred train --preset credit`) at its
-//! own budget — with their rollout scores and their spatial credit read against g^min. That the
-//! credit preset keeps exactly g^min is a check on the companion data; the paper preset's
-//! credit is a finding.
+//! credit preset (reward heads on the credited summary; `adacred train --preset credit`) at
+//! three quarters of its steps — with their rollout scores and their spatial credit read
+//! against g^min. That the credit preset keeps exactly g^min is a check on the companion data;
+//! the paper preset's credit is a finding.
 //!
 //! The embedded default has identity observations and exogenous actions: there is no patch
 //! token to credit and no behavior policy to imitate. So the model trains on a fixed instance
@@ -60,6 +60,13 @@ pub const VERIFY_MODEL_DATA_SEED: u64 = 4;
 /// preset's mask is exact on only 2 of 6 training seeds of one instance).
 pub const VERIFY_MODEL_EPISODES: usize = 300;
 
+/// Steps per stage of verify's credit run: three quarters of the preset's 3200, so that the
+/// whole command stays inside 2 minutes on 2 cores without AVX-512. On
+/// [`verify_model_dataset_config`] the mask is exact at this budget on 10 of 10 training seeds,
+/// members at hard keep rate ≥ 0.999 and the rest at ≤ 0.06; at 1600 steps it misses on one
+/// of 10 (docs/EXPERIMENTS.md, "In verify --with-model").
+pub const VERIFY_CREDIT_STEPS: usize = 2400;
+
 /// The short run of `verify --with-model`: 1 spatial + 1 temporal layer, D = 32, K = 10,
 /// batch 32, 600 + 600 steps at keep 75% / 75% (about 10 s on 2 cores).
 pub fn model_run_config(seed: u64) -> RunConfig {
@@ -77,10 +84,11 @@ pub fn model_run_config(seed: u64) -> RunConfig {
 }
 
 /// The credit run of `verify --with-model`: `adacred train --preset credit` (reward heads on
-/// the credited summary) at the preset's own 3200 + 3200 steps, progress off
+/// the credited summary) at a reduced [`VERIFY_CREDIT_STEPS`] per stage, progress off
 /// (docs/BENCHMARKS.md has its time).
 pub fn model_credit_run_config(seed: u64) -> RunConfig {
     let mut rc = RunConfig::preset(adacred_model::Preset::Credit);
+    rc.train.set_steps(VERIFY_CREDIT_STEPS);
     rc.train.seed = seed;
     rc.train.progress = false;
     rc.train.checkpoint_every = 0;
@@ -295,8 +303,9 @@ pub(super) fn model_stage(
     ];
     // The credit preset's mask: a check on the companion instance, whose every g^min member
     // has a margin (held-out R² it adds from the latents ≥ 0.05); exact there on 10 of 10
-    // training seeds (docs/EXPERIMENTS.md, "In verify --with-model"). On the user's own patch
-    // data it is a finding: a weak member can lose its slot to a proxy's patch (THEORY F2).
+    // training seeds at verify's 2400 steps and at the preset's 3200 (docs/EXPERIMENTS.md, "In
+    // verify --with-model"). On the user's own patch data it is a finding: a weak member can
+    // lose its slot to a proxy's patch (THEORY F2).
     let claim = "the credit preset's credit keeps exactly g^min (held-out hard keep rate > 0.5)";
     let detail = format!(
         "keeps {}, g^min = {}; AUROC {}; score {:.1}",
