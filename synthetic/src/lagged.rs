@@ -598,8 +598,10 @@ fn stream_pass(
     progress: &(dyn Fn(u64) + Sync),
 ) -> Result<Pass> {
     use std::sync::mpsc::sync_channel;
-    // blocks travel with the number of target columns (d + 1) of their layout
-    let (tx, rx) = sync_channel::<(Vec<f64>, usize, usize)>(2 * rayon::current_num_threads());
+    // blocks travel with the number of target columns (d + 1) of their layout; one queued block
+    // per thread is enough to start the next batch as soon as one is reduced (the accumulator
+    // flushes one block per thread), and every block in flight is a buffer of fresh pages
+    let (tx, rx) = sync_channel::<(Vec<f64>, usize, usize)>(rayon::current_num_threads());
     // reduced blocks' buffers go back to the reader, so pages are not allocated (and zeroed)
     // per block
     let (spare_tx, spare_rx) = std::sync::mpsc::channel::<Vec<f64>>();

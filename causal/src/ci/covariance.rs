@@ -9,7 +9,7 @@
 //! depend only on n and p, so the result is bit-identical for any thread count and for any two
 //! sources holding the same values (a materialized [`LaggedData`], a dataset's lagged rows read
 //! on the fly, a trajectories file streamed from disk). Memory: one batch of blocks
-//! (2 · threads · ~32 MB) plus O(p²) per block in flight; nothing of size n × p.
+//! (threads · ~32 MB) plus O(p²) per block in flight; nothing of size n × p.
 
 use std::ops::Range;
 
@@ -448,7 +448,11 @@ impl CovAccumulator {
             });
         }
         self.pending.push(Pending { x, len, row_major });
-        if self.pending.len() >= 2 * rayon::current_num_threads() {
+        // one block per thread: a deeper batch keeps more blocks in flight, and a streaming
+        // reader fills every one of them from fresh, kernel-zeroed pages before the first
+        // comes back as a spare (at d = 500 two per thread cost 0.2–1.5 s of system time and
+        // 150 MB of peak RSS, docs/BENCHMARKS.md)
+        if self.pending.len() >= rayon::current_num_threads() {
             self.flush();
         }
         Ok(())
@@ -559,7 +563,7 @@ fn merge(mut a: BlockMoments, b: BlockMoments, q: usize) -> (BlockMoments, faer:
 ///
 /// # Complexity
 /// O(n p² / 2) flops (syrk) in ⌈n / [`block_rows`]`(p)`⌉ parallel blocks; memory one batch of
-/// blocks (≈ 2 · threads · 32 MB) plus O(p²) per block.
+/// blocks (≈ threads · 32 MB) plus O(p²) per block.
 ///
 /// ```
 /// use adacred_causal::{LaggedData, Var, ci::covariance::sample_covariance};
