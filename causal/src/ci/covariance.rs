@@ -599,7 +599,8 @@ pub fn moments_of<S: ColumnSource + ?Sized>(src: &S) -> Result<Moments> {
     let (n, p) = (src.n_rows(), src.columns().len());
     let rows = block_rows(p);
     let mut acc = CovAccumulator::new(p);
-    let batch = 2 * rayon::current_num_threads();
+    // one block per thread, the accumulator's own batch (each push of a batch flushes it)
+    let batch = rayon::current_num_threads();
     let blocks = n.div_ceil(rows);
     for b0 in (0..blocks).step_by(batch) {
         let bufs: Vec<(Vec<f64>, usize)> = (b0..(b0 + batch).min(blocks))
