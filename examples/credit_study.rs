@@ -578,8 +578,7 @@ fn mann_whitney_u(x: &[f64], y: &[f64]) -> f64 {
 fn permutation_p_u(x: &[f64], y: &[f64]) -> Option<f64> {
     let pooled: Vec<f64> = x.iter().chain(y).copied().collect();
     let (n, k) = (pooled.len(), x.len());
-    let relabelings = (0..k).fold(1.0, |acc, i| acc * (n - i) as f64 / (i + 1) as f64);
-    if k == 0 || k == n || relabelings > 1e6 {
+    if k == 0 || k == n || statrs::function::factorial::binomial(n as u64, k as u64) > 1e6 {
         return None;
     }
     let centre = (k * (n - k)) as f64 / 2.0;
@@ -587,8 +586,10 @@ fn permutation_p_u(x: &[f64], y: &[f64]) -> Option<f64> {
     // the k-subsets of 0..n in lexicographic order
     let mut idx: Vec<usize> = (0..k).collect();
     let (mut hits, mut total) = (0u64, 0u64);
+    let (mut xs, mut ys) = (Vec::with_capacity(k), Vec::with_capacity(n - k));
     loop {
-        let (mut xs, mut ys) = (Vec::with_capacity(k), Vec::with_capacity(n - k));
+        xs.clear();
+        ys.clear();
         let mut next = idx.iter().peekable();
         for (i, &v) in pooled.iter().enumerate() {
             if next.peek() == Some(&&i) {
@@ -630,10 +631,7 @@ fn summarize_budget(outcomes: &[Outcome]) -> anyhow::Result<()> {
             continue;
         }
         if !header {
-            println!(
-                "
-The budget and wide grids, seed by seed:"
-            );
+            println!("\nThe budget and wide grids, seed by seed:");
             println!("| cell | seeds | AUROC g^min (each seed) | credit mask = g^min |");
             println!("|---|---|---|---|");
             header = true;
