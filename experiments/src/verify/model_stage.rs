@@ -56,8 +56,9 @@ pub fn verify_model_dataset_config() -> GeneratorConfig {
 /// Data seed of [`verify_model_dataset_config`].
 pub const VERIFY_MODEL_DATA_SEED: u64 = 4;
 
-/// Episodes of [`verify_model_dataset_config`]: the credit preset's study size (on 120 the
-/// preset's mask is exact on only 2 of 6 training seeds of one instance).
+/// Episodes of [`verify_model_dataset_config`]: the credit preset's study size (on 120
+/// episodes of seed 0, at 1600 steps, the preset's mask is exact on only 2 of 6 training
+/// seeds).
 pub const VERIFY_MODEL_EPISODES: usize = 300;
 
 /// Steps per stage of verify's credit run: three quarters of the preset's 3200, so that the
@@ -68,7 +69,7 @@ pub const VERIFY_MODEL_EPISODES: usize = 300;
 pub const VERIFY_CREDIT_STEPS: usize = 2400;
 
 /// The short run of `verify --with-model`: 1 spatial + 1 temporal layer, D = 32, K = 10,
-/// batch 32, 600 + 600 steps at keep 75% / 75% (about 10 s on 2 cores).
+/// batch 32, 600 + 600 steps at keep 75% / 75% (10–17 s on 2 cores).
 pub fn model_run_config(seed: u64) -> RunConfig {
     let mut rc = RunConfig::default();
     rc.model.spatial_dim = 32;
@@ -219,6 +220,9 @@ pub(super) fn model_stage(
     run_dir: &Path,
     out: &mut dyn Write,
 ) -> Result<StageOut> {
+    // the check needs data whose g^min members all have a margin (see above); a user's own
+    // patch data (unless it is that very instance) gets the same measurement as a finding
+    let companion = verify_model_dataset_config();
     let gcfg = match input_config {
         Some(c)
             if matches!(c.observation, ObservationSpec::Patches { .. })
@@ -226,11 +230,9 @@ pub(super) fn model_stage(
         {
             c.clone()
         }
-        _ => verify_model_dataset_config(),
+        _ => companion.clone(),
     };
-    // the check needs data whose g^min members all have a margin (see above); a user's own
-    // patch data gets the same measurement as a finding
-    let on_companion = gcfg == verify_model_dataset_config();
+    let on_companion = gcfg == companion;
     let generator = Generator::new(&gcfg)?;
     let ds = generator.generate()?;
     let gmin = g_min(generator.masks());
